@@ -1,0 +1,252 @@
+//! The airside configuration: one TOML schema, defaults in `assets/airside.toml`.
+//!
+//! A user's file overlays the defaults table by table (only the keys it names change), then the
+//! whole is deserialised with unknown keys refused and every value validated. An error names the
+//! key and the bad value. Angles are in degrees here (keys end in `_deg`) and radians inside.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::control::low_level::ControlConfig;
+use crate::sensors::compass::CompassConfig;
+use crate::sensors::gps::GpsConfig;
+use crate::sim::{
+    ContactConfig, GroundEffectConfig, HeliConfig, InitialConfig, PlatformConfig, SimConfig,
+    WindConfig,
+};
+
+/// The defaults, compiled in so the binary runs from anywhere.
+pub const DEFAULT_TOML: &str = include_str!("../../assets/airside.toml");
+
+/// What can be wrong with a configuration.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read config file {path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("config {origin}: {message}")]
+    Parse { origin: String, message: String },
+    #[error("config key `{key}` = {value}: {reason}")]
+    Invalid { key: String, value: String, reason: String },
+}
+
+/// The whole airside configuration.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AirsideConfig {
+    pub sim: SimConfig,
+    pub heli: HeliConfig,
+    pub wind: WindConfig,
+    pub ground_effect: GroundEffectConfig,
+    pub contact: ContactConfig,
+    pub platform: PlatformConfig,
+    pub initial: InitialConfig,
+    pub gps: GpsConfig,
+    pub compass: CompassConfig,
+    pub control: ControlConfig,
+}
+
+impl AirsideConfig {
+    /// The compiled-in defaults.
+    pub fn defaults() -> Result<Self, ConfigError> {
+        Self::from_overlay_str(None)
+    }
+
+    /// Defaults overlaid with the file at `path`, if any.
+    pub fn load(path: Option<&Path>) -> Result<Self, ConfigError> {
+        match path {
+            None => Self::defaults(),
+            Some(p) => {
+                let text = std::fs::read_to_string(p)
+                    .map_err(|source| ConfigError::Io { path: p.to_path_buf(), source })?;
+                Self::from_overlay_str(Some((&p.display().to_string(), &text)))
+            }
+        }
+    }
+
+    /// Defaults overlaid with `overlay` (its origin for messages, and its TOML text).
+    pub fn from_overlay_str(overlay: Option<(&str, &str)>) -> Result<Self, ConfigError> {
+        let mut table = parse_table("defaults (assets/airside.toml)", DEFAULT_TOML)?;
+        let origin = match overlay {
+            Some((origin, text)) => {
+                let user = parse_table(origin, text)?;
+                merge(&mut table, user);
+                origin.to_string()
+            }
+            None => "defaults (assets/airside.toml)".to_string(),
+        };
+        let cfg: AirsideConfig =
+            toml::Value::Table(table).try_into().map_err(|e: toml::de::Error| {
+                ConfigError::Parse { origin, message: e.message().to_string() }
+            })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Checks every value; the first bad one is reported with its key.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.sim.validate("sim")?;
+        self.heli.validate("heli")?;
+        self.wind.validate("wind")?;
+        self.ground_effect.validate("ground_effect")?;
+        self.contact.validate("contact")?;
+        self.platform.validate("platform")?;
+        self.initial.validate("initial")?;
+        self.gps.validate("gps")?;
+        self.compass.validate("compass")?;
+        self.control.validate("control")?;
+        Ok(())
+    }
+}
+
+fn parse_table(origin: &str, text: &str) -> Result<toml::Table, ConfigError> {
+    text.parse::<toml::Table>()
+        .map_err(|e| ConfigError::Parse { origin: origin.to_string(), message: e.to_string() })
+}
+
+/// Overlays `top` onto `base`: tables merge key by key, anything else replaces.
+fn merge(base: &mut toml::Table, top: toml::Table) {
+    for (k, v) in top {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(t)) => merge(b, t),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
+/// Validation helpers: each names the full key on failure.
+pub mod check {
+    use super::ConfigError;
+
+    fn invalid(key: &str, value: impl std::fmt::Debug, reason: &str) -> ConfigError {
+        ConfigError::Invalid {
+            key: key.to_string(),
+            value: format!("{value:?}"),
+            reason: reason.to_string(),
+        }
+    }
+
+    pub fn key(section: &str, name: &str) -> String {
+        format!("{section}.{name}")
+    }
+
+    pub fn finite(section: &str, name: &str, v: f64) -> Result<(), ConfigError> {
+        if v.is_finite() {
+            Ok(())
+        } else {
+            Err(invalid(&key(section, name), v, "must be a finite number"))
+        }
+    }
+
+    pub fn positive(section: &str, name: &str, v: f64) -> Result<(), ConfigError> {
+        finite(section, name, v)?;
+        if v > 0.0 {
+            Ok(())
+        } else {
+            Err(invalid(&key(section, name), v, "must be greater than zero"))
+        }
+    }
+
+    pub fn non_negative(section: &str, name: &str, v: f64) -> Result<(), ConfigError> {
+        finite(section, name, v)?;
+        if v >= 0.0 { Ok(()) } else { Err(invalid(&key(section, name), v, "must not be negative")) }
+    }
+
+    pub fn in_range(
+        section: &str,
+        name: &str,
+        v: f64,
+        lo: f64,
+        hi: f64,
+    ) -> Result<(), ConfigError> {
+        finite(section, name, v)?;
+        if (lo..=hi).contains(&v) {
+            Ok(())
+        } else {
+            Err(invalid(&key(section, name), v, &format!("must be within [{lo}, {hi}]")))
+        }
+    }
+
+    pub fn all_finite(section: &str, name: &str, v: &[f64]) -> Result<(), ConfigError> {
+        if v.iter().all(|x| x.is_finite()) {
+            Ok(())
+        } else {
+            Err(invalid(&key(section, name), v, "every element must be finite"))
+        }
+    }
+
+    pub fn all_non_negative(section: &str, name: &str, v: &[f64]) -> Result<(), ConfigError> {
+        all_finite(section, name, v)?;
+        if v.iter().all(|x| *x >= 0.0) {
+            Ok(())
+        } else {
+            Err(invalid(&key(section, name), v, "no element may be negative"))
+        }
+    }
+
+    pub fn all_positive(section: &str, name: &str, v: &[f64]) -> Result<(), ConfigError> {
+        all_finite(section, name, v)?;
+        if v.iter().all(|x| *x > 0.0) {
+            Ok(())
+        } else {
+            Err(invalid(&key(section, name), v, "every element must be greater than zero"))
+        }
+    }
+
+    pub fn rule(
+        ok: bool,
+        section: &str,
+        name: &str,
+        v: impl std::fmt::Debug,
+        reason: &str,
+    ) -> Result<(), ConfigError> {
+        if ok { Ok(()) } else { Err(invalid(&key(section, name), v, reason)) }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid() {
+        AirsideConfig::defaults().unwrap();
+    }
+
+    #[test]
+    fn unknown_key_is_named() {
+        let e = AirsideConfig::from_overlay_str(Some(("t.toml", "[heli]\nmas_kg = 5.0\n")))
+            .unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains("mas_kg"), "{msg}");
+    }
+
+    #[test]
+    fn negative_mass_is_named() {
+        let e = AirsideConfig::from_overlay_str(Some(("t.toml", "[heli]\nmass_kg = -5.0\n")))
+            .unwrap_err();
+        assert!(e.to_string().contains("heli.mass_kg"), "{e}");
+    }
+
+    #[test]
+    fn nan_gain_is_named() {
+        let e =
+            AirsideConfig::from_overlay_str(Some(("t.toml", "[control.collective]\nkp = nan\n")))
+                .unwrap_err();
+        assert!(e.to_string().contains("control.collective.kp"), "{e}");
+    }
+
+    #[test]
+    fn overlay_changes_only_named_keys() {
+        let base = AirsideConfig::defaults().unwrap();
+        let c = AirsideConfig::from_overlay_str(Some((
+            "t.toml",
+            "[wind]\nmean_mps = [1.0, 2.0, 0.0]\n",
+        )))
+        .unwrap();
+        assert_eq!(c.wind.mean_mps, [1.0, 2.0, 0.0]);
+        assert!((c.heli.mass_kg - base.heli.mass_kg).abs() < 1e-12);
+    }
+}

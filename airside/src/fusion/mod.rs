@@ -1,0 +1,148 @@
+//! Sensor fusion: what the controllers fly on.
+//!
+//! [`Estimator`] is the interface between the measurements and the controllers. [`TruthEstimator`]
+//! passes the simulated truth through (for tests of the world and the controllers alone); the EKF
+//! of the paper's equation (1) is the flight estimator.
+//!
+//! Frames: positions, velocities and accelerations in the world frame (ENU, metres); Euler angles
+//! ZYX `[roll, pitch, yaw]` and their rates in radians; the platform's position in the world frame
+//! and its heading about world z.
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+use crate::frames::euler_of;
+use crate::sensors::{CompassReading, GpsFix, Timestamped, VisionFix};
+use crate::sim::WorldTruth;
+
+/// The estimated platform: where the helicopter should land.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PlatformEstimate {
+    pub pos_in_world_m: Vector3<f64>,
+    pub heading_rad: f64,
+}
+
+/// Counts of what an estimator did with each source's measurements.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct SourceCounts {
+    pub fused: u64,
+    pub rejected_gate: u64,
+    pub rejected_invalid: u64,
+    pub rejected_stale: u64,
+}
+
+/// Diagnostics an estimator reports with its estimate.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Diagnostics {
+    pub gps: SourceCounts,
+    pub compass: SourceCounts,
+    pub vision: SourceCounts,
+    /// Time of the last fused vision pose, if any.
+    pub last_vision_s: Option<f64>,
+    /// The last rejection, with its reason, for logs and the station.
+    pub last_rejection: Option<String>,
+}
+
+/// The estimated state the controllers fly on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NavState {
+    pub time_s: f64,
+    pub pos_in_world_m: Vector3<f64>,
+    pub vel_in_world_mps: Vector3<f64>,
+    pub acc_in_world_mps2: Vector3<f64>,
+    /// `[roll, pitch, yaw]`, ZYX.
+    pub euler_rad: Vector3<f64>,
+    pub euler_rate_radps: Vector3<f64>,
+    pub platform: PlatformEstimate,
+    /// Standard deviations of position and of the helicopter relative to the platform.
+    pub pos_std_m: Vector3<f64>,
+    pub rel_pos_std_m: Vector3<f64>,
+    pub diagnostics: Diagnostics,
+}
+
+impl NavState {
+    /// Helicopter position relative to the platform, in world axes.
+    pub fn rel_pos_m(&self) -> Vector3<f64> {
+        self.pos_in_world_m - self.platform.pos_in_world_m
+    }
+}
+
+/// The interface between the measurements and the controllers.
+///
+/// Measurements arrive in delivery order with the time they are valid at; an estimator may
+/// compensate the latency. A measurement it cannot use is counted and dropped, never a panic.
+pub trait Estimator: Send {
+    /// Advances the estimate to `now_s`.
+    fn predict_to(&mut self, now_s: f64);
+    fn fuse_gps(&mut self, m: &Timestamped<GpsFix>);
+    fn fuse_compass(&mut self, m: &Timestamped<CompassReading>);
+    fn fuse_vision(&mut self, m: &Timestamped<VisionFix>);
+    /// The current estimate.
+    fn estimate(&self) -> NavState;
+    /// The simulated truth. Only [`TruthEstimator`] looks at it; flight estimators ignore it.
+    fn observe_truth(&mut self, _truth: &WorldTruth) {}
+}
+
+/// Passes the simulated truth through as the estimate.
+#[derive(Debug, Clone)]
+pub struct TruthEstimator {
+    state: Option<NavState>,
+    diagnostics: Diagnostics,
+}
+
+impl TruthEstimator {
+    pub fn new() -> Self {
+        Self { state: None, diagnostics: Diagnostics::default() }
+    }
+}
+
+impl Default for TruthEstimator {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Estimator for TruthEstimator {
+    fn predict_to(&mut self, _now_s: f64) {}
+    fn fuse_gps(&mut self, _m: &Timestamped<GpsFix>) {
+        self.diagnostics.gps.fused += 1;
+    }
+    fn fuse_compass(&mut self, _m: &Timestamped<CompassReading>) {
+        self.diagnostics.compass.fused += 1;
+    }
+    fn fuse_vision(&mut self, m: &Timestamped<VisionFix>) {
+        self.diagnostics.vision.fused += 1;
+        self.diagnostics.last_vision_s = Some(m.valid_at_s);
+    }
+    fn estimate(&self) -> NavState {
+        let mut s =
+            self.state.clone().unwrap_or_else(|| NavState::from_truth(&WorldTruth::default()));
+        s.diagnostics = self.diagnostics.clone();
+        s
+    }
+    fn observe_truth(&mut self, truth: &WorldTruth) {
+        self.state = Some(NavState::from_truth(truth));
+    }
+}
+
+impl NavState {
+    /// The exact state, as a perfect estimator would report it.
+    pub fn from_truth(truth: &WorldTruth) -> NavState {
+        let h = &truth.heli;
+        NavState {
+            time_s: truth.time_s,
+            pos_in_world_m: h.pos_in_world_m,
+            vel_in_world_mps: h.vel_in_world_mps,
+            acc_in_world_mps2: h.acc_in_world_mps2,
+            euler_rad: euler_of(&h.world_from_body),
+            euler_rate_radps: h.euler_rates(),
+            platform: PlatformEstimate {
+                pos_in_world_m: truth.platform.pos_in_world_m,
+                heading_rad: truth.platform.heading_rad,
+            },
+            pos_std_m: Vector3::zeros(),
+            rel_pos_std_m: Vector3::zeros(),
+            diagnostics: Diagnostics::default(),
+        }
+    }
+}

@@ -1,0 +1,42 @@
+//! The `airside` command: fly, land and serve the simulated vehicle.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod cmd_fly;
+
+/// The airside of the autonomous-landing system: simulated helicopter, sensors, vision, EKF and
+/// control.
+#[derive(Debug, Parser)]
+#[command(name = "airside", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Fly headless in assisted mode and print a summary.
+    Fly(cmd_fly::FlyArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return if e.use_stderr() { ExitCode::from(2) } else { ExitCode::SUCCESS };
+        }
+    };
+    let result = match cli.command {
+        Command::Fly(a) => cmd_fly::run(&a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("airside: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,424 @@
+//! The helicopter: a 6-DOF rigid body flown through a pilot-support stabiliser.
+//!
+//! The stabiliser (like the Helicommand) turns cyclic sticks into roll and pitch angles with a
+//! first-order response, the yaw stick into a yaw rate, and collective into thrust through the
+//! rotor's lag. A rate loop with limited torque drives the rigid body, so contact torques from
+//! the skids act on it as they would. Drag acts on the air-relative velocity, in body axes.
+//! Frames: world ENU, body FLU; body rates are in body axes.
+
+use std::collections::VecDeque;
+
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+use super::{ContactState, PlatformTruth};
+use crate::config::{ConfigError, check};
+use crate::control::Sticks;
+use crate::frames::euler_of;
+
+pub const GRAVITY_MPS2: f64 = 9.81;
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HeliConfig {
+    pub mass_kg: f64,
+    /// Principal moments of inertia about body x, y, z.
+    pub inertia_kgm2: [f64; 3],
+    pub rotor_radius_m: f64,
+    /// Rotor hub above the centre of mass.
+    pub rotor_hub_above_com_m: f64,
+    /// Maximum thrust over the nominal weight (collective +1).
+    pub max_thrust_over_weight: f64,
+    /// Rotor lag from collective to thrust.
+    pub rotor_lag_s: f64,
+    /// Roll and pitch angle at full cyclic.
+    pub max_tilt_deg: f64,
+    /// Time constant of the stabiliser's attitude response.
+    pub attitude_tau_s: f64,
+    /// Time constant of the rate loop beneath it.
+    pub rate_tau_s: f64,
+    /// Torque the rotor head can make about each body axis.
+    pub max_torque_nm: [f64; 3],
+    /// Yaw rate at full yaw stick.
+    pub max_yaw_rate_dps: f64,
+    /// Delay from stick command to the servos.
+    pub actuator_delay_s: f64,
+    /// Linear drag coefficients along body x, y, z (N per m/s of air-relative speed).
+    pub drag_linear_ns_per_m: [f64; 3],
+    /// Quadratic drag coefficients along body x, y, z (N per (m/s)²).
+    pub drag_quadratic_ns2_per_m2: [f64; 3],
+    /// Rotational drag about body x, y, z (N m per rad/s).
+    pub rotational_drag_nms: [f64; 3],
+    /// Skid contact points: half-length along x, half-width along y, and drop below the centre
+    /// of mass.
+    pub skid_half_length_m: f64,
+    pub skid_half_width_m: f64,
+    pub skid_drop_m: f64,
+}
+
+impl HeliConfig {
+    pub fn validate(&self, s: &str) -> Result<(), ConfigError> {
+        check::positive(s, "mass_kg", self.mass_kg)?;
+        check::all_positive(s, "inertia_kgm2", &self.inertia_kgm2)?;
+        check::positive(s, "rotor_radius_m", self.rotor_radius_m)?;
+        check::non_negative(s, "rotor_hub_above_com_m", self.rotor_hub_above_com_m)?;
+        check::in_range(s, "max_thrust_over_weight", self.max_thrust_over_weight, 1.05, 5.0)?;
+        check::positive(s, "rotor_lag_s", self.rotor_lag_s)?;
+        check::in_range(s, "max_tilt_deg", self.max_tilt_deg, 1.0, 60.0)?;
+        check::positive(s, "attitude_tau_s", self.attitude_tau_s)?;
+        check::positive(s, "rate_tau_s", self.rate_tau_s)?;
+        check::all_positive(s, "max_torque_nm", &self.max_torque_nm)?;
+        check::positive(s, "max_yaw_rate_dps", self.max_yaw_rate_dps)?;
+        check::in_range(s, "actuator_delay_s", self.actuator_delay_s, 0.0, 1.0)?;
+        check::all_non_negative(s, "drag_linear_ns_per_m", &self.drag_linear_ns_per_m)?;
+        check::all_non_negative(s, "drag_quadratic_ns2_per_m2", &self.drag_quadratic_ns2_per_m2)?;
+        check::all_non_negative(s, "rotational_drag_nms", &self.rotational_drag_nms)?;
+        check::positive(s, "skid_half_length_m", self.skid_half_length_m)?;
+        check::positive(s, "skid_half_width_m", self.skid_half_width_m)?;
+        check::positive(s, "skid_drop_m", self.skid_drop_m)
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GroundEffectConfig {
+    pub enabled: bool,
+    /// The Cheeseman-Bennett formula is singular at z = R/4: heights are clamped to this
+    /// multiple of the rotor radius.
+    pub min_height_over_radius: f64,
+}
+
+impl GroundEffectConfig {
+    pub fn validate(&self, s: &str) -> Result<(), ConfigError> {
+        check::in_range(s, "min_height_over_radius", self.min_height_over_radius, 0.3, 10.0)
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactConfig {
+    /// Spring and damper of each of the four skid contact points.
+    pub stiffness_n_per_m: f64,
+    pub damping_ns_per_m: f64,
+    /// Coulomb friction coefficient.
+    pub friction_mu: f64,
+    /// Slip speed below which friction is regularised (viscous).
+    pub friction_slip_mps: f64,
+}
+
+impl ContactConfig {
+    pub fn validate(&self, s: &str) -> Result<(), ConfigError> {
+        check::positive(s, "stiffness_n_per_m", self.stiffness_n_per_m)?;
+        check::non_negative(s, "damping_ns_per_m", self.damping_ns_per_m)?;
+        check::in_range(s, "friction_mu", self.friction_mu, 0.0, 3.0)?;
+        check::positive(s, "friction_slip_mps", self.friction_slip_mps)
+    }
+}
+
+/// Cheeseman-Bennett ground effect: T_IGE / T_OGE = 1 / (1 - (R / 4z)²), with the height
+/// clamped to `min_height_over_radius · R` where the formula stops holding.
+pub fn ground_effect_ratio(
+    rotor_height_m: f64,
+    rotor_radius_m: f64,
+    min_height_over_radius: f64,
+) -> f64 {
+    let z = rotor_height_m.max(min_height_over_radius * rotor_radius_m);
+    let r = rotor_radius_m / (4.0 * z);
+    1.0 / (1.0 - r * r)
+}
+
+/// The helicopter's rigid-body state.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct HeliState {
+    /// Centre of mass, world frame.
+    pub pos_in_world_m: Vector3<f64>,
+    pub vel_in_world_mps: Vector3<f64>,
+    pub acc_in_world_mps2: Vector3<f64>,
+    pub world_from_body: UnitQuaternion<f64>,
+    /// Angular velocity in body axes.
+    pub rate_in_body_radps: Vector3<f64>,
+}
+
+impl Default for HeliState {
+    fn default() -> Self {
+        Self {
+            pos_in_world_m: Vector3::zeros(),
+            vel_in_world_mps: Vector3::zeros(),
+            acc_in_world_mps2: Vector3::zeros(),
+            world_from_body: UnitQuaternion::identity(),
+            rate_in_body_radps: Vector3::zeros(),
+        }
+    }
+}
+
+impl HeliState {
+    /// ZYX Euler angle rates `[roll, pitch, yaw]` from the body rates.
+    pub fn euler_rates(&self) -> Vector3<f64> {
+        let e = euler_of(&self.world_from_body);
+        body_rates_to_euler_rates(e.x, e.y) * self.rate_in_body_radps
+    }
+}
+
+/// Maps body rates (p, q, r) to ZYX Euler rates.
+fn body_rates_to_euler_rates(roll: f64, pitch: f64) -> Matrix3<f64> {
+    let (sr, cr) = roll.sin_cos();
+    let cp = pitch.cos().max(1e-6);
+    let tp = pitch.tan();
+    Matrix3::new(1.0, sr * tp, cr * tp, 0.0, cr, -sr, 0.0, sr / cp, cr / cp)
+}
+
+/// Maps ZYX Euler rates to body rates.
+fn euler_rates_to_body_rates(roll: f64, pitch: f64) -> Matrix3<f64> {
+    let (sr, cr) = roll.sin_cos();
+    let (sp, cp) = pitch.sin_cos();
+    Matrix3::new(1.0, 0.0, -sp, 0.0, cr, sr * cp, 0.0, -sr, cr * cp)
+}
+
+#[derive(Debug, Clone)]
+pub(super) struct Helicopter {
+    mass_kg: f64,
+    inertia: Vector3<f64>,
+    rotor_radius_m: f64,
+    hub_above_com_m: f64,
+    max_thrust_n: f64,
+    hover_thrust_n: f64,
+    rotor_lag_s: f64,
+    max_tilt_rad: f64,
+    attitude_tau_s: f64,
+    rate_tau_s: f64,
+    max_torque: Vector3<f64>,
+    max_yaw_rate: f64,
+    drag_lin: Vector3<f64>,
+    drag_quad: Vector3<f64>,
+    rot_drag: Vector3<f64>,
+    skids: [Vector3<f64>; 4],
+    ge: GroundEffectConfig,
+    contact_cfg: ContactConfig,
+    delay: VecDeque<Sticks>,
+    delay_steps: usize,
+    state: HeliState,
+    /// Thrust out of ground effect after rotor lag.
+    thrust_oge_n: f64,
+    ge_now: f64,
+    contact: ContactState,
+    was_airborne: bool,
+}
+
+impl Helicopter {
+    pub(super) fn new(
+        cfg: &HeliConfig,
+        ge: &GroundEffectConfig,
+        contact: &ContactConfig,
+        state: HeliState,
+        physics_rate_hz: f64,
+    ) -> Self {
+        let weight = cfg.mass_kg * GRAVITY_MPS2;
+        let (l, w, d) = (cfg.skid_half_length_m, cfg.skid_half_width_m, cfg.skid_drop_m);
+        let delay_steps = (cfg.actuator_delay_s * physics_rate_hz).round() as usize;
+        let mut h = Self {
+            mass_kg: cfg.mass_kg,
+            inertia: Vector3::from(cfg.inertia_kgm2),
+            rotor_radius_m: cfg.rotor_radius_m,
+            hub_above_com_m: cfg.rotor_hub_above_com_m,
+            max_thrust_n: weight * cfg.max_thrust_over_weight,
+            hover_thrust_n: weight,
+            rotor_lag_s: cfg.rotor_lag_s,
+            max_tilt_rad: cfg.max_tilt_deg.to_radians(),
+            attitude_tau_s: cfg.attitude_tau_s,
+            rate_tau_s: cfg.rate_tau_s,
+            max_torque: Vector3::from(cfg.max_torque_nm),
+            max_yaw_rate: cfg.max_yaw_rate_dps.to_radians(),
+            drag_lin: Vector3::from(cfg.drag_linear_ns_per_m),
+            drag_quad: Vector3::from(cfg.drag_quadratic_ns2_per_m2),
+            rot_drag: Vector3::from(cfg.rotational_drag_nms),
+            skids: [
+                Vector3::new(l, w, -d),
+                Vector3::new(l, -w, -d),
+                Vector3::new(-l, w, -d),
+                Vector3::new(-l, -w, -d),
+            ],
+            ge: ge.clone(),
+            contact_cfg: contact.clone(),
+            delay: VecDeque::from(vec![Sticks::CENTRED; delay_steps]),
+            delay_steps,
+            state,
+            thrust_oge_n: weight,
+            ge_now: 1.0,
+            contact: ContactState::default(),
+            was_airborne: true,
+        };
+        h.set_state(state);
+        h
+    }
+
+    pub(super) fn set_state(&mut self, state: HeliState) {
+        self.state = state;
+        self.contact = ContactState::default();
+        self.was_airborne = true;
+    }
+
+    pub(super) fn state(&self) -> &HeliState {
+        &self.state
+    }
+
+    pub(super) fn contact(&self) -> &ContactState {
+        &self.contact
+    }
+
+    pub(super) fn mass_kg(&self) -> f64 {
+        self.mass_kg
+    }
+
+    pub(super) fn thrust_n(&self) -> f64 {
+        self.thrust_oge_n * self.ge_now
+    }
+
+    pub(super) fn ground_effect_now(&self) -> f64 {
+        self.ge_now
+    }
+
+    fn hub_in_world(&self) -> Vector3<f64> {
+        self.state.pos_in_world_m
+            + self.state.world_from_body * Vector3::new(0.0, 0.0, self.hub_above_com_m)
+    }
+
+    pub(super) fn rotor_height_m(&self, platform: &PlatformTruth) -> f64 {
+        let hub = self.hub_in_world();
+        hub.z - platform.surface_height_m(&hub)
+    }
+
+    /// Thrust commanded by the collective: 0 is the nominal hover, +1 the maximum, -1 none.
+    fn thrust_command_n(&self, collective: f64) -> f64 {
+        if collective >= 0.0 {
+            self.hover_thrust_n + collective * (self.max_thrust_n - self.hover_thrust_n)
+        } else {
+            self.hover_thrust_n * (1.0 + collective)
+        }
+    }
+
+    pub(super) fn step(
+        &mut self,
+        sticks: Sticks,
+        wind_mps: Vector3<f64>,
+        platform: &PlatformTruth,
+        now_s: f64,
+        dt: f64,
+    ) {
+        // Servo delay: what acts now was commanded `delay_steps` ago.
+        let sticks = if self.delay_steps == 0 {
+            sticks
+        } else {
+            self.delay.push_back(sticks);
+            self.delay.pop_front().unwrap_or(sticks)
+        };
+
+        let q = self.state.world_from_body;
+        let euler = euler_of(&q);
+        let w = self.state.rate_in_body_radps;
+
+        // Stabiliser: attitude targets from cyclic, yaw rate from the yaw stick.
+        let roll_target = sticks.roll * self.max_tilt_rad;
+        let pitch_target = sticks.elevate * self.max_tilt_rad;
+        let euler_rate_cmd = Vector3::new(
+            (roll_target - euler.x) / self.attitude_tau_s,
+            (pitch_target - euler.y) / self.attitude_tau_s,
+            sticks.yaw * self.max_yaw_rate,
+        );
+        let rate_cmd = euler_rates_to_body_rates(euler.x, euler.y) * euler_rate_cmd;
+        let torque_ctrl = (self.inertia.component_mul(&(rate_cmd - w)) / self.rate_tau_s)
+            .zip_map(&self.max_torque, |t, m| t.clamp(-m, m));
+
+        // Rotor: first-order lag on thrust, then ground effect from the hub height.
+        let t_cmd = self.thrust_command_n(sticks.collective);
+        self.thrust_oge_n += (t_cmd - self.thrust_oge_n) * (dt / self.rotor_lag_s).min(1.0);
+        self.ge_now = if self.ge.enabled {
+            ground_effect_ratio(
+                self.rotor_height_m(platform),
+                self.rotor_radius_m,
+                self.ge.min_height_over_radius,
+            )
+        } else {
+            1.0
+        };
+        let thrust = self.thrust_oge_n * self.ge_now;
+
+        // Forces in the world frame.
+        let air_body = q.inverse() * (self.state.vel_in_world_mps - wind_mps);
+        let drag_body = -(self.drag_lin.component_mul(&air_body)
+            + self.drag_quad.component_mul(&air_body.component_mul(&air_body.abs())));
+        let mut force = q * (Vector3::new(0.0, 0.0, thrust) + drag_body)
+            + Vector3::new(0.0, 0.0, -self.mass_kg * GRAVITY_MPS2);
+        let mut torque = torque_ctrl - self.rot_drag.component_mul(&w);
+
+        let (f_contact, t_contact) = self.contact_forces(platform, now_s, dt);
+        force += f_contact;
+        torque += t_contact;
+
+        // Rigid body, semi-implicit Euler.
+        let acc = force / self.mass_kg;
+        let gyro = w.cross(&self.inertia.component_mul(&w));
+        let ang_acc = (torque - gyro).component_div(&self.inertia);
+        let s = &mut self.state;
+        s.acc_in_world_mps2 = acc;
+        s.vel_in_world_mps += acc * dt;
+        s.pos_in_world_m += s.vel_in_world_mps * dt;
+        s.rate_in_body_radps += ang_acc * dt;
+        s.world_from_body =
+            s.world_from_body * UnitQuaternion::from_scaled_axis(s.rate_in_body_radps * dt);
+    }
+
+    /// Spring-damper normal force and regularised Coulomb friction at each skid point; also
+    /// updates touchdown detection.
+    fn contact_forces(
+        &mut self,
+        platform: &PlatformTruth,
+        now_s: f64,
+        dt: f64,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let c = &self.contact_cfg;
+        let q = self.state.world_from_body;
+        let w = self.state.rate_in_body_radps;
+        let mut force = Vector3::zeros();
+        let mut torque_body = Vector3::zeros();
+        let mut touching = 0u8;
+        let mut on_platform = false;
+        for r_body in &self.skids {
+            let r_world = q * r_body;
+            let p = self.state.pos_in_world_m + r_world;
+            let surface = platform.surface_height_m(&p);
+            let depth = surface - p.z;
+            if depth <= 0.0 {
+                continue;
+            }
+            touching += 1;
+            on_platform |= surface > 0.0;
+            let v = self.state.vel_in_world_mps + q * w.cross(r_body);
+            let normal = (c.stiffness_n_per_m * depth - c.damping_ns_per_m * v.z).max(0.0);
+            let slip = Vector3::new(v.x, v.y, 0.0);
+            let slip_speed = slip.norm();
+            let friction = -slip * (c.friction_mu * normal / slip_speed.max(c.friction_slip_mps));
+            let f = Vector3::new(friction.x, friction.y, normal);
+            force += f;
+            torque_body += r_body.cross(&(q.inverse() * f));
+        }
+
+        let vz = self.state.vel_in_world_mps.z;
+        if touching > 0 && self.was_airborne {
+            // The first touchdown is the one a landing is judged by; a bounce does not overwrite it.
+            if self.contact.touchdown_at_s.is_none() {
+                self.contact.touchdown_at_s = Some(now_s);
+                self.contact.touchdown_vz_mps = vz;
+            }
+            self.was_airborne = false;
+        }
+        if touching == 0 {
+            self.was_airborne = true;
+        }
+        self.contact.points_in_contact = touching;
+        self.contact.on_platform = on_platform;
+        let still = self.state.vel_in_world_mps.norm() < 0.05 && w.norm() < 0.1;
+        self.contact.settled_for_s =
+            if touching == 4 && still { self.contact.settled_for_s + dt } else { 0.0 };
+        (force, torque_body)
+    }
+}

@@ -1,0 +1,68 @@
+//! Wind: a mean vector plus gusts, each axis an Ornstein-Uhlenbeck process (a first-order
+//! Dryden-like spectrum). World frame (ENU), metres per second.
+
+use nalgebra::Vector3;
+use rand_distr::{Distribution, StandardNormal};
+use serde::Deserialize;
+
+use crate::config::{ConfigError, check};
+use crate::rng::SimRng;
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WindConfig {
+    /// Mean wind the air moves with, world frame.
+    pub mean_mps: [f64; 3],
+    /// Standard deviation of the horizontal gusts, per axis.
+    pub gust_sigma_mps: f64,
+    /// Standard deviation of the vertical gusts.
+    pub gust_sigma_vertical_mps: f64,
+    /// Correlation time of the gusts.
+    pub gust_tau_s: f64,
+}
+
+impl WindConfig {
+    pub fn validate(&self, s: &str) -> Result<(), ConfigError> {
+        check::all_finite(s, "mean_mps", &self.mean_mps)?;
+        check::non_negative(s, "gust_sigma_mps", self.gust_sigma_mps)?;
+        check::non_negative(s, "gust_sigma_vertical_mps", self.gust_sigma_vertical_mps)?;
+        check::positive(s, "gust_tau_s", self.gust_tau_s)
+    }
+}
+
+/// The wind's state.
+#[derive(Debug, Clone)]
+pub struct Wind {
+    mean: Vector3<f64>,
+    sigma: Vector3<f64>,
+    tau_s: f64,
+    gust: Vector3<f64>,
+}
+
+impl Wind {
+    pub fn new(cfg: &WindConfig, rng: &mut SimRng) -> Self {
+        let sigma =
+            Vector3::new(cfg.gust_sigma_mps, cfg.gust_sigma_mps, cfg.gust_sigma_vertical_mps);
+        // Start the gusts in their stationary distribution so a run has no warm-up transient.
+        let gust = Vector3::from_fn(|i, _| {
+            let n: f64 = StandardNormal.sample(rng);
+            sigma[i] * n
+        });
+        Self { mean: Vector3::from(cfg.mean_mps), sigma, tau_s: cfg.gust_tau_s, gust }
+    }
+
+    /// Advances the gusts by `dt_s` (exact discretisation of the OU process).
+    pub fn step(&mut self, dt_s: f64, rng: &mut SimRng) {
+        let a = (-dt_s / self.tau_s).exp();
+        let b = (1.0 - a * a).sqrt();
+        for i in 0..3 {
+            let n: f64 = StandardNormal.sample(rng);
+            self.gust[i] = a * self.gust[i] + self.sigma[i] * b * n;
+        }
+    }
+
+    /// The air's velocity now.
+    pub fn velocity_mps(&self) -> Vector3<f64> {
+        self.mean + self.gust
+    }
+}
