@@ -385,13 +385,14 @@ impl Helicopter {
         for r_body in &self.skids {
             let r_world = q * r_body;
             let p = self.state.pos_in_world_m + r_world;
-            let surface = platform.surface_height_m(&p);
+            let over_board = platform.covers(&p);
+            let surface = if over_board { platform.pos_in_world_m.z } else { 0.0 };
             let depth = surface - p.z;
             if depth <= 0.0 {
                 continue;
             }
             touching += 1;
-            on_platform |= surface > 0.0;
+            on_platform |= over_board;
             let v = self.state.vel_in_world_mps + q * w.cross(r_body);
             let normal = (c.stiffness_n_per_m * depth - c.damping_ns_per_m * v.z).max(0.0);
             let slip = Vector3::new(v.x, v.y, 0.0);

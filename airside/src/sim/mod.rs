@@ -29,6 +29,16 @@ pub struct SimConfig {
     pub physics_rate_hz: f64,
     /// Low-level control updates per second.
     pub control_rate_hz: f64,
+    /// What the controllers fly on.
+    pub estimator: EstimatorKind,
+}
+
+/// What the controllers fly on: the simulated truth (tests of the world and the controllers
+/// alone) or the flight estimator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EstimatorKind {
+    Truth,
 }
 
 impl SimConfig {

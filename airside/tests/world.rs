@@ -1,0 +1,157 @@
+//! Acceptance tests of the simulated world and the low-level control (issue: the airside's
+//! simulated world), flown with the true state in the loop.
+
+use airside::config::AirsideConfig;
+use airside::control::Sticks;
+use airside::control::assisted::GoTo;
+use airside::flight::{FlightPlan, fly};
+use airside::runtime::Vehicle;
+use airside::sim::{HeliState, World, ground_effect_ratio};
+use nalgebra::Vector3;
+
+fn cfg(overlay: &str) -> AirsideConfig {
+    let base = "[sim]\nestimator = \"truth\"\n";
+    let text = format!("{base}{overlay}");
+    AirsideConfig::from_overlay_str(Some(("test", &text))).unwrap()
+}
+
+const WINDY: &str = "[wind]\nmean_mps = [2.1213, 2.1213, 0.0]\ngust_sigma_mps = 1.0\ngust_sigma_vertical_mps = 0.3\ngust_tau_s = 3.0\n";
+
+#[test]
+fn hover_at_5m_in_3mps_wind_with_gusts() {
+    let c = cfg(WINDY);
+    for seed in [1, 2, 3] {
+        let s = fly(&c, seed, &FlightPlan { gotos: vec![], duration_s: 65.0 });
+        eprintln!(
+            "seed {seed}: hover RMS horizontal {:.3} m, vertical {:.3} m, max tilt {:.1} deg",
+            s.hover_rms_horizontal_m, s.hover_rms_vertical_m, s.max_tilt_deg
+        );
+        assert!(s.hover_rms_horizontal_m < 0.15, "{s:?}");
+        assert!(s.hover_rms_vertical_m < 0.10, "{s:?}");
+    }
+}
+
+#[test]
+fn ten_metre_goto_step() {
+    let c = cfg("");
+    let mut v = Vehicle::new(&c, 4);
+    let start = v.truth().heli.pos_in_world_m;
+    let target = start + Vector3::new(10.0, 0.0, 0.0);
+    v.go_to(GoTo { pos_in_world_m: target, yaw_rad: 0.0 });
+    let mut max_x = f64::MIN;
+    let mut last_outside = 0.0;
+    let t0 = v.time_s();
+    while v.time_s() - t0 < 20.0 {
+        v.step();
+        let p = v.truth().heli.pos_in_world_m;
+        max_x = max_x.max(p.x - start.x);
+        if (p - target).norm() >= 0.2 {
+            last_outside = v.time_s() - t0;
+        }
+    }
+    let overshoot = (max_x - 10.0).max(0.0) / 10.0;
+    eprintln!("10 m step: overshoot {:.1} %, inside 0.2 m after {last_outside:.2} s", overshoot * 100.0);
+    assert!(overshoot < 0.10, "overshoot {overshoot}");
+    assert!(last_outside < 10.0, "settled after {last_outside} s");
+}
+
+#[test]
+fn ground_effect_shows_in_the_hover_collective() {
+    // The hover collective c gives out-of-ground-effect thrust W (1 + c); holding height it
+    // must equal W / ratio, the Cheeseman-Bennett amount.
+    let c = cfg("");
+    let r = c.heli.rotor_radius_m;
+    let mut measured = Vec::new();
+    for rotor_height in [0.5, 0.6, 0.8, 1.2, 5.0] {
+        let com_z = rotor_height - c.heli.rotor_hub_above_com_m;
+        let text = format!("[initial]\nposition_m = [30.0, 30.0, {com_z}]\n");
+        let mut v = Vehicle::new(&cfg(&text), 5);
+        v.run_for(8.0);
+        let (mut sum, mut n) = (0.0, 0);
+        for _ in 0..4000 {
+            v.step();
+            sum += v.sticks().collective;
+            n += 1;
+        }
+        let mean = sum / f64::from(n);
+        let expected = 1.0 / ground_effect_ratio(v.world().rotor_height_m(), r, c.ground_effect.min_height_over_radius) - 1.0;
+        eprintln!("rotor at {rotor_height:.2} m: hover collective {mean:+.4}, formula {expected:+.4}");
+        assert!((mean - expected).abs() < 0.002, "at {rotor_height} m: {mean} vs {expected}");
+        measured.push(mean);
+    }
+    // Less collective the closer to the ground.
+    assert!(measured.windows(2).all(|w| w[0] < w[1]), "{measured:?}");
+    assert!(measured[4] - measured[0] > 0.1);
+}
+
+/// Drops the helicopter level onto the surface below it with fixed sticks; returns the highest
+/// skid clearance after the first contact, the deepest penetration and the world at the end.
+fn drop_test(overlay: &str, start_z: f64, vz: f64, collective: f64, seconds: f64) -> (f64, f64, World) {
+    let c = cfg(overlay);
+    let mut w = World::new(&c, airside::rng::stream(1, "world"));
+    let x = w.truth().platform.pos_in_world_m;
+    w.set_heli_state(HeliState {
+        pos_in_world_m: Vector3::new(x.x, x.y, start_z),
+        vel_in_world_mps: Vector3::new(0.0, 0.0, vz),
+        ..HeliState::default()
+    });
+    let drop = c.heli.skid_drop_m;
+    let surface = w.truth().platform.pos_in_world_m.z;
+    let (mut touched, mut max_clearance, mut max_depth) = (false, 0.0f64, 0.0f64);
+    let steps = (seconds / w.dt_s()) as usize;
+    for _ in 0..steps {
+        w.step(Sticks { collective, ..Sticks::CENTRED });
+        let skid = w.truth().heli.pos_in_world_m.z - drop - surface;
+        touched |= w.truth().contact.points_in_contact > 0;
+        if touched {
+            max_clearance = max_clearance.max(skid);
+        }
+        max_depth = max_depth.max(-skid);
+    }
+    (max_clearance, max_depth, w)
+}
+
+#[test]
+fn one_mps_touchdown_settles_without_bounce() {
+    let (clearance, depth, w) = drop_test("[wind]\ngust_sigma_mps = 0.0\n", 0.26, -1.0, -0.3, 3.0);
+    eprintln!("1 m/s touchdown: bounce {:.3} m, penetration {:.3} m", clearance, depth);
+    assert!(clearance < 0.05, "bounced {clearance} m");
+    let t = w.truth();
+    assert!(t.contact.settled(), "{:?}", t.contact);
+    assert!((t.contact.touchdown_vz_mps + 1.0).abs() < 0.1, "{:?}", t.contact);
+    assert!(t.contact.touchdown_at_s.is_some());
+}
+
+#[test]
+fn no_tunnelling_at_3mps_onto_raised_platform_and_ground() {
+    for (overlay, label) in [("[platform]\nheight_m = 0.15\n", "raised platform"), ("", "platform on the ground")] {
+        let (_, depth, w) = drop_test(overlay, 1.5, -3.0, -1.0, 3.0);
+        let t = w.truth();
+        let skid = t.heli.pos_in_world_m.z - 0.22 - t.platform.pos_in_world_m.z;
+        eprintln!("3 m/s onto {label}: deepest penetration {depth:.3} m, rests at {skid:+.4} m");
+        assert!(depth < 0.08, "{label}: penetrated {depth} m");
+        assert!(skid.abs() < 0.02, "{label}: rests at {skid} m from the surface");
+        assert!(t.contact.on_platform, "{label}: not on the board");
+        assert!(t.contact.settled(), "{label}: {:?}", t.contact);
+    }
+}
+
+#[test]
+fn same_seed_same_run_other_seed_other_run() {
+    let c = cfg(WINDY);
+    let run = |seed| {
+        let mut v = Vehicle::new(&c, seed);
+        v.go_to(GoTo { pos_in_world_m: Vector3::new(3.0, -2.0, 4.0), yaw_rad: 1.0 });
+        v.run_for(15.0);
+        let t = v.truth();
+        (t.heli.pos_in_world_m, t.heli.world_from_body.coords, v.gps_bias_m())
+    };
+    let bits = |r: (Vector3<f64>, nalgebra::Vector4<f64>, Vector3<f64>)| -> Vec<u64> {
+        r.0.iter().chain(r.1.iter()).chain(r.2.iter()).map(|x| x.to_bits()).collect()
+    };
+    let a = bits(run(11));
+    let b = bits(run(11));
+    let c2 = bits(run(12));
+    assert_eq!(a, b, "same seed must give a bit-identical run");
+    assert_ne!(a, c2, "another seed must give another run");
+}
