@@ -8,17 +8,28 @@ fn airside() -> Command {
 
 #[test]
 fn fly_json_has_the_documented_keys() {
-    let out = airside().args(["fly", "--seed", "3", "--duration", "8", "--goto", "2,1,5,90", "--json"]).output().unwrap();
+    let out = airside()
+        .args(["fly", "--seed", "3", "--duration", "8", "--goto", "2,1,5,90", "--json"])
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    for k in ["seed", "duration_s", "final_error_m", "hover_rms_horizontal_m", "hover_rms_vertical_m", "max_tilt_deg"] {
+    for k in [
+        "seed",
+        "duration_s",
+        "final_error_m",
+        "hover_rms_horizontal_m",
+        "hover_rms_vertical_m",
+        "max_tilt_deg",
+    ] {
         assert!(v.get(k).is_some(), "missing {k} in {v}");
     }
     assert_eq!(v["seed"], 3);
 }
 
 fn fails_with(args: &[&str], config: Option<&str>, needle: &str) {
-    let dir = std::env::temp_dir().join(format!("airside-cli-{}-{}", std::process::id(), needle.len()));
+    let dir =
+        std::env::temp_dir().join(format!("airside-cli-{}-{}", std::process::id(), needle.len()));
     std::fs::create_dir_all(&dir).unwrap();
     let mut cmd = airside();
     cmd.args(args);

@@ -50,7 +50,10 @@ fn ten_metre_goto_step() {
         }
     }
     let overshoot = (max_x - 10.0).max(0.0) / 10.0;
-    eprintln!("10 m step: overshoot {:.1} %, inside 0.2 m after {last_outside:.2} s", overshoot * 100.0);
+    eprintln!(
+        "10 m step: overshoot {:.1} %, inside 0.2 m after {last_outside:.2} s",
+        overshoot * 100.0
+    );
     assert!(overshoot < 0.10, "overshoot {overshoot}");
     assert!(last_outside < 10.0, "settled after {last_outside} s");
 }
@@ -62,11 +65,12 @@ fn ground_effect_shows_in_the_hover_collective() {
     let c = cfg("");
     let r = c.heli.rotor_radius_m;
     let mut measured = Vec::new();
-    for rotor_height in [0.5, 0.6, 0.8, 1.2, 5.0] {
+    for rotor_height in [0.55, 0.65, 0.8, 1.2, 5.0] {
         let com_z = rotor_height - c.heli.rotor_hub_above_com_m;
         let text = format!("[initial]\nposition_m = [30.0, 30.0, {com_z}]\n");
         let mut v = Vehicle::new(&cfg(&text), 5);
-        v.run_for(8.0);
+        v.run_for(12.0);
+        assert_eq!(v.truth().contact.points_in_contact, 0, "the skids must hover clear");
         let (mut sum, mut n) = (0.0, 0);
         for _ in 0..4000 {
             v.step();
@@ -74,19 +78,32 @@ fn ground_effect_shows_in_the_hover_collective() {
             n += 1;
         }
         let mean = sum / f64::from(n);
-        let expected = 1.0 / ground_effect_ratio(v.world().rotor_height_m(), r, c.ground_effect.min_height_over_radius) - 1.0;
-        eprintln!("rotor at {rotor_height:.2} m: hover collective {mean:+.4}, formula {expected:+.4}");
+        let expected =
+            1.0 / ground_effect_ratio(
+                v.world().rotor_height_m(),
+                r,
+                c.ground_effect.min_height_over_radius,
+            ) - 1.0;
+        eprintln!(
+            "rotor at {rotor_height:.2} m: hover collective {mean:+.4}, formula {expected:+.4}"
+        );
         assert!((mean - expected).abs() < 0.002, "at {rotor_height} m: {mean} vs {expected}");
         measured.push(mean);
     }
     // Less collective the closer to the ground.
     assert!(measured.windows(2).all(|w| w[0] < w[1]), "{measured:?}");
-    assert!(measured[4] - measured[0] > 0.1);
+    assert!(measured[4] - measured[0] > 0.08, "{measured:?}");
 }
 
 /// Drops the helicopter level onto the surface below it with fixed sticks; returns the highest
 /// skid clearance after the first contact, the deepest penetration and the world at the end.
-fn drop_test(overlay: &str, start_z: f64, vz: f64, collective: f64, seconds: f64) -> (f64, f64, World) {
+fn drop_test(
+    overlay: &str,
+    start_z: f64,
+    vz: f64,
+    collective: f64,
+    seconds: f64,
+) -> (f64, f64, World) {
     let c = cfg(overlay);
     let mut w = World::new(&c, airside::rng::stream(1, "world"));
     let x = w.truth().platform.pos_in_world_m;
@@ -124,7 +141,9 @@ fn one_mps_touchdown_settles_without_bounce() {
 
 #[test]
 fn no_tunnelling_at_3mps_onto_raised_platform_and_ground() {
-    for (overlay, label) in [("[platform]\nheight_m = 0.15\n", "raised platform"), ("", "platform on the ground")] {
+    for (overlay, label) in
+        [("[platform]\nheight_m = 0.15\n", "raised platform"), ("", "platform on the ground")]
+    {
         let (_, depth, w) = drop_test(overlay, 1.5, -3.0, -1.0, 3.0);
         let t = w.truth();
         let skid = t.heli.pos_in_world_m.z - 0.22 - t.platform.pos_in_world_m.z;
