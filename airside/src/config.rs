@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use crate::control::landing::LandingConfig;
 use crate::control::low_level::ControlConfig;
 use crate::sensors::compass::CompassConfig;
 use crate::sensors::gps::GpsConfig;
@@ -44,6 +45,7 @@ pub struct AirsideConfig {
     pub gps: GpsConfig,
     pub compass: CompassConfig,
     pub control: ControlConfig,
+    pub landing: LandingConfig,
 }
 
 impl AirsideConfig {
@@ -95,6 +97,7 @@ impl AirsideConfig {
         self.gps.validate("gps")?;
         self.compass.validate("compass")?;
         self.control.validate("control")?;
+        self.landing.validate("landing")?;
         Ok(())
     }
 }
