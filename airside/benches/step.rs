@@ -1,6 +1,8 @@
 //! The vehicle step without the camera: world physics, GPS and compass, estimator and
 //! controller, at 1 kHz. `flight_60s` is the figure the real-time factor is computed from.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use airside::config::AirsideConfig;
 use airside::runtime::Vehicle;
 use criterion::{Criterion, criterion_group, criterion_main};

@@ -10,13 +10,16 @@
 //! OpenCV axes (x right, y down, z optical axis); platform frame = board centre, z up, rotated by
 //! the platform heading about world z.
 
+pub mod campaign;
 pub mod config;
 pub mod control;
 pub mod flight;
 pub mod frames;
 pub mod fusion;
+pub mod mission;
 pub mod rng;
 pub mod runtime;
 pub mod sensors;
 pub mod sim;
 pub mod vision;
+mod vision_conditions;

@@ -4,7 +4,9 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod cmd_campaign;
 mod cmd_fly;
+mod cmd_land;
 
 /// The airside of the autonomous-landing system: simulated helicopter, sensors, vision, EKF and
 /// control.
@@ -19,6 +21,10 @@ struct Cli {
 enum Command {
     /// Fly headless in assisted mode and print a summary.
     Fly(cmd_fly::FlyArgs),
+    /// Run one whole autonomous landing headless and report it.
+    Land(cmd_land::LandArgs),
+    /// Run a Monte Carlo set of landings and score it.
+    Campaign(cmd_campaign::CampaignArgs),
 }
 
 fn main() -> ExitCode {
@@ -31,6 +37,8 @@ fn main() -> ExitCode {
     };
     let result = match cli.command {
         Command::Fly(a) => cmd_fly::run(&a),
+        Command::Land(a) => cmd_land::run(&a),
+        Command::Campaign(a) => cmd_campaign::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,5 +1,7 @@
 //! The `airside` command's interface: JSON output and errors on bad input.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::process::Command;
 
 fn airside() -> Command {

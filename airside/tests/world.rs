@@ -1,6 +1,8 @@
 //! Acceptance tests of the simulated world and the low-level control (issue: the airside's
 //! simulated world), flown with the true state in the loop.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use airside::config::AirsideConfig;
 use airside::control::Sticks;
 use airside::control::assisted::GoTo;

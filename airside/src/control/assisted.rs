@@ -59,6 +59,11 @@ impl ReferenceShaper {
         self.pos
     }
 
+    /// Changes the descent limit (the landing mode's final push descends at its own rate).
+    pub fn set_max_descent(&mut self, max_descent_mps: f64) {
+        self.cfg.max_descent_mps = max_descent_mps;
+    }
+
     /// Moves the shaped reference one step toward `target`.
     pub fn step(&mut self, target: Vector3<f64>, dt_s: f64) -> (Vector3<f64>, Vector3<f64>) {
         let c = &self.cfg;

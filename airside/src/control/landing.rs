@@ -85,7 +85,13 @@ pub struct LandingConfig {
 impl LandingConfig {
     pub fn validate(&self, s: &str) -> Result<(), ConfigError> {
         check::in_range(s, "start_height_m", self.start_height_m, 0.5, 50.0)?;
-        check::rule(!self.rules.is_empty(), s, "rules", self.rules.len(), "needs at least one rule")?;
+        check::rule(
+            !self.rules.is_empty(),
+            s,
+            "rules",
+            self.rules.len(),
+            "needs at least one rule",
+        )?;
         for (i, r) in self.rules.iter().enumerate() {
             let k = format!("{s}.rules[{i}]");
             check::positive(&k, "max_distance_m", r.max_distance_m)?;
@@ -239,7 +245,12 @@ impl Landing {
     }
 
     /// One update from the estimate. `last_vision_s` is the time of the last fused vision fix.
-    pub fn update(&mut self, nav: &NavState, last_vision_s: Option<f64>, now_s: f64) -> LandingOutput {
+    pub fn update(
+        &mut self,
+        nav: &NavState,
+        last_vision_s: Option<f64>,
+        now_s: f64,
+    ) -> LandingOutput {
         let dt = self.last_s.map_or(0.0, |t| (now_s - t).max(0.0));
         self.last_s = Some(now_s);
         let cfg = &self.cfg;
@@ -276,12 +287,19 @@ impl Landing {
                     st.next_rule = None;
                     st.next_thresholds = None;
                     let offset = if waited > cfg.search_after_s {
-                        expanding_square(waited - cfg.search_after_s, cfg.search_spacing_m, cfg.max_speed_mps * 0.5)
+                        expanding_square(
+                            waited - cfg.search_after_s,
+                            cfg.search_spacing_m,
+                            cfg.max_speed_mps * 0.5,
+                        )
                     } else {
                         Vector2::zeros()
                     };
                     let target = above(st.rh_m) + Vector3::new(offset.x, offset.y, 0.0);
-                    return LandingOutput::Fly { target_in_world_m: target, max_descent_mps: cfg.step_descent_mps };
+                    return LandingOutput::Fly {
+                        target_in_world_m: target,
+                        max_descent_mps: cfg.step_descent_mps,
+                    };
                 }
             }
             LandingPhase::TargetLost => {
@@ -294,7 +312,10 @@ impl Landing {
                     return LandingOutput::GiveUp;
                 } else {
                     st.blockers = vec![Blocker::TargetNotInView];
-                    return LandingOutput::Fly { target_in_world_m: above(st.rh_m), max_descent_mps: cfg.step_descent_mps };
+                    return LandingOutput::Fly {
+                        target_in_world_m: above(st.rh_m),
+                        max_descent_mps: cfg.step_descent_mps,
+                    };
                 }
             }
             LandingPhase::Descending | LandingPhase::Final => {}
@@ -307,7 +328,10 @@ impl Landing {
             self.rh_before_loss_m = st.rh_m;
             st.rh_m = (st.rh_m + cfg.lost_climb_m).min(cfg.start_height_m.max(st.rh_m));
             st.blockers = vec![Blocker::TargetNotInView];
-            return LandingOutput::Fly { target_in_world_m: above(st.rh_m), max_descent_mps: cfg.step_descent_mps };
+            return LandingOutput::Fly {
+                target_in_world_m: above(st.rh_m),
+                max_descent_mps: cfg.step_descent_mps,
+            };
         }
 
         st.a_m = (h - st.rh_m).abs();
@@ -337,7 +361,12 @@ impl Landing {
                     RuleAction::StepDown { step_m } => from - step_m,
                     RuleAction::SetTo { height_m } => height_m,
                 };
-                st.steps.push(StepEvent { time_s: now_s, rule: i, rh_from_m: from, rh_to_m: st.rh_m });
+                st.steps.push(StepEvent {
+                    time_s: now_s,
+                    rule: i,
+                    rh_from_m: from,
+                    rh_to_m: st.rh_m,
+                });
                 if next_rule(&cfg.rules, st.rh_m).is_none() {
                     st.phase = LandingPhase::Final;
                 }
@@ -349,15 +378,22 @@ impl Landing {
         }
 
         if st.phase == LandingPhase::Final {
-            let down = h < cfg.landed_height_m && nav.vel_in_world_mps.norm() < cfg.landed_speed_mps;
+            let down =
+                h < cfg.landed_height_m && nav.vel_in_world_mps.norm() < cfg.landed_speed_mps;
             self.landed_for_s = if down { self.landed_for_s + dt } else { 0.0 };
             if self.landed_for_s >= cfg.landed_hold_s {
                 st.phase = LandingPhase::Landed;
                 return LandingOutput::Idle;
             }
-            return LandingOutput::Fly { target_in_world_m: above(st.rh_m), max_descent_mps: cfg.final_descent_mps };
+            return LandingOutput::Fly {
+                target_in_world_m: above(st.rh_m),
+                max_descent_mps: cfg.final_descent_mps,
+            };
         }
-        LandingOutput::Fly { target_in_world_m: above(st.rh_m), max_descent_mps: cfg.step_descent_mps }
+        LandingOutput::Fly {
+            target_in_world_m: above(st.rh_m),
+            max_descent_mps: cfg.step_descent_mps,
+        }
     }
 }
 
@@ -371,7 +407,12 @@ fn next_rule(rules: &[StepRule], rh: f64) -> Option<usize> {
 fn expanding_square(t_s: f64, spacing_m: f64, speed_mps: f64) -> Vector2<f64> {
     let mut remaining = t_s * speed_mps;
     let mut pos = Vector2::zeros();
-    let dirs = [Vector2::new(1.0, 0.0), Vector2::new(0.0, 1.0), Vector2::new(-1.0, 0.0), Vector2::new(0.0, -1.0)];
+    let dirs = [
+        Vector2::new(1.0, 0.0),
+        Vector2::new(0.0, 1.0),
+        Vector2::new(-1.0, 0.0),
+        Vector2::new(0.0, -1.0),
+    ];
     for leg in 0..400usize {
         let len = spacing_m * ((leg / 2) + 1) as f64;
         let dir = dirs[leg % 4];
@@ -449,8 +490,12 @@ mod tests {
         assert!((l.status().rh_m + 3.0).abs() < 1e-12);
         assert_eq!(l.status().phase, LandingPhase::Final);
         assert_eq!(l.status().next_rule, None);
-        let steps: Vec<(f64, f64)> = l.status().steps.iter().map(|s| (s.rh_from_m, s.rh_to_m)).collect();
-        assert_eq!(steps, vec![(5.0, 4.0), (4.0, 3.0), (3.0, 2.0), (2.0, 1.5), (1.5, 1.0), (1.0, -3.0)]);
+        let steps: Vec<(f64, f64)> =
+            l.status().steps.iter().map(|s| (s.rh_from_m, s.rh_to_m)).collect();
+        assert_eq!(
+            steps,
+            vec![(5.0, 4.0), (4.0, 3.0), (3.0, 2.0), (2.0, 1.5), (1.5, 1.0), (1.0, -3.0)]
+        );
     }
 
     #[test]
@@ -519,7 +564,9 @@ mod tests {
         let climbed = (3.0 + c.lost_climb_m).min(c.start_height_m);
         assert!((l.status().rh_m - climbed).abs() < 1e-12, "{:?}", l.status());
         match out {
-            LandingOutput::Fly { target_in_world_m, .. } => assert!((target_in_world_m.z - climbed).abs() < 1e-12),
+            LandingOutput::Fly { target_in_world_m, .. } => {
+                assert!((target_in_world_m.z - climbed).abs() < 1e-12)
+            }
             o => panic!("{o:?}"),
         }
         // Seen again: the descent resumes from where it paused.

@@ -79,6 +79,8 @@ pub trait Estimator: Send {
     fn fuse_vision(&mut self, m: &Timestamped<VisionFix>);
     /// The current estimate.
     fn estimate(&self) -> NavState;
+    /// The approximate platform position given before the flight (metres off, as GPS is).
+    fn set_platform_prior(&mut self, pos_in_world_m: Vector3<f64>, heading_rad: f64);
     /// The simulated truth. Only [`TruthEstimator`] looks at it; flight estimators ignore it.
     fn observe_truth(&mut self, _truth: &WorldTruth) {}
 }
@@ -123,6 +125,8 @@ impl Estimator for TruthEstimator {
     fn observe_truth(&mut self, truth: &WorldTruth) {
         self.state = Some(NavState::from_truth(truth));
     }
+    /// The truth knows the platform exactly; a prior has nothing to add.
+    fn set_platform_prior(&mut self, _pos_in_world_m: Vector3<f64>, _heading_rad: f64) {}
 }
 
 impl NavState {

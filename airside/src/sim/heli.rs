@@ -277,6 +277,11 @@ impl Helicopter {
         self.ge_now
     }
 
+    pub(super) fn skid_points_in_world(&self) -> [Vector3<f64>; 4] {
+        let s = &self.state;
+        self.skids.map(|r| s.pos_in_world_m + s.world_from_body * r)
+    }
+
     fn hub_in_world(&self) -> Vector3<f64> {
         self.state.pos_in_world_m
             + self.state.world_from_body * Vector3::new(0.0, 0.0, self.hub_above_com_m)
@@ -363,8 +368,7 @@ impl Helicopter {
         s.vel_in_world_mps += acc * dt;
         s.pos_in_world_m += s.vel_in_world_mps * dt;
         s.rate_in_body_radps += ang_acc * dt;
-        s.world_from_body =
-            s.world_from_body * UnitQuaternion::from_scaled_axis(s.rate_in_body_radps * dt);
+        s.world_from_body *= UnitQuaternion::from_scaled_axis(s.rate_in_body_radps * dt);
     }
 
     /// Spring-damper normal force and regularised Coulomb friction at each skid point; also

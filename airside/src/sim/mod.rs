@@ -218,6 +218,11 @@ impl World {
         self.heli.rotor_height_m(&self.truth.platform)
     }
 
+    /// The skid contact points in the world frame.
+    pub fn skid_points_in_world(&self) -> [Vector3<f64>; 4] {
+        self.heli.skid_points_in_world()
+    }
+
     /// Moves the platform (for tests and scenarios).
     pub fn set_platform(&mut self, platform: PlatformTruth) {
         self.truth.platform = platform;

@@ -1,0 +1,321 @@
+//! Landing campaigns: Monte Carlo sets of landings whose conditions are drawn from a profile,
+//! and the statistics and plot that score them.
+//!
+//! A profile draws, per run seed: mean wind and gusts, the GPS's noise, bias and jumps, compass
+//! noise, the platform's heading, the prior's error, the start offset, and the camera's lighting.
+//! Everything is drawn from the run's own stream, so a run can be replayed alone from its seed.
+//! Frames: world ENU.
+
+use nalgebra::Vector3;
+use rand::Rng;
+use serde::Serialize;
+
+use crate::config::AirsideConfig;
+use crate::mission::{LandingReport, LandingRun, Outcome, PlatformPrior};
+use crate::rng;
+
+/// The conditions a campaign draws from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Profile {
+    /// Light air, a good GPS, a close prior.
+    Calm,
+    /// At least as hard as the paper's field.
+    Default,
+    /// The default with gusts to 6 m/s.
+    Windy,
+}
+
+/// What a profile drew for one run (also the campaign CSV's condition columns).
+#[derive(Debug, Clone, Serialize)]
+pub struct Conditions {
+    pub wind_mps: f64,
+    pub wind_from_deg: f64,
+    pub gust_sigma_mps: f64,
+    pub gps_noise_m: f64,
+    pub gps_bias_sigma_m: f64,
+    /// Size of the scheduled GPS jump, 0 if none.
+    pub gps_jump_m: f64,
+    pub gps_jump_at_s: f64,
+    pub compass_noise_deg: f64,
+    pub prior_error_m: f64,
+    pub start_distance_m: f64,
+    pub brightness: f64,
+    pub image_noise: f64,
+}
+
+struct Ranges {
+    wind: (f64, f64),
+    gust: (f64, f64),
+    gps_noise: (f64, f64),
+    gps_bias: (f64, f64),
+    jump_probability: f64,
+    jump: (f64, f64),
+    compass_noise_deg: (f64, f64),
+    prior: (f64, f64),
+    start: (f64, f64),
+    brightness: (f64, f64),
+    image_noise: f64,
+}
+
+impl Profile {
+    fn ranges(self) -> Ranges {
+        let default = Ranges {
+            wind: (0.0, 4.0),
+            gust: (1.0, 1.5),
+            gps_noise: (0.5, 0.8),
+            gps_bias: (1.5, 2.5),
+            jump_probability: 0.5,
+            jump: (1.0, 3.0),
+            compass_noise_deg: (2.0, 3.0),
+            prior: (1.0, 3.0),
+            start: (2.0, 6.0),
+            brightness: (0.4, 1.0),
+            image_noise: 8.0,
+        };
+        match self {
+            Profile::Default => default,
+            Profile::Calm => Ranges {
+                wind: (0.0, 1.0),
+                gust: (0.1, 0.3),
+                gps_noise: (0.3, 0.5),
+                gps_bias: (0.5, 1.0),
+                jump_probability: 0.0,
+                prior: (0.5, 1.5),
+                brightness: (0.7, 1.0),
+                image_noise: 4.0,
+                ..default
+            },
+            Profile::Windy => Ranges { wind: (2.0, 4.0), gust: (1.5, 2.0), ..default },
+        }
+    }
+}
+
+fn draw(rng: &mut rng::SimRng, r: (f64, f64)) -> f64 {
+    if r.1 > r.0 { rng.random_range(r.0..=r.1) } else { r.0 }
+}
+
+/// The landing of run `seed` under `profile`, built on the base configuration.
+pub fn draw_run(base: &AirsideConfig, profile: Profile, seed: u64) -> (LandingRun, Conditions) {
+    let r = profile.ranges();
+    let mut g = rng::stream(seed, "campaign-conditions");
+    let mut cfg = base.clone();
+    let hover_before_s = 3.0;
+
+    let wind = draw(&mut g, r.wind);
+    let wind_from = g.random_range(0.0..std::f64::consts::TAU);
+    cfg.wind.mean_mps = [-wind * wind_from.sin(), -wind * wind_from.cos(), 0.0];
+    cfg.wind.gust_sigma_mps = draw(&mut g, r.gust);
+    cfg.wind.gust_sigma_vertical_mps = 0.3 * cfg.wind.gust_sigma_mps;
+
+    cfg.gps.noise_horizontal_m = draw(&mut g, r.gps_noise);
+    cfg.gps.noise_vertical_m = 1.5 * cfg.gps.noise_horizontal_m;
+    cfg.gps.bias_sigma_horizontal_m = draw(&mut g, r.gps_bias);
+    cfg.gps.bias_sigma_vertical_m = 1.3 * cfg.gps.bias_sigma_horizontal_m;
+    let (mut jump, mut jump_at) = (0.0, f64::NAN);
+    if g.random::<f64>() < r.jump_probability {
+        jump = draw(&mut g, r.jump);
+        jump_at = hover_before_s + g.random_range(0.0..40.0);
+        let dir = g.random_range(0.0..std::f64::consts::TAU);
+        cfg.gps.scheduled_jumps = vec![[jump_at, jump * dir.cos(), jump * dir.sin(), 0.0]];
+    }
+    cfg.compass.noise_deg = draw(&mut g, r.compass_noise_deg);
+
+    let heading = g.random_range(0.0..360.0);
+    cfg.platform.heading_deg = heading;
+    let platform =
+        Vector3::new(cfg.platform.position_m[0], cfg.platform.position_m[1], cfg.platform.height_m);
+
+    let prior_err = draw(&mut g, r.prior);
+    let prior_dir = g.random_range(0.0..std::f64::consts::TAU);
+    let prior = PlatformPrior {
+        pos_in_world_m: platform
+            + Vector3::new(prior_err * prior_dir.cos(), prior_err * prior_dir.sin(), 0.0),
+        heading_rad: heading.to_radians(),
+    };
+    let start = draw(&mut g, r.start);
+    let start_dir = g.random_range(0.0..std::f64::consts::TAU);
+    cfg.initial.position_m = [
+        platform.x + start * start_dir.cos(),
+        platform.y + start * start_dir.sin(),
+        platform.z + g.random_range(5.0..6.0),
+    ];
+    cfg.initial.yaw_deg = g.random_range(-180.0..180.0);
+
+    let brightness = draw(&mut g, r.brightness);
+    crate::vision_conditions::apply(&mut cfg, brightness, r.image_noise);
+
+    let conditions = Conditions {
+        wind_mps: wind,
+        wind_from_deg: wind_from.to_degrees(),
+        gust_sigma_mps: cfg.wind.gust_sigma_mps,
+        gps_noise_m: cfg.gps.noise_horizontal_m,
+        gps_bias_sigma_m: cfg.gps.bias_sigma_horizontal_m,
+        gps_jump_m: jump,
+        gps_jump_at_s: jump_at,
+        compass_noise_deg: cfg.compass.noise_deg,
+        prior_error_m: prior_err,
+        start_distance_m: start,
+        brightness,
+        image_noise: r.image_noise,
+    };
+    (LandingRun { cfg, seed, prior, hover_before_s, max_time_s: 240.0 }, conditions)
+}
+
+/// The campaign's `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    pub runs: usize,
+    pub landed: usize,
+    pub aborted: usize,
+    pub crashed: usize,
+    pub timed_out: usize,
+    /// Error statistics over the runs that came to rest (landed or crashed).
+    pub mean_error_m: f64,
+    pub median_error_m: f64,
+    pub p95_error_m: f64,
+    pub max_error_m: f64,
+    /// Runs that came to rest within 0.5 m of the centre.
+    pub within_0_5m: usize,
+    pub mean_touchdown_speed_mps: f64,
+    pub max_touchdown_speed_mps: f64,
+    pub mean_time_s: f64,
+}
+
+/// Percentile by linear interpolation between order statistics (`q` in [0, 1]).
+pub fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let pos = q.clamp(0.0, 1.0) * (sorted.len() - 1) as f64;
+    let lo = pos.floor() as usize;
+    let hi = pos.ceil() as usize;
+    sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
+}
+
+pub fn summarise(reports: &[LandingReport]) -> Summary {
+    let count = |o: Outcome| reports.iter().filter(|r| r.outcome == o).count();
+    let mut errors: Vec<f64> =
+        reports.iter().map(|r| r.error_m).filter(|e| e.is_finite()).collect();
+    errors.sort_by(f64::total_cmp);
+    let mean =
+        |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
+    let touch: Vec<f64> =
+        reports.iter().map(|r| r.touchdown_speed_mps).filter(|v| v.is_finite()).collect();
+    let times: Vec<f64> =
+        reports.iter().filter(|r| r.outcome == Outcome::Landed).map(|r| r.time_s).collect();
+    Summary {
+        runs: reports.len(),
+        landed: count(Outcome::Landed),
+        aborted: count(Outcome::Aborted),
+        crashed: count(Outcome::Crashed),
+        timed_out: count(Outcome::TimedOut),
+        mean_error_m: mean(&errors),
+        median_error_m: percentile(&errors, 0.5),
+        p95_error_m: percentile(&errors, 0.95),
+        max_error_m: errors.last().copied().unwrap_or(f64::NAN),
+        within_0_5m: errors.iter().filter(|e| **e <= 0.5).count(),
+        mean_touchdown_speed_mps: mean(&touch),
+        max_touchdown_speed_mps: touch.iter().copied().fold(f64::NAN, f64::max),
+        mean_time_s: mean(&times),
+    }
+}
+
+/// A landing scatter plot like the paper's Fig. 8: a cross at the platform centre, circles at
+/// 0.5 m and 1.0 m, a dot per landing (green landed, red otherwise), east to the right.
+pub fn scatter_png(reports: &[LandingReport], size_px: u32) -> image::RgbImage {
+    let mut img = image::RgbImage::from_pixel(size_px, size_px, image::Rgb([255, 255, 255]));
+    let half_m = 1.25;
+    let scale = f64::from(size_px) / (2.0 * half_m);
+    let c = f64::from(size_px) / 2.0;
+    let to_px = |e: f64, n: f64| (c + e * scale, c - n * scale);
+    let grey = image::Rgb([225, 225, 225]);
+    let mut g = -1.0;
+    while g <= 1.0 + 1e-9 {
+        let (x, _) = to_px(g, 0.0);
+        let (_, y) = to_px(0.0, g);
+        for k in 0..size_px {
+            put(&mut img, x, f64::from(k), grey);
+            put(&mut img, f64::from(k), y, grey);
+        }
+        g += 0.25;
+    }
+    for (r, col) in [(0.5, image::Rgb([90, 90, 90])), (1.0, image::Rgb([40, 40, 40]))] {
+        let n = (r * scale * 8.0) as usize;
+        for k in 0..n {
+            let a = k as f64 / n as f64 * std::f64::consts::TAU;
+            let (x, y) = to_px(r * a.cos(), r * a.sin());
+            put(&mut img, x, y, col);
+            put(&mut img, x + 0.5, y, col);
+        }
+    }
+    let black = image::Rgb([0, 0, 0]);
+    for k in -12..=12 {
+        let (x, y) = to_px(0.0, 0.0);
+        let d = f64::from(k);
+        put(&mut img, x + d, y + d, black);
+        put(&mut img, x + d, y - d, black);
+        put(&mut img, x + d + 1.0, y + d, black);
+        put(&mut img, x + d + 1.0, y - d, black);
+    }
+    for r in reports {
+        if !(r.offset_m[0].is_finite() && r.offset_m[1].is_finite()) || r.error_m.is_nan() {
+            continue;
+        }
+        let col = if r.outcome == Outcome::Landed {
+            image::Rgb([20, 150, 40])
+        } else {
+            image::Rgb([210, 30, 30])
+        };
+        let (x, y) =
+            to_px(r.offset_m[0].clamp(-half_m, half_m), r.offset_m[1].clamp(-half_m, half_m));
+        for dy in -4..=4 {
+            for dx in -4..=4 {
+                if dx * dx + dy * dy <= 16 {
+                    put(&mut img, x + f64::from(dx), y + f64::from(dy), col);
+                }
+            }
+        }
+    }
+    img
+}
+
+fn put(img: &mut image::RgbImage, x: f64, y: f64, col: image::Rgb<u8>) {
+    if x >= 0.0 && y >= 0.0 && (x as u32) < img.width() && (y as u32) < img.height() {
+        img.put_pixel(x as u32, y as u32, col);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles() {
+        let v = [1.0, 2.0, 3.0, 4.0, 5.0];
+        assert!((percentile(&v, 0.5) - 3.0).abs() < 1e-12);
+        assert!((percentile(&v, 0.95) - 4.8).abs() < 1e-12);
+        assert!(percentile(&[], 0.5).is_nan());
+    }
+
+    #[test]
+    fn draws_are_reproducible_and_within_the_profile() {
+        let base = AirsideConfig::defaults().unwrap();
+        for seed in 0..50 {
+            let (a, ca) = draw_run(&base, Profile::Default, seed);
+            let (_, cb) = draw_run(&base, Profile::Default, seed);
+            assert_eq!(format!("{ca:?}"), format!("{cb:?}"));
+            assert!((0.0..=4.0).contains(&ca.wind_mps));
+            assert!(
+                ca.gust_sigma_mps >= 1.0 && ca.gps_bias_sigma_m >= 1.5 && ca.gps_noise_m >= 0.5
+            );
+            assert!(ca.compass_noise_deg >= 2.0);
+            assert!((1.0..=3.0).contains(&ca.prior_error_m));
+            assert!(ca.gps_jump_m == 0.0 || (1.0..=3.0).contains(&ca.gps_jump_m));
+            a.cfg.validate().unwrap();
+        }
+        let jumps =
+            (0..200).filter(|s| draw_run(&base, Profile::Default, *s).1.gps_jump_m > 0.0).count();
+        assert!((70..130).contains(&jumps), "{jumps} of 200 runs jump");
+    }
+}

@@ -1,0 +1,191 @@
+//! `airside campaign`: a Monte Carlo set of landings. Results are written as runs finish (a row
+//! of `runs.csv` each, `summary.json` rewritten), so an interrupted campaign keeps what it did.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc;
+
+use airside::campaign::{Conditions, Profile, draw_run, scatter_png, summarise};
+use airside::config::AirsideConfig;
+use airside::mission::{LandingReport, run_landing};
+use anyhow::Context;
+use clap::Args;
+
+#[derive(Debug, Args)]
+pub struct CampaignArgs {
+    /// Number of landings.
+    #[arg(long, default_value_t = 100)]
+    runs: u64,
+    /// Seed of the first run; run k has seed S + k.
+    #[arg(long, default_value_t = 1000)]
+    seed_base: u64,
+    #[arg(long, value_enum, default_value_t = Profile::Default)]
+    profile: Profile,
+    /// Worker threads (default: the machine's cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Configuration overlaying the defaults of assets/airside.toml.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Folder for runs.csv, summary.json and scatter.png.
+    #[arg(long, default_value = "campaign-out")]
+    out: PathBuf,
+}
+
+const CSV_HEADER: &str = "seed,outcome,error_m,offset_east_m,offset_north_m,time_s,touchdown_speed_mps,max_tilt_deg,steps,wind_mps,wind_from_deg,gust_sigma_mps,gps_noise_m,gps_bias_sigma_m,gps_jump_m,gps_jump_at_s,compass_noise_deg,prior_error_m,start_distance_m,brightness,image_noise,wall_ms";
+
+fn csv_row(r: &LandingReport, c: &Conditions, wall_ms: f64) -> String {
+    let outcome = serde_json::to_value(r.outcome)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_default();
+    format!(
+        "{},{},{:.4},{:.4},{:.4},{:.2},{:.3},{:.2},{},{:.2},{:.1},{:.2},{:.2},{:.2},{:.2},{:.1},{:.2},{:.2},{:.2},{:.2},{:.1},{:.0}",
+        r.seed,
+        outcome,
+        r.error_m,
+        r.offset_m[0],
+        r.offset_m[1],
+        r.time_s,
+        r.touchdown_speed_mps,
+        r.max_tilt_deg,
+        r.steps.len(),
+        c.wind_mps,
+        c.wind_from_deg,
+        c.gust_sigma_mps,
+        c.gps_noise_m,
+        c.gps_bias_sigma_m,
+        c.gps_jump_m,
+        c.gps_jump_at_s,
+        c.compass_noise_deg,
+        c.prior_error_m,
+        c.start_distance_m,
+        c.brightness,
+        c.image_noise,
+        wall_ms
+    )
+}
+
+pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        a.runs > 0 && a.runs <= 100_000,
+        "--runs {}: must be between 1 and 100000",
+        a.runs
+    );
+    let jobs =
+        a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    anyhow::ensure!((1..=256).contains(&jobs), "--jobs {jobs}: must be between 1 and 256");
+    let base = AirsideConfig::load(a.config.as_deref()).context("loading the configuration")?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let csv_path = a.out.join("runs.csv");
+    let mut csv = std::fs::File::create(&csv_path)
+        .with_context(|| format!("creating {}", csv_path.display()))?;
+    writeln!(csv, "{CSV_HEADER}")?;
+
+    let bar = indicatif::ProgressBar::new(a.runs);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} landings  {msg}  [{elapsed_precise}, eta {eta}]",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let started = std::time::Instant::now();
+    let next = AtomicU64::new(0);
+    let (tx, rx) = mpsc::channel::<(LandingReport, Conditions, f64)>();
+    let mut reports = Vec::new();
+    std::thread::scope(|scope| -> anyhow::Result<()> {
+        for _ in 0..jobs {
+            let tx = tx.clone();
+            let next = &next;
+            let base = &base;
+            scope.spawn(move || {
+                loop {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    if k >= a.runs {
+                        break;
+                    }
+                    let t0 = std::time::Instant::now();
+                    let (run, cond) = draw_run(base, a.profile, a.seed_base + k);
+                    let report = run_landing(&run, |_| {});
+                    if tx.send((report, cond, t0.elapsed().as_secs_f64() * 1e3)).is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        drop(tx);
+        for (report, cond, wall_ms) in rx {
+            writeln!(csv, "{}", csv_row(&report, &cond, wall_ms))?;
+            csv.flush()?;
+            reports.push(report);
+            let s = summarise(&reports);
+            write_summary(&a.out, &s, a, started.elapsed().as_secs_f64())?;
+            bar.set_message(format!(
+                "landed {}/{}  mean {:.3} m  max {:.3} m",
+                s.landed, s.runs, s.mean_error_m, s.max_error_m
+            ));
+            bar.inc(1);
+        }
+        Ok(())
+    })?;
+    bar.finish();
+    reports.sort_by_key(|r| r.seed);
+    let s = summarise(&reports);
+    let wall = started.elapsed().as_secs_f64();
+    write_summary(&a.out, &s, a, wall)?;
+    let png = a.out.join("scatter.png");
+    scatter_png(&reports, 600).save(&png).with_context(|| format!("writing {}", png.display()))?;
+
+    println!();
+    println!(
+        "{} landings, profile {:?}, seeds {}..{}, {:.1} s on {} jobs",
+        s.runs,
+        a.profile,
+        a.seed_base,
+        a.seed_base + a.runs - 1,
+        wall,
+        jobs
+    );
+    println!(
+        "  outcome      landed {}  aborted {}  crashed {}  timed out {}",
+        s.landed, s.aborted, s.crashed, s.timed_out
+    );
+    println!(
+        "  error        mean {:.3} m  median {:.3} m  p95 {:.3} m  max {:.3} m",
+        s.mean_error_m, s.median_error_m, s.p95_error_m, s.max_error_m
+    );
+    println!("  within 0.5 m {}/{}", s.within_0_5m, s.runs);
+    println!(
+        "  touchdown    mean {:.2} m/s  max {:.2} m/s",
+        s.mean_touchdown_speed_mps, s.max_touchdown_speed_mps
+    );
+    println!("  time to land mean {:.1} s", s.mean_time_s);
+    println!("  paper (Hermansson et al.): mean 0.34 m over 15 landings, 14 within 0.5 m");
+    println!(
+        "  written: {}, {}, {}",
+        csv_path.display(),
+        a.out.join("summary.json").display(),
+        png.display()
+    );
+    Ok(())
+}
+
+fn write_summary(
+    dir: &std::path::Path,
+    s: &airside::campaign::Summary,
+    a: &CampaignArgs,
+    wall_s: f64,
+) -> anyhow::Result<()> {
+    let mut v = serde_json::to_value(s)?;
+    if let Some(m) = v.as_object_mut() {
+        m.insert("profile".into(), serde_json::to_value(a.profile)?);
+        m.insert("seed_base".into(), a.seed_base.into());
+        m.insert("wall_s".into(), wall_s.into());
+    }
+    // Write then rename, so a reader never sees half a file.
+    let tmp = dir.join("summary.json.tmp");
+    std::fs::write(&tmp, serde_json::to_string_pretty(&v)?)?;
+    std::fs::rename(&tmp, dir.join("summary.json"))?;
+    Ok(())
+}

@@ -1,0 +1,147 @@
+//! One whole autonomous landing, headless, with everything in the loop, scored on the truth as
+//! the paper measured it: the horizontal distance from the helicopter's centre to the platform's
+//! centre once settled. What `airside land` runs and each run of a campaign.
+//!
+//! Frames: world ENU; the landing offset is reported in world axes (east, north) from the
+//! platform centre.
+
+use nalgebra::Vector3;
+use serde::Serialize;
+
+use crate::config::AirsideConfig;
+use crate::control::landing::{LandingPhase, StepEvent};
+use crate::frames::tilt_of;
+use crate::runtime::{Mode, Vehicle};
+
+/// The platform position the landing is given before the flight (metres off, as GPS is).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PlatformPrior {
+    pub pos_in_world_m: Vector3<f64>,
+    pub heading_rad: f64,
+}
+
+/// How a landing ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// Settled with all four skids on the board.
+    Landed,
+    /// The landing mode gave up (target not found, or lost too long) and handed back to hold.
+    Aborted,
+    /// Tipped over, hit too hard, or came to rest off the board.
+    Crashed,
+    /// None of the above within the time limit.
+    TimedOut,
+}
+
+/// A landing to fly.
+#[derive(Debug, Clone)]
+pub struct LandingRun {
+    pub cfg: AirsideConfig,
+    pub seed: u64,
+    pub prior: PlatformPrior,
+    /// Hover this long in assisted mode before landing mode is commanded.
+    pub hover_before_s: f64,
+    /// Give up scoring after this long in landing mode.
+    pub max_time_s: f64,
+}
+
+/// The report of one landing (`airside land --json` prints it).
+#[derive(Debug, Clone, Serialize)]
+pub struct LandingReport {
+    pub seed: u64,
+    pub outcome: Outcome,
+    /// Horizontal distance from the helicopter's centre to the platform's centre once settled.
+    pub error_m: f64,
+    /// From the landing command to settled on the surface.
+    pub time_s: f64,
+    /// Vertical speed at the first skid contact (positive down).
+    pub touchdown_speed_mps: f64,
+    pub max_tilt_deg: f64,
+    pub steps: Vec<StepEvent>,
+    /// Where it came to rest, east and north of the platform centre.
+    pub offset_m: [f64; 2],
+    /// Distance of the prior from the true platform.
+    pub prior_error_m: f64,
+    /// Simulated seconds flown.
+    pub sim_time_s: f64,
+}
+
+/// Tilt past which a helicopter has tipped over.
+const CRASH_TILT_DEG: f64 = 60.0;
+/// Touchdown speed past which the landing gear would break.
+const CRASH_TOUCHDOWN_MPS: f64 = 2.5;
+
+/// Flies the landing; `observe` sees the vehicle after every physics tick (recordings).
+pub fn run_landing(run: &LandingRun, mut observe: impl FnMut(&mut Vehicle)) -> LandingReport {
+    let mut v = Vehicle::new(&run.cfg, run.seed);
+    v.set_platform_prior(run.prior.pos_in_world_m, run.prior.heading_rad);
+    let mut max_tilt: f64 = 0.0;
+    let steps_hover = (run.hover_before_s / v.world().dt_s()).round() as u64;
+    for _ in 0..steps_hover {
+        v.step();
+        observe(&mut v);
+    }
+    let t_land = v.time_s();
+    let land_ok = v.land().is_ok();
+    let mut outcome = if land_ok { Outcome::TimedOut } else { Outcome::Aborted };
+    let mut steps = Vec::new();
+    while land_ok && v.time_s() - t_land < run.max_time_s {
+        v.step();
+        observe(&mut v);
+        let t = v.truth();
+        let tilt = tilt_of(&t.heli.world_from_body).to_degrees();
+        max_tilt = max_tilt.max(tilt);
+        if let Some(st) = v.landing_status() {
+            steps.clone_from(&st.steps);
+        }
+        if tilt > CRASH_TILT_DEG {
+            outcome = Outcome::Crashed;
+            break;
+        }
+        if t.contact.settled() {
+            let on_board = t.contact.on_platform && all_skids_on_board(&v);
+            let hard = -t.contact.touchdown_vz_mps > CRASH_TOUCHDOWN_MPS;
+            outcome = if on_board && !hard { Outcome::Landed } else { Outcome::Crashed };
+            // Let the landing mode idle the motor so the time includes its own detection.
+            if v.is_landed() || !on_board {
+                break;
+            }
+        }
+        if v.mode() == Mode::Assisted && v.landing_status().is_none() {
+            outcome = Outcome::Aborted;
+            break;
+        }
+        if v.landing_status().is_some_and(|s| s.phase == LandingPhase::GaveUp) {
+            outcome = Outcome::Aborted;
+            break;
+        }
+    }
+    let t = v.truth();
+    let rel = t.heli.pos_in_world_m - t.platform.pos_in_world_m;
+    let contact = t.contact;
+    LandingReport {
+        seed: run.seed,
+        outcome,
+        error_m: if matches!(outcome, Outcome::Landed | Outcome::Crashed) {
+            rel.xy().norm()
+        } else {
+            f64::NAN
+        },
+        time_s: v.time_s() - t_land,
+        touchdown_speed_mps: if contact.touchdown_at_s.is_some() {
+            -contact.touchdown_vz_mps
+        } else {
+            f64::NAN
+        },
+        max_tilt_deg: max_tilt,
+        steps,
+        offset_m: [rel.x, rel.y],
+        prior_error_m: (run.prior.pos_in_world_m - t.platform.pos_in_world_m).xy().norm(),
+        sim_time_s: v.time_s(),
+    }
+}
+
+fn all_skids_on_board(v: &Vehicle) -> bool {
+    v.world().skid_points_in_world().iter().all(|p| v.truth().platform.covers(p))
+}
