@@ -10,6 +10,8 @@ use serde::Deserialize;
 
 use crate::control::landing::LandingConfig;
 use crate::control::low_level::ControlConfig;
+use crate::control::takeoff::TakeoffConfig;
+use crate::runtime::PilotConfig;
 use crate::sensors::compass::CompassConfig;
 use crate::sensors::gps::GpsConfig;
 use crate::sim::{
@@ -46,6 +48,8 @@ pub struct AirsideConfig {
     pub compass: CompassConfig,
     pub control: ControlConfig,
     pub landing: LandingConfig,
+    pub takeoff: TakeoffConfig,
+    pub pilot: PilotConfig,
 }
 
 impl AirsideConfig {
@@ -98,6 +102,8 @@ impl AirsideConfig {
         self.compass.validate("compass")?;
         self.control.validate("control")?;
         self.landing.validate("landing")?;
+        self.takeoff.validate("takeoff")?;
+        self.pilot.validate("pilot")?;
         Ok(())
     }
 }

@@ -46,8 +46,8 @@ pub fn fly(cfg: &AirsideConfig, seed: u64, plan: &FlightPlan) -> FlySummary {
         match g {
             Some((p, yaw)) => {
                 let yaw = yaw.unwrap_or(v.target().yaw_rad);
-                v.go_to(GoTo { pos_in_world_m: *p, yaw_rad: yaw });
-                true
+                // A refused go-to (on the ground, pilot in manual) ends the plan.
+                v.go_to(GoTo { pos_in_world_m: *p, yaw_rad: yaw }).is_ok()
             }
             None => false,
         }

@@ -9,9 +9,9 @@ use nalgebra::Vector3;
 use serde::Serialize;
 
 use crate::config::AirsideConfig;
-use crate::control::landing::{LandingPhase, StepEvent};
+use crate::control::landing::StepEvent;
 use crate::frames::tilt_of;
-use crate::runtime::{Mode, Vehicle};
+use crate::runtime::Vehicle;
 
 /// The platform position the landing is given before the flight (metres off, as GPS is).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -75,7 +75,7 @@ const CRASH_TOUCHDOWN_MPS: f64 = 2.5;
 /// Flies the landing; `observe` sees the vehicle after every physics tick (recordings).
 pub fn run_landing(run: &LandingRun, mut observe: impl FnMut(&mut Vehicle)) -> LandingReport {
     let mut v = Vehicle::new(&run.cfg, run.seed);
-    v.set_platform_prior(run.prior.pos_in_world_m, run.prior.heading_rad);
+    let prior_ok = v.set_platform_prior(run.prior.pos_in_world_m, run.prior.heading_rad).is_ok();
     let mut max_tilt: f64 = 0.0;
     let steps_hover = (run.hover_before_s / v.world().dt_s()).round() as u64;
     for _ in 0..steps_hover {
@@ -83,7 +83,7 @@ pub fn run_landing(run: &LandingRun, mut observe: impl FnMut(&mut Vehicle)) -> L
         observe(&mut v);
     }
     let t_land = v.time_s();
-    let land_ok = v.land().is_ok();
+    let land_ok = prior_ok && v.land().is_ok();
     let mut outcome = if land_ok { Outcome::TimedOut } else { Outcome::Aborted };
     let mut steps = Vec::new();
     while land_ok && v.time_s() - t_land < run.max_time_s {
@@ -108,11 +108,8 @@ pub fn run_landing(run: &LandingRun, mut observe: impl FnMut(&mut Vehicle)) -> L
                 break;
             }
         }
-        if v.mode() == Mode::Assisted && v.landing_status().is_none() {
-            outcome = Outcome::Aborted;
-            break;
-        }
-        if v.landing_status().is_some_and(|s| s.phase == LandingPhase::GaveUp) {
+        // Neither landing nor landed: the landing mode gave up and handed back to a hold.
+        if !v.is_landing() && !v.is_landed() {
             outcome = Outcome::Aborted;
             break;
         }

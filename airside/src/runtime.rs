@@ -3,38 +3,80 @@
 //!
 //! This is the only place that wires modules together; each of them stays pure. Time is the
 //! simulation's: nothing here reads a wall clock.
+//!
+//! Authority: the safety pilot's switch wins over every mode and every command, at once. In
+//! manual the pilot's sticks go straight to the stabiliser (centred when the pilot's messages
+//! go stale); switching back to autonomous resumes in an assisted hold where the helicopter is,
+//! never mid-landing. Frames: world ENU.
 
 use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
 
-use crate::config::AirsideConfig;
+use crate::config::{AirsideConfig, ConfigError, check};
 use crate::control::assisted::{Assisted, AssistedConfig, GoTo, ReferenceShaper};
 use crate::control::landing::{Landing, LandingConfig, LandingOutput, LandingStatus};
 use crate::control::low_level::LowLevel;
+use crate::control::takeoff::{Takeoff, TakeoffConfig, TakeoffOutput, TakeoffPhase};
 use crate::control::{Reference, Sticks};
 use crate::fusion::{Estimator, NavState, TruthEstimator};
 use crate::rng::{self, SimRng};
 use crate::sensors::compass::Compass;
 use crate::sensors::gps::Gps;
 use crate::sensors::{CompassReading, DelayLine, GpsFix, Timestamped, step_sensor};
-use crate::sim::{World, WorldTruth};
+use crate::sim::{World, WorldTruth, ground_effect_ratio};
 
 /// The high-level controller's mode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Mode {
+    /// On the ground, motor at idle.
+    Idle,
+    /// Autonomous take-off to a height.
+    TakingOff,
     /// Fly to the operator's go-to and hold.
     Assisted,
     /// Algorithm 2: find the platform and land on it.
     Landing,
 }
 
+/// Who flies: the computer, or the safety pilot through the switch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Authority {
+    Autonomous,
+    Manual,
+}
+
+/// What an RC receiver gives: the pilot's sticks and the autonomous/manual switch.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PilotInput {
+    pub sticks: Sticks,
+    pub manual: bool,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PilotConfig {
+    /// Pilot sticks older than this fall back to centred sticks (the stabiliser holds attitude),
+    /// never to the last value.
+    pub stale_after_s: f64,
+}
+
+impl PilotConfig {
+    pub fn validate(&self, s: &str) -> Result<(), ConfigError> {
+        check::in_range(s, "stale_after_s", self.stale_after_s, 0.01, 10.0)
+    }
+}
+
 /// Why the vehicle refused a command.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum CommandError {
-    #[error("no platform position is known: set the approximate platform position first")]
-    NoPlatformPrior,
-    #[error("already landed: take off first")]
-    Landed,
+    #[error("the safety pilot has control (switch in manual)")]
+    ManualControl,
+    #[error("on the ground: take off first")]
+    OnGround,
+    #[error("already flying: take-off is only from the ground")]
+    Airborne,
     #[error("not landing: nothing to abort")]
     NotLanding,
     #[error("invalid argument: {0}")]
@@ -42,15 +84,17 @@ pub enum CommandError {
 }
 
 /// Something that happened, for logs, telemetry events and reports.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum VehicleEvent {
     ModeChanged { time_s: f64, mode: Mode },
+    AuthorityChanged { time_s: f64, authority: Authority },
     Step { time_s: f64, rh_from_m: f64, rh_to_m: f64 },
     TargetFound { time_s: f64 },
     TargetLost { time_s: f64 },
     Touchdown { time_s: f64, vz_mps: f64 },
     Landed { time_s: f64 },
+    TookOff { time_s: f64 },
     GaveUp { time_s: f64, reason: String },
     Aborted { time_s: f64 },
 }
@@ -62,8 +106,15 @@ pub struct Delivered {
     pub compass: Option<Timestamped<CompassReading>>,
 }
 
+/// A landing in progress: the state machine, its reference shaping and the heading it holds.
+#[derive(Debug, Clone)]
+struct ActiveLanding {
+    landing: Landing,
+    shaper: ReferenceShaper,
+    yaw_rad: f64,
+}
+
 /// The whole simulated vehicle: world, sensors, estimator and controllers.
-#[derive(Debug)]
 pub struct Vehicle {
     world: World,
     gps: Gps,
@@ -76,12 +127,19 @@ pub struct Vehicle {
     assisted: Assisted,
     assisted_cfg: AssistedConfig,
     landing_cfg: LandingConfig,
-    landing: Option<(Landing, ReferenceShaper, f64)>,
-    landed: bool,
+    takeoff_cfg: TakeoffConfig,
+    pilot_cfg: PilotConfig,
+    rotor: RotorGeometry,
+    landing: Option<ActiveLanding>,
+    /// The last landing's status, kept after it ends for reports and the station.
+    last_landing: Option<LandingStatus>,
+    takeoff: Option<(Takeoff, ReferenceShaper)>,
+    mode: Mode,
+    authority: Authority,
+    pilot: Option<(PilotInput, f64)>,
     events: Vec<VehicleEvent>,
     target_in_view: bool,
-    touchdown_reported: bool,
-    mode: Mode,
+    touchdowns_reported: u32,
     sticks: Sticks,
     reference: Reference,
     control_every: u64,
@@ -90,9 +148,22 @@ pub struct Vehicle {
     delivered: Delivered,
 }
 
-impl std::fmt::Debug for dyn Estimator {
+/// What the take-off's ground-effect feed-forward needs to know of the rotor.
+#[derive(Debug, Clone, Copy)]
+struct RotorGeometry {
+    radius_m: f64,
+    hub_above_com_m: f64,
+    min_height_over_radius: f64,
+    ground_effect: bool,
+}
+
+impl std::fmt::Debug for Vehicle {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("dyn Estimator")
+        f.debug_struct("Vehicle")
+            .field("time_s", &self.time_s())
+            .field("mode", &self.mode)
+            .field("authority", &self.authority)
+            .finish_non_exhaustive()
     }
 }
 
@@ -109,6 +180,10 @@ impl Vehicle {
         let hold = GoTo { pos_in_world_m: start, yaw_rad: yaw };
         let control_every =
             (cfg.sim.physics_rate_hz / cfg.sim.control_rate_hz).round().max(1.0) as u64;
+        // Standing on the surface at the start: the motor idles until a take-off.
+        let platform = world.truth().platform;
+        let on_ground =
+            world.skid_points_in_world().iter().any(|p| p.z <= platform.surface_height_m(p) + 0.01);
         let mut v = Self {
             gps_line: DelayLine::new(cfg.gps.rate_hz, cfg.gps.latency_s, 0.0),
             compass_line: DelayLine::new(cfg.compass.rate_hz, cfg.compass.latency_s, 0.0005),
@@ -121,13 +196,24 @@ impl Vehicle {
             assisted: Assisted::new(&cfg.control.assisted, hold),
             assisted_cfg: cfg.control.assisted.clone(),
             landing_cfg: cfg.landing.clone(),
+            takeoff_cfg: cfg.takeoff.clone(),
+            pilot_cfg: cfg.pilot.clone(),
+            rotor: RotorGeometry {
+                radius_m: cfg.heli.rotor_radius_m,
+                hub_above_com_m: cfg.heli.rotor_hub_above_com_m,
+                min_height_over_radius: cfg.ground_effect.min_height_over_radius,
+                ground_effect: cfg.ground_effect.enabled,
+            },
             landing: None,
-            landed: false,
+            last_landing: None,
+            takeoff: None,
+            mode: if on_ground { Mode::Idle } else { Mode::Assisted },
+            authority: Authority::Autonomous,
+            pilot: None,
             events: Vec::new(),
             target_in_view: false,
-            touchdown_reported: false,
-            mode: Mode::Assisted,
-            sticks: Sticks::CENTRED,
+            touchdowns_reported: 0,
+            sticks: if on_ground { idle_sticks() } else { Sticks::CENTRED },
             reference: Reference::hold(start, yaw),
             control_every,
             control_dt_s: control_every as f64 / cfg.sim.physics_rate_hz,
@@ -158,10 +244,15 @@ impl Vehicle {
         self.mode
     }
 
+    pub fn authority(&self) -> Authority {
+        self.authority
+    }
+
     pub fn reference(&self) -> &Reference {
         &self.reference
     }
 
+    /// The sticks acting on the stabiliser now (the computer's or the pilot's).
     pub fn sticks(&self) -> Sticks {
         self.sticks
     }
@@ -182,36 +273,95 @@ impl Vehicle {
         self.world.time_s()
     }
 
+    /// The current go-to target.
+    pub fn target(&self) -> GoTo {
+        self.assisted.target()
+    }
+
+    /// The landing's state: the one in progress, else the last one.
+    pub fn landing_status(&self) -> Option<&LandingStatus> {
+        self.landing.as_ref().map(|a| a.landing.status()).or(self.last_landing.as_ref())
+    }
+
+    /// Whether a landing is in progress.
+    pub fn is_landing(&self) -> bool {
+        self.landing.is_some()
+    }
+
+    /// The take-off's phase, while taking off.
+    pub fn takeoff_phase(&self) -> Option<TakeoffPhase> {
+        self.takeoff.as_ref().map(|(t, _)| t.phase())
+    }
+
+    /// On the ground with the motor at idle.
+    pub fn is_landed(&self) -> bool {
+        self.mode == Mode::Idle
+    }
+
+    /// Events since the last call.
+    pub fn drain_events(&mut self) -> Vec<VehicleEvent> {
+        std::mem::take(&mut self.events)
+    }
+
+    fn autonomous(&self) -> Result<(), CommandError> {
+        match self.authority {
+            Authority::Autonomous => Ok(()),
+            Authority::Manual => Err(CommandError::ManualControl),
+        }
+    }
+
+    fn airborne(&self) -> Result<(), CommandError> {
+        self.autonomous()?;
+        if self.mode == Mode::Idle { Err(CommandError::OnGround) } else { Ok(()) }
+    }
+
     /// Assisted mode: fly to `target` and hold there.
-    pub fn go_to(&mut self, target: GoTo) {
+    pub fn go_to(&mut self, target: GoTo) -> Result<(), CommandError> {
+        if !(target.pos_in_world_m.iter().all(|x| x.is_finite()) && target.yaw_rad.is_finite()) {
+            return Err(CommandError::Invalid("go-to position and heading must be finite".into()));
+        }
+        self.airborne()?;
         self.enter_assisted();
         self.assisted.go_to(target);
+        Ok(())
     }
 
     /// Assisted hold where the helicopter is now (by the estimate).
-    pub fn hold(&mut self) {
+    pub fn hold(&mut self) -> Result<(), CommandError> {
+        self.airborne()?;
+        self.hold_here();
+        Ok(())
+    }
+
+    fn hold_here(&mut self) {
         let nav = self.estimator.estimate();
         self.enter_assisted();
-        self.assisted.go_to(GoTo { pos_in_world_m: nav.pos_in_world_m, yaw_rad: nav.euler_rad.z });
         self.assisted.restart_from(nav.pos_in_world_m, nav.vel_in_world_mps);
+        self.assisted.go_to(GoTo { pos_in_world_m: nav.pos_in_world_m, yaw_rad: nav.euler_rad.z });
     }
 
     /// The approximate platform position given before the flight: the estimator starts its
     /// platform states there.
-    pub fn set_platform_prior(&mut self, pos_in_world_m: Vector3<f64>, heading_rad: f64) {
+    pub fn set_platform_prior(
+        &mut self,
+        pos_in_world_m: Vector3<f64>,
+        heading_rad: f64,
+    ) -> Result<(), CommandError> {
+        if !(pos_in_world_m.iter().all(|x| x.is_finite()) && heading_rad.is_finite()) {
+            return Err(CommandError::Invalid(
+                "platform position and heading must be finite".into(),
+            ));
+        }
         self.estimator.set_platform_prior(pos_in_world_m, heading_rad);
+        Ok(())
     }
 
     /// Landing mode: Algorithm 2 from where the helicopter is.
     pub fn land(&mut self) -> Result<(), CommandError> {
-        if self.landed {
-            return Err(CommandError::Landed);
-        }
-        if self.mode == Mode::Landing {
+        self.airborne()?;
+        if self.landing.is_some() {
             return Ok(());
         }
-        let nav = self.estimator.estimate();
-        let now = self.time_s();
         let mut shaper = ReferenceShaper::new(
             &AssistedConfig {
                 max_speed_mps: self.landing_cfg.max_speed_mps,
@@ -219,46 +369,106 @@ impl Vehicle {
                 max_descent_mps: self.landing_cfg.step_descent_mps,
                 ..self.assisted_cfg.clone()
             },
-            nav.pos_in_world_m,
+            self.reference.pos_in_world_m,
         );
         shaper.reset(self.reference.pos_in_world_m, self.reference.vel_in_world_mps);
-        self.landing =
-            Some((Landing::new(&self.landing_cfg, now), shaper, self.assisted.target().yaw_rad));
+        let now = self.time_s();
+        self.takeoff = None;
+        self.landing = Some(ActiveLanding {
+            landing: Landing::new(&self.landing_cfg, now),
+            shaper,
+            yaw_rad: self.reference.yaw_rad,
+        });
         self.set_mode(Mode::Landing);
         Ok(())
     }
 
     /// Abort a landing: climb back to the safe height above the platform, then hold.
     pub fn abort(&mut self) -> Result<(), CommandError> {
-        if self.mode != Mode::Landing {
+        self.autonomous()?;
+        if self.landing.is_none() {
             return Err(CommandError::NotLanding);
         }
         let nav = self.estimator.estimate();
         let safe_z = nav.platform.pos_in_world_m.z + self.landing_cfg.abort_height_m;
-        let yaw = nav.euler_rad.z;
         self.enter_assisted();
-        self.assisted.restart_from(nav.pos_in_world_m, nav.vel_in_world_mps);
         let p = nav.pos_in_world_m;
-        self.assisted
-            .go_to(GoTo { pos_in_world_m: Vector3::new(p.x, p.y, safe_z.max(p.z)), yaw_rad: yaw });
-        self.landed = false;
+        self.assisted.go_to(GoTo {
+            pos_in_world_m: Vector3::new(p.x, p.y, safe_z.max(p.z)),
+            yaw_rad: self.reference.yaw_rad,
+        });
         self.events.push(VehicleEvent::Aborted { time_s: self.time_s() });
         Ok(())
     }
 
-    /// The landing's state, while landing (or after it ended in landed).
-    pub fn landing_status(&self) -> Option<&LandingStatus> {
-        self.landing.as_ref().map(|(l, _, _)| l.status())
+    /// Autonomous take-off from the ground to `height_m` above it.
+    pub fn take_off(&mut self, height_m: f64) -> Result<(), CommandError> {
+        self.autonomous()?;
+        if self.mode != Mode::Idle {
+            return Err(CommandError::Airborne);
+        }
+        if !(height_m.is_finite() && height_m >= 0.5 && height_m <= self.takeoff_cfg.max_height_m) {
+            return Err(CommandError::Invalid(format!(
+                "take-off height {height_m} m: must be within [0.5, {}] m",
+                self.takeoff_cfg.max_height_m
+            )));
+        }
+        let nav = self.estimator.estimate();
+        let now = self.time_s();
+        let t = Takeoff::new(&self.takeoff_cfg, nav.pos_in_world_m, height_m, now);
+        let shaper = ReferenceShaper::new(
+            &AssistedConfig {
+                max_climb_mps: self.takeoff_cfg.climb_mps,
+                ..self.assisted_cfg.clone()
+            },
+            nav.pos_in_world_m,
+        );
+        self.reference = Reference::hold(nav.pos_in_world_m, nav.euler_rad.z);
+        self.takeoff = Some((t, shaper));
+        self.set_mode(Mode::TakingOff);
+        Ok(())
     }
 
-    /// Whether the landing mode has put the helicopter down and idled the motor.
-    pub fn is_landed(&self) -> bool {
-        self.landed
+    /// The safety pilot's receiver: sticks and the switch, received now.
+    pub fn pilot_input(&mut self, input: PilotInput) {
+        let now = self.time_s();
+        self.pilot = Some((input, now));
+        let wanted = if input.manual { Authority::Manual } else { Authority::Autonomous };
+        if wanted == self.authority {
+            return;
+        }
+        self.authority = wanted;
+        self.events.push(VehicleEvent::AuthorityChanged { time_s: now, authority: wanted });
+        match wanted {
+            Authority::Manual => {
+                // The switch wins at once: no landing or take-off carries on under the pilot.
+                self.end_landing();
+                self.takeoff = None;
+                self.low.reset();
+                self.sticks = self.pilot_sticks(now);
+            }
+            Authority::Autonomous => {
+                self.low.reset();
+                let nav = self.estimator.estimate();
+                let h = nav.rel_pos_m().z;
+                let on_ground = h < self.landing_cfg.landed_height_m
+                    && nav.vel_in_world_mps.norm() < self.landing_cfg.landed_speed_mps;
+                if on_ground {
+                    self.set_mode(Mode::Idle);
+                    self.sticks = idle_sticks();
+                } else {
+                    self.hold_here();
+                }
+            }
+        }
     }
 
-    /// Events since the last call.
-    pub fn drain_events(&mut self) -> Vec<VehicleEvent> {
-        std::mem::take(&mut self.events)
+    /// The pilot's sticks if fresh, centred if stale.
+    fn pilot_sticks(&self, now: f64) -> Sticks {
+        match self.pilot {
+            Some((p, at)) if now - at <= self.pilot_cfg.stale_after_s => p.sticks.clamped(),
+            _ => Sticks::CENTRED,
+        }
     }
 
     fn set_mode(&mut self, mode: Mode) {
@@ -268,82 +478,136 @@ impl Vehicle {
         }
     }
 
+    fn end_landing(&mut self) {
+        if let Some(a) = self.landing.take() {
+            self.last_landing = Some(a.landing.status().clone());
+        }
+    }
+
     fn enter_assisted(&mut self) {
-        if self.mode == Mode::Landing {
+        if self.mode != Mode::Assisted {
             // Carry the flown reference over so the switch does not jerk the helicopter.
             self.assisted
                 .restart_from(self.reference.pos_in_world_m, self.reference.vel_in_world_mps);
-            self.landing = None;
         }
+        self.end_landing();
+        self.takeoff = None;
         self.set_mode(Mode::Assisted);
     }
 
-    /// The high-level controller: the reference (and, once landed, idle sticks).
-    fn high_level(&mut self, nav: &NavState, now: f64) -> Option<Sticks> {
+    /// Collective the ground effect saves at the estimated rotor height.
+    fn ground_effect_feedforward(&self, nav: &NavState) -> f64 {
+        if !self.rotor.ground_effect {
+            return 0.0;
+        }
+        let r = &self.rotor;
+        let surface = nav.platform.pos_in_world_m.z.max(0.0);
+        let h = nav.pos_in_world_m.z + r.hub_above_com_m - surface;
+        1.0 / ground_effect_ratio(h, r.radius_m, r.min_height_over_radius) - 1.0
+    }
+
+    /// The high- and low-level controllers, at the control rate.
+    fn control(&mut self, nav: &NavState, now: f64) {
+        let dt = self.control_dt_s;
         match self.mode {
-            Mode::Assisted => {
-                self.reference = self.assisted.update(self.control_dt_s);
-                None
+            Mode::Idle => {
+                // Motor at idle: keep the integrators from winding up on the ground.
+                self.low.reset();
+                self.sticks = idle_sticks();
             }
-            Mode::Landing => {
-                let Some((landing, shaper, yaw)) = self.landing.as_mut() else {
-                    self.set_mode(Mode::Assisted);
-                    return None;
+            Mode::Assisted => {
+                self.reference = self.assisted.update(dt);
+                self.sticks = self.low.update(nav, &self.reference, dt);
+            }
+            Mode::TakingOff => self.control_takeoff(nav, now),
+            Mode::Landing => self.control_landing(nav, now),
+        }
+    }
+
+    fn control_takeoff(&mut self, nav: &NavState, now: f64) {
+        let dt = self.control_dt_s;
+        let ff = self.ground_effect_feedforward(nav);
+        let Some((takeoff, shaper)) = self.takeoff.as_mut() else {
+            self.hold_here();
+            return;
+        };
+        match takeoff.update(nav, now) {
+            TakeoffOutput::Open(sticks) => self.sticks = sticks,
+            TakeoffOutput::StartClimb { collective_preset } => {
+                self.low.reset();
+                self.low.preset_collective(collective_preset - ff);
+                shaper.reset(nav.pos_in_world_m, Vector3::zeros());
+                self.events.push(VehicleEvent::TookOff { time_s: now });
+            }
+            TakeoffOutput::Fly { target_in_world_m, .. } => {
+                let (p, v) = shaper.step(target_in_world_m, dt);
+                self.reference = Reference {
+                    pos_in_world_m: p,
+                    vel_in_world_mps: v,
+                    yaw_rad: self.reference.yaw_rad,
                 };
-                let before = landing.status().steps.len();
-                let out = landing.update(nav, nav.diagnostics.last_vision_s, now);
-                let st = landing.status();
-                let in_view = st.target_in_view;
-                let new_steps: Vec<VehicleEvent> = st.steps[before..]
-                    .iter()
-                    .map(|e| VehicleEvent::Step {
-                        time_s: e.time_s,
-                        rh_from_m: e.rh_from_m,
-                        rh_to_m: e.rh_to_m,
-                    })
-                    .collect();
-                let yaw = *yaw;
-                let sticks = match out {
-                    LandingOutput::Fly { target_in_world_m, max_descent_mps } => {
-                        shaper.set_max_descent(max_descent_mps);
-                        let (p, v) = shaper.step(target_in_world_m, self.control_dt_s);
-                        self.reference =
-                            Reference { pos_in_world_m: p, vel_in_world_mps: v, yaw_rad: yaw };
-                        None
-                    }
-                    LandingOutput::Idle => {
-                        if !self.landed {
-                            self.landed = true;
-                            self.events.push(VehicleEvent::Landed { time_s: now });
-                        }
-                        Some(Sticks { collective: -1.0, ..Sticks::CENTRED })
-                    }
-                    LandingOutput::GiveUp => {
-                        self.events.push(VehicleEvent::GaveUp {
-                            time_s: now,
-                            reason: "the target was not in view in time".to_string(),
-                        });
-                        self.hold();
-                        None
-                    }
-                };
-                self.events.extend(new_steps);
-                if in_view != self.target_in_view {
-                    self.target_in_view = in_view;
-                    self.events.push(if in_view {
-                        VehicleEvent::TargetFound { time_s: now }
-                    } else {
-                        VehicleEvent::TargetLost { time_s: now }
-                    });
-                }
-                sticks
+                self.sticks = self.low.update_with_feedforward(nav, &self.reference, ff, dt);
+            }
+            TakeoffOutput::Done { target_in_world_m } => {
+                let yaw = self.reference.yaw_rad;
+                self.enter_assisted();
+                self.assisted.go_to(GoTo { pos_in_world_m: target_in_world_m, yaw_rad: yaw });
+                self.reference = self.assisted.update(dt);
+                self.sticks = self.low.update(nav, &self.reference, dt);
             }
         }
     }
 
-    /// The current go-to target.
-    pub fn target(&self) -> GoTo {
-        self.assisted.target()
+    fn control_landing(&mut self, nav: &NavState, now: f64) {
+        let dt = self.control_dt_s;
+        let Some(active) = self.landing.as_mut() else {
+            self.hold_here();
+            return;
+        };
+        let before = active.landing.status().steps.len();
+        let out = active.landing.update(nav, nav.diagnostics.last_vision_s, now);
+        let st = active.landing.status();
+        let in_view = st.target_in_view;
+        for e in &st.steps[before..] {
+            self.events.push(VehicleEvent::Step {
+                time_s: e.time_s,
+                rh_from_m: e.rh_from_m,
+                rh_to_m: e.rh_to_m,
+            });
+        }
+        if in_view != self.target_in_view {
+            self.target_in_view = in_view;
+            self.events.push(if in_view {
+                VehicleEvent::TargetFound { time_s: now }
+            } else {
+                VehicleEvent::TargetLost { time_s: now }
+            });
+        }
+        match out {
+            LandingOutput::Fly { target_in_world_m, max_descent_mps } => {
+                active.shaper.set_max_descent(max_descent_mps);
+                let (p, v) = active.shaper.step(target_in_world_m, dt);
+                self.reference =
+                    Reference { pos_in_world_m: p, vel_in_world_mps: v, yaw_rad: active.yaw_rad };
+                self.sticks = self.low.update(nav, &self.reference, dt);
+            }
+            LandingOutput::Idle => {
+                self.end_landing();
+                self.set_mode(Mode::Idle);
+                self.events.push(VehicleEvent::Landed { time_s: now });
+                self.low.reset();
+                self.sticks = idle_sticks();
+            }
+            LandingOutput::GiveUp => {
+                self.events.push(VehicleEvent::GaveUp {
+                    time_s: now,
+                    reason: "the target was not in view in time".to_string(),
+                });
+                self.hold_here();
+                self.reference = self.assisted.update(dt);
+                self.sticks = self.low.update(nav, &self.reference, dt);
+            }
+        }
     }
 
     /// One physics tick.
@@ -369,25 +633,24 @@ impl Vehicle {
             self.estimator.fuse_compass(m);
         }
 
-        if !self.touchdown_reported
-            && let Some(t) = self.world.truth().contact.touchdown_at_s
-        {
-            self.touchdown_reported = true;
-            let vz = self.world.truth().contact.touchdown_vz_mps;
-            self.events.push(VehicleEvent::Touchdown { time_s: t, vz_mps: vz });
+        let contact = truth.contact;
+        if contact.touchdowns > self.touchdowns_reported {
+            self.touchdowns_reported = contact.touchdowns;
+            self.events
+                .push(VehicleEvent::Touchdown { time_s: now, vz_mps: contact.touchdown_vz_mps });
         }
+
         self.tick += 1;
         if self.tick.is_multiple_of(self.control_every) {
             self.estimator.predict_to(now);
-            let nav = self.estimator.estimate();
-            match self.high_level(&nav, now) {
-                Some(idle) => {
-                    // On the ground with the motor at idle: keep the integrators from winding.
-                    self.low.reset();
-                    self.sticks = idle;
-                }
-                None => self.sticks = self.low.update(&nav, &self.reference, self.control_dt_s),
+            if self.authority == Authority::Autonomous {
+                let nav = self.estimator.estimate();
+                self.control(&nav, now);
             }
+        }
+        if self.authority == Authority::Manual {
+            // Every physics tick, so stale sticks centre at once.
+            self.sticks = self.pilot_sticks(now);
         }
     }
 
@@ -398,4 +661,8 @@ impl Vehicle {
             self.step();
         }
     }
+}
+
+fn idle_sticks() -> Sticks {
+    Sticks { collective: -1.0, ..Sticks::CENTRED }
 }

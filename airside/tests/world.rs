@@ -39,7 +39,7 @@ fn ten_metre_goto_step() {
     let mut v = Vehicle::new(&c, 4);
     let start = v.truth().heli.pos_in_world_m;
     let target = start + Vector3::new(10.0, 0.0, 0.0);
-    v.go_to(GoTo { pos_in_world_m: target, yaw_rad: 0.0 });
+    v.go_to(GoTo { pos_in_world_m: target, yaw_rad: 0.0 }).unwrap();
     let mut max_x = f64::MIN;
     let mut last_outside = 0.0;
     let t0 = v.time_s();
@@ -162,7 +162,7 @@ fn same_seed_same_run_other_seed_other_run() {
     let c = cfg(WINDY);
     let run = |seed| {
         let mut v = Vehicle::new(&c, seed);
-        v.go_to(GoTo { pos_in_world_m: Vector3::new(3.0, -2.0, 4.0), yaw_rad: 1.0 });
+        v.go_to(GoTo { pos_in_world_m: Vector3::new(3.0, -2.0, 4.0), yaw_rad: 1.0 }).unwrap();
         v.run_for(15.0);
         let t = v.truth();
         (t.heli.pos_in_world_m, t.heli.world_from_body.coords, v.gps_bias_m())

@@ -92,8 +92,25 @@ impl LowLevel {
         &self.debug
     }
 
+    /// Presets the collective integrator (bumpless hand-over from an open-loop spool-up).
+    pub fn preset_collective(&mut self, collective: f64) {
+        self.collective.set_integral(collective);
+    }
+
     /// Sticks that take the helicopter from `nav` towards `reference`.
     pub fn update(&mut self, nav: &NavState, reference: &Reference, dt_s: f64) -> Sticks {
+        self.update_with_feedforward(nav, reference, 0.0, dt_s)
+    }
+
+    /// As [`LowLevel::update`], with a collective feed-forward added to the PID (the lift the
+    /// ground effect gives, during take-off).
+    pub fn update_with_feedforward(
+        &mut self,
+        nav: &NavState,
+        reference: &Reference,
+        collective_ff: f64,
+        dt_s: f64,
+    ) -> Sticks {
         let yaw = nav.euler_rad.z;
         let e = reference.pos_in_world_m - nav.pos_in_world_m;
         let ev = reference.vel_in_world_mps - nav.vel_in_world_mps;
@@ -104,7 +121,7 @@ impl LowLevel {
         // an error to the left asks for negative roll.
         let elevate = self.elevate.update(e_h.x, ev_h.x, dt_s);
         let roll = -self.roll.update(e_h.y, ev_h.y, dt_s);
-        let collective = self.collective.update(e.z, ev.z, dt_s);
+        let collective = self.collective.update(e.z, ev.z, dt_s) + collective_ff;
 
         let mut yaw_err = wrap_pi(reference.yaw_rad - yaw);
         if yaw_err.abs() < self.yaw.deadband_deg.to_radians() {

@@ -9,6 +9,7 @@ pub mod assisted;
 pub mod landing;
 pub mod low_level;
 pub mod pid;
+pub mod takeoff;
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};

@@ -47,6 +47,11 @@ impl Pid {
         self.integral = 0.0;
     }
 
+    /// Presets the integrator (bumpless hand-over from an open-loop phase such as spool-up).
+    pub fn set_integral(&mut self, value: f64) {
+        self.integral = value.clamp(-self.cfg.i_limit, self.cfg.i_limit);
+    }
+
     /// The integrator's contribution now.
     pub fn integral(&self) -> f64 {
         self.integral

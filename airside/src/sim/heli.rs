@@ -201,7 +201,8 @@ pub(super) struct Helicopter {
     thrust_oge_n: f64,
     ge_now: f64,
     contact: ContactState,
-    was_airborne: bool,
+    /// `None` until the first step has looked at the skids.
+    was_airborne: Option<bool>,
 }
 
 impl Helicopter {
@@ -245,7 +246,7 @@ impl Helicopter {
             thrust_oge_n: weight,
             ge_now: 1.0,
             contact: ContactState::default(),
-            was_airborne: true,
+            was_airborne: None,
         };
         h.set_state(state);
         h
@@ -254,7 +255,7 @@ impl Helicopter {
     pub(super) fn set_state(&mut self, state: HeliState) {
         self.state = state;
         self.contact = ContactState::default();
-        self.was_airborne = true;
+        self.was_airborne = None;
     }
 
     pub(super) fn state(&self) -> &HeliState {
@@ -408,16 +409,26 @@ impl Helicopter {
         }
 
         let vz = self.state.vel_in_world_mps.z;
-        if touching > 0 && self.was_airborne {
+        // Starting on the surface is not a touchdown.
+        let was_airborne = *self.was_airborne.get_or_insert(touching == 0);
+        if touching > 0 && was_airborne {
+            self.contact.touchdowns += 1;
             // The first touchdown is the one a landing is judged by; a bounce does not overwrite it.
             if self.contact.touchdown_at_s.is_none() {
                 self.contact.touchdown_at_s = Some(now_s);
                 self.contact.touchdown_vz_mps = vz;
             }
-            self.was_airborne = false;
+            self.was_airborne = Some(false);
         }
         if touching == 0 {
-            self.was_airborne = true;
+            self.was_airborne = Some(true);
+            self.contact.airborne_for_s += dt;
+            // Long enough in the air to be a new flight: the next touchdown is a new landing.
+            if self.contact.airborne_for_s > 2.0 {
+                self.contact.touchdown_at_s = None;
+            }
+        } else {
+            self.contact.airborne_for_s = 0.0;
         }
         self.contact.points_in_contact = touching;
         self.contact.on_platform = on_platform;

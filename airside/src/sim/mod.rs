@@ -123,6 +123,10 @@ pub struct ContactState {
     pub touchdown_vz_mps: f64,
     /// Time since all skid points have rested on the surface with the body nearly still.
     pub settled_for_s: f64,
+    /// Time since the last skid left the surface (0 while touching).
+    pub airborne_for_s: f64,
+    /// Touchdowns so far (airborne to touching), bounces included.
+    pub touchdowns: u32,
 }
 
 impl ContactState {

@@ -1,0 +1,129 @@
+//! The safety pilot's switch and sticks, and autonomous take-off (issue: manual mode and
+//! take-off).
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use airside::config::AirsideConfig;
+use airside::control::Sticks;
+use airside::runtime::{Authority, Mode, PilotInput, Vehicle};
+
+fn cfg(overlay: &str) -> AirsideConfig {
+    AirsideConfig::from_overlay_str(Some(("test", overlay))).unwrap()
+}
+
+fn manual(sticks: Sticks) -> PilotInput {
+    PilotInput { sticks, manual: true }
+}
+
+const ON_GROUND: &str = "[initial]\nposition_m = [0.0, 0.0, 0.22]\n";
+
+#[test]
+fn takeoff_from_the_ground_reaches_5m_without_touching_twice() {
+    let mut v = Vehicle::new(&cfg(ON_GROUND), 3);
+    assert_eq!(v.mode(), Mode::Idle);
+    v.run_for(1.0);
+    let ground = v.truth().heli.pos_in_world_m;
+    assert!(
+        v.go_to(airside::control::assisted::GoTo { pos_in_world_m: ground, yaw_rad: 0.0 }).is_err()
+    );
+    v.take_off(5.0).unwrap();
+    let touchdowns_before = v.truth().contact.touchdowns;
+    let mut left_ground = false;
+    let t0 = v.time_s();
+    while v.time_s() - t0 < 25.0 {
+        v.step();
+        left_ground |= v.truth().contact.airborne_for_s > 0.2;
+        if left_ground {
+            assert_eq!(
+                v.truth().contact.points_in_contact,
+                0,
+                "touched the ground again at {:.2} s",
+                v.time_s()
+            );
+        }
+    }
+    let p = v.truth().heli.pos_in_world_m;
+    eprintln!(
+        "after take-off: {:.3} m above the start, {:.3} m off horizontally",
+        p.z - ground.z,
+        (p - ground).xy().norm()
+    );
+    assert!(left_ground);
+    assert_eq!(v.mode(), Mode::Assisted, "take-off must hand over to an assisted hold");
+    assert!((p.z - ground.z - 5.0).abs() < 0.2, "height {}", p.z - ground.z);
+    assert!((p - ground).xy().norm() < 0.2);
+    assert_eq!(v.truth().contact.touchdowns, touchdowns_before);
+}
+
+#[test]
+fn manual_switch_wins_at_once_and_the_sticks_fly() {
+    let mut v = Vehicle::new(&cfg(""), 1);
+    v.run_for(2.0);
+    v.land().unwrap();
+    v.run_for(1.0);
+    assert!(v.is_landing());
+    let stick = Sticks { roll: 0.3, elevate: -0.2, collective: 0.1, yaw: 0.0 };
+    v.pilot_input(manual(stick));
+    assert_eq!(v.authority(), Authority::Manual);
+    assert!(!v.is_landing(), "the landing must stop at the switch");
+    v.step();
+    assert_eq!(v.sticks(), stick);
+    // Commands are refused while the pilot has control.
+    assert!(v.land().is_err());
+    // The pilot's roll stick banks right: the helicopter moves to its right (-y body, yaw 0).
+    let vy0 = v.truth().heli.vel_in_world_mps.y;
+    for _ in 0..1000 {
+        v.pilot_input(manual(stick));
+        v.step();
+    }
+    let dvy = v.truth().heli.vel_in_world_mps.y - vy0;
+    assert!(dvy < -0.3, "the sticks fly the helicopter: velocity change {dvy} m/s");
+}
+
+#[test]
+fn back_to_autonomous_holds_where_it_is() {
+    let mut v = Vehicle::new(&cfg(""), 2);
+    v.run_for(1.0);
+    let push = Sticks { elevate: 0.4, ..Sticks::CENTRED };
+    for _ in 0..1500 {
+        v.pilot_input(manual(push));
+        v.step();
+    }
+    v.pilot_input(PilotInput { sticks: Sticks::CENTRED, manual: false });
+    assert_eq!(v.authority(), Authority::Autonomous);
+    assert_eq!(v.mode(), Mode::Assisted);
+    let at_switch = v.truth().heli.pos_in_world_m;
+    v.run_for(15.0);
+    let p = v.truth().heli.pos_in_world_m;
+    // It brakes from its speed and comes back to where it was switched.
+    assert!(
+        (p - at_switch).norm() < 0.3,
+        "held {:.2} m from the switch point",
+        (p - at_switch).norm()
+    );
+    assert!(v.truth().heli.vel_in_world_mps.norm() < 0.2);
+}
+
+#[test]
+fn stale_pilot_sticks_centre() {
+    let c = cfg("");
+    let mut v = Vehicle::new(&c, 4);
+    v.run_for(0.5);
+    let stick = Sticks { roll: 0.5, elevate: 0.5, collective: 0.2, yaw: 0.3 };
+    v.pilot_input(manual(stick));
+    v.step();
+    assert_eq!(v.sticks(), stick);
+    let ticks = (c.pilot.stale_after_s / 0.001) as usize + 2;
+    for _ in 0..ticks {
+        v.step();
+    }
+    assert_eq!(
+        v.sticks(),
+        Sticks::CENTRED,
+        "stale sticks must centre, never hold their last value"
+    );
+    // Centred sticks: the stabiliser levels the helicopter.
+    v.run_for(2.0);
+    let tilt = airside::frames::tilt_of(&v.truth().heli.world_from_body).to_degrees();
+    assert!(tilt < 2.0, "tilt {tilt}");
+}
