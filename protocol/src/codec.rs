@@ -1,0 +1,282 @@
+//! Encoding (CBOR, RFC 8949) and framing (a 4-byte big-endian length prefix) of [`Message`]s,
+//! and the error codes a connection is closed with.
+//!
+//! Decoding never panics on any input: bad bytes become a [`LinkError`] that names its
+//! [`ErrorCode`].
+
+use ciborium::value::Value;
+
+use crate::msg::{MESSAGE_TYPES, Message};
+
+/// The largest frame body (and datagram) accepted, in bytes.
+pub const MAX_FRAME_BYTES: usize = 1 << 20;
+/// The length prefix of a frame.
+pub const FRAME_HEADER_BYTES: usize = 4;
+
+/// QUIC application error codes a connection is closed with (see PROTOCOL.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u32)]
+pub enum ErrorCode {
+    /// Orderly close.
+    NoError = 0,
+    /// A valid message in the wrong place: before the handshake, on the wrong stream, a second
+    /// hello, a vehicle-only message from a station, an unexpected stream.
+    ProtocolViolation = 1,
+    /// Bytes that are not a CBOR map with a text `type`, or a known type with bad fields.
+    Malformed = 2,
+    /// A well-formed message whose `type` this side does not know.
+    UnknownMessageType = 3,
+    /// A frame length of 0 or above [`MAX_FRAME_BYTES`].
+    FrameTooLarge = 4,
+    /// The stream ended in the middle of a frame.
+    TruncatedFrame = 5,
+    /// The hello's version is not this side's.
+    UnsupportedVersion = 6,
+    /// No hello (or welcome) within the handshake timeout.
+    HandshakeTimeout = 7,
+    /// No message from the peer within the link timeout.
+    LinkTimeout = 8,
+    /// The vehicle is shutting down, or an internal error.
+    Shutdown = 9,
+}
+
+impl ErrorCode {
+    pub fn as_u32(self) -> u32 {
+        self as u32
+    }
+
+    pub fn from_u32(v: u32) -> Option<Self> {
+        Some(match v {
+            0 => ErrorCode::NoError,
+            1 => ErrorCode::ProtocolViolation,
+            2 => ErrorCode::Malformed,
+            3 => ErrorCode::UnknownMessageType,
+            4 => ErrorCode::FrameTooLarge,
+            5 => ErrorCode::TruncatedFrame,
+            6 => ErrorCode::UnsupportedVersion,
+            7 => ErrorCode::HandshakeTimeout,
+            8 => ErrorCode::LinkTimeout,
+            9 => ErrorCode::Shutdown,
+            _ => return None,
+        })
+    }
+
+    /// The snake-case name used in PROTOCOL.md and in close reasons.
+    pub fn name(self) -> &'static str {
+        match self {
+            ErrorCode::NoError => "no_error",
+            ErrorCode::ProtocolViolation => "protocol_violation",
+            ErrorCode::Malformed => "malformed",
+            ErrorCode::UnknownMessageType => "unknown_message_type",
+            ErrorCode::FrameTooLarge => "frame_too_large",
+            ErrorCode::TruncatedFrame => "truncated_frame",
+            ErrorCode::UnsupportedVersion => "unsupported_version",
+            ErrorCode::HandshakeTimeout => "handshake_timeout",
+            ErrorCode::LinkTimeout => "link_timeout",
+            ErrorCode::Shutdown => "shutdown",
+        }
+    }
+}
+
+/// Why a connection must close: a code for the peer and a reason for people.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{}: {reason}", code.name())]
+pub struct LinkError {
+    pub code: ErrorCode,
+    pub reason: String,
+}
+
+impl LinkError {
+    pub fn new(code: ErrorCode, reason: impl Into<String>) -> Self {
+        Self { code, reason: reason.into() }
+    }
+}
+
+/// Encodes a message as CBOR (no length prefix: a datagram, or a frame's body).
+pub fn encode(msg: &Message) -> Result<Vec<u8>, LinkError> {
+    let mut out = Vec::with_capacity(256);
+    ciborium::into_writer(msg, &mut out)
+        .map_err(|e| LinkError::new(ErrorCode::Shutdown, format!("encoding failed: {e}")))?;
+    if out.len() > MAX_FRAME_BYTES {
+        return Err(LinkError::new(
+            ErrorCode::FrameTooLarge,
+            format!("encoded {} is {} bytes, above {MAX_FRAME_BYTES}", msg.type_name(), out.len()),
+        ));
+    }
+    Ok(out)
+}
+
+/// Encodes a message as one frame: 4-byte big-endian length, then the CBOR body.
+pub fn encode_frame(msg: &Message) -> Result<Vec<u8>, LinkError> {
+    let body = encode(msg)?;
+    let mut out = Vec::with_capacity(FRAME_HEADER_BYTES + body.len());
+    out.extend_from_slice(&(body.len() as u32).to_be_bytes());
+    out.extend_from_slice(&body);
+    Ok(out)
+}
+
+/// Decodes one CBOR message (a datagram or a frame's body). Trailing bytes are malformed.
+pub fn decode(bytes: &[u8]) -> Result<Message, LinkError> {
+    if bytes.len() > MAX_FRAME_BYTES {
+        return Err(LinkError::new(
+            ErrorCode::FrameTooLarge,
+            format!("{} bytes, above {MAX_FRAME_BYTES}", bytes.len()),
+        ));
+    }
+    let mut rest = bytes;
+    let value: Value = ciborium::from_reader(&mut rest)
+        .map_err(|e| LinkError::new(ErrorCode::Malformed, format!("not CBOR: {e}")))?;
+    if !rest.is_empty() {
+        return Err(LinkError::new(
+            ErrorCode::Malformed,
+            format!("{} trailing bytes after the message", rest.len()),
+        ));
+    }
+    let Value::Map(entries) = &value else {
+        return Err(LinkError::new(ErrorCode::Malformed, "a message must be a CBOR map"));
+    };
+    let ty = entries.iter().find_map(|(k, v)| match (k, v) {
+        (Value::Text(k), Value::Text(v)) if k == "type" => Some(v.as_str()),
+        _ => None,
+    });
+    let Some(ty) = ty else {
+        return Err(LinkError::new(ErrorCode::Malformed, "a message needs a text `type`"));
+    };
+    if !MESSAGE_TYPES.contains(&ty) {
+        let shown: String = ty.chars().take(40).collect();
+        return Err(LinkError::new(
+            ErrorCode::UnknownMessageType,
+            format!("unknown message type `{shown}`"),
+        ));
+    }
+    let ty = ty.to_owned();
+    value
+        .deserialized::<Message>()
+        .map_err(|e| LinkError::new(ErrorCode::Malformed, format!("bad `{ty}`: {e}")))
+}
+
+/// Splits a byte stream into frames. Feed it whatever the stream delivers; it yields messages
+/// as frames complete, and an error (with its code) at the first bad frame.
+#[derive(Debug, Default)]
+pub struct FrameDecoder {
+    buf: Vec<u8>,
+    failed: bool,
+}
+
+impl FrameDecoder {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Appends received bytes.
+    pub fn push(&mut self, bytes: &[u8]) {
+        if !self.failed {
+            self.buf.extend_from_slice(bytes);
+        }
+    }
+
+    /// The next complete message, `Ok(None)` when more bytes are needed.
+    pub fn next_message(&mut self) -> Result<Option<Message>, LinkError> {
+        if self.failed {
+            return Ok(None);
+        }
+        if self.buf.len() < FRAME_HEADER_BYTES {
+            return Ok(None);
+        }
+        let len = u32::from_be_bytes([self.buf[0], self.buf[1], self.buf[2], self.buf[3]]) as usize;
+        if len == 0 || len > MAX_FRAME_BYTES {
+            self.failed = true;
+            self.buf.clear();
+            return Err(LinkError::new(
+                ErrorCode::FrameTooLarge,
+                format!("frame length {len} outside 1..={MAX_FRAME_BYTES}"),
+            ));
+        }
+        if self.buf.len() < FRAME_HEADER_BYTES + len {
+            return Ok(None);
+        }
+        let result = decode(&self.buf[FRAME_HEADER_BYTES..FRAME_HEADER_BYTES + len]);
+        self.buf.drain(..FRAME_HEADER_BYTES + len);
+        if result.is_err() {
+            self.failed = true;
+            self.buf.clear();
+        }
+        result.map(Some)
+    }
+
+    /// Call when the stream has ended: an error if it ended inside a frame.
+    pub fn finish(&self) -> Result<(), LinkError> {
+        if !self.failed && !self.buf.is_empty() {
+            return Err(LinkError::new(
+                ErrorCode::TruncatedFrame,
+                format!("stream ended with {} bytes of an unfinished frame", self.buf.len()),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Bytes waiting for the rest of their frame.
+    pub fn pending_bytes(&self) -> usize {
+        self.buf.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::msg::*;
+
+    fn hello() -> Message {
+        Message::Hello(Hello { version: 1, station_id: 7, station_name: "s".into() })
+    }
+
+    #[test]
+    fn round_trip_and_split_frames() {
+        let msgs = vec![
+            hello(),
+            Message::Command(CommandRequest {
+                id: 3,
+                command: Command::GoTo { pos_in_world_m: [1.0, 2.0, 3.0], yaw_rad: None },
+            }),
+            Message::CommandResult(CommandResult::rejected(3, RejectCode::StaleId, "old")),
+        ];
+        let mut bytes = Vec::new();
+        for m in &msgs {
+            bytes.extend(encode_frame(m).unwrap());
+        }
+        let mut d = FrameDecoder::new();
+        let mut out = Vec::new();
+        for chunk in bytes.chunks(3) {
+            d.push(chunk);
+            while let Some(m) = d.next_message().unwrap() {
+                out.push(m);
+            }
+        }
+        assert_eq!(out, msgs);
+        d.finish().unwrap();
+    }
+
+    #[test]
+    fn error_codes() {
+        let mut d = FrameDecoder::new();
+        d.push(&(MAX_FRAME_BYTES as u32 + 1).to_be_bytes());
+        assert_eq!(d.next_message().unwrap_err().code, ErrorCode::FrameTooLarge);
+
+        let mut d = FrameDecoder::new();
+        let f = encode_frame(&hello()).unwrap();
+        d.push(&f[..f.len() - 1]);
+        assert!(d.next_message().unwrap().is_none());
+        assert_eq!(d.finish().unwrap_err().code, ErrorCode::TruncatedFrame);
+
+        let mut unknown = Vec::new();
+        let v = Value::Map(vec![(Value::Text("type".into()), Value::Text("teleport".into()))]);
+        ciborium::into_writer(&v, &mut unknown).unwrap();
+        assert_eq!(decode(&unknown).unwrap_err().code, ErrorCode::UnknownMessageType);
+
+        let mut bad = Vec::new();
+        let v = Value::Map(vec![(Value::Text("type".into()), Value::Text("hello".into()))]);
+        ciborium::into_writer(&v, &mut bad).unwrap();
+        assert_eq!(decode(&bad).unwrap_err().code, ErrorCode::Malformed);
+        assert_eq!(decode(&[0xff, 0x00, 0x13]).unwrap_err().code, ErrorCode::Malformed);
+    }
+}
