@@ -14,6 +14,7 @@ pub mod config;
 pub mod control;
 pub mod flight;
 pub mod frames;
+pub mod link;
 pub mod fusion;
 pub mod rng;
 pub mod runtime;

@@ -5,6 +5,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod cmd_fly;
+mod cmd_serve;
 
 /// The airside of the autonomous-landing system: simulated helicopter, sensors, vision, EKF and
 /// control.
@@ -19,6 +20,8 @@ struct Cli {
 enum Command {
     /// Fly headless in assisted mode and print a summary.
     Fly(cmd_fly::FlyArgs),
+    /// Serve the simulated vehicle over the QUIC link (real time x --speed).
+    Serve(cmd_serve::ServeArgs),
 }
 
 fn main() -> ExitCode {
@@ -31,6 +34,7 @@ fn main() -> ExitCode {
     };
     let result = match cli.command {
         Command::Fly(a) => cmd_fly::run(&a),
+        Command::Serve(a) => cmd_serve::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,99 @@
+//! `airside serve`: the simulated vehicle in real time × K, serving the QUIC link.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use airside::config::AirsideConfig;
+use airside::link::{self, AssistedFailsafe, FailsafePolicy, LandingFailsafe, ServeOptions, Unwired};
+use airside::runtime::Vehicle;
+use anyhow::Context;
+use clap::{Args, ValueEnum};
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum AssistedArg {
+    Hold,
+    Continue,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum LandingArg {
+    Continue,
+    Abort,
+}
+
+#[derive(Debug, Args)]
+pub struct ServeArgs {
+    /// UDP address to listen on.
+    #[arg(long, default_value = "127.0.0.1:4433")]
+    listen: SocketAddr,
+    /// Simulated seconds per wall second.
+    #[arg(long, default_value_t = 1.0)]
+    speed: f64,
+    /// Directory of the vehicle and operator identities (created on first start).
+    #[arg(long, default_value = "heliland-auth")]
+    auth_dir: PathBuf,
+    /// Configuration overlaying the defaults of assets/airside.toml.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Seed of the simulated world.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// On loss of the commanding station's link in assisted mode.
+    #[arg(long, value_enum, default_value = "hold")]
+    failsafe_assisted: AssistedArg,
+    /// On loss of the commanding station's link during a landing.
+    #[arg(long, value_enum, default_value = "continue")]
+    failsafe_landing: LandingArg,
+    /// Stop after this many wall seconds (default: run until killed).
+    #[arg(long)]
+    duration: Option<f64>,
+}
+
+pub fn run(a: &ServeArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        a.speed.is_finite() && a.speed > 0.0 && a.speed <= 1000.0,
+        "--speed {}: must be a number in (0, 1000]",
+        a.speed
+    );
+    if let Some(d) = a.duration {
+        anyhow::ensure!(d.is_finite() && d > 0.0, "--duration {d}: must be a positive number of seconds");
+    }
+    let cfg = AirsideConfig::load(a.config.as_deref()).context("loading the configuration")?;
+    let created = protocol::tls::ensure_auth_dir(&a.auth_dir)
+        .with_context(|| format!("preparing the auth directory {}", a.auth_dir.display()))?;
+    if created {
+        println!("created vehicle and operator identities in {}", a.auth_dir.display());
+    }
+    let vehicle_id = protocol::tls::vehicle_identity(&a.auth_dir)?;
+    println!("vehicle certificate SHA-256: {}", protocol::tls::fingerprint_hex(&vehicle_id.cert));
+    let tls = protocol::tls::server_config_from_dir(&a.auth_dir)?;
+    let mut opts = ServeOptions::new(a.listen, tls);
+    opts.speed = a.speed;
+    opts.failsafe = FailsafePolicy {
+        assisted: match a.failsafe_assisted {
+            AssistedArg::Hold => AssistedFailsafe::Hold,
+            AssistedArg::Continue => AssistedFailsafe::Continue,
+        },
+        landing: match a.failsafe_landing {
+            LandingArg::Continue => LandingFailsafe::Continue,
+            LandingArg::Abort => LandingFailsafe::Abort,
+        },
+    };
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("starting the tokio runtime")?;
+    rt.block_on(async {
+        let vehicle = Vehicle::new(&cfg, a.seed);
+        let server = link::start(vehicle, Unwired, opts)?;
+        println!("listening on {} (speed x{})", server.local_addr(), a.speed);
+        match a.duration {
+            Some(d) => tokio::time::sleep(Duration::from_secs_f64(d)).await,
+            None => std::future::pending::<()>().await,
+        }
+        server.shutdown().await;
+        anyhow::Ok(())
+    })
+}

@@ -1,0 +1,380 @@
+//! The one place where protocol commands meet [`Vehicle`] methods and where telemetry is built
+//! from the vehicle's getters.
+//!
+//! Commands whose vehicle method is not there yet (land, abort, the platform prior) and the
+//! landing state go through [`LandingHooks`]: implement it once (see [`Unwired`] for the
+//! defaults) and hand it to the server. Everything else is wired to the vehicle directly.
+//!
+//! Frames: world ENU metres, Euler ZYX radians, vision poses as the camera in the platform
+//! frame; see `protocol::msg`.
+
+use nalgebra::Vector3;
+use protocol::msg::{
+    CameraFrame, Command, EstimatorDiagnostics, Event, EventKind, GpsSample, LandingStep, ModeRequest,
+    ModeWire, ReferenceWire, RejectCode, SourceCountsWire, StateEstimate, Telemetry, TrueState,
+    VisionSample,
+};
+
+use crate::control::assisted::GoTo;
+use crate::frames::euler_of;
+use crate::fusion::{NavState, SourceCounts};
+use crate::runtime::{Mode, Vehicle};
+
+/// What the link needs from the landing mode and the vision system. The defaults say "not
+/// available"; the lead wires the real methods here (`Vehicle::land`, `abort`,
+/// `set_platform_prior`, the landing-step state, delivered vision fixes, camera frames).
+pub trait LandingHooks: Send + 'static {
+    /// `set_mode landing`: start a landing from the current platform estimate.
+    fn land(&mut self, _v: &mut Vehicle) -> Result<(), String> {
+        Err("the landing mode is not wired into the link yet".into())
+    }
+    /// `abort`: stop a landing, climb back and hold.
+    fn abort(&mut self, _v: &mut Vehicle) -> Result<(), String> {
+        Err("abort is not wired into the link yet".into())
+    }
+    /// `set_platform_prior`: the approximate platform pose a landing starts from.
+    fn set_platform_prior(
+        &mut self,
+        _v: &mut Vehicle,
+        _pos_in_world_m: Vector3<f64>,
+        _heading_rad: f64,
+    ) -> Result<(), String> {
+        Err("the platform prior is not wired into the link yet".into())
+    }
+    /// Whether a landing is in progress (the link-loss failsafe depends on it).
+    fn is_landing(&self, _v: &Vehicle) -> bool {
+        false
+    }
+    /// The landing algorithm's state while landing.
+    fn landing_step(&self, _v: &Vehicle) -> Option<LandingStep> {
+        None
+    }
+    /// Whether the vehicle is down and settled after a flight.
+    fn landed(&self, v: &Vehicle) -> bool {
+        let c = &v.truth().contact;
+        c.touchdown_at_s.is_some() && c.settled()
+    }
+    /// The vision fix delivered on the last tick, if any.
+    fn vision_delivered(&self, _v: &Vehicle) -> Option<VisionSample> {
+        None
+    }
+    /// A downscaled camera image with its detected corners (called at the camera-frame rate).
+    fn camera_frame(&mut self, _v: &Vehicle) -> Option<CameraFrame> {
+        None
+    }
+}
+
+/// The hooks before the landing mode exists: landing commands are rejected as unsupported.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Unwired;
+
+impl LandingHooks for Unwired {}
+
+/// What the vehicle does when the commanding station's link is lost.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AssistedFailsafe {
+    /// Hold the current position (default).
+    Hold,
+    /// Carry on to the current go-to target.
+    Continue,
+}
+
+/// What a landing does when the commanding station's link is lost.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LandingFailsafe {
+    /// Carry on landing (default).
+    Continue,
+    /// Abort the landing.
+    Abort,
+}
+
+/// The link-loss failsafe policy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FailsafePolicy {
+    pub assisted: AssistedFailsafe,
+    pub landing: LandingFailsafe,
+}
+
+impl Default for FailsafePolicy {
+    fn default() -> Self {
+        Self { assisted: AssistedFailsafe::Hold, landing: LandingFailsafe::Continue }
+    }
+}
+
+/// The most measurements of one kind a telemetry sample carries.
+pub const MAX_SAMPLES_PER_TELEMETRY: usize = 64;
+/// Vision fixes older than this mean the target is lost.
+pub const TARGET_LOST_AFTER_S: f64 = 1.0;
+
+fn v3(v: &Vector3<f64>) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+fn counts(c: &SourceCounts) -> SourceCountsWire {
+    SourceCountsWire {
+        fused: c.fused,
+        rejected_gate: c.rejected_gate,
+        rejected_invalid: c.rejected_invalid,
+        rejected_stale: c.rejected_stale,
+    }
+}
+
+fn finite(v: &[f64]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+/// The link's view of the vehicle: builds telemetry and events, applies commands.
+#[derive(Debug)]
+pub struct Adapter<H> {
+    hooks: H,
+    gps: Vec<GpsSample>,
+    vision: Vec<VisionSample>,
+    telemetry_seq: u64,
+    event_seq: u64,
+    prev_mode: Option<ModeWire>,
+    prev_rh_m: Option<f64>,
+    prev_target_seen: bool,
+    prev_touchdown: Option<f64>,
+}
+
+impl<H: LandingHooks> Adapter<H> {
+    pub fn new(hooks: H) -> Self {
+        Self {
+            hooks,
+            gps: Vec::new(),
+            vision: Vec::new(),
+            telemetry_seq: 0,
+            event_seq: 0,
+            prev_mode: None,
+            prev_rh_m: None,
+            prev_target_seen: false,
+            prev_touchdown: None,
+        }
+    }
+
+    pub fn hooks(&self) -> &H {
+        &self.hooks
+    }
+
+    pub fn hooks_mut(&mut self) -> &mut H {
+        &mut self.hooks
+    }
+
+    /// Call after every [`Vehicle::step`]: collects the measurements for the tracks.
+    pub fn after_step(&mut self, v: &Vehicle) {
+        if let Some(m) = &v.delivered().gps {
+            if self.gps.len() < MAX_SAMPLES_PER_TELEMETRY {
+                self.gps.push(GpsSample {
+                    valid_at_s: m.valid_at_s,
+                    pos_in_world_m: v3(&m.value.pos_in_world_m),
+                    vel_in_world_mps: v3(&m.value.vel_in_world_mps),
+                });
+            }
+        }
+        if let Some(m) = self.hooks.vision_delivered(v) {
+            if self.vision.len() < MAX_SAMPLES_PER_TELEMETRY {
+                self.vision.push(m);
+            }
+        }
+    }
+
+    pub fn mode(&self, v: &Vehicle) -> ModeWire {
+        if self.hooks.is_landing(v) {
+            return ModeWire::Landing;
+        }
+        #[allow(unreachable_patterns)]
+        match v.mode() {
+            Mode::Assisted => ModeWire::Assisted,
+            _ => ModeWire::Other,
+        }
+    }
+
+    pub fn is_landing(&self, v: &Vehicle) -> bool {
+        self.hooks.is_landing(v)
+    }
+
+    /// One telemetry sample; empties the collected measurements.
+    pub fn telemetry(
+        &mut self,
+        v: &Vehicle,
+        commander: Option<u64>,
+        stations: u32,
+        wall_time_us: u64,
+    ) -> Telemetry {
+        let nav: NavState = v.estimate();
+        let truth = v.truth();
+        let r = v.reference();
+        let d = &nav.diagnostics;
+        self.telemetry_seq += 1;
+        Telemetry {
+            seq: self.telemetry_seq,
+            time_s: v.time_s(),
+            wall_time_us,
+            mode: self.mode(v),
+            state: StateEstimate {
+                pos_in_world_m: v3(&nav.pos_in_world_m),
+                vel_in_world_mps: v3(&nav.vel_in_world_mps),
+                acc_in_world_mps2: v3(&nav.acc_in_world_mps2),
+                euler_rad: v3(&nav.euler_rad),
+                euler_rate_radps: v3(&nav.euler_rate_radps),
+                pos_std_m: v3(&nav.pos_std_m),
+                rel_pos_std_m: v3(&nav.rel_pos_std_m),
+                platform_pos_in_world_m: v3(&nav.platform.pos_in_world_m),
+                platform_heading_rad: nav.platform.heading_rad,
+            },
+            reference: ReferenceWire {
+                pos_in_world_m: v3(&r.pos_in_world_m),
+                vel_in_world_mps: v3(&r.vel_in_world_mps),
+                yaw_rad: r.yaw_rad,
+            },
+            landing: self.hooks.landing_step(v),
+            landed: self.hooks.landed(v),
+            gps: std::mem::take(&mut self.gps),
+            vision: std::mem::take(&mut self.vision),
+            diagnostics: EstimatorDiagnostics {
+                gps: counts(&d.gps),
+                compass: counts(&d.compass),
+                vision: counts(&d.vision),
+                last_vision_s: d.last_vision_s,
+                last_rejection: d.last_rejection.clone(),
+            },
+            truth: Some(TrueState {
+                pos_in_world_m: v3(&truth.heli.pos_in_world_m),
+                vel_in_world_mps: v3(&truth.heli.vel_in_world_mps),
+                euler_rad: v3(&euler_of(&truth.heli.world_from_body)),
+                platform_pos_in_world_m: v3(&truth.platform.pos_in_world_m),
+                platform_heading_rad: truth.platform.heading_rad,
+                wind_in_world_mps: v3(&truth.wind_mps),
+                points_in_contact: truth.contact.points_in_contact,
+                on_platform: truth.contact.on_platform,
+                touchdown_at_s: truth.contact.touchdown_at_s,
+            }),
+            commander,
+            stations,
+        }
+    }
+
+    fn event(&mut self, time_s: f64, kind: EventKind) -> Event {
+        self.event_seq += 1;
+        Event { seq: self.event_seq, time_s, kind }
+    }
+
+    /// An event not derived from the vehicle's state (failsafe, authority).
+    pub fn make_event(&mut self, v: &Vehicle, kind: EventKind) -> Event {
+        self.event(v.time_s(), kind)
+    }
+
+    /// The events since the last call, found by comparing the vehicle's state with the last.
+    pub fn events(&mut self, v: &Vehicle) -> Vec<Event> {
+        let t = v.time_s();
+        let mut out = Vec::new();
+        let mode = self.mode(v);
+        if let Some(prev) = self.prev_mode {
+            if prev != mode {
+                out.push(self.event(t, EventKind::ModeChanged { from: prev, to: mode }));
+            }
+        }
+        self.prev_mode = Some(mode);
+
+        let rh = self.hooks.landing_step(v).map(|s| s.rh_m);
+        if let (Some(a), Some(b)) = (self.prev_rh_m, rh) {
+            if (a - b).abs() > 1e-9 {
+                out.push(self.event(t, EventKind::StepChanged { from_rh_m: a, to_rh_m: b }));
+            }
+        }
+        self.prev_rh_m = rh;
+
+        let seen = v
+            .estimate()
+            .diagnostics
+            .last_vision_s
+            .is_some_and(|s| t - s <= TARGET_LOST_AFTER_S);
+        if seen != self.prev_target_seen {
+            let kind = if seen { EventKind::TargetFound } else { EventKind::TargetLost };
+            out.push(self.event(t, kind));
+        }
+        self.prev_target_seen = seen;
+
+        let c = v.truth().contact;
+        if c.touchdown_at_s.is_some() && c.touchdown_at_s != self.prev_touchdown {
+            out.push(self.event(
+                t,
+                EventKind::Touchdown { vz_mps: c.touchdown_vz_mps, on_platform: c.on_platform },
+            ));
+        }
+        self.prev_touchdown = c.touchdown_at_s;
+        out
+    }
+
+    /// Applies one command (authority and dedupe are checked by the caller).
+    pub fn apply(&mut self, v: &mut Vehicle, cmd: &Command) -> Result<(), (RejectCode, String)> {
+        let unsupported = |e: String| (RejectCode::Unsupported, e);
+        match cmd {
+            Command::SetMode { mode: ModeRequest::Assisted } => {
+                self.hold(v);
+                Ok(())
+            }
+            Command::SetMode { mode: ModeRequest::Landing } => self.hooks.land(v).map_err(unsupported),
+            Command::GoTo { pos_in_world_m: p, yaw_rad } => {
+                if !finite(p) || yaw_rad.is_some_and(|y| !y.is_finite()) {
+                    return Err((RejectCode::InvalidArgument, "go_to: values must be finite".into()));
+                }
+                if p.iter().any(|x| x.abs() > 10_000.0) || p[2] < -10.0 || p[2] > 1_000.0 {
+                    return Err((
+                        RejectCode::InvalidArgument,
+                        format!("go_to {p:?}: outside |x|,|y| <= 10 km, -10 m <= z <= 1 km"),
+                    ));
+                }
+                let yaw = yaw_rad.unwrap_or_else(|| v.target().yaw_rad);
+                v.go_to(GoTo { pos_in_world_m: Vector3::new(p[0], p[1], p[2]), yaw_rad: yaw });
+                Ok(())
+            }
+            Command::Hold => {
+                self.hold(v);
+                Ok(())
+            }
+            Command::Abort => self.hooks.abort(v).map_err(unsupported),
+            Command::SetPlatformPrior { pos_in_world_m: p, heading_rad } => {
+                if !finite(p) || !heading_rad.is_finite() {
+                    return Err((RejectCode::InvalidArgument, "set_platform_prior: values must be finite".into()));
+                }
+                self.hooks
+                    .set_platform_prior(v, Vector3::new(p[0], p[1], p[2]), *heading_rad)
+                    .map_err(unsupported)
+            }
+            Command::TakeCommand | Command::ReleaseCommand => {
+                Err((RejectCode::Unsupported, "authority is handled by the server".into()))
+            }
+        }
+    }
+
+    /// Holds the current estimated position and heading.
+    pub fn hold(&mut self, v: &mut Vehicle) {
+        let nav = v.estimate();
+        v.go_to(GoTo { pos_in_world_m: nav.pos_in_world_m, yaw_rad: nav.euler_rad.z });
+    }
+
+    /// The commanding station's link is lost: act on the policy; returns what was done.
+    pub fn failsafe(&mut self, v: &mut Vehicle, policy: FailsafePolicy) -> String {
+        if self.hooks.is_landing(v) {
+            match policy.landing {
+                LandingFailsafe::Continue => "landing continues".into(),
+                LandingFailsafe::Abort => match self.hooks.abort(v) {
+                    Ok(()) => "landing aborted".into(),
+                    Err(e) => {
+                        self.hold(v);
+                        format!("abort failed ({e}); holding position")
+                    }
+                },
+            }
+        } else {
+            match policy.assisted {
+                AssistedFailsafe::Hold => {
+                    self.hold(v);
+                    "holding position".into()
+                }
+                AssistedFailsafe::Continue => "continuing to the go-to target".into(),
+            }
+        }
+    }
+}
