@@ -1,11 +1,118 @@
-//! The ground control station binary. The station proper (egui/eframe with a wgpu 3D view) is
-//! built on the link; until then this prints what to run instead.
+//! The ground control station binary, a thin shell over the `gcs` library. The windowed station
+//! (egui/eframe with a wgpu 3D view) comes later; `gcs headless` drives the link from scripts.
 
-fn main() -> anyhow::Result<()> {
-    println!(
-        "gcs {} (protocol v{}): the station is not built yet; fly headless with `airside fly`",
-        env!("CARGO_PKG_VERSION"),
-        protocol::PROTOCOL_VERSION
-    );
-    Ok(())
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use clap::{ArgMatches, CommandFactory, FromArgMatches, Parser, Subcommand};
+use gcs::headless::{Goal, HeadlessArgs, Until, parse_point};
+
+#[derive(Debug, Parser)]
+#[command(name = "gcs", version, about = "The operator's ground control station")]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// Drive the vehicle through the protocol without a window; telemetry as JSON lines.
+    Headless(Headless),
+}
+
+#[derive(Debug, clap::Args)]
+struct Headless {
+    /// The vehicle's address (`airside serve --listen`).
+    #[arg(long)]
+    connect: SocketAddr,
+    /// Directory holding operator.crt, operator.key and the pinned vehicle.crt.
+    #[arg(long)]
+    auth_dir: PathBuf,
+    /// Fly to x,y,z (world ENU metres); repeat, in order with --land.
+    #[arg(long = "goto", value_parser = parse_point, action = clap::ArgAction::Append)]
+    gotos: Vec<[f64; 3]>,
+    /// Land (in order with --goto).
+    #[arg(long, action = clap::ArgAction::Count)]
+    land: u8,
+    /// What ends the run after the goals: `done` (default) or `landed`.
+    #[arg(long, default_value = "done", value_parser = ["done", "landed"])]
+    until: String,
+    /// Give up after this many seconds.
+    #[arg(long, default_value_t = 600.0)]
+    timeout: f64,
+    /// Distance within which a go-to counts as reached, metres.
+    #[arg(long, default_value_t = 0.5)]
+    tolerance: f64,
+    /// Print every n-th telemetry sample (0: none).
+    #[arg(long, default_value_t = 1)]
+    print_every: u64,
+    /// The station's name in the vehicle's logs.
+    #[arg(long, default_value = "gcs-headless")]
+    name: String,
+}
+
+/// The goals in command-line order (clap keeps --goto and --land apart; their indices don't).
+fn goals(m: &ArgMatches, h: &Headless) -> Vec<Goal> {
+    let mut g: Vec<(usize, Goal)> = Vec::new();
+    if let Some(idx) = m.indices_of("gotos") {
+        g.extend(idx.zip(h.gotos.iter()).map(|(i, p)| (i, Goal::GoTo(*p))));
+    }
+    let land_given = m.value_source("land") == Some(clap::parser::ValueSource::CommandLine);
+    if let (true, Some(idx)) = (land_given, m.indices_of("land")) {
+        g.extend(idx.map(|i| (i, Goal::Land)));
+    }
+    g.sort_by_key(|(i, _)| *i);
+    g.into_iter().map(|(_, g)| g).collect()
+}
+
+fn main() -> ExitCode {
+    let matches = match Cli::command().try_get_matches() {
+        Ok(m) => m,
+        Err(e) => {
+            let _ = e.print();
+            return if e.use_stderr() { ExitCode::from(2) } else { ExitCode::SUCCESS };
+        }
+    };
+    let cli = match Cli::from_arg_matches(&matches) {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::from(2);
+        }
+    };
+    let Cmd::Headless(h) = cli.command;
+    let Some(("headless", sub)) = matches.subcommand() else {
+        return ExitCode::from(2);
+    };
+    if !(h.timeout.is_finite() && h.timeout > 0.0) {
+        eprintln!("gcs: --timeout {}: must be a positive number of seconds", h.timeout);
+        return ExitCode::from(2);
+    }
+    let args = HeadlessArgs {
+        connect: h.connect,
+        auth_dir: h.auth_dir.clone(),
+        goals: goals(sub, &h),
+        until: if h.until == "landed" { Until::Landed } else { Until::Done },
+        timeout: Duration::from_secs_f64(h.timeout),
+        tolerance_m: h.tolerance,
+        print_every: h.print_every,
+        station_name: h.name.clone(),
+    };
+    let rt = match tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build() {
+        Ok(rt) => rt,
+        Err(e) => {
+            eprintln!("gcs: cannot start the tokio runtime: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let stdout = std::io::stdout();
+    match rt.block_on(gcs::headless::run(&args, stdout.lock())) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("gcs: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
 }

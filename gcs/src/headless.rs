@@ -1,0 +1,229 @@
+//! `gcs headless`: connect, take command, fly a sequence of goals (go-tos and a landing) through
+//! the protocol, print every telemetry sample, event and command result as one JSON line on
+//! stdout, and end when the goal is reached.
+//!
+//! Positions are world ENU metres. The printed lines are the wire messages in JSON
+//! (`{"type":"telemetry",...}`, `{"type":"event",...}`, `{"type":"command_result",...}`).
+
+use std::io::Write;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
+
+use protocol::client::{Client, ClientError, ClientOptions, Notice};
+use protocol::msg::{Command, Message, ModeRequest, Telemetry};
+
+/// One step of the plan.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Goal {
+    /// Fly to this world position and settle there.
+    GoTo([f64; 3]),
+    /// Land (set mode landing) and wait until landed.
+    Land,
+}
+
+/// What ends the run once the goals are done.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Until {
+    /// When every goal is reached.
+    Done,
+    /// When the vehicle reports it has landed.
+    Landed,
+}
+
+/// The plan and how to reach the vehicle.
+#[derive(Debug, Clone)]
+pub struct HeadlessArgs {
+    pub connect: SocketAddr,
+    pub auth_dir: PathBuf,
+    pub goals: Vec<Goal>,
+    pub until: Until,
+    /// Give up after this long (wall time).
+    pub timeout: Duration,
+    /// A go-to is reached within this distance (metres) and below 0.3 m/s.
+    pub tolerance_m: f64,
+    /// Print every n-th telemetry sample (1: all; 0: none).
+    pub print_every: u64,
+    pub station_name: String,
+}
+
+/// How a run ended; [`HeadlessError::exit_code`] gives the process exit code.
+#[derive(Debug, thiserror::Error)]
+pub enum HeadlessError {
+    #[error("{0}")]
+    BadArgs(String),
+    #[error("auth: {0}")]
+    Auth(String),
+    #[error("cannot reach the vehicle: {0}")]
+    Unreachable(String),
+    #[error("the vehicle rejected `{command}`: {reason}")]
+    Rejected { command: String, reason: String },
+    #[error("timed out after {0:?} before the goal was reached")]
+    Timeout(Duration),
+    #[error("output: {0}")]
+    Io(#[from] std::io::Error),
+}
+
+impl HeadlessError {
+    /// 2 bad arguments, 3 timeout, 4 authentication refused or vehicle unreachable, 5 command
+    /// rejected, 1 anything else.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            HeadlessError::BadArgs(_) => 2,
+            HeadlessError::Timeout(_) => 3,
+            HeadlessError::Auth(_) | HeadlessError::Unreachable(_) => 4,
+            HeadlessError::Rejected { .. } => 5,
+            HeadlessError::Io(_) => 1,
+        }
+    }
+}
+
+/// Parses `x,y,z` (metres, world ENU).
+pub fn parse_point(s: &str) -> Result<[f64; 3], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != 3 {
+        return Err(format!("`{s}`: expected x,y,z in metres"));
+    }
+    let mut p = [0.0; 3];
+    for (i, t) in parts.iter().enumerate() {
+        let v: f64 = t.parse().map_err(|_| format!("`{t}` in `{s}` is not a number"))?;
+        if !v.is_finite() {
+            return Err(format!("`{t}` in `{s}` is not finite"));
+        }
+        p[i] = v;
+    }
+    Ok(p)
+}
+
+struct Printer<W: Write> {
+    out: W,
+    every: u64,
+    seen: u64,
+}
+
+impl<W: Write> Printer<W> {
+    fn line(&mut self, m: &Message) -> Result<(), HeadlessError> {
+        match serde_json::to_string(m) {
+            Ok(s) => writeln!(self.out, "{s}")?,
+            Err(e) => writeln!(self.out, "{{\"type\":\"error\",\"reason\":\"{e}\"}}")?,
+        }
+        Ok(())
+    }
+
+    fn telemetry(&mut self, t: &Arc<Telemetry>) -> Result<(), HeadlessError> {
+        self.seen += 1;
+        if self.every > 0 && self.seen % self.every == 0 {
+            self.line(&Message::Telemetry(Box::new((**t).clone())))?;
+        }
+        Ok(())
+    }
+}
+
+fn reached(t: &Telemetry, p: &[f64; 3], tol: f64) -> bool {
+    let s = &t.state;
+    let d = (0..3).map(|i| (s.pos_in_world_m[i] - p[i]).powi(2)).sum::<f64>().sqrt();
+    let v = s.vel_in_world_mps.iter().map(|x| x * x).sum::<f64>().sqrt();
+    d <= tol && v < 0.3
+}
+
+/// Runs the plan; `Ok(())` when the goal is reached.
+pub async fn run<W: Write>(a: &HeadlessArgs, out: W) -> Result<(), HeadlessError> {
+    if a.goals.is_empty() && a.until == Until::Done {
+        return Err(HeadlessError::BadArgs("nothing to do: give --goto, --land or --until landed".into()));
+    }
+    if !(a.tolerance_m.is_finite() && a.tolerance_m > 0.0) {
+        return Err(HeadlessError::BadArgs(format!("--tolerance {}: must be positive", a.tolerance_m)));
+    }
+    let tls = protocol::tls::client_config_from_dir(&a.auth_dir)
+        .map_err(|e| HeadlessError::Auth(format!("{}: {e}", a.auth_dir.display())))?;
+    let mut opts = ClientOptions::new(a.connect, tls);
+    opts.station_name = a.station_name.clone();
+    let client = Client::start(opts).map_err(|e| HeadlessError::Unreachable(e.to_string()))?;
+    let deadline = tokio::time::Instant::now() + a.timeout;
+    let result = tokio::time::timeout_at(deadline, drive(&client, a, out)).await;
+    client.close().await;
+    match result {
+        Ok(r) => r,
+        Err(_) => Err(HeadlessError::Timeout(a.timeout)),
+    }
+}
+
+async fn drive<W: Write>(client: &Client, a: &HeadlessArgs, out: W) -> Result<(), HeadlessError> {
+    let mut p = Printer { out, every: a.print_every, seen: 0 };
+    let mut notices = client.subscribe();
+    let mut tel = client.subscribe_telemetry();
+    match client.wait_connected(Duration::from_secs(15)).await {
+        Ok(_) => {}
+        Err(ClientError::AuthRefused(why)) => {
+            return Err(HeadlessError::Auth(format!(
+                "the vehicle refused the operator identity in {} (or its certificate does not match the pinned vehicle.crt): {why}",
+                a.auth_dir.display()
+            )));
+        }
+        Err(e) => return Err(HeadlessError::Unreachable(e.to_string())),
+    }
+    let send = |c: Command| async move {
+        let name = format!("{c:?}");
+        match client.command(c).await {
+            Ok(r) if r.is_accepted() => Ok(r),
+            Ok(r) => Err(HeadlessError::Rejected { command: name, reason: format!("{:?}: {}", r.code, r.reason) }),
+            Err(e) => Err(HeadlessError::Unreachable(e.to_string())),
+        }
+    };
+    let r = send(Command::TakeCommand).await?;
+    p.line(&Message::CommandResult(r))?;
+
+    let mut landing_commanded = false;
+    let mut goals = a.goals.iter().peekable();
+    let mut current: Option<Goal> = None;
+    loop {
+        if current.is_none() {
+            match goals.next() {
+                Some(g) => {
+                    let cmd = match g {
+                        Goal::GoTo(pt) => Command::GoTo { pos_in_world_m: *pt, yaw_rad: None },
+                        Goal::Land => {
+                            landing_commanded = true;
+                            Command::SetMode { mode: ModeRequest::Landing }
+                        }
+                    };
+                    let r = send(cmd).await?;
+                    p.line(&Message::CommandResult(r))?;
+                    current = Some(g.clone());
+                }
+                None => {
+                    if a.until == Until::Done {
+                        return Ok(());
+                    }
+                    current = Some(Goal::Land);
+                    let _ = landing_commanded;
+                }
+            }
+        }
+        tokio::select! {
+            t = tel.recv() => match t {
+                Ok(t) => {
+                    p.telemetry(&t)?;
+                    let done = match &current {
+                        Some(Goal::GoTo(pt)) => reached(&t, pt, a.tolerance_m),
+                        Some(Goal::Land) => t.landed,
+                        None => false,
+                    };
+                    if done {
+                        current = None;
+                    }
+                }
+                Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
+                Err(tokio::sync::broadcast::error::RecvError::Closed) => {
+                    return Err(HeadlessError::Unreachable("the client stopped".into()));
+                }
+            },
+            n = notices.recv() => {
+                if let Ok(Notice::Event(e)) = n {
+                    p.line(&Message::Event(e))?;
+                }
+            }
+        }
+    }
+}
