@@ -5,7 +5,9 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use airside::config::AirsideConfig;
-use airside::link::{self, AssistedFailsafe, FailsafePolicy, LandingFailsafe, ServeOptions, Unwired};
+use airside::link::{
+    self, AssistedFailsafe, FailsafePolicy, LandingFailsafe, ServeOptions, VehicleHooks,
+};
 use airside::runtime::Vehicle;
 use anyhow::Context;
 use clap::{Args, ValueEnum};
@@ -57,7 +59,10 @@ pub fn run(a: &ServeArgs) -> anyhow::Result<()> {
         a.speed
     );
     if let Some(d) = a.duration {
-        anyhow::ensure!(d.is_finite() && d > 0.0, "--duration {d}: must be a positive number of seconds");
+        anyhow::ensure!(
+            d.is_finite() && d > 0.0,
+            "--duration {d}: must be a positive number of seconds"
+        );
     }
     let cfg = AirsideConfig::load(a.config.as_deref()).context("loading the configuration")?;
     let created = protocol::tls::ensure_auth_dir(&a.auth_dir)
@@ -87,7 +92,7 @@ pub fn run(a: &ServeArgs) -> anyhow::Result<()> {
         .context("starting the tokio runtime")?;
     rt.block_on(async {
         let vehicle = Vehicle::new(&cfg, a.seed);
-        let server = link::start(vehicle, Unwired, opts)?;
+        let server = link::start(vehicle, VehicleHooks::default(), opts)?;
         println!("listening on {} (speed x{})", server.local_addr(), a.speed);
         match a.duration {
             Some(d) => tokio::time::sleep(Duration::from_secs_f64(d)).await,

@@ -130,10 +130,15 @@ fn reached(t: &Telemetry, p: &[f64; 3], tol: f64) -> bool {
 /// Runs the plan; `Ok(())` when the goal is reached.
 pub async fn run<W: Write>(a: &HeadlessArgs, out: W) -> Result<(), HeadlessError> {
     if a.goals.is_empty() && a.until == Until::Done {
-        return Err(HeadlessError::BadArgs("nothing to do: give --goto, --land or --until landed".into()));
+        return Err(HeadlessError::BadArgs(
+            "nothing to do: give --goto, --land or --until landed".into(),
+        ));
     }
     if !(a.tolerance_m.is_finite() && a.tolerance_m > 0.0) {
-        return Err(HeadlessError::BadArgs(format!("--tolerance {}: must be positive", a.tolerance_m)));
+        return Err(HeadlessError::BadArgs(format!(
+            "--tolerance {}: must be positive",
+            a.tolerance_m
+        )));
     }
     let tls = protocol::tls::client_config_from_dir(&a.auth_dir)
         .map_err(|e| HeadlessError::Auth(format!("{}: {e}", a.auth_dir.display())))?;
@@ -167,7 +172,10 @@ async fn drive<W: Write>(client: &Client, a: &HeadlessArgs, out: W) -> Result<()
         let name = format!("{c:?}");
         match client.command(c).await {
             Ok(r) if r.is_accepted() => Ok(r),
-            Ok(r) => Err(HeadlessError::Rejected { command: name, reason: format!("{:?}: {}", r.code, r.reason) }),
+            Ok(r) => Err(HeadlessError::Rejected {
+                command: name,
+                reason: format!("{:?}: {}", r.code, r.reason),
+            }),
             Err(e) => Err(HeadlessError::Unreachable(e.to_string())),
         }
     };

@@ -100,13 +100,14 @@ fn main() -> ExitCode {
         print_every: h.print_every,
         station_name: h.name.clone(),
     };
-    let rt = match tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build() {
-        Ok(rt) => rt,
-        Err(e) => {
-            eprintln!("gcs: cannot start the tokio runtime: {e}");
-            return ExitCode::from(1);
-        }
-    };
+    let rt =
+        match tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build() {
+            Ok(rt) => rt,
+            Err(e) => {
+                eprintln!("gcs: cannot start the tokio runtime: {e}");
+                return ExitCode::from(1);
+            }
+        };
     let stdout = std::io::stdout();
     match rt.block_on(gcs::headless::run(&args, stdout.lock())) {
         Ok(()) => ExitCode::SUCCESS,

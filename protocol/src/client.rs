@@ -12,10 +12,10 @@ use std::time::Duration;
 use tokio::sync::{broadcast, mpsc, oneshot, watch};
 use tokio::time::Instant;
 
+use crate::VEHICLE_SERVER_NAME;
 use crate::codec::{ErrorCode, LinkError};
 use crate::msg::{CameraFrame, Command, CommandResult, Event, Message, Telemetry, Welcome};
 use crate::session::{Channel, ClientEvent, ClientSession, Timing};
-use crate::VEHICLE_SERVER_NAME;
 
 /// How to reach the vehicle.
 #[derive(Debug, Clone)]
@@ -51,10 +51,16 @@ impl ClientOptions {
 #[derive(Debug, Clone, PartialEq)]
 pub enum LinkStatus {
     /// Trying; `attempt` counts from 1 since the last established link.
-    Connecting { attempt: u32 },
+    Connecting {
+        attempt: u32,
+    },
     Connected(Welcome),
     /// The last attempt or connection ended; retrying after a backoff.
-    Lost { reason: String, code: Option<u32>, auth_refused: bool },
+    Lost {
+        reason: String,
+        code: Option<u32>,
+        auth_refused: bool,
+    },
     /// [`Client::close`] was called.
     Closed,
 }
@@ -375,15 +381,29 @@ impl Driver {
             VEHICLE_SERVER_NAME,
         ) {
             Ok(c) => c,
-            Err(e) => return End::Retry { reason: format!("connect: {e}"), code: None, auth_refused: false },
+            Err(e) => {
+                return End::Retry {
+                    reason: format!("connect: {e}"),
+                    code: None,
+                    auth_refused: false,
+                };
+            }
         };
         let conn = match tokio::time::timeout(self.opts.connect_timeout, connecting).await {
             Err(_) => {
-                return End::Retry { reason: "connection attempt timed out".into(), code: None, auth_refused: false };
+                return End::Retry {
+                    reason: "connection attempt timed out".into(),
+                    code: None,
+                    auth_refused: false,
+                };
             }
             Ok(Err(e)) => {
                 let auth = is_auth_failure(&e);
-                return End::Retry { reason: format!("handshake: {e}"), code: None, auth_refused: auth };
+                return End::Retry {
+                    reason: format!("handshake: {e}"),
+                    code: None,
+                    auth_refused: auth,
+                };
             }
             Ok(Ok(c)) => c,
         };
@@ -391,7 +411,11 @@ impl Driver {
             Ok(s) => s,
             Err(e) => {
                 let auth = is_auth_failure(&e);
-                return End::Retry { reason: format!("open control stream: {e}"), code: None, auth_refused: auth };
+                return End::Retry {
+                    reason: format!("open control stream: {e}"),
+                    code: None,
+                    auth_refused: auth,
+                };
             }
         };
         self.session.restart(Instant::now().into_std());
@@ -422,7 +446,11 @@ impl Driver {
                 if e.code != ErrorCode::LinkTimeout || conn.close_reason().is_none() {
                     conn.close(quinn::VarInt::from_u32(e.code.as_u32()), e.reason.as_bytes());
                 }
-                break End::Retry { reason: e.to_string(), code: Some(e.code.as_u32()), auth_refused: false };
+                break End::Retry {
+                    reason: e.to_string(),
+                    code: Some(e.code.as_u32()),
+                    auth_refused: false,
+                };
             }
             let deadline = self.session.poll_timeout().map(Instant::from_std);
             let timer = async {

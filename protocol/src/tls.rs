@@ -214,7 +214,9 @@ impl ClientCertVerifier for PinnedClients {
         if self.allowed.iter().any(|c| c.as_ref() == end_entity.as_ref()) {
             Ok(ClientCertVerified::assertion())
         } else {
-            Err(rustls::Error::InvalidCertificate(rustls::CertificateError::ApplicationVerificationFailure))
+            Err(rustls::Error::InvalidCertificate(
+                rustls::CertificateError::ApplicationVerificationFailure,
+            ))
         }
     }
 
@@ -260,7 +262,9 @@ impl ServerCertVerifier for PinnedServer {
         if fingerprint(end_entity) == self.sha256 {
             Ok(ServerCertVerified::assertion())
         } else {
-            Err(rustls::Error::InvalidCertificate(rustls::CertificateError::ApplicationVerificationFailure))
+            Err(rustls::Error::InvalidCertificate(
+                rustls::CertificateError::ApplicationVerificationFailure,
+            ))
         }
     }
 
@@ -322,7 +326,10 @@ pub fn server_config(
 }
 
 /// A station's endpoint configuration: the operator identity, the pinned vehicle certificate.
-pub fn client_config(operator: Identity, vehicle_sha256: [u8; 32]) -> Result<quinn::ClientConfig, TlsError> {
+pub fn client_config(
+    operator: Identity,
+    vehicle_sha256: [u8; 32],
+) -> Result<quinn::ClientConfig, TlsError> {
     let provider = provider();
     let verifier = Arc::new(PinnedServer { sha256: vehicle_sha256, provider: provider.clone() });
     let mut tls = rustls::ClientConfig::builder_with_provider(provider)

@@ -4,3 +4,111 @@
 pub fn workspace_root() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
+
+pub mod link {
+    //! Helpers for the link tests: a served simulated vehicle on loopback, stations, raw QUIC
+    //! connections for sending bad bytes, and a UDP relay that can cut the link.
+
+    use std::net::SocketAddr;
+    use std::path::PathBuf;
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::time::Duration;
+
+    use airside::config::AirsideConfig;
+    use airside::link::{self, ServeOptions, ServerHandle, VehicleHooks};
+    use airside::runtime::Vehicle;
+    use protocol::client::{Client, ClientOptions};
+
+    /// A fresh auth directory under the system temp dir.
+    pub fn temp_auth_dir(tag: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("heliland-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        d
+    }
+
+    /// Serves a simulated vehicle on 127.0.0.1 (an ephemeral port) at `speed`.
+    pub fn serve(tag: &str, speed: f64, seed: u64) -> anyhow::Result<(ServerHandle, PathBuf)> {
+        let dir = temp_auth_dir(tag);
+        protocol::tls::ensure_auth_dir(&dir)?;
+        let tls = protocol::tls::server_config_from_dir(&dir)?;
+        let mut opts = ServeOptions::new(SocketAddr::from(([127, 0, 0, 1], 0)), tls);
+        opts.speed = speed;
+        let cfg = AirsideConfig::defaults()?;
+        let server = link::start(Vehicle::new(&cfg, seed), VehicleHooks::default(), opts)?;
+        Ok((server, dir))
+    }
+
+    /// A station with the operator identity of `dir`.
+    pub fn station(addr: SocketAddr, dir: &std::path::Path, name: &str) -> anyhow::Result<Client> {
+        let tls = protocol::tls::client_config_from_dir(dir)?;
+        let mut o = ClientOptions::new(addr, tls);
+        o.station_name = name.into();
+        Ok(Client::start(o)?)
+    }
+
+    /// A raw QUIC connection with the operator identity (for sending bad bytes).
+    pub async fn raw_connect(
+        addr: SocketAddr,
+        dir: &std::path::Path,
+    ) -> anyhow::Result<(quinn::Endpoint, quinn::Connection)> {
+        let tls = protocol::tls::client_config_from_dir(dir)?;
+        let ep = quinn::Endpoint::client(SocketAddr::from(([127, 0, 0, 1], 0)))?;
+        let conn = ep.connect_with(tls, addr, protocol::VEHICLE_SERVER_NAME)?.await?;
+        Ok((ep, conn))
+    }
+
+    /// The application close code of a connection, waiting at most `within`.
+    pub async fn close_code(conn: &quinn::Connection, within: Duration) -> Option<u32> {
+        let e = tokio::time::timeout(within, conn.closed()).await.ok()?;
+        protocol::client::app_code(&e)
+    }
+
+    /// A UDP relay between one station and the vehicle; each direction can be cut.
+    #[derive(Debug, Clone)]
+    pub struct Relay {
+        pub addr: SocketAddr,
+        pub up: Arc<AtomicBool>,
+        pub down: Arc<AtomicBool>,
+    }
+
+    impl Relay {
+        pub async fn start(target: SocketAddr) -> anyhow::Result<Relay> {
+            let front = Arc::new(tokio::net::UdpSocket::bind("127.0.0.1:0").await?);
+            let back = Arc::new(tokio::net::UdpSocket::bind("127.0.0.1:0").await?);
+            back.connect(target).await?;
+            let addr = front.local_addr()?;
+            let up = Arc::new(AtomicBool::new(true));
+            let down = Arc::new(AtomicBool::new(true));
+            let peer: Arc<std::sync::Mutex<Option<SocketAddr>>> = Arc::default();
+            {
+                let (front, back, up, peer) =
+                    (front.clone(), back.clone(), up.clone(), peer.clone());
+                tokio::spawn(async move {
+                    let mut buf = vec![0u8; 65536];
+                    while let Ok((n, from)) = front.recv_from(&mut buf).await {
+                        if let Ok(mut p) = peer.lock() {
+                            *p = Some(from);
+                        }
+                        if up.load(Ordering::Relaxed) {
+                            let _ = back.send(&buf[..n]).await;
+                        }
+                    }
+                });
+            }
+            {
+                let (front, back, down) = (front, back, down.clone());
+                tokio::spawn(async move {
+                    let mut buf = vec![0u8; 65536];
+                    while let Ok(n) = back.recv(&mut buf).await {
+                        let to = peer.lock().ok().and_then(|p| *p);
+                        if let (true, Some(to)) = (down.load(Ordering::Relaxed), to) {
+                            let _ = front.send_to(&buf[..n], to).await;
+                        }
+                    }
+                });
+            }
+            Ok(Relay { addr, up, down })
+        }
+    }
+}

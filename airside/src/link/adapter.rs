@@ -10,9 +10,9 @@
 
 use nalgebra::Vector3;
 use protocol::msg::{
-    CameraFrame, Command, EstimatorDiagnostics, Event, EventKind, GpsSample, LandingStep, ModeRequest,
-    ModeWire, ReferenceWire, RejectCode, SourceCountsWire, StateEstimate, Telemetry, TrueState,
-    VisionSample,
+    CameraFrame, Command, EstimatorDiagnostics, Event, EventKind, GpsSample, LandingStep,
+    ModeRequest, ModeWire, ReferenceWire, RejectCode, SourceCountsWire, StateEstimate, Telemetry,
+    TrueState, VisionSample,
 };
 
 use crate::control::assisted::GoTo;
@@ -69,6 +69,10 @@ pub trait LandingHooks: Send + 'static {
 pub struct Unwired;
 
 impl LandingHooks for Unwired {}
+
+/// The hooks `airside serve` and the tests use. Wire the landing mode by implementing
+/// [`LandingHooks`] for a type and pointing this alias at it.
+pub type VehicleHooks = Unwired;
 
 /// What the vehicle does when the commanding station's link is lost.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -284,11 +288,8 @@ impl<H: LandingHooks> Adapter<H> {
         }
         self.prev_rh_m = rh;
 
-        let seen = v
-            .estimate()
-            .diagnostics
-            .last_vision_s
-            .is_some_and(|s| t - s <= TARGET_LOST_AFTER_S);
+        let seen =
+            v.estimate().diagnostics.last_vision_s.is_some_and(|s| t - s <= TARGET_LOST_AFTER_S);
         if seen != self.prev_target_seen {
             let kind = if seen { EventKind::TargetFound } else { EventKind::TargetLost };
             out.push(self.event(t, kind));
@@ -314,10 +315,15 @@ impl<H: LandingHooks> Adapter<H> {
                 self.hold(v);
                 Ok(())
             }
-            Command::SetMode { mode: ModeRequest::Landing } => self.hooks.land(v).map_err(unsupported),
+            Command::SetMode { mode: ModeRequest::Landing } => {
+                self.hooks.land(v).map_err(unsupported)
+            }
             Command::GoTo { pos_in_world_m: p, yaw_rad } => {
                 if !finite(p) || yaw_rad.is_some_and(|y| !y.is_finite()) {
-                    return Err((RejectCode::InvalidArgument, "go_to: values must be finite".into()));
+                    return Err((
+                        RejectCode::InvalidArgument,
+                        "go_to: values must be finite".into(),
+                    ));
                 }
                 if p.iter().any(|x| x.abs() > 10_000.0) || p[2] < -10.0 || p[2] > 1_000.0 {
                     return Err((
@@ -336,7 +342,10 @@ impl<H: LandingHooks> Adapter<H> {
             Command::Abort => self.hooks.abort(v).map_err(unsupported),
             Command::SetPlatformPrior { pos_in_world_m: p, heading_rad } => {
                 if !finite(p) || !heading_rad.is_finite() {
-                    return Err((RejectCode::InvalidArgument, "set_platform_prior: values must be finite".into()));
+                    return Err((
+                        RejectCode::InvalidArgument,
+                        "set_platform_prior: values must be finite".into(),
+                    ));
                 }
                 self.hooks
                     .set_platform_prior(v, Vector3::new(p[0], p[1], p[2]), *heading_rad)

@@ -5,5 +5,7 @@
 pub mod adapter;
 pub mod server;
 
-pub use adapter::{Adapter, AssistedFailsafe, FailsafePolicy, LandingFailsafe, LandingHooks, Unwired};
+pub use adapter::{
+    Adapter, AssistedFailsafe, FailsafePolicy, LandingFailsafe, LandingHooks, Unwired, VehicleHooks,
+};
 pub use server::{ServeOptions, ServerHandle, start};

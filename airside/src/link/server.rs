@@ -21,7 +21,9 @@ use protocol::codec::{ErrorCode, encode_frame};
 use protocol::msg::{
     Command, CommandRequest, CommandResult, Event, EventKind, Message, RejectCode, Welcome,
 };
-use protocol::session::{Authority, Channel, CommandLedger, ServerEvent, ServerSession, Timing, Verdict};
+use protocol::session::{
+    Authority, Channel, CommandLedger, ServerEvent, ServerSession, Timing, Verdict,
+};
 use tokio::sync::{broadcast, mpsc};
 use tokio::time::Instant;
 
@@ -133,7 +135,8 @@ impl ServerHandle {
     /// Stops the simulation and closes every connection with code `shutdown`.
     pub async fn shutdown(mut self) {
         self.stop.store(true, Ordering::Relaxed);
-        self.endpoint.close(quinn::VarInt::from_u32(ErrorCode::Shutdown.as_u32()), b"vehicle shutting down");
+        self.endpoint
+            .close(quinn::VarInt::from_u32(ErrorCode::Shutdown.as_u32()), b"vehicle shutting down");
         if let Some(t) = self.sim.take() {
             let _ = tokio::task::spawn_blocking(move || t.join()).await;
         }
@@ -186,7 +189,8 @@ pub fn start<H: LandingHooks>(
     }
     let endpoint = quinn::Endpoint::server(opts.tls.clone(), opts.listen)
         .map_err(|source| ServeError::Bind { addr: opts.listen, source })?;
-    let addr = endpoint.local_addr().map_err(|source| ServeError::Bind { addr: opts.listen, source })?;
+    let addr =
+        endpoint.local_addr().map_err(|source| ServeError::Bind { addr: opts.listen, source })?;
     let (to_sim, from_net) = std::sync::mpsc::channel();
     let stats = Arc::new(Stats::default());
     let shared = Arc::new(Shared {
@@ -273,7 +277,10 @@ impl<H: LandingHooks> SimLoop<H> {
                 self.adapter.after_step(&self.vehicle);
             }
             self.shared.stats.ticks.fetch_add(due.min(max_steps_per_pass), Ordering::Relaxed);
-            self.shared.stats.sim_time_bits.store(self.vehicle.time_s().to_bits(), Ordering::Relaxed);
+            self.shared
+                .stats
+                .sim_time_bits
+                .store(self.vehicle.time_s().to_bits(), Ordering::Relaxed);
 
             while let Ok(m) = self.inbox.try_recv() {
                 self.on_message(m);
@@ -346,7 +353,9 @@ impl<H: LandingHooks> SimLoop<H> {
             }
             ToSim::Gone { conn } => {
                 let Some(info) = self.conns.remove(&conn) else { return };
-                if self.authority.commander() == Some(info.station) && !self.station_connected(info.station) {
+                if self.authority.commander() == Some(info.station)
+                    && !self.station_connected(info.station)
+                {
                     let action = self.adapter.failsafe(&mut self.vehicle, self.opts.failsafe);
                     self.shared.stats.failsafes.fetch_add(1, Ordering::Relaxed);
                     let e = self.adapter.make_event(&self.vehicle, EventKind::Failsafe { action });
@@ -372,7 +381,8 @@ impl<H: LandingHooks> SimLoop<H> {
         let mut authority_changed = false;
         let result = match &req.command {
             Command::TakeCommand => {
-                let holder_connected = self.authority.commander().is_some_and(|h| self.station_connected(h));
+                let holder_connected =
+                    self.authority.commander().is_some_and(|h| self.station_connected(h));
                 match self.authority.take(station, holder_connected) {
                     Ok(changed) => {
                         authority_changed = changed;
@@ -399,7 +409,12 @@ impl<H: LandingHooks> SimLoop<H> {
             c => match self.adapter.apply(&mut self.vehicle, c) {
                 Ok(()) => {
                     if let Ok(mut a) = self.shared.stats.applied.lock() {
-                        a.push(Applied { station, id, command: c.clone(), time_s: self.vehicle.time_s() });
+                        a.push(Applied {
+                            station,
+                            id,
+                            command: c.clone(),
+                            time_s: self.vehicle.time_s(),
+                        });
                     }
                     CommandResult::accepted(id)
                 }
@@ -489,7 +504,11 @@ async fn serve_connection(incoming: quinn::Incoming, shared: Arc<Shared>) {
             match ev {
                 ServerEvent::Hello(h) => {
                     said_hello = true;
-                    shared.send(ToSim::Hello { conn: id, station: h.station_id, reply: reply_tx.clone() });
+                    shared.send(ToSim::Hello {
+                        conn: id,
+                        station: h.station_id,
+                        reply: reply_tx.clone(),
+                    });
                 }
                 ServerEvent::Command(req) => {
                     if let Some(station) = session.station_id() {
