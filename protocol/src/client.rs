@@ -361,8 +361,9 @@ impl Driver {
                 }
                 ClientEvent::Data(Message::Telemetry(t)) => {
                     let t: Arc<Telemetry> = Arc::from(t);
-                    let _ = self.telemetry.send(t.clone());
-                    self.latest.send_replace(Some(t));
+                    // The latest first: a subscriber woken by the broadcast sees it there.
+                    self.latest.send_replace(Some(t.clone()));
+                    let _ = self.telemetry.send(t);
                 }
                 ClientEvent::Data(Message::CameraFrame(f)) => {
                     let _ = self.notices.send(Notice::Camera(Arc::new(f)));
