@@ -113,7 +113,7 @@ impl<W: Write> Printer<W> {
 
     fn telemetry(&mut self, t: &Arc<Telemetry>) -> Result<(), HeadlessError> {
         self.seen += 1;
-        if self.every > 0 && self.seen % self.every == 0 {
+        if self.every > 0 && self.seen.is_multiple_of(self.every) {
             self.line(&Message::Telemetry(Box::new((**t).clone())))?;
         }
         Ok(())

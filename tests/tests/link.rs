@@ -2,6 +2,9 @@
 //! bytes, the link-loss failsafe and a reconnect, a go-to flown only through the protocol, and
 //! (once the landing mode is wired) a whole landing.
 
+// Helpers in this test file panic on failure like the tests they serve.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::Duration;
@@ -256,10 +259,10 @@ async fn a_dropped_link_triggers_the_failsafe_and_a_reconnect_applies_nothing_tw
     // The failsafe fires once the vehicle loses the commander's connection.
     let failsafe = tokio::time::timeout(Duration::from_secs(10), async {
         loop {
-            if let Ok(Notice::Event(e)) = notices.recv().await {
-                if let EventKind::Failsafe { action } = e.kind {
-                    return action;
-                }
+            if let Ok(Notice::Event(e)) = notices.recv().await
+                && let EventKind::Failsafe { action } = e.kind
+            {
+                return action;
             }
         }
     })

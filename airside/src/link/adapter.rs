@@ -166,19 +166,19 @@ impl<H: LandingHooks> Adapter<H> {
 
     /// Call after every [`Vehicle::step`]: collects the measurements for the tracks.
     pub fn after_step(&mut self, v: &Vehicle) {
-        if let Some(m) = &v.delivered().gps {
-            if self.gps.len() < MAX_SAMPLES_PER_TELEMETRY {
-                self.gps.push(GpsSample {
-                    valid_at_s: m.valid_at_s,
-                    pos_in_world_m: v3(&m.value.pos_in_world_m),
-                    vel_in_world_mps: v3(&m.value.vel_in_world_mps),
-                });
-            }
+        if let Some(m) = &v.delivered().gps
+            && self.gps.len() < MAX_SAMPLES_PER_TELEMETRY
+        {
+            self.gps.push(GpsSample {
+                valid_at_s: m.valid_at_s,
+                pos_in_world_m: v3(&m.value.pos_in_world_m),
+                vel_in_world_mps: v3(&m.value.vel_in_world_mps),
+            });
         }
-        if let Some(m) = self.hooks.vision_delivered(v) {
-            if self.vision.len() < MAX_SAMPLES_PER_TELEMETRY {
-                self.vision.push(m);
-            }
+        if let Some(m) = self.hooks.vision_delivered(v)
+            && self.vision.len() < MAX_SAMPLES_PER_TELEMETRY
+        {
+            self.vision.push(m);
         }
     }
 
@@ -273,18 +273,18 @@ impl<H: LandingHooks> Adapter<H> {
         let t = v.time_s();
         let mut out = Vec::new();
         let mode = self.mode(v);
-        if let Some(prev) = self.prev_mode {
-            if prev != mode {
-                out.push(self.event(t, EventKind::ModeChanged { from: prev, to: mode }));
-            }
+        if let Some(prev) = self.prev_mode
+            && prev != mode
+        {
+            out.push(self.event(t, EventKind::ModeChanged { from: prev, to: mode }));
         }
         self.prev_mode = Some(mode);
 
         let rh = self.hooks.landing_step(v).map(|s| s.rh_m);
-        if let (Some(a), Some(b)) = (self.prev_rh_m, rh) {
-            if (a - b).abs() > 1e-9 {
-                out.push(self.event(t, EventKind::StepChanged { from_rh_m: a, to_rh_m: b }));
-            }
+        if let (Some(a), Some(b)) = (self.prev_rh_m, rh)
+            && (a - b).abs() > 1e-9
+        {
+            out.push(self.event(t, EventKind::StepChanged { from_rh_m: a, to_rh_m: b }));
         }
         self.prev_rh_m = rh;
 

@@ -293,10 +293,10 @@ impl<H: LandingHooks> SimLoop<H> {
             }
             if now >= next_cam {
                 next_cam = (next_cam + cam_period).max(now);
-                if let Some(f) = self.adapter.hooks_mut().camera_frame(&self.vehicle) {
-                    if let Ok(b) = encode_frame(&Message::CameraFrame(f)) {
-                        let _ = self.shared.camera.send(Arc::new(b));
-                    }
+                if let Some(f) = self.adapter.hooks_mut().camera_frame(&self.vehicle)
+                    && let Ok(b) = encode_frame(&Message::CameraFrame(f))
+                {
+                    let _ = self.shared.camera.send(Arc::new(b));
                 }
             }
             if due <= max_steps_per_pass {

@@ -346,10 +346,10 @@ impl ServerSession {
             ));
             return;
         }
-        if self.state == ServerState::Established {
-            if let Some(hb) = self.live.heartbeat_due(now, self.timing.heartbeat_interval) {
-                self.push(datagram(&Message::Heartbeat(hb)));
-            }
+        if self.state == ServerState::Established
+            && let Some(hb) = self.live.heartbeat_due(now, self.timing.heartbeat_interval)
+        {
+            self.push(datagram(&Message::Heartbeat(hb)));
         }
     }
 
@@ -827,10 +827,11 @@ impl CommandLedger {
     /// Records the result of a command that was just applied (or refused).
     pub fn record(&mut self, station: u64, result: CommandResult) {
         self.clock += 1;
-        if !self.stations.contains_key(&station) && self.stations.len() >= self.max_stations {
-            if let Some((&oldest, _)) = self.stations.iter().min_by_key(|(_, s)| s.last_used) {
-                self.stations.remove(&oldest);
-            }
+        if !self.stations.contains_key(&station)
+            && self.stations.len() >= self.max_stations
+            && let Some((&oldest, _)) = self.stations.iter().min_by_key(|(_, s)| s.last_used)
+        {
+            self.stations.remove(&oldest);
         }
         let s = self.stations.entry(station).or_default();
         s.last_used = self.clock;
