@@ -17,6 +17,7 @@ pub mod flight;
 pub mod frames;
 pub mod fusion;
 pub mod mission;
+pub mod link;
 pub mod rng;
 pub mod runtime;
 pub mod sensors;

@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 mod cmd_campaign;
 mod cmd_fly;
 mod cmd_land;
+mod cmd_serve;
 
 /// The airside of the autonomous-landing system: simulated helicopter, sensors, vision, EKF and
 /// control.
@@ -25,6 +26,8 @@ enum Command {
     Land(cmd_land::LandArgs),
     /// Run a Monte Carlo set of landings and score it.
     Campaign(cmd_campaign::CampaignArgs),
+    /// Serve the simulated vehicle over the QUIC link (real time x --speed).
+    Serve(cmd_serve::ServeArgs),
 }
 
 fn main() -> ExitCode {
@@ -39,6 +42,7 @@ fn main() -> ExitCode {
         Command::Fly(a) => cmd_fly::run(&a),
         Command::Land(a) => cmd_land::run(&a),
         Command::Campaign(a) => cmd_campaign::run(&a),
+        Command::Serve(a) => cmd_serve::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
