@@ -256,6 +256,24 @@ mod tests {
         d.finish().unwrap();
     }
 
+    /// The example of PROTOCOL.md §8, byte for byte.
+    #[test]
+    fn documented_hello_frame() {
+        let f = encode_frame(&hello()).unwrap();
+        let mut want = vec![0, 0, 0, 48, 0xa4, 0x64];
+        want.extend(b"type");
+        want.push(0x65);
+        want.extend(b"hello");
+        want.push(0x67);
+        want.extend(b"version");
+        want.extend([0x01, 0x6a]);
+        want.extend(b"station_id");
+        want.extend([0x07, 0x6c]);
+        want.extend(b"station_name");
+        want.extend([0x61, b's']);
+        assert_eq!(f, want);
+    }
+
     #[test]
     fn error_codes() {
         let mut d = FrameDecoder::new();
