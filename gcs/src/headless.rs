@@ -120,6 +120,15 @@ impl<W: Write> Printer<W> {
     }
 }
 
+/// Gives command authority back at the end of a successful run, so the vehicle does not see
+/// its commander vanish (which would trigger the link-loss failsafe).
+async fn release<W: Write>(client: &Client, p: &mut Printer<W>) -> Result<(), HeadlessError> {
+    match client.command(Command::ReleaseCommand).await {
+        Ok(r) => p.line(&Message::CommandResult(r)),
+        Err(e) => Err(HeadlessError::Unreachable(e.to_string())),
+    }
+}
+
 fn reached(t: &Telemetry, p: &[f64; 3], tol: f64) -> bool {
     let s = &t.state;
     let d = (0..3).map(|i| (s.pos_in_world_m[i] - p[i]).powi(2)).sum::<f64>().sqrt();
@@ -182,7 +191,6 @@ async fn drive<W: Write>(client: &Client, a: &HeadlessArgs, out: W) -> Result<()
     let r = send(Command::TakeCommand).await?;
     p.line(&Message::CommandResult(r))?;
 
-    let mut landing_commanded = false;
     let mut goals = a.goals.iter().peekable();
     let mut current: Option<Goal> = None;
     loop {
@@ -191,10 +199,7 @@ async fn drive<W: Write>(client: &Client, a: &HeadlessArgs, out: W) -> Result<()
                 Some(g) => {
                     let cmd = match g {
                         Goal::GoTo(pt) => Command::GoTo { pos_in_world_m: *pt, yaw_rad: None },
-                        Goal::Land => {
-                            landing_commanded = true;
-                            Command::SetMode { mode: ModeRequest::Landing }
-                        }
+                        Goal::Land => Command::SetMode { mode: ModeRequest::Landing },
                     };
                     let r = send(cmd).await?;
                     p.line(&Message::CommandResult(r))?;
@@ -202,10 +207,11 @@ async fn drive<W: Write>(client: &Client, a: &HeadlessArgs, out: W) -> Result<()
                 }
                 None => {
                     if a.until == Until::Done {
+                        release(client, &mut p).await?;
                         return Ok(());
                     }
+                    // `--until landed` without a landing of our own: wait for one.
                     current = Some(Goal::Land);
-                    let _ = landing_commanded;
                 }
             }
         }
@@ -219,6 +225,10 @@ async fn drive<W: Write>(client: &Client, a: &HeadlessArgs, out: W) -> Result<()
                         None => false,
                     };
                     if done {
+                        if goals.peek().is_none() && matches!(current, Some(Goal::Land)) {
+                            release(client, &mut p).await?;
+                            return Ok(());
+                        }
                         current = None;
                     }
                 }

@@ -12,7 +12,9 @@ use protocol::client::Client;
 use protocol::msg::Command;
 
 fn now_us() -> u64 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_micros() as u64)
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros() as u64)
 }
 
 fn pct(v: &mut [f64], p: f64) -> f64 {
@@ -37,7 +39,8 @@ async fn collect(c: &Client, secs: f64) -> Vec<f64> {
 
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
 async fn main() -> anyhow::Result<()> {
-    let secs: f64 = std::env::args().nth(1).map(|s| s.parse()).transpose().context("SECONDS")?.unwrap_or(10.0);
+    let secs: f64 =
+        std::env::args().nth(1).map(|s| s.parse()).transpose().context("SECONDS")?.unwrap_or(10.0);
     let (server, dir) = serve("bench", 1.0, 7)?;
     let addr = server.local_addr();
 
