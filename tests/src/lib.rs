@@ -29,13 +29,23 @@ pub mod link {
 
     /// Serves a simulated vehicle on 127.0.0.1 (an ephemeral port) at `speed`.
     pub fn serve(tag: &str, speed: f64, seed: u64) -> anyhow::Result<(ServerHandle, PathBuf)> {
+        serve_with(tag, speed, seed, VehicleHooks::default())
+    }
+
+    /// [`serve`] with other landing hooks.
+    pub fn serve_with<H: link::LandingHooks>(
+        tag: &str,
+        speed: f64,
+        seed: u64,
+        hooks: H,
+    ) -> anyhow::Result<(ServerHandle, PathBuf)> {
         let dir = temp_auth_dir(tag);
         protocol::tls::ensure_auth_dir(&dir)?;
         let tls = protocol::tls::server_config_from_dir(&dir)?;
         let mut opts = ServeOptions::new(SocketAddr::from(([127, 0, 0, 1], 0)), tls);
         opts.speed = speed;
         let cfg = AirsideConfig::defaults()?;
-        let server = link::start(Vehicle::new(&cfg, seed), VehicleHooks::default(), opts)?;
+        let server = link::start(Vehicle::new(&cfg, seed), hooks, opts)?;
         Ok((server, dir))
     }
 

@@ -9,7 +9,7 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::Duration;
 
-use heliland_tests::link::{Relay, close_code, raw_connect, serve, station};
+use heliland_tests::link::{Relay, close_code, raw_connect, serve, serve_with, station};
 use protocol::client::{Client, ClientError, ClientOptions, Notice};
 use protocol::codec::{ErrorCode, encode, encode_frame};
 use protocol::msg::{Command, EventKind, Hello, Message, RejectCode, Telemetry};
@@ -289,6 +289,107 @@ async fn a_dropped_link_triggers_the_failsafe_and_a_reconnect_applies_nothing_tw
     // The reconnected station still commands.
     assert!(matches!(a.status(), protocol::client::LinkStatus::Connected(_)));
     assert!(a.command(Command::Hold).await.unwrap().is_accepted());
+    watcher.close().await;
+    server.shutdown().await;
+}
+
+/// Stand-in hooks: a "landing" that only sets a flag, and a tiny camera image. They check that
+/// the server routes landing commands, landing state and camera frames through the hooks.
+#[derive(Debug, Default)]
+struct FakeLanding {
+    landing: bool,
+    prior: Option<[f64; 4]>,
+}
+
+impl airside::link::LandingHooks for FakeLanding {
+    fn land(&mut self, _v: &mut airside::runtime::Vehicle) -> Result<(), String> {
+        self.landing = true;
+        Ok(())
+    }
+    fn set_platform_prior(
+        &mut self,
+        _v: &mut airside::runtime::Vehicle,
+        p: nalgebra::Vector3<f64>,
+        heading_rad: f64,
+    ) -> Result<(), String> {
+        self.prior = Some([p.x, p.y, p.z, heading_rad]);
+        Ok(())
+    }
+    fn is_landing(&self, _v: &airside::runtime::Vehicle) -> bool {
+        self.landing
+    }
+    fn landing_step(&self, _v: &airside::runtime::Vehicle) -> Option<protocol::msg::LandingStep> {
+        self.landing.then(|| protocol::msg::LandingStep {
+            rh_m: 5.0,
+            d_m: 1.0,
+            s_mps: 0.1,
+            a_m: 0.05,
+            d_max_m: Some(0.7),
+            s_max_mps: Some(0.2),
+            a_max_m: Some(0.2),
+            blocked_by: "d".into(),
+        })
+    }
+    fn camera_frame(
+        &mut self,
+        v: &airside::runtime::Vehicle,
+    ) -> Option<protocol::msg::CameraFrame> {
+        Some(protocol::msg::CameraFrame {
+            seq: 1,
+            time_s: v.time_s(),
+            width_px: 16,
+            height_px: 12,
+            gray8: vec![128; 16 * 12],
+            downscale: 4,
+            corners_px: vec![[1.0, 2.0], [3.0, 4.0]],
+        })
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn landing_commands_state_and_camera_frames_go_through_the_hooks() {
+    let (server, dir) = serve_with("hooks", 5.0, 6, FakeLanding::default()).unwrap();
+    let addr = server.local_addr();
+    let relay = Relay::start(addr).await.unwrap();
+    let a = station(relay.addr, &dir, "lander").unwrap();
+    let watcher = station(addr, &dir, "watcher").unwrap();
+    a.wait_connected(T).await.unwrap();
+    watcher.wait_connected(T).await.unwrap();
+    let mut notices = watcher.subscribe();
+    assert!(a.command(Command::TakeCommand).await.unwrap().is_accepted());
+    let prior = Command::SetPlatformPrior { pos_in_world_m: [12.0, 6.0, 0.0], heading_rad: 0.5 };
+    assert!(a.command(prior).await.unwrap().is_accepted());
+    let land = Command::SetMode { mode: protocol::msg::ModeRequest::Landing };
+    assert!(a.command(land).await.unwrap().is_accepted());
+    let t = telemetry_until(&watcher, T, |t| t.mode == protocol::msg::ModeWire::Landing).await;
+    assert_eq!(t.landing.as_ref().map(|l| l.rh_m), Some(5.0));
+
+    // A landing carries on when the commander's link drops (the default policy).
+    relay.up.store(false, Ordering::Relaxed);
+    relay.down.store(false, Ordering::Relaxed);
+    let (mut camera, mut mode_changed, mut action) = (false, false, None);
+    let _ = tokio::time::timeout(Duration::from_secs(10), async {
+        while action.is_none() || !camera || !mode_changed {
+            match notices.recv().await {
+                Ok(Notice::Camera(f)) => {
+                    camera |= f.gray8.len() == 16 * 12 && f.corners_px.len() == 2
+                }
+                Ok(Notice::Event(e)) => match e.kind {
+                    EventKind::ModeChanged { to: protocol::msg::ModeWire::Landing, .. } => {
+                        mode_changed = true
+                    }
+                    EventKind::Failsafe { action: a } => action = Some(a),
+                    _ => {}
+                },
+                _ => {}
+            }
+        }
+    })
+    .await;
+    assert!(camera, "camera frames reach the stations");
+    assert!(mode_changed, "a mode_changed event");
+    assert_eq!(action.as_deref(), Some("landing continues"));
+    a.close().await;
     watcher.close().await;
     server.shutdown().await;
 }
