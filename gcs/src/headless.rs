@@ -38,6 +38,9 @@ pub struct HeadlessArgs {
     pub connect: SocketAddr,
     pub auth_dir: PathBuf,
     pub goals: Vec<Goal>,
+    /// Sent before the goals: the approximate platform position (world ENU metres) and
+    /// heading (radians) a landing starts from.
+    pub platform_prior: Option<([f64; 3], f64)>,
     pub until: Until,
     /// Give up after this long (wall time).
     pub timeout: Duration,
@@ -77,6 +80,19 @@ impl HeadlessError {
             HeadlessError::Io(_) => 1,
         }
     }
+}
+
+/// Parses `x,y,z,heading_deg` (metres, world ENU; degrees counter-clockwise from east) into
+/// a position and a heading in radians.
+pub fn parse_prior(s: &str) -> Result<([f64; 3], f64), String> {
+    let (xyz, h) =
+        s.rsplit_once(',').ok_or_else(|| format!("`{s}`: expected x,y,z,heading_deg"))?;
+    let p = parse_point(xyz).map_err(|_| format!("`{s}`: expected x,y,z,heading_deg"))?;
+    let h: f64 = h.trim().parse().map_err(|_| format!("`{h}` in `{s}` is not a number"))?;
+    if !h.is_finite() {
+        return Err(format!("`{h}` in `{s}` is not finite"));
+    }
+    Ok((p, h.to_radians()))
 }
 
 /// Parses `x,y,z` (metres, world ENU).
@@ -190,6 +206,10 @@ async fn drive<W: Write>(client: &Client, a: &HeadlessArgs, out: W) -> Result<()
     };
     let r = send(Command::TakeCommand).await?;
     p.line(&Message::CommandResult(r))?;
+    if let Some((pos_in_world_m, heading_rad)) = a.platform_prior {
+        let r = send(Command::SetPlatformPrior { pos_in_world_m, heading_rad }).await?;
+        p.line(&Message::CommandResult(r))?;
+    }
 
     let mut goals = a.goals.iter().peekable();
     let mut current: Option<Goal> = None;

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use clap::{ArgMatches, CommandFactory, FromArgMatches, Parser, Subcommand};
-use gcs::headless::{Goal, HeadlessArgs, Until, parse_point};
+use gcs::headless::{Goal, HeadlessArgs, Until, parse_point, parse_prior};
 
 #[derive(Debug, Parser)]
 #[command(name = "gcs", version, about = "The operator's ground control station")]
@@ -31,11 +31,15 @@ struct Headless {
     #[arg(long)]
     auth_dir: PathBuf,
     /// Fly to x,y,z (world ENU metres); repeat, in order with --land.
-    #[arg(long = "goto", value_parser = parse_point, action = clap::ArgAction::Append)]
+    #[arg(long = "goto", value_parser = parse_point, action = clap::ArgAction::Append, allow_hyphen_values = true)]
     gotos: Vec<[f64; 3]>,
     /// Land (in order with --goto).
     #[arg(long, action = clap::ArgAction::Count)]
     land: u8,
+    /// The approximate platform pose `x,y,z,heading_deg` (world ENU metres, degrees
+    /// counter-clockwise from east), sent before the goals.
+    #[arg(long, value_parser = parse_prior, allow_hyphen_values = true)]
+    platform_prior: Option<([f64; 3], f64)>,
     /// What ends the run after the goals: `done` (default) or `landed`.
     #[arg(long, default_value = "done", value_parser = ["done", "landed"])]
     until: String,
@@ -94,6 +98,7 @@ fn main() -> ExitCode {
         connect: h.connect,
         auth_dir: h.auth_dir.clone(),
         goals: goals(sub, &h),
+        platform_prior: h.platform_prior,
         until: if h.until == "landed" { Until::Landed } else { Until::Done },
         timeout: Duration::from_secs_f64(h.timeout),
         tolerance_m: h.tolerance,

@@ -407,6 +407,7 @@ async fn a_whole_landing_over_the_link() {
         connect: server.local_addr(),
         auth_dir: dir.clone(),
         goals: vec![gcs::headless::Goal::Land],
+        platform_prior: None,
         until: gcs::headless::Until::Landed,
         timeout: Duration::from_secs(120),
         tolerance_m: 0.5,
