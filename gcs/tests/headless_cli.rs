@@ -67,7 +67,7 @@ fn a_go_to_over_the_link_exits_0_and_prints_json_lines() {
         stdout.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     let results = lines.iter().filter(|l| l["type"] == "command_result").count();
     assert_eq!(results, 4, "take, two go-tos, release");
-    let tel = lines.iter().filter(|l| l["type"] == "telemetry").last().unwrap();
+    let tel = lines.iter().rfind(|l| l["type"] == "telemetry").unwrap();
     let pos = tel["state"]["pos_in_world_m"].as_array().unwrap();
     let d: f64 = [0.0, 0.0, 5.0]
         .iter()
