@@ -326,6 +326,9 @@ impl Driver {
                             }
                         }
                     }
+                    // Commands past their deadline fail even while the vehicle is unreachable.
+                    self.session.handle_timeout(Instant::now().into_std());
+                    self.deliver_events();
                     backoff = (backoff * 2).min(self.opts.backoff_max);
                 }
             }

@@ -45,6 +45,8 @@ pub struct ServeOptions {
     /// Command ids remembered per station, and stations remembered.
     pub ledger_window: usize,
     pub ledger_stations: usize,
+    /// Connections served at once; more are refused at the QUIC level.
+    pub max_connections: usize,
 }
 
 impl ServeOptions {
@@ -60,6 +62,7 @@ impl ServeOptions {
             camera_rate_hz: 2.0,
             ledger_window: 1024,
             ledger_stations: 64,
+            max_connections: 64,
         }
     }
 }
@@ -219,10 +222,20 @@ pub fn start<H: LandingHooks>(
         .spawn(move || sim.run())
         .map_err(ServeError::Thread)?;
     let ep = endpoint.clone();
+    let max = opts.max_connections;
     tokio::spawn(async move {
+        let active = Arc::new(AtomicU64::new(0));
         while let Some(incoming) = ep.accept().await {
-            let s = shared.clone();
-            tokio::spawn(serve_connection(incoming, s));
+            if active.load(Ordering::Relaxed) >= max as u64 {
+                incoming.refuse();
+                continue;
+            }
+            let (s, a) = (shared.clone(), active.clone());
+            a.fetch_add(1, Ordering::Relaxed);
+            tokio::spawn(async move {
+                serve_connection(incoming, s).await;
+                a.fetch_sub(1, Ordering::Relaxed);
+            });
         }
     });
     Ok(ServerHandle { addr, stop, sim: Some(sim), endpoint, stats })
