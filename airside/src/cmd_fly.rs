@@ -71,6 +71,8 @@ pub fn run(a: &FlyArgs) -> anyhow::Result<()> {
         println!("  hover RMS horizontal {:.3} m", s.hover_rms_horizontal_m);
         println!("  hover RMS vertical   {:.3} m", s.hover_rms_vertical_m);
         println!("  max tilt             {:.1} deg", s.max_tilt_deg);
+        println!("  estimator            {:?}", s.estimator);
+        println!("  estimate RMS horiz.  {:.3} m", s.estimate_rms_horizontal_m);
     }
     Ok(())
 }

@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use crate::control::low_level::ControlConfig;
+use crate::fusion::ekf::EkfConfig;
 use crate::sensors::compass::CompassConfig;
 use crate::sensors::gps::GpsConfig;
 use crate::sim::{
@@ -44,6 +45,7 @@ pub struct AirsideConfig {
     pub gps: GpsConfig,
     pub compass: CompassConfig,
     pub control: ControlConfig,
+    pub ekf: EkfConfig,
 }
 
 impl AirsideConfig {
@@ -95,6 +97,7 @@ impl AirsideConfig {
         self.gps.validate("gps")?;
         self.compass.validate("compass")?;
         self.control.validate("control")?;
+        self.ekf.validate("ekf")?;
         Ok(())
     }
 }
@@ -236,6 +239,28 @@ mod tests {
             AirsideConfig::from_overlay_str(Some(("t.toml", "[control.collective]\nkp = nan\n")))
                 .unwrap_err();
         assert!(e.to_string().contains("control.collective.kp"), "{e}");
+    }
+
+    #[test]
+    fn estimator_key_selects_and_rejects() {
+        let c = AirsideConfig::defaults().unwrap();
+        assert_eq!(c.sim.estimator, crate::sim::EstimatorKind::Ekf);
+        let c = AirsideConfig::from_overlay_str(Some(("t.toml", "[sim]\nestimator = \"truth\"\n")))
+            .unwrap();
+        assert_eq!(c.sim.estimator, crate::sim::EstimatorKind::Truth);
+        let e = AirsideConfig::from_overlay_str(Some(("t.toml", "[sim]\nestimator = \"magic\"\n")))
+            .unwrap_err();
+        assert!(e.to_string().contains("magic"), "{e}");
+    }
+
+    #[test]
+    fn bad_ekf_gate_is_named() {
+        let e = AirsideConfig::from_overlay_str(Some((
+            "t.toml",
+            "[ekf]\nvision_gate_probability = 1.5\n",
+        )))
+        .unwrap_err();
+        assert!(e.to_string().contains("ekf.vision_gate_probability"), "{e}");
     }
 
     #[test]

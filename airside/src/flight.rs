@@ -4,6 +4,8 @@
 //! A plan is a sequence of go-tos: the next one is given once the helicopter is within 0.2 m of
 //! the current target, slower than 0.2 m/s. Hover errors are taken against the target once it has
 //! been held for [`SETTLE_S`] seconds, so the RMS measures holding, not travelling. World frame.
+//! Arrival is judged on the estimate (what the vehicle knows); the errors are scored on the truth.
+//! With `[sim] estimator = "ekf"` and no vision the hover errors include the GPS bias.
 
 use nalgebra::Vector3;
 use serde::Serialize;
@@ -12,6 +14,7 @@ use crate::config::AirsideConfig;
 use crate::control::assisted::GoTo;
 use crate::frames::tilt_of;
 use crate::runtime::Vehicle;
+use crate::sim::EstimatorKind;
 
 /// Seconds a target must have been reached before hover errors count.
 pub const SETTLE_S: f64 = 5.0;
@@ -33,6 +36,11 @@ pub struct FlySummary {
     pub hover_rms_horizontal_m: f64,
     pub hover_rms_vertical_m: f64,
     pub max_tilt_deg: f64,
+    /// What the controllers flew on (`[sim] estimator`).
+    pub estimator: EstimatorKind,
+    /// RMS of the horizontal estimation error (estimate − truth) over the flight; with the EKF
+    /// and no vision this is the GPS bias.
+    pub estimate_rms_horizontal_m: f64,
 }
 
 /// Flies the plan and scores it.
@@ -41,6 +49,7 @@ pub fn fly(cfg: &AirsideConfig, seed: u64, plan: &FlightPlan) -> FlySummary {
     let mut pending = plan.gotos.iter();
     let mut reached_at: Option<f64> = None;
     let (mut sum_h, mut sum_v, mut n) = (0.0, 0.0, 0u64);
+    let (mut sum_est, mut n_est) = (0.0, 0u64);
     let mut max_tilt: f64 = 0.0;
     let issue_next = |v: &mut Vehicle, g: Option<&(Vector3<f64>, Option<f64>)>| -> bool {
         match g {
@@ -63,8 +72,14 @@ pub fn fly(cfg: &AirsideConfig, seed: u64, plan: &FlightPlan) -> FlySummary {
         let truth = v.truth();
         max_tilt = max_tilt.max(tilt_of(&truth.heli.world_from_body));
         let err = truth.heli.pos_in_world_m - v.target().pos_in_world_m;
-        let speed = truth.heli.vel_in_world_mps.norm();
-        if travelling && err.norm() < 0.2 && speed < 0.2 {
+        // The next go-to is given when the vehicle believes it has arrived, as an operator
+        // watching the estimate would (the same numbers as the truth with `estimator = "truth"`).
+        let nav = v.estimate();
+        let est_err = nav.pos_in_world_m - v.target().pos_in_world_m;
+        let est_pos_err = nav.pos_in_world_m - truth.heli.pos_in_world_m;
+        sum_est += est_pos_err.x * est_pos_err.x + est_pos_err.y * est_pos_err.y;
+        n_est += 1;
+        if travelling && est_err.norm() < 0.2 && nav.vel_in_world_mps.norm() < 0.2 {
             travelling = issue_next(&mut v, pending.next());
             reached_at = if travelling { None } else { Some(t) };
         }
@@ -85,5 +100,7 @@ pub fn fly(cfg: &AirsideConfig, seed: u64, plan: &FlightPlan) -> FlySummary {
         hover_rms_horizontal_m: rms(sum_h),
         hover_rms_vertical_m: rms(sum_v),
         max_tilt_deg: max_tilt.to_degrees(),
+        estimator: v.estimator_kind(),
+        estimate_rms_horizontal_m: if n_est > 0 { (sum_est / n_est as f64).sqrt() } else { f64::NAN },
     }
 }

@@ -10,12 +10,14 @@ use crate::config::AirsideConfig;
 use crate::control::assisted::{Assisted, GoTo};
 use crate::control::low_level::LowLevel;
 use crate::control::{Reference, Sticks};
+use crate::fusion::ekf::Ekf;
+use crate::fusion::vision::nominal_body_from_camera;
 use crate::fusion::{Estimator, NavState, TruthEstimator};
 use crate::rng::{self, SimRng};
 use crate::sensors::compass::Compass;
 use crate::sensors::gps::Gps;
 use crate::sensors::{CompassReading, DelayLine, GpsFix, Timestamped, step_sensor};
-use crate::sim::{World, WorldTruth};
+use crate::sim::{EstimatorKind, World, WorldTruth};
 
 /// The high-level controller's mode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -40,6 +42,11 @@ pub struct Vehicle {
     compass_line: DelayLine<CompassReading>,
     sensor_rng: SimRng,
     estimator: Box<dyn Estimator>,
+    estimator_kind: EstimatorKind,
+    /// Until the estimator is ready the sticks stay centred; then the hold (and the shaped
+    /// reference) restart from the estimate, so nothing flies on the true start position.
+    awaiting_estimate: bool,
+    commanded: bool,
     low: LowLevel,
     assisted: Assisted,
     mode: Mode,
@@ -64,7 +71,12 @@ impl Vehicle {
         let mut sensor_rng = rng::stream(seed, "sensors");
         let gps = Gps::new(&cfg.gps, &mut sensor_rng);
         let compass = Compass::new(&cfg.compass, &mut sensor_rng);
-        let estimator: Box<dyn Estimator> = Box::new(TruthEstimator::new());
+        // The one switch between flying on the EKF and flying on the truth (`[sim] estimator`).
+        let estimator: Box<dyn Estimator> = match cfg.sim.estimator {
+            // TODO(camera config): take the mount from the `[camera]` section once it lands.
+            EstimatorKind::Ekf => Box::new(Ekf::new(&cfg.ekf, nominal_body_from_camera())),
+            EstimatorKind::Truth => Box::new(TruthEstimator::new()),
+        };
         let start = world.truth().heli.pos_in_world_m;
         let yaw = cfg.initial.yaw_deg.to_radians();
         let hold = GoTo { pos_in_world_m: start, yaw_rad: yaw };
@@ -78,6 +90,9 @@ impl Vehicle {
             compass,
             sensor_rng,
             estimator,
+            estimator_kind: cfg.sim.estimator,
+            awaiting_estimate: true,
+            commanded: false,
             low: LowLevel::new(&cfg.control),
             assisted: Assisted::new(&cfg.control.assisted, hold),
             mode: Mode::Assisted,
@@ -106,6 +121,16 @@ impl Vehicle {
 
     pub fn estimate(&self) -> NavState {
         self.estimator.estimate()
+    }
+
+    pub fn estimator_kind(&self) -> EstimatorKind {
+        self.estimator_kind
+    }
+
+    /// The approximate platform (world frame, heading about world z, 1σ metres) the landing mode
+    /// is given before the flight.
+    pub fn set_platform_prior(&mut self, pos_in_world_m: Vector3<f64>, heading_rad: f64, sigma_m: f64) {
+        self.estimator.set_platform_prior(pos_in_world_m, heading_rad, sigma_m);
     }
 
     pub fn mode(&self) -> Mode {
@@ -139,6 +164,7 @@ impl Vehicle {
     /// Assisted mode: fly to `target` and hold there.
     pub fn go_to(&mut self, target: GoTo) {
         self.mode = Mode::Assisted;
+        self.commanded = true;
         self.assisted.go_to(target);
     }
 
@@ -173,7 +199,23 @@ impl Vehicle {
         self.tick += 1;
         if self.tick % self.control_every == 0 {
             self.estimator.predict_to(now);
+            if !self.estimator.ready() {
+                // Nothing to fly on yet (the first GPS fix is still in flight): the stabiliser
+                // holds attitude with centred sticks.
+                self.sticks = Sticks::CENTRED;
+                return;
+            }
             let nav = self.estimator.estimate();
+            if self.awaiting_estimate {
+                self.awaiting_estimate = false;
+                if self.estimator_kind != EstimatorKind::Truth {
+                    if !self.commanded {
+                        let hold = GoTo { pos_in_world_m: nav.pos_in_world_m, yaw_rad: nav.euler_rad.z };
+                        self.assisted.go_to(hold);
+                    }
+                    self.assisted.restart_from(nav.pos_in_world_m, nav.vel_in_world_mps);
+                }
+            }
             self.reference = match self.mode {
                 Mode::Assisted => self.assisted.update(self.control_dt_s),
             };

@@ -4,9 +4,18 @@
 //! passes the simulated truth through (for tests of the world and the controllers alone); the EKF
 //! of the paper's equation (1) is the flight estimator.
 //!
+//! [`ekf::Ekf`] is the flight estimator; `gps`, `compass` and `vision` hold one aiding source each.
+//!
 //! Frames: positions, velocities and accelerations in the world frame (ENU, metres); Euler angles
 //! ZYX `[roll, pitch, yaw]` and their rates in radians; the platform's position in the world frame
 //! and its heading about world z.
+
+pub mod compass;
+pub mod ekf;
+pub mod gps;
+pub mod vision;
+#[cfg(test)]
+mod scenario_tests;
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -79,6 +88,14 @@ pub trait Estimator: Send {
     fn fuse_vision(&mut self, m: &Timestamped<VisionFix>);
     /// The current estimate.
     fn estimate(&self) -> NavState;
+    /// Whether the estimate can be flown on (position and heading initialised).
+    fn ready(&self) -> bool {
+        true
+    }
+    /// The approximate platform given before the flight: board centre (world), heading about
+    /// world z, 1σ of the position in metres. Estimators without a platform state ignore it.
+    fn set_platform_prior(&mut self, _pos_in_world_m: Vector3<f64>, _heading_rad: f64, _sigma_m: f64) {
+    }
     /// The simulated truth. Only [`TruthEstimator`] looks at it; flight estimators ignore it.
     fn observe_truth(&mut self, _truth: &WorldTruth) {}
 }

@@ -29,6 +29,17 @@ pub struct SimConfig {
     pub physics_rate_hz: f64,
     /// Low-level control updates per second.
     pub control_rate_hz: f64,
+    /// What the controllers fly on: the EKF (flight) or the simulated truth (to test the world
+    /// and the controllers alone).
+    pub estimator: EstimatorKind,
+}
+
+/// The `[sim] estimator` key.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EstimatorKind {
+    Ekf,
+    Truth,
 }
 
 impl SimConfig {

@@ -1,0 +1,957 @@
+//! The extended Kalman filter of the paper's equation (1), with latency compensation.
+//!
+//! State (19, world frame ENU, metres, radians), in the paper's order:
+//!
+//! | index  | meaning                                                    |
+//! |--------|------------------------------------------------------------|
+//! | 0..3   | helicopter acceleration `[ax, ay, az]`, world              |
+//! | 3..6   | helicopter velocity, world                                 |
+//! | 6..9   | helicopter position (centre of mass), world                |
+//! | 9..12  | Euler rates `[roll, pitch, yaw]` (ZYX)                     |
+//! | 12..15 | Euler angles `[roll, pitch, yaw]` (ZYX, `world_from_body`) |
+//! | 15..18 | platform position `P_X, P_Y, P_Z` (board centre), world    |
+//! | 18     | platform heading `P_θ` about world z                       |
+//!
+//! Process model: constant acceleration (white jerk) for the translation, constant Euler rate
+//! (white angular acceleration) for the attitude, the platform as a slow random walk. The
+//! helicopter's position is kept in the GPS's frame, biased as the GPS is; the platform's random
+//! walk absorbs the GPS bias (the paper: "instead of modelling the GPS bias in the EKF the landing
+//! platform's position is changed"), so the helicopter *relative to the platform* is what vision
+//! makes precise. Two additions keep an unobserved attitude bounded: the Euler rates and the roll
+//! and pitch angles decay towards zero with long time constants (a hovering helicopter is level
+//! on average); with vision at 30 Hz the decay is far below the measurement noise.
+//!
+//! The process model is linear, so the prediction is exact and cheap: `F` is applied as row and
+//! column operations instead of a dense 19×19 product. The measurement models live in one module
+//! per source (`gps`, `compass`, `vision`): each keeps *when* to fuse (validity, gate, timeout)
+//! apart from *how* (h(x), H, R); this module holds the shared Joseph-form update.
+//!
+//! Latency: every measurement is fused at the time it is valid at. The filter keeps a short
+//! history of snapshots (state and covariance after each `predict_to`) and the measurements it
+//! fused since the oldest snapshot; a late measurement rewinds to the last snapshot before its
+//! time, is fused there, and the later measurements are replayed up to now.
+//!
+//! Moving platform: the platform block is the only place that assumes a fixed deck. A moving
+//! deck extends it (velocity states `P_V` with `P' = P + dt·P_V`, and roll/pitch of the deck
+//! entering the vision model's `world_from_platform`); [`idx`] and [`predict`] are the extension
+//! points, the rest of the filter works on the index constants.
+
+use std::collections::VecDeque;
+
+use nalgebra::{Isometry3, Matrix3, SMatrix, SVector, Vector3};
+use serde::Deserialize;
+
+use super::{
+    Diagnostics, Estimator, NavState, PlatformEstimate, SourceCounts, compass, gps, vision,
+};
+use crate::config::{ConfigError, check};
+use crate::frames::wrap_pi;
+use crate::sensors::{CompassReading, GpsFix, Timestamped, VisionFix};
+
+/// Number of states.
+pub const N: usize = 19;
+pub type StateVec = SVector<f64, N>;
+pub type StateCov = SMatrix<f64, N, N>;
+
+/// Indices of the state blocks (each names the first of its three entries).
+pub mod idx {
+    pub const ACC: usize = 0;
+    pub const VEL: usize = 3;
+    pub const POS: usize = 6;
+    pub const RATE: usize = 9;
+    pub const EUL: usize = 12;
+    pub const ROLL: usize = 12;
+    pub const PITCH: usize = 13;
+    pub const YAW: usize = 14;
+    pub const PLAT: usize = 15;
+    pub const PLAT_YAW: usize = 18;
+}
+
+/// The `[ekf]` configuration. Noises are standard deviations; angles in degrees (`_deg`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EkfConfig {
+    /// Power spectral density of the white jerk, horizontal and vertical, (m/s³)²/Hz.
+    pub jerk_psd_horizontal: f64,
+    pub jerk_psd_vertical: f64,
+    /// Power spectral density of the white Euler-angle acceleration, roll/pitch and yaw,
+    /// (rad/s²)²/Hz.
+    pub angular_accel_psd_roll_pitch: f64,
+    pub angular_accel_psd_yaw: f64,
+    /// Decay time of the Euler rates, and of roll and pitch towards level (0 = no decay).
+    pub rate_tau_s: f64,
+    pub level_tau_s: f64,
+    /// Random walk of the platform (absorbs the GPS bias drift and the compass bias), per √s.
+    pub platform_walk_horizontal_m: f64,
+    pub platform_walk_vertical_m: f64,
+    pub platform_walk_heading_deg: f64,
+    /// GPS noise the filter assumes (the receiver reports no accuracy).
+    pub gps_noise_horizontal_m: f64,
+    pub gps_noise_vertical_m: f64,
+    pub gps_noise_velocity_mps: f64,
+    /// After GPS has been gated out this long, the position (and the platform with it) is reset
+    /// to the GPS: a jump of the satellite set moves the whole GPS frame.
+    pub gps_reset_after_s: f64,
+    pub compass_noise_deg: f64,
+    /// Floors under the vision covariance's diagonal: the pose solver's covariance is trusted
+    /// only down to these.
+    pub vision_noise_floor_m: f64,
+    pub vision_noise_floor_deg: f64,
+    /// Chi-square innovation gates as probabilities (0.999 rejects one good fix in a thousand).
+    pub gps_gate_probability: f64,
+    pub compass_gate_probability: f64,
+    pub vision_gate_probability: f64,
+    /// How far back a late measurement can be fused; longer than the largest sensor latency.
+    pub history_s: f64,
+    /// Initial standard deviations.
+    pub init_acc_sigma_mps2: f64,
+    pub init_vel_sigma_mps: f64,
+    pub init_pos_sigma_m: f64,
+    pub init_rate_sigma_dps: f64,
+    pub init_roll_pitch_sigma_deg: f64,
+    pub init_yaw_sigma_deg: f64,
+    /// Platform heading uncertainty of a prior given with `set_platform_prior`.
+    pub platform_prior_heading_sigma_deg: f64,
+}
+
+impl EkfConfig {
+    pub fn validate(&self, s: &str) -> Result<(), ConfigError> {
+        check::positive(s, "jerk_psd_horizontal", self.jerk_psd_horizontal)?;
+        check::positive(s, "jerk_psd_vertical", self.jerk_psd_vertical)?;
+        check::positive(s, "angular_accel_psd_roll_pitch", self.angular_accel_psd_roll_pitch)?;
+        check::positive(s, "angular_accel_psd_yaw", self.angular_accel_psd_yaw)?;
+        check::in_range(s, "rate_tau_s", self.rate_tau_s, 0.0, 1e4)?;
+        check::in_range(s, "level_tau_s", self.level_tau_s, 0.0, 1e4)?;
+        check::positive(s, "platform_walk_horizontal_m", self.platform_walk_horizontal_m)?;
+        check::positive(s, "platform_walk_vertical_m", self.platform_walk_vertical_m)?;
+        check::positive(s, "platform_walk_heading_deg", self.platform_walk_heading_deg)?;
+        check::positive(s, "gps_noise_horizontal_m", self.gps_noise_horizontal_m)?;
+        check::positive(s, "gps_noise_vertical_m", self.gps_noise_vertical_m)?;
+        check::positive(s, "gps_noise_velocity_mps", self.gps_noise_velocity_mps)?;
+        check::in_range(s, "gps_reset_after_s", self.gps_reset_after_s, 0.1, 600.0)?;
+        check::positive(s, "compass_noise_deg", self.compass_noise_deg)?;
+        check::positive(s, "vision_noise_floor_m", self.vision_noise_floor_m)?;
+        check::positive(s, "vision_noise_floor_deg", self.vision_noise_floor_deg)?;
+        for (k, v) in [
+            ("gps_gate_probability", self.gps_gate_probability),
+            ("compass_gate_probability", self.compass_gate_probability),
+            ("vision_gate_probability", self.vision_gate_probability),
+        ] {
+            check::finite(s, k, v)?;
+            check::rule(v > 0.5 && v < 1.0, s, k, v, "must be a probability in (0.5, 1)")?;
+        }
+        check::in_range(s, "history_s", self.history_s, 0.0, 5.0)?;
+        check::positive(s, "init_acc_sigma_mps2", self.init_acc_sigma_mps2)?;
+        check::positive(s, "init_vel_sigma_mps", self.init_vel_sigma_mps)?;
+        check::positive(s, "init_pos_sigma_m", self.init_pos_sigma_m)?;
+        check::positive(s, "init_rate_sigma_dps", self.init_rate_sigma_dps)?;
+        check::positive(s, "init_roll_pitch_sigma_deg", self.init_roll_pitch_sigma_deg)?;
+        check::positive(s, "init_yaw_sigma_deg", self.init_yaw_sigma_deg)?;
+        check::in_range(
+            s,
+            "platform_prior_heading_sigma_deg",
+            self.platform_prior_heading_sigma_deg,
+            1e-3,
+            90.0,
+        )
+    }
+}
+
+/// Why a measurement was not fused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FusionError {
+    #[error("{0}: not a finite measurement")]
+    NotFinite(&'static str),
+    #[error("{0}: {1}")]
+    Invalid(&'static str, &'static str),
+    #[error("{source_name}: innovation gate, NIS {nis:.1} > {threshold:.1}")]
+    Gate { source_name: &'static str, nis: f64, threshold: f64 },
+    #[error("{0}: innovation covariance not positive definite")]
+    Singular(&'static str),
+    #[error("{source_name}: valid at {valid_at_s:.3} s, older than the history (from {oldest_s:.3} s)")]
+    Stale { source_name: &'static str, valid_at_s: f64, oldest_s: f64 },
+    #[error("{0}: filter not initialised yet")]
+    NotInitialised(&'static str),
+}
+
+/// State and covariance at a time: the filter as a value.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FilterState {
+    pub time_s: f64,
+    pub x: StateVec,
+    pub p: StateCov,
+}
+
+/// A linearised measurement: innovation `y = z - h(x)`, Jacobian `H = ∂h/∂x`, noise `R`.
+#[derive(Debug, Clone)]
+pub struct Innovation<const M: usize> {
+    pub y: SVector<f64, M>,
+    pub h: SMatrix<f64, M, N>,
+    pub r: SMatrix<f64, M, M>,
+}
+
+/// Process-noise and decay coefficients, derived once from the configuration.
+#[derive(Debug, Clone)]
+pub struct ProcessModel {
+    jerk_psd: [f64; 3],
+    ang_psd: [f64; 3],
+    rate_tau_s: f64,
+    level_tau_s: f64,
+    plat_psd: [f64; 4],
+}
+
+impl ProcessModel {
+    pub fn new(cfg: &EkfConfig) -> Self {
+        let h = cfg.platform_walk_horizontal_m.powi(2);
+        Self {
+            jerk_psd: [cfg.jerk_psd_horizontal, cfg.jerk_psd_horizontal, cfg.jerk_psd_vertical],
+            ang_psd: [
+                cfg.angular_accel_psd_roll_pitch,
+                cfg.angular_accel_psd_roll_pitch,
+                cfg.angular_accel_psd_yaw,
+            ],
+            rate_tau_s: cfg.rate_tau_s,
+            level_tau_s: cfg.level_tau_s,
+            plat_psd: [
+                h,
+                h,
+                cfg.platform_walk_vertical_m.powi(2),
+                cfg.platform_walk_heading_deg.to_radians().powi(2),
+            ],
+        }
+    }
+
+    /// Decay factors over `dt`: Euler rates, and roll/pitch angles.
+    fn decays(&self, dt: f64) -> (f64, f64) {
+        let d = |tau: f64| if tau > 0.0 { (-dt / tau).exp() } else { 1.0 };
+        (d(self.rate_tau_s), d(self.level_tau_s))
+    }
+
+    /// The transition matrix over `dt` (dense; for tests and documentation: [`predict`] applies
+    /// it without forming it).
+    pub fn transition(&self, dt: f64) -> StateCov {
+        let (dw, de) = self.decays(dt);
+        let mut f = StateCov::identity();
+        for i in 0..3 {
+            f[(idx::VEL + i, idx::ACC + i)] = dt;
+            f[(idx::POS + i, idx::VEL + i)] = dt;
+            f[(idx::POS + i, idx::ACC + i)] = 0.5 * dt * dt;
+            f[(idx::RATE + i, idx::RATE + i)] = dw;
+            f[(idx::EUL + i, idx::RATE + i)] = dt;
+        }
+        f[(idx::ROLL, idx::ROLL)] = de;
+        f[(idx::PITCH, idx::PITCH)] = de;
+        f
+    }
+
+    /// `x' = F x`.
+    fn propagate_state(&self, x: &mut StateVec, dt: f64) {
+        let (dw, de) = self.decays(dt);
+        for i in 0..3 {
+            let (a, v, w) = (x[idx::ACC + i], x[idx::VEL + i], x[idx::RATE + i]);
+            x[idx::POS + i] += dt * v + 0.5 * dt * dt * a;
+            x[idx::VEL + i] += dt * a;
+            let e = if i < 2 { de * x[idx::EUL + i] } else { x[idx::EUL + i] };
+            x[idx::EUL + i] = e + dt * w;
+            x[idx::RATE + i] = dw * w;
+        }
+        x[idx::YAW] = wrap_pi(x[idx::YAW]);
+    }
+
+    /// `M ← M Fᵀ`: column operations, contiguous in nalgebra's column-major storage.
+    fn right_multiply_ft(&self, m: &mut StateCov, dt: f64) {
+        let (dw, de) = self.decays(dt);
+        let h = 0.5 * dt * dt;
+        for i in 0..3 {
+            let (ca, cv, cp) = (idx::ACC + i, idx::VEL + i, idx::POS + i);
+            let (cw, ce) = (idx::RATE + i, idx::EUL + i);
+            let ke = if i < 2 { de } else { 1.0 };
+            for r in 0..N {
+                let a = m[(r, ca)];
+                let v = m[(r, cv)];
+                let w = m[(r, cw)];
+                m[(r, cp)] += dt * v + h * a;
+                m[(r, cv)] = v + dt * a;
+                m[(r, ce)] = ke * m[(r, ce)] + dt * w;
+                m[(r, cw)] = dw * w;
+            }
+        }
+    }
+
+    /// The discrete process noise over `dt`, added in place (only its non-zero blocks).
+    fn add_process_noise(&self, p: &mut StateCov, dt: f64) {
+        let (dt2, dt3) = (dt * dt, dt * dt * dt);
+        let (dt4, dt5) = (dt3 * dt, dt3 * dt2);
+        for i in 0..3 {
+            // White jerk through [a, v, p].
+            let q = self.jerk_psd[i];
+            let (a, v, x) = (idx::ACC + i, idx::VEL + i, idx::POS + i);
+            let blk = [[dt, dt2 / 2.0, dt3 / 6.0], [dt2 / 2.0, dt3 / 3.0, dt4 / 8.0], [
+                dt3 / 6.0,
+                dt4 / 8.0,
+                dt5 / 20.0,
+            ]];
+            let ix = [a, v, x];
+            for (r, row) in blk.iter().enumerate() {
+                for (c, val) in row.iter().enumerate() {
+                    p[(ix[r], ix[c])] += q * val;
+                }
+            }
+            // White angular acceleration through [rate, angle].
+            let q = self.ang_psd[i];
+            let (w, e) = (idx::RATE + i, idx::EUL + i);
+            p[(w, w)] += q * dt;
+            p[(w, e)] += q * dt2 / 2.0;
+            p[(e, w)] += q * dt2 / 2.0;
+            p[(e, e)] += q * dt3 / 3.0;
+        }
+        for (k, q) in self.plat_psd.iter().enumerate() {
+            p[(idx::PLAT + k, idx::PLAT + k)] += q * dt;
+        }
+    }
+
+    /// The dense process noise over `dt` (for tests).
+    pub fn noise(&self, dt: f64) -> StateCov {
+        let mut q = StateCov::zeros();
+        self.add_process_noise(&mut q, dt);
+        q
+    }
+}
+
+/// Predicts the filter forward by `dt` (no-op for `dt <= 0`): `x ← F x`, `P ← F P Fᵀ + Q`.
+pub fn predict(s: &mut FilterState, model: &ProcessModel, dt: f64) {
+    if dt <= 0.0 {
+        return;
+    }
+    model.propagate_state(&mut s.x, dt);
+    // F P Fᵀ = ((P Fᵀ)ᵀ Fᵀ) for symmetric P: two passes of column operations.
+    model.right_multiply_ft(&mut s.p, dt);
+    s.p.transpose_mut();
+    model.right_multiply_ft(&mut s.p, dt);
+    model.add_process_noise(&mut s.p, dt);
+    symmetrise(&mut s.p);
+    s.time_s += dt;
+}
+
+/// Predicts the filter to the absolute time `t_s` (no-op if it is not later).
+pub fn predict_until(s: &mut FilterState, model: &ProcessModel, t_s: f64) {
+    if t_s > s.time_s {
+        predict(s, model, t_s - s.time_s);
+        // Exactly t_s, so replayed snapshots land on their original times.
+        s.time_s = t_s;
+    }
+}
+
+/// Innovation covariance `S = H P Hᵀ + R` and the normalised innovation squared `yᵀ S⁻¹ y`.
+pub fn innovation_stats<const M: usize>(
+    s: &FilterState,
+    inn: &Innovation<M>,
+    source: &'static str,
+) -> Result<(SMatrix<f64, M, M>, f64), FusionError> {
+    let hp = inn.h * s.p;
+    let sm = hp * inn.h.transpose() + inn.r;
+    let chol = sm.cholesky().ok_or(FusionError::Singular(source))?;
+    let nis = inn.y.dot(&chol.solve(&inn.y));
+    if !nis.is_finite() {
+        return Err(FusionError::Singular(source));
+    }
+    Ok((sm, nis))
+}
+
+/// The Joseph-form update `P ← (I − K H) P (I − K H)ᵀ + K R Kᵀ`, `x ← x + K y`.
+///
+/// `I − K H` is never formed: `(I − K H) P = P − K (H P)` and `A (I − K H)ᵀ = A − (A Hᵀ) Kᵀ`, so the
+/// cost is a few products with the thin `M × 19` matrices. The result is symmetrised.
+pub fn joseph_update<const M: usize>(
+    s: &mut FilterState,
+    inn: &Innovation<M>,
+    sm: &SMatrix<f64, M, M>,
+    source: &'static str,
+) -> Result<(), FusionError> {
+    let hp: SMatrix<f64, M, N> = inn.h * s.p;
+    let chol = sm.cholesky().ok_or(FusionError::Singular(source))?;
+    // K = P Hᵀ S⁻¹, so Kᵀ = S⁻¹ H P (S and P symmetric).
+    let kt: SMatrix<f64, M, N> = chol.solve(&hp);
+    let k = kt.transpose();
+    if !k.iter().all(|v| v.is_finite()) {
+        return Err(FusionError::Singular(source));
+    }
+    let a: StateCov = s.p - k * hp;
+    let aht: SMatrix<f64, N, M> = a * inn.h.transpose();
+    let kr: SMatrix<f64, N, M> = k * inn.r;
+    s.p = a - aht * kt + kr * kt;
+    symmetrise(&mut s.p);
+    s.x += k * inn.y;
+    s.x[idx::YAW] = wrap_pi(s.x[idx::YAW]);
+    s.x[idx::PLAT_YAW] = wrap_pi(s.x[idx::PLAT_YAW]);
+    debug_assert!(covariance_ok(&s.p), "covariance lost symmetry or positivity");
+    Ok(())
+}
+
+fn symmetrise(p: &mut StateCov) {
+    for c in 0..N {
+        for r in (c + 1)..N {
+            let m = 0.5 * (p[(r, c)] + p[(c, r)]);
+            p[(r, c)] = m;
+            p[(c, r)] = m;
+        }
+    }
+}
+
+/// Symmetric with a positive, finite diagonal (the cheap necessary conditions of positive
+/// definiteness, checked in debug builds and by tests).
+pub fn covariance_ok(p: &StateCov) -> bool {
+    (0..N).all(|i| p[(i, i)].is_finite() && p[(i, i)] > 0.0)
+        && (0..N).all(|c| (0..c).all(|r| (p[(r, c)] - p[(c, r)]).abs() <= 1e-9 * (1.0 + p[(r, c)].abs())))
+}
+
+/// Runs the gate and the update: the shared tail of every source's fusion.
+pub fn gated_update<const M: usize>(
+    s: &mut FilterState,
+    inn: &Innovation<M>,
+    gate: f64,
+    source: &'static str,
+) -> Result<f64, FusionError> {
+    if !(inn.y.iter().all(|v| v.is_finite()) && inn.h.iter().all(|v| v.is_finite())) {
+        return Err(FusionError::NotFinite(source));
+    }
+    let (sm, nis) = innovation_stats(s, inn, source)?;
+    if nis > gate {
+        return Err(FusionError::Gate { source_name: source, nis, threshold: gate });
+    }
+    joseph_update(s, inn, &sm, source)?;
+    Ok(nis)
+}
+
+/// The chi-square quantile: the `p` point of the distribution with `k` degrees of freedom.
+pub fn chi2_quantile(k: usize, p: f64) -> f64 {
+    let kf = k as f64;
+    let (mut lo, mut hi) = (0.0, kf + 40.0 * (2.0 * kf).sqrt() + 100.0);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if chi2_cdf(k, mid) < p {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// The chi-square distribution function: the regularised lower gamma `P(k/2, x/2)` by its
+/// series, which converges for every `x` and is fast for the small `k` of measurements.
+pub fn chi2_cdf(k: usize, x: f64) -> f64 {
+    if x <= 0.0 {
+        return 0.0;
+    }
+    let a = k as f64 / 2.0;
+    let z = x / 2.0;
+    // ln Γ(a + 1) for half-integer a, by recursion from Γ(1) = 1 or Γ(3/2) = √π / 2.
+    let mut ln_gamma = if k % 2 == 0 { 0.0 } else { (std::f64::consts::PI.sqrt() / 2.0).ln() };
+    let mut b = if k % 2 == 0 { 1.0 } else { 1.5 };
+    while b < a + 1.0 - 1e-9 {
+        ln_gamma += b.ln();
+        b += 1.0;
+    }
+    let mut term = 1.0;
+    let mut sum = 1.0;
+    for n in 1..5000 {
+        term *= z / (a + n as f64);
+        sum += term;
+        if term < 1e-17 * sum {
+            break;
+        }
+    }
+    (a * z.ln() - z - ln_gamma + sum.ln()).exp().min(1.0)
+}
+
+/// A measurement the filter has fused, kept for replay.
+#[derive(Debug, Clone)]
+enum Event {
+    Gps(GpsFix),
+    Compass(CompassReading),
+    Vision(VisionFix),
+    /// The GPS frame jumped: helicopter and platform positions move together.
+    Shift(Vector3<f64>),
+}
+
+/// Which source a counted decision belongs to.
+#[derive(Debug, Clone, Copy)]
+enum Source {
+    Gps,
+    Compass,
+    Vision,
+}
+
+/// The flight estimator: the 19-state EKF with latency compensation.
+#[derive(Debug, Clone)]
+pub struct Ekf {
+    cfg: EkfConfig,
+    model: ProcessModel,
+    body_from_camera: Isometry3<f64>,
+    gates: Gates,
+    state: FilterState,
+    /// Snapshots after each `predict_to`, oldest first.
+    history: VecDeque<FilterState>,
+    /// Fused measurements newer than the oldest snapshot, in time order.
+    events: VecDeque<(f64, Event)>,
+    pos_ready: bool,
+    yaw_ready: bool,
+    platform_known: bool,
+    /// Start of the current run of gated-out GPS fixes.
+    gps_gated_since_s: Option<f64>,
+    diagnostics: Diagnostics,
+}
+
+/// Chi-square thresholds per source, from the configured probabilities.
+#[derive(Debug, Clone, Copy)]
+pub struct Gates {
+    pub gps: f64,
+    pub compass: f64,
+    pub vision: f64,
+}
+
+impl Ekf {
+    /// A filter waiting for its first GPS fix (position) and compass reading (heading).
+    /// `body_from_camera` is the camera mounting: `p_body = body_from_camera * p_camera`.
+    pub fn new(cfg: &EkfConfig, body_from_camera: Isometry3<f64>) -> Self {
+        let gates = Gates {
+            gps: chi2_quantile(gps::DIM, cfg.gps_gate_probability),
+            compass: chi2_quantile(compass::DIM, cfg.compass_gate_probability),
+            vision: chi2_quantile(vision::DIM, cfg.vision_gate_probability),
+        };
+        let mut p = StateCov::zeros();
+        let sig = |i: usize, n: usize, s: f64, p: &mut StateCov| {
+            for k in i..i + n {
+                p[(k, k)] = s * s;
+            }
+        };
+        sig(idx::ACC, 3, cfg.init_acc_sigma_mps2, &mut p);
+        sig(idx::VEL, 3, cfg.init_vel_sigma_mps, &mut p);
+        sig(idx::POS, 3, cfg.init_pos_sigma_m, &mut p);
+        sig(idx::RATE, 3, cfg.init_rate_sigma_dps.to_radians(), &mut p);
+        sig(idx::ROLL, 2, cfg.init_roll_pitch_sigma_deg.to_radians(), &mut p);
+        sig(idx::YAW, 1, cfg.init_yaw_sigma_deg.to_radians(), &mut p);
+        // An unknown platform: wide, until a prior or the first vision fix places it.
+        sig(idx::PLAT, 3, 1e3, &mut p);
+        sig(idx::PLAT_YAW, 1, std::f64::consts::PI, &mut p);
+        Self {
+            model: ProcessModel::new(cfg),
+            cfg: cfg.clone(),
+            body_from_camera,
+            gates,
+            state: FilterState { time_s: 0.0, x: StateVec::zeros(), p },
+            history: VecDeque::new(),
+            events: VecDeque::new(),
+            pos_ready: false,
+            yaw_ready: false,
+            platform_known: false,
+            gps_gated_since_s: None,
+            diagnostics: Diagnostics::default(),
+        }
+    }
+
+    /// The approximate platform the landing mode is given before the flight: board centre in the
+    /// world frame, heading about world z, and how far off the position may be (1σ, metres).
+    pub fn set_platform_prior(&mut self, pos_in_world_m: Vector3<f64>, heading_rad: f64, sigma_m: f64) {
+        let sigma_m = if sigma_m.is_finite() && sigma_m > 0.0 { sigma_m } else { 1e3 };
+        if !(pos_in_world_m.iter().all(|v| v.is_finite()) && heading_rad.is_finite()) {
+            return;
+        }
+        let hs = self.cfg.platform_prior_heading_sigma_deg.to_radians();
+        let apply = |s: &mut FilterState| {
+            for k in 0..4 {
+                let i = idx::PLAT + k;
+                for j in 0..N {
+                    s.p[(i, j)] = 0.0;
+                    s.p[(j, i)] = 0.0;
+                }
+                s.x[i] = if k < 3 { pos_in_world_m[k] } else { wrap_pi(heading_rad) };
+                s.p[(i, i)] = if k < 3 { sigma_m * sigma_m } else { hs * hs };
+            }
+        };
+        apply(&mut self.state);
+        // A prior replaces what came before: the history cannot be replayed across it.
+        self.history.clear();
+        self.events.clear();
+        self.platform_known = true;
+    }
+
+    pub fn state(&self) -> &FilterState {
+        &self.state
+    }
+
+    pub fn gates(&self) -> Gates {
+        self.gates
+    }
+
+    /// Whether position and heading have been initialised.
+    pub fn is_ready(&self) -> bool {
+        self.pos_ready && self.yaw_ready
+    }
+
+    /// Covariance of the helicopter relative to the platform (world axes).
+    pub fn rel_pos_cov(&self) -> Matrix3<f64> {
+        rel_pos_cov(&self.state.p)
+    }
+
+    fn count(&mut self, src: Source, res: &Result<(), FusionError>) {
+        let c: &mut SourceCounts = match src {
+            Source::Gps => &mut self.diagnostics.gps,
+            Source::Compass => &mut self.diagnostics.compass,
+            Source::Vision => &mut self.diagnostics.vision,
+        };
+        match res {
+            Ok(()) => c.fused += 1,
+            Err(e) => {
+                match e {
+                    FusionError::Gate { .. } => c.rejected_gate += 1,
+                    FusionError::Stale { .. } => c.rejected_stale += 1,
+                    _ => c.rejected_invalid += 1,
+                }
+                self.diagnostics.last_rejection = Some(e.to_string());
+            }
+        }
+    }
+
+    /// Fuses one event into `s` at its time (the *how*, with the gate).
+    fn apply(
+        s: &mut FilterState,
+        ev: &Event,
+        gates: &Gates,
+        cfg: &EkfConfig,
+        body_from_camera: &Isometry3<f64>,
+    ) -> Result<(), FusionError> {
+        match ev {
+            Event::Gps(m) => gps::fuse(s, m, cfg, gates.gps).map(|_| ()),
+            Event::Compass(m) => compass::fuse(s, m, cfg, gates.compass).map(|_| ()),
+            Event::Vision(m) => {
+                vision::fuse(s, m, body_from_camera, cfg, gates.vision).map(|_| ())
+            }
+            Event::Shift(d) => {
+                for k in 0..3 {
+                    s.x[idx::POS + k] += d[k];
+                    s.x[idx::PLAT + k] += d[k];
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// Fuses `ev`, valid at `t`, at its own time: directly when it is not older than the filter,
+    /// otherwise by rewinding to the last snapshot before it and replaying what came after.
+    fn insert(&mut self, t: f64, ev: Event, source: &'static str) -> Result<(), FusionError> {
+        if t >= self.state.time_s {
+            predict_until(&mut self.state, &self.model, t);
+            let r = Self::apply(&mut self.state, &ev, &self.gates, &self.cfg, &self.body_from_camera);
+            if r.is_ok() {
+                self.events.push_back((t, ev));
+            }
+            return r;
+        }
+        // The last snapshot at or before t.
+        let Some(i) = self.history.iter().rposition(|h| h.time_s <= t) else {
+            let oldest_s = self.history.front().map_or(self.state.time_s, |h| h.time_s);
+            return Err(FusionError::Stale { source_name: source, valid_at_s: t, oldest_s });
+        };
+        let now_state = self.state.clone();
+        let t_snap = self.history[i].time_s;
+        let later: Vec<FilterState> = self.history.drain(i + 1..).collect();
+        let mut s = self.history[i].clone();
+        // Replay starts with the first event the snapshot does not include; the new event goes
+        // in after every event at or before its time.
+        let mut k = self.events.iter().position(|(te, _)| *te > t_snap).unwrap_or(self.events.len());
+        let j = self.events.iter().position(|(te, _)| *te > t).unwrap_or(self.events.len());
+        self.events.insert(j, (t, ev));
+        let mut snaps = later.iter().map(|h| h.time_s).peekable();
+        loop {
+            let te = self.events.get(k).map(|(te, _)| *te);
+            let ts = snaps.peek().copied();
+            let event_next = match (te, ts) {
+                (Some(te), Some(ts)) => te <= ts, // a snapshot includes the events at its time
+                (Some(_), None) => true,
+                (None, Some(_)) => false,
+                (None, None) => break,
+            };
+            if event_next {
+                let (te, ev) = &self.events[k];
+                predict_until(&mut s, &self.model, *te);
+                let r = Self::apply(&mut s, ev, &self.gates, &self.cfg, &self.body_from_camera);
+                if k == j
+                    && let Err(e) = r
+                {
+                    // Rejected: nothing changes, put the present back as it was.
+                    self.events.remove(j);
+                    self.history.extend(later);
+                    self.state = now_state;
+                    return Err(e);
+                }
+                // A replayed measurement that no longer passes its gate is simply not applied.
+                k += 1;
+            } else {
+                if let Some(ts) = snaps.next() {
+                    predict_until(&mut s, &self.model, ts);
+                }
+                self.history.push_back(s.clone());
+            }
+        }
+        predict_until(&mut s, &self.model, now_state.time_s);
+        self.state = s;
+        Ok(())
+    }
+
+    fn fuse_gps_at(&mut self, t: f64, fix: &GpsFix) -> Result<(), FusionError> {
+        gps::check(fix)?;
+        if !self.pos_ready {
+            gps::initialise(&mut self.state, fix, &self.cfg);
+            self.pos_ready = true;
+            self.history.clear();
+            self.events.clear();
+            return Ok(());
+        }
+        if !self.yaw_ready {
+            return Err(FusionError::NotInitialised(gps::NAME));
+        }
+        let r = self.insert(t, Event::Gps(*fix), gps::NAME);
+        match &r {
+            Ok(()) => self.gps_gated_since_s = None,
+            Err(FusionError::Gate { .. }) => {
+                let since = *self.gps_gated_since_s.get_or_insert(t);
+                if t - since >= self.cfg.gps_reset_after_s {
+                    // The GPS has disagreed for too long: its frame moved (a satellite-set jump).
+                    // Move the helicopter and the platform with it, keeping what vision measured.
+                    let pos_at_t = self.position_at(t);
+                    let shift = fix.pos_in_world_m - pos_at_t;
+                    self.gps_gated_since_s = None;
+                    self.insert(t, Event::Shift(shift), gps::NAME)?;
+                    let r2 = self.insert(t, Event::Gps(*fix), gps::NAME);
+                    self.diagnostics.last_rejection =
+                        Some(format!("gps: reset by {:.2} m after {:.1} s gated out", shift.norm(), t - since));
+                    return r2;
+                }
+            }
+            Err(_) => {}
+        }
+        r
+    }
+
+    /// The helicopter position estimate at a past time `t` (from the snapshots, predicted).
+    fn position_at(&self, t: f64) -> Vector3<f64> {
+        let mut s = match self.history.iter().rposition(|h| h.time_s <= t) {
+            Some(i) if t < self.state.time_s => self.history[i].clone(),
+            _ => self.state.clone(),
+        };
+        predict_until(&mut s, &self.model, t);
+        s.x.fixed_rows::<3>(idx::POS).into_owned()
+    }
+
+    fn fuse_vision_at(&mut self, t: f64, fix: &VisionFix) -> Result<(), FusionError> {
+        vision::check(fix)?;
+        if !self.is_ready() {
+            return Err(FusionError::NotInitialised(vision::NAME));
+        }
+        if !self.platform_known {
+            // No prior: the first fix places the platform (at the filter's time; its latency is
+            // small next to the platform's first uncertainty).
+            vision::initialise_platform(&mut self.state, fix, &self.body_from_camera, &self.cfg)?;
+            self.platform_known = true;
+            self.history.clear();
+            self.events.clear();
+            return Ok(());
+        }
+        self.insert(t, Event::Vision(*fix), vision::NAME)
+    }
+
+    fn fuse_compass_at(&mut self, t: f64, m: &CompassReading) -> Result<(), FusionError> {
+        compass::check(m)?;
+        if !self.yaw_ready {
+            compass::initialise(&mut self.state, m, &self.cfg);
+            self.yaw_ready = true;
+            self.history.clear();
+            self.events.clear();
+            return Ok(());
+        }
+        self.insert(t, Event::Compass(*m), compass::NAME)
+    }
+}
+
+/// Covariance of `p − P` (helicopter relative to platform) from the full covariance.
+pub fn rel_pos_cov(p: &StateCov) -> Matrix3<f64> {
+    let a = p.fixed_view::<3, 3>(idx::POS, idx::POS);
+    let b = p.fixed_view::<3, 3>(idx::POS, idx::PLAT);
+    let c = p.fixed_view::<3, 3>(idx::PLAT, idx::PLAT);
+    a - b - b.transpose() + c
+}
+
+fn finite_time(t: f64) -> bool {
+    t.is_finite()
+}
+
+impl Estimator for Ekf {
+    fn predict_to(&mut self, now_s: f64) {
+        if !finite_time(now_s) || now_s <= self.state.time_s {
+            return;
+        }
+        predict_until(&mut self.state, &self.model, now_s);
+        self.history.push_back(self.state.clone());
+        // Keep one snapshot at or before now − history, so a measurement that old still fits.
+        let horizon = now_s - self.cfg.history_s;
+        while self.history.len() > 1 && self.history[1].time_s <= horizon {
+            self.history.pop_front();
+        }
+        if let Some(oldest) = self.history.front().map(|h| h.time_s) {
+            while self.events.front().is_some_and(|(t, _)| *t <= oldest) {
+                self.events.pop_front();
+            }
+        }
+    }
+
+    fn fuse_gps(&mut self, m: &Timestamped<GpsFix>) {
+        let r = if finite_time(m.valid_at_s) {
+            self.fuse_gps_at(m.valid_at_s, &m.value)
+        } else {
+            Err(FusionError::NotFinite(gps::NAME))
+        };
+        self.count(Source::Gps, &r);
+    }
+
+    fn fuse_compass(&mut self, m: &Timestamped<CompassReading>) {
+        let r = if finite_time(m.valid_at_s) {
+            self.fuse_compass_at(m.valid_at_s, &m.value)
+        } else {
+            Err(FusionError::NotFinite(compass::NAME))
+        };
+        self.count(Source::Compass, &r);
+    }
+
+    fn fuse_vision(&mut self, m: &Timestamped<VisionFix>) {
+        let r = if finite_time(m.valid_at_s) {
+            self.fuse_vision_at(m.valid_at_s, &m.value)
+        } else {
+            Err(FusionError::NotFinite(vision::NAME))
+        };
+        if r.is_ok() {
+            let last = self.diagnostics.last_vision_s.unwrap_or(f64::NEG_INFINITY);
+            self.diagnostics.last_vision_s = Some(last.max(m.valid_at_s));
+        }
+        self.count(Source::Vision, &r);
+    }
+
+    fn estimate(&self) -> NavState {
+        let s = &self.state;
+        let v3 = |i: usize| Vector3::new(s.x[i], s.x[i + 1], s.x[i + 2]);
+        let sd3 = |i: usize| {
+            Vector3::new(s.p[(i, i)].sqrt(), s.p[(i + 1, i + 1)].sqrt(), s.p[(i + 2, i + 2)].sqrt())
+        };
+        let rel = rel_pos_cov(&s.p);
+        NavState {
+            time_s: s.time_s,
+            pos_in_world_m: v3(idx::POS),
+            vel_in_world_mps: v3(idx::VEL),
+            acc_in_world_mps2: v3(idx::ACC),
+            euler_rad: v3(idx::EUL),
+            euler_rate_radps: v3(idx::RATE),
+            platform: PlatformEstimate {
+                pos_in_world_m: v3(idx::PLAT),
+                heading_rad: s.x[idx::PLAT_YAW],
+            },
+            pos_std_m: sd3(idx::POS),
+            rel_pos_std_m: Vector3::new(
+                rel[(0, 0)].max(0.0).sqrt(),
+                rel[(1, 1)].max(0.0).sqrt(),
+                rel[(2, 2)].max(0.0).sqrt(),
+            ),
+            diagnostics: self.diagnostics.clone(),
+        }
+    }
+
+    fn ready(&self) -> bool {
+        self.is_ready()
+    }
+
+    fn set_platform_prior(&mut self, pos_in_world_m: Vector3<f64>, heading_rad: f64, sigma_m: f64) {
+        Ekf::set_platform_prior(self, pos_in_world_m, heading_rad, sigma_m);
+    }
+}
+
+/// Columns of a Jacobian block: a helper for the measurement modules.
+pub(crate) fn set_block<const M: usize>(
+    h: &mut SMatrix<f64, M, N>,
+    row: usize,
+    col: usize,
+    blk: &Matrix3<f64>,
+) {
+    h.fixed_view_mut::<3, 3>(row, col).copy_from(blk);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    pub(crate) fn test_cfg() -> EkfConfig {
+        crate::config::AirsideConfig::defaults().unwrap().ekf
+    }
+
+    fn random_cov(seed: u64) -> StateCov {
+        use rand::Rng;
+        let mut rng = crate::rng::from_seed(seed);
+        let a = StateCov::from_fn(|_, _| rng.random_range(-1.0..1.0));
+        a * a.transpose() + StateCov::identity() * 0.1
+    }
+
+    #[test]
+    fn structured_predict_matches_dense() {
+        let cfg = test_cfg();
+        let m = ProcessModel::new(&cfg);
+        let p0 = random_cov(3);
+        let x0 = StateVec::from_fn(|i, _| 0.1 * i as f64);
+        let mut s = FilterState { time_s: 1.0, x: x0, p: p0 };
+        let dt = 0.013;
+        predict(&mut s, &m, dt);
+        let f = m.transition(dt);
+        let p_dense = f * p0 * f.transpose() + m.noise(dt);
+        let x_dense = f * x0;
+        assert!((s.p - p_dense).norm() < 1e-12 * p_dense.norm());
+        assert!((s.x - x_dense).norm() < 1e-12);
+        assert!((s.time_s - 1.013).abs() < 1e-15);
+    }
+
+    #[test]
+    fn joseph_update_matches_textbook() {
+        let p0 = random_cov(5);
+        let mut h = SMatrix::<f64, 3, N>::zeros();
+        h[(0, 6)] = 1.0;
+        h[(1, 7)] = 1.0;
+        h[(2, 12)] = 0.5;
+        h[(2, 16)] = -0.3;
+        let r = SMatrix::<f64, 3, 3>::from_diagonal(&Vector3::new(0.2, 0.3, 0.1));
+        let y = Vector3::new(0.1, -0.2, 0.05);
+        let inn = Innovation { y, h, r };
+        let mut s = FilterState { time_s: 0.0, x: StateVec::zeros(), p: p0 };
+        let (sm, _) = innovation_stats(&s, &inn, "t").unwrap();
+        joseph_update(&mut s, &inn, &sm, "t").unwrap();
+        let k = p0 * h.transpose() * sm.try_inverse().unwrap();
+        let ikh = StateCov::identity() - k * h;
+        let p_ref = ikh * p0 * ikh.transpose() + k * r * k.transpose();
+        assert!((s.p - p_ref).norm() < 1e-10 * p_ref.norm());
+        assert!((s.x - k * y).norm() < 1e-12);
+        assert!(covariance_ok(&s.p));
+    }
+
+    #[test]
+    fn chi2_quantiles_match_tables() {
+        // Standard table values.
+        for (k, p, q) in [
+            (1, 0.95, 3.841),
+            (3, 0.95, 7.815),
+            (3, 0.999, 16.266),
+            (6, 0.999, 22.458),
+            (2, 0.99, 9.210),
+            (60, 0.975, 83.298),
+            (60, 0.025, 40.482),
+        ] {
+            let got = chi2_quantile(k, p);
+            assert!((got - q).abs() < 2e-3, "k {k} p {p}: {got} vs {q}");
+        }
+    }
+}

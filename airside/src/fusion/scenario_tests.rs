@@ -1,0 +1,516 @@
+//! The EKF's acceptance tests (issue 4, "Done when"), flown in the real simulated world with the
+//! real GPS and compass models and the controllers flying on the EKF. Vision fixes are
+//! synthesised from the true camera pose (the camera and the vision system are separate work):
+//! 30 Hz, 50 ms latency, σ 1.5 cm and 0.3° at 2 m range growing linearly with range, the true
+//! noise matching the reported covariance. Scoring uses the truth; the filter never sees it.
+//!
+//! Frames as everywhere: world ENU, body FLU, camera OpenCV, platform rotated by its heading.
+
+use nalgebra::{Isometry3, Matrix6, Translation3, UnitQuaternion, Vector3};
+use rand_distr::{Distribution, StandardNormal};
+
+use super::Estimator;
+use super::ekf::{Ekf, chi2_quantile, covariance_ok, idx};
+use super::vision::nominal_body_from_camera;
+use crate::config::AirsideConfig;
+use crate::control::low_level::LowLevel;
+use crate::control::{Reference, Sticks};
+use crate::frames::{euler_of, wrap_pi};
+use crate::rng::{self, SimRng};
+use crate::sensors::compass::Compass;
+use crate::sensors::gps::Gps;
+use crate::sensors::{CompassReading, DelayLine, GpsFix, Timestamped, VisionFix, step_sensor};
+use crate::sim::World;
+
+/// Synthetic vision noise at 2 m range.
+const VISION_SIGMA_M: f64 = 0.015;
+const VISION_SIGMA_DEG: f64 = 0.3;
+
+fn scenario_cfg(extra: &str) -> AirsideConfig {
+    // Hover 2 m above the platform (centre of mass over the board centre), in a breeze.
+    let base = "[initial]\nposition_m = [12.0, 6.0, 2.0]\nyaw_deg = 50.0\n\
+                [wind]\nmean_mps = [1.5, 0.5, 0.0]\ngust_sigma_mps = 0.4\n";
+    let tune = std::env::var("TUNE").unwrap_or_default().replace("\\n", "\n");
+    AirsideConfig::from_overlay_str(Some(("scenario", &format!("{base}{extra}{tune}")))).unwrap()
+}
+
+/// One sample of the run, at a control tick.
+#[derive(Debug, Clone)]
+struct Sample {
+    t: f64,
+    /// Estimated minus true helicopter-relative-to-platform position (world axes).
+    rel_err: Vector3<f64>,
+    rel_nees: f64,
+    /// Relative heading error (ψ − P_θ), and the absolute yaw error.
+    rel_heading_err: f64,
+    yaw_err: f64,
+    /// Estimated position minus (truth + GPS bias): how well the filter follows the GPS.
+    gps_follow_err: Vector3<f64>,
+}
+
+struct Harness {
+    world: World,
+    gps: Gps,
+    gps_line: DelayLine<GpsFix>,
+    compass: Compass,
+    compass_line: DelayLine<CompassReading>,
+    vision_line: DelayLine<Option<VisionFix>>,
+    sensor_rng: SimRng,
+    vision_rng: SimRng,
+    ekf: Ekf,
+    low: LowLevel,
+    body_from_camera: Isometry3<f64>,
+    sticks: Sticks,
+    reference: Option<Vector3<f64>>,
+    tick: u64,
+    /// Vision fixes are produced only while this holds (simulated loss of the pattern).
+    vision_on: Box<dyn Fn(f64) -> bool>,
+    /// Hover above the platform estimate (true) or at a fixed GPS-frame point (false).
+    over_platform: bool,
+    /// Whether the controllers fly (false: centred sticks, the filter watches open loop).
+    fly: bool,
+    samples: Vec<Sample>,
+}
+
+impl Harness {
+    fn new(cfg: &AirsideConfig, seed: u64, vision_on: Box<dyn Fn(f64) -> bool>) -> Self {
+        let world = World::new(cfg, rng::stream(seed, "world"));
+        let mut sensor_rng = rng::stream(seed, "sensors");
+        let gps = Gps::new(&cfg.gps, &mut sensor_rng);
+        let compass = Compass::new(&cfg.compass, &mut sensor_rng);
+        let mut vision_rng = rng::stream(seed, "vision-synth");
+        let body_from_camera = nominal_body_from_camera();
+        let mut ekf = Ekf::new(&cfg.ekf, body_from_camera);
+        // The landing mode's prior: the platform as surveyed, metres off (2 m σ), in the world.
+        let truth_plat = world.truth().platform;
+        let off = Vector3::new(gauss(&mut vision_rng), gauss(&mut vision_rng), 0.2 * gauss(&mut vision_rng));
+        ekf.set_platform_prior(
+            truth_plat.pos_in_world_m + off * 1.5,
+            truth_plat.heading_rad + 3f64.to_radians(),
+            3.0,
+        );
+        Self {
+            world,
+            gps,
+            gps_line: DelayLine::new(cfg.gps.rate_hz, cfg.gps.latency_s, 0.0),
+            compass,
+            compass_line: DelayLine::new(cfg.compass.rate_hz, cfg.compass.latency_s, 0.0005),
+            vision_line: DelayLine::new(30.0, 0.05, 0.0021),
+            sensor_rng,
+            vision_rng,
+            ekf,
+            low: LowLevel::new(&cfg.control),
+            body_from_camera,
+            sticks: Sticks::CENTRED,
+            reference: None,
+            tick: 0,
+            vision_on,
+            over_platform: true,
+            fly: true,
+            samples: Vec::new(),
+        }
+    }
+
+    /// A vision fix from the true camera pose, if the board is in view.
+    fn synth_vision(&mut self) -> Option<VisionFix> {
+        let truth = self.world.truth();
+        let h = &truth.heli;
+        let wb = Isometry3::from_parts(Translation3::from(h.pos_in_world_m), h.world_from_body);
+        let wp = Isometry3::from_parts(
+            Translation3::from(truth.platform.pos_in_world_m),
+            UnitQuaternion::from_euler_angles(0.0, 0.0, truth.platform.heading_rad),
+        );
+        let pc = wp.inverse() * wb * self.body_from_camera;
+        let range = pc.translation.vector.norm();
+        // In view: the board centre within 35° of the optical axis, closer than 12 m.
+        let centre_in_cam = pc.inverse() * nalgebra::Point3::origin();
+        let off_axis = (centre_in_cam.coords.xy().norm()).atan2(centre_in_cam.z);
+        if !(centre_in_cam.z > 0.0 && off_axis < 35f64.to_radians() && range < 12.0) {
+            return None;
+        }
+        let scale = (range / 2.0).max(0.25);
+        let st = VISION_SIGMA_M * scale;
+        let sr = VISION_SIGMA_DEG.to_radians() * scale;
+        let r = &mut self.vision_rng;
+        let dt = Vector3::new(gauss(r), gauss(r), gauss(r)) * st;
+        let dth = Vector3::new(gauss(r), gauss(r), gauss(r)) * sr;
+        // R_true = exp(δθ) R_meas, so R_meas = exp(−δθ) R_true.
+        let rot = UnitQuaternion::from_scaled_axis(-dth) * pc.rotation;
+        let mut cov = Matrix6::zeros();
+        for i in 0..3 {
+            cov[(i, i)] = st * st;
+            cov[(i + 3, i + 3)] = sr * sr;
+        }
+        Some(VisionFix {
+            platform_from_camera: Isometry3::from_parts(
+                Translation3::from(pc.translation.vector + dt),
+                rot,
+            ),
+            covariance: cov,
+            corners: 48,
+            reprojection_rms_px: 0.3,
+        })
+    }
+
+    fn step(&mut self) {
+        self.world.step(self.sticks);
+        let now = self.world.time_s();
+        let truth = self.world.truth().clone();
+        if let Some(m) =
+            step_sensor(&mut self.gps, &mut self.gps_line, &truth, now, &mut self.sensor_rng)
+        {
+            self.ekf.fuse_gps(&m);
+        }
+        if let Some(m) = step_sensor(
+            &mut self.compass,
+            &mut self.compass_line,
+            &truth,
+            now,
+            &mut self.sensor_rng,
+        ) {
+            self.ekf.fuse_compass(&m);
+        }
+        if self.vision_line.due(now) {
+            let fix = if (self.vision_on)(now) { self.synth_vision() } else { None };
+            self.vision_line.push(now, fix);
+        }
+        while let Some(m) = self.vision_line.pop_delivered(now) {
+            if let Some(fix) = m.value {
+                self.ekf.fuse_vision(&Timestamped { valid_at_s: m.valid_at_s, value: fix });
+            }
+        }
+        self.tick += 1;
+        if self.tick % 10 != 0 {
+            return;
+        }
+        let dt_c = 0.01;
+        self.ekf.predict_to(now);
+        if !self.ekf.ready() {
+            self.sticks = Sticks::CENTRED;
+            return;
+        }
+        let nav = self.ekf.estimate();
+        let goal = if self.over_platform {
+            nav.platform.pos_in_world_m + Vector3::new(0.0, 0.0, 2.0)
+        } else {
+            *self.reference.get_or_insert(nav.pos_in_world_m)
+        };
+        // The reference follows the goal at a walking pace: platform estimates jump when vision
+        // first corrects the prior (the paper's Fig. 8), and the stick should not.
+        let r = self.reference.get_or_insert(nav.pos_in_world_m);
+        let d = goal - *r;
+        let step = 0.5 * dt_c;
+        *r += if d.norm() > step { d / d.norm() * step } else { d };
+        let reference = Reference::hold(*r, 50f64.to_radians());
+        if self.fly {
+            self.sticks = self.low.update(&nav, &reference, dt_c);
+        }
+
+        // Score against the truth.
+        let p = &self.ekf.state().p;
+        assert!(covariance_ok(p), "covariance lost at t = {now}");
+        let rel_true = truth.heli.pos_in_world_m - truth.platform.pos_in_world_m;
+        let rel_err = nav.rel_pos_m() - rel_true;
+        let cov = self.ekf.rel_pos_cov();
+        let nees = cov.try_inverse().map_or(f64::NAN, |ci| rel_err.dot(&(ci * rel_err)));
+        let yaw_true = euler_of(&truth.heli.world_from_body).z;
+        let x = &self.ekf.state().x;
+        self.samples.push(Sample {
+            t: now,
+            rel_err,
+            rel_nees: nees,
+            rel_heading_err: wrap_pi(
+                (x[idx::YAW] - x[idx::PLAT_YAW]) - (yaw_true - truth.platform.heading_rad),
+            ),
+            yaw_err: wrap_pi(x[idx::YAW] - yaw_true),
+            gps_follow_err: nav.pos_in_world_m - (truth.heli.pos_in_world_m + self.gps.bias_m()),
+        });
+    }
+
+    fn run_until(&mut self, t_end: f64) {
+        while self.world.time_s() < t_end - 1e-9 {
+            self.step();
+        }
+    }
+
+    fn window(&self, t0: f64, t1: f64) -> impl Iterator<Item = &Sample> {
+        self.samples.iter().filter(move |s| s.t >= t0 && s.t < t1)
+    }
+}
+
+fn gauss(rng: &mut SimRng) -> f64 {
+    StandardNormal.sample(rng)
+}
+
+fn rms(v: impl Iterator<Item = f64>) -> f64 {
+    let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
+    (s / n.max(1) as f64).sqrt()
+}
+
+#[test]
+fn vision_aided_hover_is_precise() {
+    let cfg = scenario_cfg("");
+    let mut h = Harness::new(&cfg, 11, Box::new(|_| true));
+    h.run_until(40.0);
+    let rel_rms = rms(h.window(10.0, 40.0).map(|s| s.rel_err.norm()));
+    let head_max = h.window(10.0, 40.0).map(|s| s.rel_heading_err.abs()).fold(0.0, f64::max);
+    let yaw_rms = rms(h.window(10.0, 40.0).map(|s| s.yaw_err));
+    let d = h.ekf.estimate().diagnostics;
+    println!(
+        "vision hover: relative RMS {:.4} m, relative heading max {:.3} deg, absolute yaw RMS \
+         {:.3} deg (compass bias {:.3} deg); {:?}",
+        rel_rms,
+        head_max.to_degrees(),
+        yaw_rms.to_degrees(),
+        h.compass.bias_rad().to_degrees(),
+        d
+    );
+    assert!(rel_rms < 0.03, "relative position RMS {rel_rms} m");
+    assert!(head_max < 1f64.to_radians(), "relative heading error {} deg", head_max.to_degrees());
+    assert!(d.vision.fused > 900, "{d:?}");
+}
+
+#[test]
+fn vision_lost_for_five_seconds_drifts_little() {
+    let cfg = scenario_cfg("");
+    let mut h = Harness::new(&cfg, 12, Box::new(|t| !(20.0..25.0).contains(&t)));
+    h.run_until(30.0);
+    let drift = h.window(20.0, 25.2).map(|s| s.rel_err.norm()).fold(0.0, f64::max);
+    let after = rms(h.window(27.0, 30.0).map(|s| s.rel_err.norm()));
+    println!("vision lost 5 s: max relative error {drift:.3} m; after reacquiring {after:.4} m RMS");
+    assert!(drift < 0.5, "relative drift {drift} m");
+    assert!(after < 0.03, "after reacquiring {after} m");
+}
+
+#[test]
+fn gps_jump_with_pattern_in_view_leaves_relative_position() {
+    let cfg = scenario_cfg("[gps]\nscheduled_jumps = [[20.0, 2.0, 0.0, 0.0]]\n");
+    let mut h = Harness::new(&cfg, 13, Box::new(|_| true));
+    h.run_until(30.0);
+    let before: Vector3<f64> =
+        h.window(18.0, 20.0).map(|s| s.rel_err).sum::<Vector3<f64>>() / h.window(18.0, 20.0).count() as f64;
+    let moved = h.window(20.0, 30.0).map(|s| (s.rel_err - before).norm()).fold(0.0, f64::max);
+    let follow = h.window(26.0, 30.0).map(|s| s.gps_follow_err.xy().norm()).fold(0.0, f64::max);
+    let d = h.ekf.estimate().diagnostics;
+    println!(
+        "GPS jump 2 m with vision: relative estimate moved at most {moved:.4} m; GPS-frame error \
+         after 6 s {follow:.3} m; gps {:?}; last rejection {:?}",
+        d.gps, d.last_rejection
+    );
+    assert!(moved < 0.05, "relative estimate moved {moved} m");
+    assert!(follow < 0.6, "does not follow the GPS frame: {follow} m");
+}
+
+#[test]
+fn without_vision_the_filter_follows_a_gps_jump() {
+    let cfg = scenario_cfg("[gps]\nscheduled_jumps = [[20.0, 2.0, 0.0, 0.0]]\n");
+    let mut h = Harness::new(&cfg, 14, Box::new(|_| false));
+    h.over_platform = false;
+    h.run_until(30.0);
+    let before = rms(h.window(10.0, 20.0).map(|s| s.gps_follow_err.xy().norm()));
+    // The time after the jump from which the filter stays within 0.6 m of the jumped GPS frame.
+    let settled = h
+        .samples
+        .iter()
+        .filter(|s| s.t >= 20.0)
+        .rev()
+        .take_while(|s| s.gps_follow_err.xy().norm() < 0.6)
+        .last()
+        .map_or(f64::INFINITY, |s| s.t - 20.0);
+    let d = h.ekf.estimate().diagnostics;
+    println!(
+        "GPS jump 2 m without vision: follows within {settled:.2} s (GPS-frame error RMS before \
+         {before:.3} m); gps {:?}",
+        d.gps
+    );
+    assert!(settled < 4.0, "followed only after {settled} s");
+    assert_eq!(d.vision.fused, 0);
+}
+
+/// Average NEES of the relative position over a seeded Monte Carlo set, at each sample time,
+/// against the two-sided 95 % chi-square bounds for 3·runs degrees of freedom.
+#[test]
+fn relative_position_nees_is_consistent() {
+    let runs = 8u64;
+    let (t0, t1) = (8.0, 20.0);
+    let mut sums: Vec<f64> = Vec::new();
+    for seed in 0..runs {
+        let cfg = scenario_cfg("");
+        let mut h = Harness::new(&cfg, 100 + seed, Box::new(|_| true));
+        h.run_until(t1);
+        // One sample every 0.5 s: vision NEES decorrelates within a few fixes.
+        let v: Vec<f64> = h.window(t0, t1).step_by(50).map(|s| s.rel_nees).collect();
+        if sums.is_empty() {
+            sums = vec![0.0; v.len()];
+        }
+        for (a, b) in sums.iter_mut().zip(v) {
+            *a += b;
+        }
+    }
+    let n = runs as f64;
+    let avg: Vec<f64> = sums.iter().map(|s| s / n).collect();
+    let dof = 3 * runs as usize;
+    let (lo, hi) = (chi2_quantile(dof, 0.025) / n, chi2_quantile(dof, 0.975) / n);
+    let inside = avg.iter().filter(|a| (lo..=hi).contains(*a)).count() as f64 / avg.len() as f64;
+    let mean = avg.iter().sum::<f64>() / avg.len() as f64;
+    // The grand mean over all samples has 3·runs·samples degrees of freedom.
+    let all_dof = dof * avg.len();
+    let m = avg.len() as f64 * n;
+    let (glo, ghi) =
+        (chi2_quantile(all_dof, 0.025) / m, chi2_quantile(all_dof, 0.975) / m);
+    println!(
+        "relative-position NEES over {runs} seeds, {} times: mean {mean:.2} (95 % bounds for the \
+         grand mean [{glo:.2}, {ghi:.2}]); per-time average inside [{lo:.2}, {hi:.2}] at {:.0} % \
+         of times",
+        avg.len(),
+        inside * 100.0
+    );
+    assert!(inside >= 0.9, "per-time NEES inside the 95 % bounds only {:.0} % of the time", inside * 100.0);
+    assert!(mean > lo && mean < hi, "mean NEES {mean}");
+}
+
+#[test]
+fn bad_and_stale_measurements_are_counted_not_fused() {
+    let cfg = scenario_cfg("");
+    let mut h = Harness::new(&cfg, 15, Box::new(|_| true));
+    h.run_until(5.0);
+    let before = h.ekf.estimate();
+    let t = h.world.time_s();
+    h.ekf.fuse_gps(&Timestamped {
+        valid_at_s: t,
+        value: GpsFix { pos_in_world_m: Vector3::new(f64::NAN, 0.0, 0.0), vel_in_world_mps: Vector3::zeros() },
+    });
+    h.ekf.fuse_compass(&Timestamped { valid_at_s: t, value: CompassReading { yaw_rad: f64::INFINITY } });
+    h.ekf.fuse_compass(&Timestamped { valid_at_s: t - 3.0, value: CompassReading { yaw_rad: 0.0 } });
+    // An outlier far outside the gate.
+    h.ekf.fuse_compass(&Timestamped { valid_at_s: t, value: CompassReading { yaw_rad: before.euler_rad.z + 2.0 } });
+    let after = h.ekf.estimate();
+    assert_eq!(after.diagnostics.gps.rejected_invalid, before.diagnostics.gps.rejected_invalid + 1);
+    assert_eq!(after.diagnostics.compass.rejected_invalid, before.diagnostics.compass.rejected_invalid + 1);
+    assert_eq!(after.diagnostics.compass.rejected_stale, before.diagnostics.compass.rejected_stale + 1);
+    assert_eq!(after.diagnostics.compass.rejected_gate, before.diagnostics.compass.rejected_gate + 1);
+    assert!((after.pos_in_world_m - before.pos_in_world_m).norm() < 1e-12);
+    assert!(after.diagnostics.last_rejection.is_some());
+    assert!(covariance_ok(&h.ekf.state().p));
+}
+
+/// Latency compensation is exact: a filter fed late (rewind and replay) ends where a filter fed
+/// every measurement on time ends.
+#[test]
+fn replay_matches_on_time_fusion() {
+    let cfg = scenario_cfg("");
+    let mut h = Harness::new(&cfg, 16, Box::new(|_| true));
+    // Record what the sensors deliver for 6 s, with the valid times.
+    let mut gps_rec = Vec::new();
+    let mut compass_rec = Vec::new();
+    let mut vision_rec = Vec::new();
+    while h.world.time_s() < 6.0 {
+        h.world.step(h.sticks);
+        let now = h.world.time_s();
+        let truth = h.world.truth().clone();
+        if let Some(m) = step_sensor(&mut h.gps, &mut h.gps_line, &truth, now, &mut h.sensor_rng) {
+            gps_rec.push((now, m));
+        }
+        if let Some(m) =
+            step_sensor(&mut h.compass, &mut h.compass_line, &truth, now, &mut h.sensor_rng)
+        {
+            compass_rec.push((now, m));
+        }
+        if h.vision_line.due(now) {
+            let fix = h.synth_vision();
+            h.vision_line.push(now, fix);
+        }
+        while let Some(m) = h.vision_line.pop_delivered(now) {
+            if let Some(fix) = m.value {
+                vision_rec.push((now, Timestamped { valid_at_s: m.valid_at_s, value: fix }));
+            }
+        }
+    }
+    let plat = h.world.truth().platform;
+    let make = || {
+        let mut e = Ekf::new(&cfg.ekf, nominal_body_from_camera());
+        e.set_platform_prior(plat.pos_in_world_m, plat.heading_rad, 1.0);
+        e
+    };
+    // Late: each delivered when it arrived; predict_to at 100 Hz.
+    let mut late = make();
+    // On time: each fused at its valid time, in valid-time order, with the same 100 Hz predicts.
+    let mut on_time = make();
+    enum M {
+        G(Timestamped<GpsFix>),
+        C(Timestamped<CompassReading>),
+        V(Timestamped<VisionFix>),
+    }
+    let mut by_arrival: Vec<(f64, f64, M)> = Vec::new();
+    by_arrival.extend(gps_rec.into_iter().map(|(a, m)| (a, m.valid_at_s, M::G(m))));
+    by_arrival.extend(compass_rec.into_iter().map(|(a, m)| (a, m.valid_at_s, M::C(m))));
+    by_arrival.extend(vision_rec.into_iter().map(|(a, m)| (a, m.valid_at_s, M::V(m))));
+    let fuse = |e: &mut Ekf, m: &M| match m {
+        M::G(m) => e.fuse_gps(m),
+        M::C(m) => e.fuse_compass(m),
+        M::V(m) => e.fuse_vision(m),
+    };
+    // Initialise both the same way: on the first GPS and compass as delivered.
+    by_arrival.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let init_until = by_arrival.iter().position(|(_, _, m)| matches!(m, M::G(_))).unwrap() + 1;
+    for (_, _, m) in &by_arrival[..init_until] {
+        fuse(&mut late, m);
+        fuse(&mut on_time, m);
+    }
+    let rest = &by_arrival[init_until..];
+    let mut by_valid: Vec<&(f64, f64, M)> = rest.iter().collect();
+    by_valid.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let t_start = 0.2;
+    let ticks = (1..=600).map(|k| f64::from(k) * 0.01).filter(|t| *t >= t_start);
+    let (mut ia, mut iv) = (0, 0);
+    for tick in ticks {
+        while ia < rest.len() && rest[ia].0 <= tick + 1e-9 {
+            if rest[ia].1 >= t_start {
+                fuse(&mut late, &rest[ia].2);
+            }
+            ia += 1;
+        }
+        while iv < by_valid.len() && by_valid[iv].1 <= tick + 1e-9 {
+            if by_valid[iv].1 >= t_start {
+                fuse(&mut on_time, &by_valid[iv].2);
+            }
+            iv += 1;
+        }
+        late.predict_to(tick);
+        on_time.predict_to(tick);
+    }
+    // Both have now fused the same measurements, at the same times.
+    let (a, b) = (late.state(), on_time.state());
+    let dl = late.estimate().diagnostics;
+    assert_eq!(dl, on_time.estimate().diagnostics);
+    assert!(dl.vision.fused > 100 && dl.gps.fused > 20 && dl.compass.fused > 80, "{dl:?}");
+    assert_eq!(dl.vision.rejected_stale + dl.gps.rejected_stale + dl.compass.rejected_stale, 0);
+    assert!((a.time_s - b.time_s).abs() < 1e-12);
+    let dx = (a.x - b.x).abs().max();
+    let dp = (a.p - b.p).abs().max();
+    println!("replay vs on-time: max |dx| {dx:.2e}, max |dP| {dp:.2e}");
+    assert!(dx < 1e-9 && dp < 1e-9, "dx {dx} dP {dp}");
+}
+
+#[test]
+fn zz_debug_trace() {
+    let extra = std::env::var("EXTRA").unwrap_or_default().replace("\\n", "\n");
+    let cfg = scenario_cfg(&extra);
+    let vis = std::env::var("VIS").is_ok();
+    let mut h = Harness::new(&cfg, 14, Box::new(move |_| vis));
+    h.over_platform = vis;
+    h.fly = std::env::var("FLY").is_ok();
+    let step: f64 = std::env::var("STEP").ok().and_then(|v| v.parse().ok()).unwrap_or(0.3);
+    for k in 1..=40 {
+        h.run_until(f64::from(k) * step);
+        let n = h.ekf.estimate();
+        let t = h.world.truth();
+        println!(
+            "t {:.1} truth {:.2?} relerr {:.3?} estvel {:.2?} tvel {:.2?} estacc {:.2?} tacc {:.2?} eul {:.3?} teul {:.3?} gps {:?} vis {:?}",
+            t.time_s, t.heli.pos_in_world_m.as_slice(),
+            (n.rel_pos_m() - (t.heli.pos_in_world_m - t.platform.pos_in_world_m)).as_slice(),
+            n.vel_in_world_mps.as_slice(), t.heli.vel_in_world_mps.as_slice(), n.acc_in_world_mps2.as_slice(), t.heli.acc_in_world_mps2.as_slice(),
+            n.euler_rad.as_slice(), euler_of(&t.heli.world_from_body).as_slice(), n.diagnostics.gps, n.diagnostics.vision
+        );
+}
+}

@@ -1,0 +1,289 @@
+//! Vision aiding: the camera's pose in the platform frame, which through the camera mounting
+//! places the helicopter relative to the platform.
+//!
+//! Frames: world ENU; body FLU; camera OpenCV (x right, y down, z optical axis); platform frame
+//! at the board centre, z up, rotated by `P_θ` about world z. The model is
+//!
+//! `platform_from_camera = (Rz(P_θ), P)⁻¹ · (R_wb(φ, θ, ψ), p) · body_from_camera`,
+//!
+//! so `t = Rz(P_θ)ᵀ (p + R_wb t_bc − P)` and `R_pc = Rz(P_θ)ᵀ R_wb R_bc`. The rotation residual is
+//! the rotation vector `e = log(R_pc(x) R_measuredᵀ)` in platform axes, the same axes and sign as
+//! the fix's covariance (`R_true = exp([δθ]×) R_measured`), so `e` at the true state is the noise.
+//!
+//! *When*: a fix is fused if its pose and covariance are finite and the covariance is a usable
+//! covariance, and it passes the 6-DOF chi-square gate. *How*: `y = [t_meas − t(x); −e(x)]`,
+//! analytic `H` (with the inverse left Jacobian of SO(3) for the rotation part), `R` the fix's
+//! covariance with floors under its diagonal.
+
+use nalgebra::{Isometry3, Matrix3, Rotation3, SMatrix, SVector, Translation3, UnitQuaternion, Vector3};
+
+use super::ekf::{
+    EkfConfig, FilterState, FusionError, Innovation, N, gated_update, idx, joseph_update,
+    innovation_stats, set_block,
+};
+use crate::frames::{rot_z, wrap_pi};
+use crate::sensors::VisionFix;
+
+pub const NAME: &str = "vision";
+pub const DIM: usize = 6;
+
+/// The nominal straight-down camera: camera x = body −y, camera y = body −x, camera z = body −z,
+/// 5 cm ahead of and 10 cm below the centre of mass. Until the `[camera]` mount is configured.
+pub fn nominal_body_from_camera() -> Isometry3<f64> {
+    let r = Matrix3::new(0.0, -1.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, -1.0);
+    let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
+    Isometry3::from_parts(Translation3::new(0.05, 0.0, -0.1), rot)
+}
+
+/// Validity: finite pose with a unit rotation, a finite symmetric covariance with a positive
+/// diagonal.
+pub fn check(fix: &VisionFix) -> Result<(), FusionError> {
+    let t = &fix.platform_from_camera.translation.vector;
+    let q = fix.platform_from_camera.rotation.quaternion();
+    if !(t.iter().all(|v| v.is_finite())
+        && q.coords.iter().all(|v| v.is_finite())
+        && fix.covariance.iter().all(|v| v.is_finite()))
+    {
+        return Err(FusionError::NotFinite(NAME));
+    }
+    if (q.norm() - 1.0).abs() > 1e-6 {
+        return Err(FusionError::Invalid(NAME, "rotation is not a unit quaternion"));
+    }
+    let c = &fix.covariance;
+    if (0..6).any(|i| c[(i, i)] < 0.0) {
+        return Err(FusionError::Invalid(NAME, "covariance has a negative variance"));
+    }
+    if (c - c.transpose()).abs().max() > 1e-9 * (1.0 + c.abs().max()) {
+        return Err(FusionError::Invalid(NAME, "covariance is not symmetric"));
+    }
+    Ok(())
+}
+
+/// Derivative of the world-axes rotation vector of `R_wb` with respect to `[roll, pitch, yaw]`:
+/// `δR_wb R_wbᵀ = [E δeuler]×`.
+/// (Roll does not enter: it is the innermost rotation.)
+pub fn euler_rate_matrix(pitch: f64, yaw: f64) -> Matrix3<f64> {
+    let (sp, cp) = pitch.sin_cos();
+    let (sy, cy) = yaw.sin_cos();
+    Matrix3::new(cy * cp, -sy, 0.0, sy * cp, cy, 0.0, -sp, 0.0, 1.0)
+}
+
+fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
+}
+
+/// Inverse left Jacobian of SO(3): `log(exp(a) exp(φ)) ≈ φ + J_l⁻¹(φ) a` for small `a`.
+pub fn inverse_left_jacobian(phi: &Vector3<f64>) -> Matrix3<f64> {
+    let th = phi.norm();
+    let k = skew(phi);
+    let c = if th < 1e-6 {
+        1.0 / 12.0
+    } else {
+        1.0 / (th * th) - (1.0 + th.cos()) / (2.0 * th * th.sin())
+    };
+    Matrix3::identity() - 0.5 * k + c * k * k
+}
+
+/// The predicted camera pose in the platform frame: `(t, R_pc)`.
+pub fn predicted_pose(
+    x: &SVector<f64, N>,
+    body_from_camera: &Isometry3<f64>,
+) -> (Vector3<f64>, Rotation3<f64>) {
+    let r_wb = Rotation3::from_euler_angles(x[idx::ROLL], x[idx::PITCH], x[idx::YAW]);
+    let r_pw = rot_z(x[idx::PLAT_YAW]).transpose();
+    let p = Vector3::new(x[idx::POS], x[idx::POS + 1], x[idx::POS + 2]);
+    let plat = Vector3::new(x[idx::PLAT], x[idx::PLAT + 1], x[idx::PLAT + 2]);
+    let t_bc = body_from_camera.translation.vector;
+    let t = r_pw * (p + r_wb * t_bc - plat);
+    let r_pc = r_pw * r_wb * body_from_camera.rotation.to_rotation_matrix();
+    (t, r_pc)
+}
+
+/// `h(x) = [t(x); e(x)]` with `e = log(R_pc(x) R_measᵀ)`, and its analytic Jacobian.
+pub fn model(
+    x: &SVector<f64, N>,
+    r_meas: &Rotation3<f64>,
+    body_from_camera: &Isometry3<f64>,
+) -> (SVector<f64, DIM>, SMatrix<f64, DIM, N>) {
+    let (t, r_pc) = predicted_pose(x, body_from_camera);
+    let e = (r_pc * r_meas.transpose()).scaled_axis();
+    let r_wb = Rotation3::from_euler_angles(x[idx::ROLL], x[idx::PITCH], x[idx::YAW]);
+    let r_pw = *rot_z(x[idx::PLAT_YAW]).transpose().matrix();
+    let em = euler_rate_matrix(x[idx::PITCH], x[idx::YAW]);
+    let lever_w = r_wb * body_from_camera.translation.vector;
+
+    let mut h = SMatrix::<f64, DIM, N>::zeros();
+    // Translation.
+    set_block(&mut h, 0, idx::POS, &r_pw);
+    set_block(&mut h, 0, idx::PLAT, &(-r_pw));
+    set_block(&mut h, 0, idx::EUL, &(-r_pw * skew(&lever_w) * em));
+    h[(0, idx::PLAT_YAW)] = t.y;
+    h[(1, idx::PLAT_YAW)] = -t.x;
+    // Rotation: R_pc(x + δ) = exp([J δ]×) R_pc(x), then through the log.
+    let jl = inverse_left_jacobian(&e);
+    set_block(&mut h, 3, idx::EUL, &(jl * r_pw * em));
+    let jz = jl * Vector3::new(0.0, 0.0, -1.0);
+    for k in 0..3 {
+        h[(3 + k, idx::PLAT_YAW)] = jz[k];
+    }
+    let mut hx = SVector::<f64, DIM>::zeros();
+    hx.fixed_rows_mut::<3>(0).copy_from(&t);
+    hx.fixed_rows_mut::<3>(3).copy_from(&e);
+    (hx, h)
+}
+
+/// `R`: the fix's covariance, each variance raised to at least its floor.
+pub fn noise(fix: &VisionFix, cfg: &EkfConfig) -> SMatrix<f64, DIM, DIM> {
+    let mut r = fix.covariance;
+    let fp = cfg.vision_noise_floor_m.powi(2);
+    let fa = cfg.vision_noise_floor_deg.to_radians().powi(2);
+    for i in 0..DIM {
+        let floor = if i < 3 { fp } else { fa };
+        r[(i, i)] = r[(i, i)].max(floor);
+    }
+    r
+}
+
+pub fn innovation(
+    s: &FilterState,
+    fix: &VisionFix,
+    body_from_camera: &Isometry3<f64>,
+    cfg: &EkfConfig,
+) -> Innovation<DIM> {
+    let r_meas = fix.platform_from_camera.rotation.to_rotation_matrix();
+    let (hx, h) = model(&s.x, &r_meas, body_from_camera);
+    let t_meas = fix.platform_from_camera.translation.vector;
+    let mut y = SVector::<f64, DIM>::zeros();
+    y.fixed_rows_mut::<3>(0).copy_from(&(t_meas - hx.fixed_rows::<3>(0)));
+    y.fixed_rows_mut::<3>(3).copy_from(&(-hx.fixed_rows::<3>(3)));
+    Innovation { y, h, r: noise(fix, cfg) }
+}
+
+pub fn fuse(
+    s: &mut FilterState,
+    fix: &VisionFix,
+    body_from_camera: &Isometry3<f64>,
+    cfg: &EkfConfig,
+    gate: f64,
+) -> Result<f64, FusionError> {
+    gated_update(s, &innovation(s, fix, body_from_camera, cfg), gate, NAME)
+}
+
+/// Without a prior, the first fix places the platform: its mean by inverting the model at the
+/// current helicopter estimate, a wide covariance around it, then an ungated update with the
+/// fix so roll, pitch and the platform come out jointly consistent.
+pub fn initialise_platform(
+    s: &mut FilterState,
+    fix: &VisionFix,
+    body_from_camera: &Isometry3<f64>,
+    cfg: &EkfConfig,
+) -> Result<(), FusionError> {
+    let x = &s.x;
+    let r_wb = Rotation3::from_euler_angles(x[idx::ROLL], x[idx::PITCH], x[idx::YAW]);
+    let world_from_platform_rot =
+        r_wb * body_from_camera.rotation.to_rotation_matrix() * fix.platform_from_camera.rotation.to_rotation_matrix().transpose();
+    let m = world_from_platform_rot.matrix();
+    let heading = m[(1, 0)].atan2(m[(0, 0)]);
+    let p = Vector3::new(x[idx::POS], x[idx::POS + 1], x[idx::POS + 2]);
+    let plat = p + r_wb * body_from_camera.translation.vector
+        - rot_z(heading) * fix.platform_from_camera.translation.vector;
+    for k in 0..4 {
+        let (v, sd) = if k < 3 { (plat[k], 5.0) } else { (wrap_pi(heading), 20f64.to_radians()) };
+        super::gps::reset_state(s, idx::PLAT + k, v, sd * sd);
+    }
+    let inn = innovation(s, fix, body_from_camera, cfg);
+    let (sm, _) = innovation_stats(s, &inn, NAME)?;
+    joseph_update(s, &inn, &sm, NAME)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state() -> SVector<f64, N> {
+        let mut x = SVector::<f64, N>::zeros();
+        x[idx::POS] = 12.3;
+        x[idx::POS + 1] = 5.4;
+        x[idx::POS + 2] = 2.1;
+        x[idx::ROLL] = 0.08;
+        x[idx::PITCH] = -0.12;
+        x[idx::YAW] = 2.2;
+        x[idx::PLAT] = 12.0;
+        x[idx::PLAT + 1] = 6.0;
+        x[idx::PLAT + 2] = 0.1;
+        x[idx::PLAT_YAW] = 0.5;
+        x
+    }
+
+    #[test]
+    fn nominal_mount_points_down() {
+        let b = nominal_body_from_camera();
+        let axis_in_body = b.rotation * Vector3::z();
+        assert!((axis_in_body - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-12);
+        assert!((b.rotation * Vector3::x() - Vector3::new(0.0, -1.0, 0.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn model_matches_isometry_composition() {
+        let x = state();
+        let b = nominal_body_from_camera();
+        let (t, r) = predicted_pose(&x, &b);
+        let wp = Isometry3::from_parts(
+            Translation3::new(x[15], x[16], x[17]),
+            UnitQuaternion::from_euler_angles(0.0, 0.0, x[18]),
+        );
+        let wb = Isometry3::from_parts(
+            Translation3::new(x[6], x[7], x[8]),
+            UnitQuaternion::from_euler_angles(x[12], x[13], x[14]),
+        );
+        let pc = wp.inverse() * wb * b;
+        assert!((pc.translation.vector - t).norm() < 1e-12);
+        assert!((pc.rotation.to_rotation_matrix().matrix() - r.matrix()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        let x = state();
+        let b = nominal_body_from_camera();
+        // A measured rotation some way off the prediction, so J_l⁻¹ matters.
+        let (_, r_pc) = predicted_pose(&x, &b);
+        let r_meas = Rotation3::from_scaled_axis(Vector3::new(0.05, -0.03, 0.08)) * r_pc;
+        let (_, h) = model(&x, &r_meas, &b);
+        let eps = 1e-6;
+        for j in 0..N {
+            let mut xp = x;
+            let mut xm = x;
+            xp[j] += eps;
+            xm[j] -= eps;
+            let d = (model(&xp, &r_meas, &b).0 - model(&xm, &r_meas, &b).0) / (2.0 * eps);
+            for i in 0..DIM {
+                assert!(
+                    (d[i] - h[(i, j)]).abs() < 1e-6,
+                    "H[{i},{j}] analytic {} numeric {}",
+                    h[(i, j)],
+                    d[i]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn bad_fixes_are_rejected() {
+        let good = VisionFix {
+            platform_from_camera: Isometry3::identity(),
+            covariance: nalgebra::Matrix6::identity() * 1e-4,
+            corners: 40,
+            reprojection_rms_px: 0.3,
+        };
+        assert!(check(&good).is_ok());
+        let mut nan = good;
+        nan.platform_from_camera.translation.vector.x = f64::NAN;
+        assert!(matches!(check(&nan), Err(FusionError::NotFinite(_))));
+        let mut inf = good;
+        inf.covariance[(2, 2)] = f64::INFINITY;
+        assert!(matches!(check(&inf), Err(FusionError::NotFinite(_))));
+        let mut asym = good;
+        asym.covariance[(0, 1)] = 1e-3;
+        assert!(matches!(check(&asym), Err(FusionError::Invalid(..))));
+    }
+}
