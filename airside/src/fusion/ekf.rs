@@ -14,10 +14,12 @@
 //!
 //! Process model: constant acceleration (white jerk) for the translation, constant Euler rate
 //! (white angular acceleration) for the attitude, the platform as a slow random walk. The
-//! helicopter's position is kept in the GPS's frame, biased as the GPS is; the platform's random
-//! walk absorbs the GPS bias (the paper: "instead of modelling the GPS bias in the EKF the landing
+//! helicopter's position is kept in the GPS's frame, biased as the GPS is; the platform's position
+//! absorbs the GPS bias (the paper: "instead of modelling the GPS bias in the EKF the landing
 //! platform's position is changed"), so the helicopter *relative to the platform* is what vision
-//! makes precise. Two additions keep an unobserved attitude bounded: the Euler rates and the roll
+//! makes precise. The bias drift is a random walk of that frame: helicopter and platform
+//! positions get the same, fully correlated process noise (`gps_frame_walk_*`), which leaves the
+//! relative position untouched; the platform's own walk is small. Two additions keep an unobserved attitude bounded: the Euler rates and the roll
 //! and pitch angles decay towards zero with long time constants (a hovering helicopter is level
 //! on average); with vision at 30 Hz the decay is far below the measurement noise.
 //!
@@ -81,7 +83,13 @@ pub struct EkfConfig {
     /// Decay time of the Euler rates, and of roll and pitch towards level (0 = no decay).
     pub rate_tau_s: f64,
     pub level_tau_s: f64,
-    /// Random walk of the platform (absorbs the GPS bias drift and the compass bias), per √s.
+    /// Random walk of the GPS frame, per √s: the helicopter's position and the platform's move
+    /// together (a bias drift moves both in the GPS's frame, not the one relative to the other).
+    /// With a bias of σ over a correlation time τ this is σ·√(2/τ).
+    pub gps_frame_walk_horizontal_m: f64,
+    pub gps_frame_walk_vertical_m: f64,
+    /// Random walk of the platform alone (absorbs what the frame walk does not, and the compass
+    /// bias in its heading), per √s.
     pub platform_walk_horizontal_m: f64,
     pub platform_walk_vertical_m: f64,
     pub platform_walk_heading_deg: f64,
@@ -122,6 +130,8 @@ impl EkfConfig {
         check::positive(s, "angular_accel_psd_yaw", self.angular_accel_psd_yaw)?;
         check::in_range(s, "rate_tau_s", self.rate_tau_s, 0.0, 1e4)?;
         check::in_range(s, "level_tau_s", self.level_tau_s, 0.0, 1e4)?;
+        check::non_negative(s, "gps_frame_walk_horizontal_m", self.gps_frame_walk_horizontal_m)?;
+        check::non_negative(s, "gps_frame_walk_vertical_m", self.gps_frame_walk_vertical_m)?;
         check::positive(s, "platform_walk_horizontal_m", self.platform_walk_horizontal_m)?;
         check::positive(s, "platform_walk_vertical_m", self.platform_walk_vertical_m)?;
         check::positive(s, "platform_walk_heading_deg", self.platform_walk_heading_deg)?;
@@ -198,6 +208,7 @@ pub struct ProcessModel {
     rate_tau_s: f64,
     level_tau_s: f64,
     plat_psd: [f64; 4],
+    frame_psd: [f64; 3],
 }
 
 impl ProcessModel {
@@ -217,6 +228,11 @@ impl ProcessModel {
                 h,
                 cfg.platform_walk_vertical_m.powi(2),
                 cfg.platform_walk_heading_deg.to_radians().powi(2),
+            ],
+            frame_psd: [
+                cfg.gps_frame_walk_horizontal_m.powi(2),
+                cfg.gps_frame_walk_horizontal_m.powi(2),
+                cfg.gps_frame_walk_vertical_m.powi(2),
             ],
         }
     }
@@ -308,6 +324,15 @@ impl ProcessModel {
         for (k, q) in self.plat_psd.iter().enumerate() {
             p[(idx::PLAT + k, idx::PLAT + k)] += q * dt;
         }
+        // The GPS frame's walk: fully correlated between helicopter and platform positions, so
+        // the helicopter-to-platform position gets none of it.
+        for (k, q) in self.frame_psd.iter().enumerate() {
+            let (a, b) = (idx::POS + k, idx::PLAT + k);
+            p[(a, a)] += q * dt;
+            p[(b, b)] += q * dt;
+            p[(a, b)] += q * dt;
+            p[(b, a)] += q * dt;
+        }
     }
 
     /// The dense process noise over `dt` (for tests).
@@ -342,14 +367,39 @@ pub fn predict_until(s: &mut FilterState, model: &ProcessModel, t_s: f64) {
     }
 }
 
+/// `M Hᵀ` visiting only the non-zero columns of `H`: a vision Jacobian touches 10 of the 19
+/// states, GPS and compass fewer, and the columns of `M` are contiguous.
+fn times_ht<const M: usize>(m: &StateCov, h: &SMatrix<f64, M, N>) -> SMatrix<f64, N, M> {
+    let mut out = SMatrix::<f64, N, M>::zeros();
+    for k in 0..N {
+        let mk = m.column(k);
+        for i in 0..M {
+            let hik = h[(i, k)];
+            if hik.abs() > 0.0 {
+                out.column_mut(i).axpy(hik, &mk, 1.0);
+            }
+        }
+    }
+    out
+}
+
 /// Innovation covariance `S = H P Hᵀ + R` and the normalised innovation squared `yᵀ S⁻¹ y`.
 pub fn innovation_stats<const M: usize>(
     s: &FilterState,
     inn: &Innovation<M>,
     source: &'static str,
 ) -> Result<(SMatrix<f64, M, M>, f64), FusionError> {
-    let hp = inn.h * s.p;
-    let sm = hp * inn.h.transpose() + inn.r;
+    let pht = times_ht(&s.p, &inn.h);
+    let (sm, nis) = stats_from(inn, &pht, source)?;
+    Ok((sm, nis))
+}
+
+fn stats_from<const M: usize>(
+    inn: &Innovation<M>,
+    pht: &SMatrix<f64, N, M>,
+    source: &'static str,
+) -> Result<(SMatrix<f64, M, M>, f64), FusionError> {
+    let sm = inn.h * pht + inn.r;
     let chol = sm.cholesky().ok_or(FusionError::Singular(source))?;
     let nis = inn.y.dot(&chol.solve(&inn.y));
     if !nis.is_finite() {
@@ -360,26 +410,36 @@ pub fn innovation_stats<const M: usize>(
 
 /// The Joseph-form update `P ← (I − K H) P (I − K H)ᵀ + K R Kᵀ`, `x ← x + K y`.
 ///
-/// `I − K H` is never formed: `(I − K H) P = P − K (H P)` and `A (I − K H)ᵀ = A − (A Hᵀ) Kᵀ`, so the
-/// cost is a few products with the thin `M × 19` matrices. The result is symmetrised.
+/// `I − K H` is never formed: `(I − K H) P = P − K (H P)` and
+/// `A (I − K H)ᵀ + K R Kᵀ = A + (K R − A Hᵀ) Kᵀ`, so the cost is two `19 × M × 19` products and
+/// two sparse `· Hᵀ`. The result is symmetrised.
 pub fn joseph_update<const M: usize>(
     s: &mut FilterState,
     inn: &Innovation<M>,
     sm: &SMatrix<f64, M, M>,
     source: &'static str,
 ) -> Result<(), FusionError> {
-    let hp: SMatrix<f64, M, N> = inn.h * s.p;
+    let pht = times_ht(&s.p, &inn.h);
+    joseph_with(s, inn, &pht, sm, source)
+}
+
+fn joseph_with<const M: usize>(
+    s: &mut FilterState,
+    inn: &Innovation<M>,
+    pht: &SMatrix<f64, N, M>,
+    sm: &SMatrix<f64, M, M>,
+    source: &'static str,
+) -> Result<(), FusionError> {
     let chol = sm.cholesky().ok_or(FusionError::Singular(source))?;
-    // K = P Hᵀ S⁻¹, so Kᵀ = S⁻¹ H P (S and P symmetric).
-    let kt: SMatrix<f64, M, N> = chol.solve(&hp);
+    // K = P Hᵀ S⁻¹, so Kᵀ = S⁻¹ (P Hᵀ)ᵀ (S symmetric).
+    let kt: SMatrix<f64, M, N> = chol.solve(&pht.transpose());
     let k = kt.transpose();
     if !k.iter().all(|v| v.is_finite()) {
         return Err(FusionError::Singular(source));
     }
-    let a: StateCov = s.p - k * hp;
-    let aht: SMatrix<f64, N, M> = a * inn.h.transpose();
-    let kr: SMatrix<f64, N, M> = k * inn.r;
-    s.p = a - aht * kt + kr * kt;
+    let a: StateCov = s.p - k * pht.transpose();
+    let aht = times_ht(&a, &inn.h);
+    s.p = a + (k * inn.r - aht) * kt;
     symmetrise(&mut s.p);
     s.x += k * inn.y;
     s.x[idx::YAW] = wrap_pi(s.x[idx::YAW]);
@@ -415,11 +475,12 @@ pub fn gated_update<const M: usize>(
     if !(inn.y.iter().all(|v| v.is_finite()) && inn.h.iter().all(|v| v.is_finite())) {
         return Err(FusionError::NotFinite(source));
     }
-    let (sm, nis) = innovation_stats(s, inn, source)?;
+    let pht = times_ht(&s.p, &inn.h);
+    let (sm, nis) = stats_from(inn, &pht, source)?;
     if nis > gate {
         return Err(FusionError::Gate { source_name: source, nis, threshold: gate });
     }
-    joseph_update(s, inn, &sm, source)?;
+    joseph_with(s, inn, &pht, &sm, source)?;
     Ok(nis)
 }
 
@@ -468,11 +529,13 @@ pub fn chi2_cdf(k: usize, x: f64) -> f64 {
 /// A measurement the filter has fused, kept for replay.
 #[derive(Debug, Clone)]
 enum Event {
-    Gps(GpsFix),
+    GpsPos(Vector3<f64>),
+    GpsVel(Vector3<f64>),
     Compass(CompassReading),
     Vision(VisionFix),
-    /// The GPS frame jumped: helicopter and platform positions move together.
-    Shift(Vector3<f64>),
+    /// The GPS frame jumped: helicopter and platform positions move together onto this GPS
+    /// position (the shift is taken at the event's own time, so a replay reproduces it).
+    ResetToGps(Vector3<f64>),
 }
 
 /// Which source a counted decision belongs to.
@@ -623,12 +686,14 @@ impl Ekf {
         body_from_camera: &Isometry3<f64>,
     ) -> Result<(), FusionError> {
         match ev {
-            Event::Gps(m) => gps::fuse(s, m, cfg, gates.gps).map(|_| ()),
+            Event::GpsPos(z) => gps::fuse_pos(s, z, cfg, gates.gps).map(|_| ()),
+            Event::GpsVel(z) => gps::fuse_vel(s, z, cfg, gates.gps).map(|_| ()),
             Event::Compass(m) => compass::fuse(s, m, cfg, gates.compass).map(|_| ()),
             Event::Vision(m) => {
                 vision::fuse(s, m, body_from_camera, cfg, gates.vision).map(|_| ())
             }
-            Event::Shift(d) => {
+            Event::ResetToGps(z) => {
+                let d = z - Vector3::new(s.x[idx::POS], s.x[idx::POS + 1], s.x[idx::POS + 2]);
                 for k in 0..3 {
                     s.x[idx::POS + k] += d[k];
                     s.x[idx::PLAT + k] += d[k];
@@ -641,7 +706,10 @@ impl Ekf {
     /// Fuses `ev`, valid at `t`, at its own time: directly when it is not older than the filter,
     /// otherwise by rewinding to the last snapshot before it and replaying what came after.
     fn insert(&mut self, t: f64, ev: Event, source: &'static str) -> Result<(), FusionError> {
-        if t >= self.state.time_s {
+        // Directly on top of the present when it is later than every snapshot: a snapshot holds
+        // the events at or before its time, so one taken at exactly `t` must be rebuilt instead.
+        let after_snapshots = self.history.back().is_none_or(|h| h.time_s < t);
+        if t > self.state.time_s || (t >= self.state.time_s && after_snapshots) {
             predict_until(&mut self.state, &self.model, t);
             let r = Self::apply(&mut self.state, &ev, &self.gates, &self.cfg, &self.body_from_camera);
             if r.is_ok() {
@@ -649,8 +717,8 @@ impl Ekf {
             }
             return r;
         }
-        // The last snapshot at or before t.
-        let Some(i) = self.history.iter().rposition(|h| h.time_s <= t) else {
+        // The last snapshot strictly before t (one at t is rebuilt by the replay, with the event).
+        let Some(i) = self.history.iter().rposition(|h| h.time_s < t) else {
             let oldest_s = self.history.front().map_or(self.state.time_s, |h| h.time_s);
             return Err(FusionError::Stale { source_name: source, valid_at_s: t, oldest_s });
         };
@@ -682,6 +750,7 @@ impl Ekf {
                 {
                     // Rejected: nothing changes, put the present back as it was.
                     self.events.remove(j);
+                    self.history.truncate(i + 1);
                     self.history.extend(later);
                     self.state = now_state;
                     return Err(e);
@@ -712,7 +781,8 @@ impl Ekf {
         if !self.yaw_ready {
             return Err(FusionError::NotInitialised(gps::NAME));
         }
-        let r = self.insert(t, Event::Gps(*fix), gps::NAME);
+        let rv = self.insert(t, Event::GpsVel(fix.vel_in_world_mps), gps::NAME);
+        let r = self.insert(t, Event::GpsPos(fix.pos_in_world_m), gps::NAME);
         match &r {
             Ok(()) => self.gps_gated_since_s = None,
             Err(FusionError::Gate { .. }) => {
@@ -720,29 +790,19 @@ impl Ekf {
                 if t - since >= self.cfg.gps_reset_after_s {
                     // The GPS has disagreed for too long: its frame moved (a satellite-set jump).
                     // Move the helicopter and the platform with it, keeping what vision measured.
-                    let pos_at_t = self.position_at(t);
-                    let shift = fix.pos_in_world_m - pos_at_t;
                     self.gps_gated_since_s = None;
-                    self.insert(t, Event::Shift(shift), gps::NAME)?;
-                    let r2 = self.insert(t, Event::Gps(*fix), gps::NAME);
-                    self.diagnostics.last_rejection =
-                        Some(format!("gps: reset by {:.2} m after {:.1} s gated out", shift.norm(), t - since));
-                    return r2;
+                    self.insert(t, Event::ResetToGps(fix.pos_in_world_m), gps::NAME)?;
+                    let r2 = self.insert(t, Event::GpsPos(fix.pos_in_world_m), gps::NAME);
+                    self.diagnostics.last_rejection = Some(format!(
+                        "gps: position and platform reset to the GPS after {:.1} s gated out",
+                        t - since
+                    ));
+                    return r2.and(rv);
                 }
             }
             Err(_) => {}
         }
-        r
-    }
-
-    /// The helicopter position estimate at a past time `t` (from the snapshots, predicted).
-    fn position_at(&self, t: f64) -> Vector3<f64> {
-        let mut s = match self.history.iter().rposition(|h| h.time_s <= t) {
-            Some(i) if t < self.state.time_s => self.history[i].clone(),
-            _ => self.state.clone(),
-        };
-        predict_until(&mut s, &self.model, t);
-        s.x.fixed_rows::<3>(idx::POS).into_owned()
+        r.and(rv)
     }
 
     fn fuse_vision_at(&mut self, t: f64, fix: &VisionFix) -> Result<(), FusionError> {
@@ -796,7 +856,7 @@ impl Estimator for Ekf {
         self.history.push_back(self.state.clone());
         // Keep one snapshot at or before now − history, so a measurement that old still fits.
         let horizon = now_s - self.cfg.history_s;
-        while self.history.len() > 1 && self.history[1].time_s <= horizon {
+        while self.history.len() > 1 && self.history[1].time_s < horizon {
             self.history.pop_front();
         }
         if let Some(oldest) = self.history.front().map(|h| h.time_s) {
