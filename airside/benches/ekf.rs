@@ -1,6 +1,8 @@
 //! EKF costs in release: one prediction (19 states, 10 ms), one vision update (6-DOF, Joseph
 //! form), one GPS update, and a late vision fix with rewind and replay over 50 ms.
 
+#![allow(clippy::expect_used)] // a benchmark's setup failing is a bug to see at once
+
 use std::hint::black_box;
 
 use airside::config::AirsideConfig;
@@ -59,7 +61,10 @@ fn bench_ekf(c: &mut Criterion) {
         })
     });
     c.bench_function("ekf_gps_update", |bch| {
-        let g = GpsFix { pos_in_world_m: Vector3::new(0.1, 0.0, 2.0), vel_in_world_mps: Vector3::zeros() };
+        let g = GpsFix {
+            pos_in_world_m: Vector3::new(0.1, 0.0, 2.0),
+            vel_in_world_mps: Vector3::zeros(),
+        };
         bch.iter(|| {
             let mut s = s0.clone();
             airside::fusion::gps::fuse(&mut s, black_box(&g), &cfg, 1e9).expect("update");
@@ -68,7 +73,13 @@ fn bench_ekf(c: &mut Criterion) {
     });
     // The whole filter: 100 Hz predicts, vision arriving 50 ms late (rewind + replay).
     let mut ekf = Ekf::new(&cfg, b);
-    ekf.fuse_gps(&Timestamped { valid_at_s: 0.0, value: GpsFix { pos_in_world_m: Vector3::new(0.0, 0.0, 2.0), vel_in_world_mps: Vector3::zeros() } });
+    ekf.fuse_gps(&Timestamped {
+        valid_at_s: 0.0,
+        value: GpsFix {
+            pos_in_world_m: Vector3::new(0.0, 0.0, 2.0),
+            vel_in_world_mps: Vector3::zeros(),
+        },
+    });
     ekf.fuse_compass(&Timestamped { valid_at_s: 0.0, value: CompassReading { yaw_rad: 0.8 } });
     ekf.set_platform_prior(Vector3::zeros(), 0.5, 1.0);
     let mut t = 0.0;

@@ -101,6 +101,10 @@ pub fn fly(cfg: &AirsideConfig, seed: u64, plan: &FlightPlan) -> FlySummary {
         hover_rms_vertical_m: rms(sum_v),
         max_tilt_deg: max_tilt.to_degrees(),
         estimator: v.estimator_kind(),
-        estimate_rms_horizontal_m: if n_est > 0 { (sum_est / n_est as f64).sqrt() } else { f64::NAN },
+        estimate_rms_horizontal_m: if n_est > 0 {
+            (sum_est / n_est as f64).sqrt()
+        } else {
+            f64::NAN
+        },
     }
 }

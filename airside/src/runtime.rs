@@ -129,7 +129,12 @@ impl Vehicle {
 
     /// The approximate platform (world frame, heading about world z, 1σ metres) the landing mode
     /// is given before the flight.
-    pub fn set_platform_prior(&mut self, pos_in_world_m: Vector3<f64>, heading_rad: f64, sigma_m: f64) {
+    pub fn set_platform_prior(
+        &mut self,
+        pos_in_world_m: Vector3<f64>,
+        heading_rad: f64,
+        sigma_m: f64,
+    ) {
         self.estimator.set_platform_prior(pos_in_world_m, heading_rad, sigma_m);
     }
 
@@ -210,7 +215,8 @@ impl Vehicle {
                 self.awaiting_estimate = false;
                 if self.estimator_kind != EstimatorKind::Truth {
                     if !self.commanded {
-                        let hold = GoTo { pos_in_world_m: nav.pos_in_world_m, yaw_rad: nav.euler_rad.z };
+                        let hold =
+                            GoTo { pos_in_world_m: nav.pos_in_world_m, yaw_rad: nav.euler_rad.z };
                         self.assisted.go_to(hold);
                     }
                     self.assisted.restart_from(nav.pos_in_world_m, nav.vel_in_world_mps);

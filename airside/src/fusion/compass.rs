@@ -44,6 +44,7 @@ pub fn fuse(
 
 /// The first reading sets the heading.
 pub fn initialise(s: &mut FilterState, m: &CompassReading, cfg: &EkfConfig) {
-    let var = cfg.compass_noise_deg.to_radians().powi(2).max(cfg.init_yaw_sigma_deg.to_radians().powi(2));
+    let var =
+        cfg.compass_noise_deg.to_radians().powi(2).max(cfg.init_yaw_sigma_deg.to_radians().powi(2));
     reset_state(s, idx::YAW, wrap_pi(m.yaw_rad), var);
 }

@@ -178,7 +178,9 @@ pub enum FusionError {
     Gate { source_name: &'static str, nis: f64, threshold: f64 },
     #[error("{0}: innovation covariance not positive definite")]
     Singular(&'static str),
-    #[error("{source_name}: valid at {valid_at_s:.3} s, older than the history (from {oldest_s:.3} s)")]
+    #[error(
+        "{source_name}: valid at {valid_at_s:.3} s, older than the history (from {oldest_s:.3} s)"
+    )]
     Stale { source_name: &'static str, valid_at_s: f64, oldest_s: f64 },
     #[error("{0}: filter not initialised yet")]
     NotInitialised(&'static str),
@@ -302,11 +304,11 @@ impl ProcessModel {
             // White jerk through [a, v, p].
             let q = self.jerk_psd[i];
             let (a, v, x) = (idx::ACC + i, idx::VEL + i, idx::POS + i);
-            let blk = [[dt, dt2 / 2.0, dt3 / 6.0], [dt2 / 2.0, dt3 / 3.0, dt4 / 8.0], [
-                dt3 / 6.0,
-                dt4 / 8.0,
-                dt5 / 20.0,
-            ]];
+            let blk = [
+                [dt, dt2 / 2.0, dt3 / 6.0],
+                [dt2 / 2.0, dt3 / 3.0, dt4 / 8.0],
+                [dt3 / 6.0, dt4 / 8.0, dt5 / 20.0],
+            ];
             let ix = [a, v, x];
             for (r, row) in blk.iter().enumerate() {
                 for (c, val) in row.iter().enumerate() {
@@ -462,7 +464,9 @@ fn symmetrise(p: &mut StateCov) {
 /// definiteness, checked in debug builds and by tests).
 pub fn covariance_ok(p: &StateCov) -> bool {
     (0..N).all(|i| p[(i, i)].is_finite() && p[(i, i)] > 0.0)
-        && (0..N).all(|c| (0..c).all(|r| (p[(r, c)] - p[(c, r)]).abs() <= 1e-9 * (1.0 + p[(r, c)].abs())))
+        && (0..N).all(|c| {
+            (0..c).all(|r| (p[(r, c)] - p[(c, r)]).abs() <= 1e-9 * (1.0 + p[(r, c)].abs()))
+        })
 }
 
 /// Runs the gate and the update: the shared tail of every source's fusion.
@@ -508,8 +512,9 @@ pub fn chi2_cdf(k: usize, x: f64) -> f64 {
     let a = k as f64 / 2.0;
     let z = x / 2.0;
     // ln Γ(a + 1) for half-integer a, by recursion from Γ(1) = 1 or Γ(3/2) = √π / 2.
-    let mut ln_gamma = if k % 2 == 0 { 0.0 } else { (std::f64::consts::PI.sqrt() / 2.0).ln() };
-    let mut b = if k % 2 == 0 { 1.0 } else { 1.5 };
+    let mut ln_gamma =
+        if k.is_multiple_of(2) { 0.0 } else { (std::f64::consts::PI.sqrt() / 2.0).ln() };
+    let mut b = if k.is_multiple_of(2) { 1.0 } else { 1.5 };
     while b < a + 1.0 - 1e-9 {
         ln_gamma += b.ln();
         b += 1.0;
@@ -532,10 +537,12 @@ enum Event {
     GpsPos(Vector3<f64>),
     GpsVel(Vector3<f64>),
     Compass(CompassReading),
-    Vision(VisionFix),
+    Vision(Box<VisionFix>),
     /// The GPS frame jumped: helicopter and platform positions move together onto this GPS
     /// position (the shift is taken at the event's own time, so a replay reproduces it).
-    ResetToGps(Vector3<f64>),
+    ResetToGps(GpsFix),
+    /// The compass disagreed for too long: the heading and the platform heading turn together.
+    ResetToCompass(CompassReading),
 }
 
 /// Which source a counted decision belongs to.
@@ -563,6 +570,7 @@ pub struct Ekf {
     platform_known: bool,
     /// Start of the current run of gated-out GPS fixes.
     gps_gated_since_s: Option<f64>,
+    compass_gated_since_s: Option<f64>,
     diagnostics: Diagnostics,
 }
 
@@ -610,13 +618,19 @@ impl Ekf {
             yaw_ready: false,
             platform_known: false,
             gps_gated_since_s: None,
+            compass_gated_since_s: None,
             diagnostics: Diagnostics::default(),
         }
     }
 
     /// The approximate platform the landing mode is given before the flight: board centre in the
     /// world frame, heading about world z, and how far off the position may be (1σ, metres).
-    pub fn set_platform_prior(&mut self, pos_in_world_m: Vector3<f64>, heading_rad: f64, sigma_m: f64) {
+    pub fn set_platform_prior(
+        &mut self,
+        pos_in_world_m: Vector3<f64>,
+        heading_rad: f64,
+        sigma_m: f64,
+    ) {
         let sigma_m = if sigma_m.is_finite() && sigma_m > 0.0 { sigma_m } else { 1e3 };
         if !(pos_in_world_m.iter().all(|v| v.is_finite()) && heading_rad.is_finite()) {
             return;
@@ -689,15 +703,27 @@ impl Ekf {
             Event::GpsPos(z) => gps::fuse_pos(s, z, cfg, gates.gps).map(|_| ()),
             Event::GpsVel(z) => gps::fuse_vel(s, z, cfg, gates.gps).map(|_| ()),
             Event::Compass(m) => compass::fuse(s, m, cfg, gates.compass).map(|_| ()),
-            Event::Vision(m) => {
-                vision::fuse(s, m, body_from_camera, cfg, gates.vision).map(|_| ())
-            }
-            Event::ResetToGps(z) => {
+            Event::Vision(m) => vision::fuse(s, m, body_from_camera, cfg, gates.vision).map(|_| ()),
+            Event::ResetToGps(fix) => {
+                let z = fix.pos_in_world_m;
                 let d = z - Vector3::new(s.x[idx::POS], s.x[idx::POS + 1], s.x[idx::POS + 2]);
                 for k in 0..3 {
                     s.x[idx::POS + k] += d[k];
                     s.x[idx::PLAT + k] += d[k];
                 }
+                let vv = cfg.gps_noise_velocity_mps.powi(2).max(cfg.init_vel_sigma_mps.powi(2));
+                for k in 0..3 {
+                    gps::reset_state(s, idx::VEL + k, fix.vel_in_world_mps[k], vv);
+                    gps::reset_state(s, idx::ACC + k, 0.0, cfg.init_acc_sigma_mps2.powi(2));
+                }
+                Ok(())
+            }
+            Event::ResetToCompass(m) => {
+                let d = wrap_pi(m.yaw_rad - s.x[idx::YAW]);
+                s.x[idx::YAW] = wrap_pi(s.x[idx::YAW] + d);
+                s.x[idx::PLAT_YAW] = wrap_pi(s.x[idx::PLAT_YAW] + d);
+                let vr = cfg.init_rate_sigma_dps.to_radians().powi(2);
+                gps::reset_state(s, idx::RATE + 2, 0.0, vr);
                 Ok(())
             }
         }
@@ -711,7 +737,8 @@ impl Ekf {
         let after_snapshots = self.history.back().is_none_or(|h| h.time_s < t);
         if t > self.state.time_s || (t >= self.state.time_s && after_snapshots) {
             predict_until(&mut self.state, &self.model, t);
-            let r = Self::apply(&mut self.state, &ev, &self.gates, &self.cfg, &self.body_from_camera);
+            let r =
+                Self::apply(&mut self.state, &ev, &self.gates, &self.cfg, &self.body_from_camera);
             if r.is_ok() {
                 self.events.push_back((t, ev));
             }
@@ -728,7 +755,8 @@ impl Ekf {
         let mut s = self.history[i].clone();
         // Replay starts with the first event the snapshot does not include; the new event goes
         // in after every event at or before its time.
-        let mut k = self.events.iter().position(|(te, _)| *te > t_snap).unwrap_or(self.events.len());
+        let mut k =
+            self.events.iter().position(|(te, _)| *te > t_snap).unwrap_or(self.events.len());
         let j = self.events.iter().position(|(te, _)| *te > t).unwrap_or(self.events.len());
         self.events.insert(j, (t, ev));
         let mut snaps = later.iter().map(|h| h.time_s).peekable();
@@ -782,27 +810,27 @@ impl Ekf {
             return Err(FusionError::NotInitialised(gps::NAME));
         }
         let rv = self.insert(t, Event::GpsVel(fix.vel_in_world_mps), gps::NAME);
-        let r = self.insert(t, Event::GpsPos(fix.pos_in_world_m), gps::NAME);
-        match &r {
-            Ok(()) => self.gps_gated_since_s = None,
-            Err(FusionError::Gate { .. }) => {
-                let since = *self.gps_gated_since_s.get_or_insert(t);
-                if t - since >= self.cfg.gps_reset_after_s {
-                    // The GPS has disagreed for too long: its frame moved (a satellite-set jump).
-                    // Move the helicopter and the platform with it, keeping what vision measured.
-                    self.gps_gated_since_s = None;
-                    self.insert(t, Event::ResetToGps(fix.pos_in_world_m), gps::NAME)?;
-                    let r2 = self.insert(t, Event::GpsPos(fix.pos_in_world_m), gps::NAME);
-                    self.diagnostics.last_rejection = Some(format!(
-                        "gps: position and platform reset to the GPS after {:.1} s gated out",
-                        t - since
-                    ));
-                    return r2.and(rv);
-                }
-            }
-            Err(_) => {}
+        let rp = self.insert(t, Event::GpsPos(fix.pos_in_world_m), gps::NAME);
+        let gated = matches!(rv, Err(FusionError::Gate { .. }))
+            || matches!(rp, Err(FusionError::Gate { .. }));
+        if !gated {
+            self.gps_gated_since_s = None;
+            return rp.and(rv);
         }
-        r.and(rv)
+        let since = *self.gps_gated_since_s.get_or_insert(t);
+        if t - since < self.cfg.gps_reset_after_s {
+            return rp.and(rv);
+        }
+        // The GPS has disagreed for too long: either its frame moved (a satellite-set jump) or
+        // the filter lost the helicopter's motion. Reset to the GPS: the position moves with the
+        // platform (keeping what vision measured), the velocity and acceleration start afresh.
+        self.gps_gated_since_s = None;
+        self.insert(t, Event::ResetToGps(*fix), gps::NAME)?;
+        self.diagnostics.last_rejection = Some(format!(
+            "gps: position, velocity and platform reset to the GPS after {:.1} s gated out",
+            t - since
+        ));
+        Ok(())
     }
 
     fn fuse_vision_at(&mut self, t: f64, fix: &VisionFix) -> Result<(), FusionError> {
@@ -819,7 +847,7 @@ impl Ekf {
             self.events.clear();
             return Ok(());
         }
-        self.insert(t, Event::Vision(*fix), vision::NAME)
+        self.insert(t, Event::Vision(Box::new(*fix)), vision::NAME)
     }
 
     fn fuse_compass_at(&mut self, t: f64, m: &CompassReading) -> Result<(), FusionError> {
@@ -831,7 +859,22 @@ impl Ekf {
             self.events.clear();
             return Ok(());
         }
-        self.insert(t, Event::Compass(*m), compass::NAME)
+        let r = self.insert(t, Event::Compass(*m), compass::NAME);
+        if !matches!(r, Err(FusionError::Gate { .. })) {
+            self.compass_gated_since_s = None;
+            return r;
+        }
+        let since = *self.compass_gated_since_s.get_or_insert(t);
+        if t - since < self.cfg.gps_reset_after_s {
+            return r;
+        }
+        self.compass_gated_since_s = None;
+        self.insert(t, Event::ResetToCompass(*m), compass::NAME)?;
+        self.diagnostics.last_rejection = Some(format!(
+            "compass: heading reset to the compass after {:.1} s gated out",
+            t - since
+        ));
+        Ok(())
     }
 }
 

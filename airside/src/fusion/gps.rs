@@ -129,8 +129,10 @@ mod tests {
             sp.x[j] += eps;
             sm.x[j] -= eps;
             // y = z − h(x), so ∂h/∂x = −∂y/∂x.
-            let dp = -(innovation_pos(&sp, &z, &cfg).y - innovation_pos(&sm, &z, &cfg).y) / (2.0 * eps);
-            let dv = -(innovation_vel(&sp, &z, &cfg).y - innovation_vel(&sm, &z, &cfg).y) / (2.0 * eps);
+            let dp =
+                -(innovation_pos(&sp, &z, &cfg).y - innovation_pos(&sm, &z, &cfg).y) / (2.0 * eps);
+            let dv =
+                -(innovation_vel(&sp, &z, &cfg).y - innovation_vel(&sm, &z, &cfg).y) / (2.0 * eps);
             let dc = -(crate::fusion::compass::innovation(&sp, &m, &cfg).y
                 - crate::fusion::compass::innovation(&sm, &m, &cfg).y)
                 / (2.0 * eps);

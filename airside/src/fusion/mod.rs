@@ -13,9 +13,9 @@
 pub mod compass;
 pub mod ekf;
 pub mod gps;
-pub mod vision;
 #[cfg(test)]
 mod scenario_tests;
+pub mod vision;
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -94,7 +94,12 @@ pub trait Estimator: Send {
     }
     /// The approximate platform given before the flight: board centre (world), heading about
     /// world z, 1σ of the position in metres. Estimators without a platform state ignore it.
-    fn set_platform_prior(&mut self, _pos_in_world_m: Vector3<f64>, _heading_rad: f64, _sigma_m: f64) {
+    fn set_platform_prior(
+        &mut self,
+        _pos_in_world_m: Vector3<f64>,
+        _heading_rad: f64,
+        _sigma_m: f64,
+    ) {
     }
     /// The simulated truth. Only [`TruthEstimator`] looks at it; flight estimators ignore it.
     fn observe_truth(&mut self, _truth: &WorldTruth) {}

@@ -9,9 +9,9 @@
 use nalgebra::{Isometry3, Matrix6, Translation3, UnitQuaternion, Vector3};
 use rand_distr::{Distribution, StandardNormal};
 
-use super::{Estimator, NavState};
 use super::ekf::{Ekf, chi2_quantile, covariance_ok, idx};
 use super::vision::nominal_body_from_camera;
+use super::{Estimator, NavState};
 use crate::config::AirsideConfig;
 use crate::control::low_level::LowLevel;
 use crate::control::{Reference, Sticks};
@@ -30,8 +30,7 @@ fn scenario_cfg(extra: &str) -> AirsideConfig {
     // Hover 2 m above the platform (centre of mass over the board centre), in a breeze.
     let base = "[initial]\nposition_m = [12.0, 6.0, 2.0]\nyaw_deg = 50.0\n\
                 [wind]\nmean_mps = [1.5, 0.5, 0.0]\ngust_sigma_mps = 0.4\n";
-    let tune = std::env::var("TUNE").unwrap_or_default().replace("\\n", "\n");
-    AirsideConfig::from_overlay_str(Some(("scenario", &format!("{base}{extra}{tune}")))).unwrap()
+    AirsideConfig::from_overlay_str(Some(("scenario", &format!("{base}{extra}")))).unwrap()
 }
 
 /// One sample of the run, at a control tick.
@@ -86,7 +85,11 @@ impl Harness {
         let mut ekf = Ekf::new(&cfg.ekf, body_from_camera);
         // The landing mode's prior: the platform as surveyed, metres off (2 m σ), in the world.
         let truth_plat = world.truth().platform;
-        let off = Vector3::new(gauss(&mut vision_rng), gauss(&mut vision_rng), 0.2 * gauss(&mut vision_rng));
+        let off = Vector3::new(
+            gauss(&mut vision_rng),
+            gauss(&mut vision_rng),
+            0.2 * gauss(&mut vision_rng),
+        );
         ekf.set_platform_prior(
             truth_plat.pos_in_world_m + off * 1.5,
             truth_plat.heading_rad + 3f64.to_radians(),
@@ -164,10 +167,6 @@ impl Harness {
             step_sensor(&mut self.gps, &mut self.gps_line, &truth, now, &mut self.sensor_rng)
         {
             self.ekf.fuse_gps(&m);
-            if std::env::var("GPSDBG").is_ok() && now > 19.0 && now < 23.0 {
-                let n = self.ekf.estimate();
-                println!("gps at {now:.3} valid {:.3}: vel {:.2?} est vel {:.2?} sd {:.3?}", m.valid_at_s, m.value.vel_in_world_mps.as_slice(), n.vel_in_world_mps.as_slice(), self.ekf.state().p.diagonal().map(f64::sqrt).as_slice());
-            }
         }
         if let Some(m) = step_sensor(
             &mut self.compass,
@@ -188,7 +187,7 @@ impl Harness {
             }
         }
         self.tick += 1;
-        if self.tick % 10 != 0 {
+        if !self.tick.is_multiple_of(10) {
             return;
         }
         let dt_c = 0.01;
@@ -268,16 +267,17 @@ fn vision_aided_hover_is_precise() {
     let cfg = scenario_cfg("");
     let mut h = Harness::new(&cfg, 11, Box::new(|_| true));
     h.run_until(40.0);
-    if std::env::var("HDBG").is_ok() {
-        for s in h.window(16.0, 19.0).step_by(10) {
-            println!("h {:.2} rel_head {:.3} yaw_err {:.3}", s.t, s.rel_heading_err.to_degrees(), s.yaw_err.to_degrees());
-        }
-    }
     let rel_rms = rms(h.window(10.0, 40.0).map(|s| s.rel_err.norm()));
     let head_max = h.window(10.0, 40.0).map(|s| s.rel_heading_err.abs()).fold(0.0, f64::max);
     let head_rms = rms(h.window(10.0, 40.0).map(|s| s.rel_heading_err));
-    let worst = h.window(10.0, 40.0).max_by(|a, b| a.rel_heading_err.abs().total_cmp(&b.rel_heading_err.abs()));
-    println!("relative heading RMS {:.3} deg, worst at {:?} s", head_rms.to_degrees(), worst.map(|s| s.t));
+    let worst = h
+        .window(10.0, 40.0)
+        .max_by(|a, b| a.rel_heading_err.abs().total_cmp(&b.rel_heading_err.abs()));
+    println!(
+        "relative heading RMS {:.3} deg, worst at {:?} s",
+        head_rms.to_degrees(),
+        worst.map(|s| s.t)
+    );
     let yaw_rms = rms(h.window(10.0, 40.0).map(|s| s.yaw_err));
     let d = h.ekf.estimate().diagnostics;
     println!(
@@ -308,7 +308,9 @@ fn vision_lost_for_five_seconds_drifts_little() {
     h.run_until(30.0);
     let drift = h.window(20.0, 25.2).map(|s| s.rel_err.norm()).fold(0.0, f64::max);
     let after = rms(h.window(27.0, 30.0).map(|s| s.rel_err.norm()));
-    println!("vision lost 5 s: max relative error {drift:.3} m; after reacquiring {after:.4} m RMS");
+    println!(
+        "vision lost 5 s: max relative error {drift:.3} m; after reacquiring {after:.4} m RMS"
+    );
     assert!(drift < 0.5, "relative drift {drift} m");
     assert!(after < 0.03, "after reacquiring {after} m");
 }
@@ -318,8 +320,8 @@ fn gps_jump_with_pattern_in_view_leaves_relative_position() {
     let cfg = scenario_cfg("[gps]\nscheduled_jumps = [[20.0, 2.0, 0.0, 0.0]]\n");
     let mut h = Harness::new(&cfg, 13, Box::new(|_| true));
     h.run_until(30.0);
-    let before: Vector3<f64> =
-        h.window(18.0, 20.0).map(|s| s.rel_err).sum::<Vector3<f64>>() / h.window(18.0, 20.0).count() as f64;
+    let before: Vector3<f64> = h.window(18.0, 20.0).map(|s| s.rel_err).sum::<Vector3<f64>>()
+        / h.window(18.0, 20.0).count() as f64;
     let moved = h.window(20.0, 30.0).map(|s| (s.rel_err - before).norm()).fold(0.0, f64::max);
     let follow = rms(h.window(24.0, 30.0).map(|s| s.gps_follow_err.xy().norm()));
     let d = h.ekf.estimate().diagnostics;
@@ -390,8 +392,7 @@ fn relative_position_nees_is_consistent() {
     // The grand mean over all samples has 3·runs·samples degrees of freedom.
     let all_dof = dof * avg.len();
     let m = avg.len() as f64 * n;
-    let (glo, ghi) =
-        (chi2_quantile(all_dof, 0.025) / m, chi2_quantile(all_dof, 0.975) / m);
+    let (glo, ghi) = (chi2_quantile(all_dof, 0.025) / m, chi2_quantile(all_dof, 0.975) / m);
     println!(
         "relative-position NEES over {runs} seeds, {} times: mean {mean:.2} (95 % bounds for the \
          grand mean [{glo:.2}, {ghi:.2}]); per-time average inside [{lo:.2}, {hi:.2}] at {:.0} % \
@@ -399,7 +400,11 @@ fn relative_position_nees_is_consistent() {
         avg.len(),
         inside * 100.0
     );
-    assert!(inside >= 0.9, "per-time NEES inside the 95 % bounds only {:.0} % of the time", inside * 100.0);
+    assert!(
+        inside >= 0.9,
+        "per-time NEES inside the 95 % bounds only {:.0} % of the time",
+        inside * 100.0
+    );
     assert!(mean > lo && mean < hi, "mean NEES {mean}");
 }
 
@@ -412,17 +417,36 @@ fn bad_and_stale_measurements_are_counted_not_fused() {
     let t = h.world.time_s();
     h.ekf.fuse_gps(&Timestamped {
         valid_at_s: t,
-        value: GpsFix { pos_in_world_m: Vector3::new(f64::NAN, 0.0, 0.0), vel_in_world_mps: Vector3::zeros() },
+        value: GpsFix {
+            pos_in_world_m: Vector3::new(f64::NAN, 0.0, 0.0),
+            vel_in_world_mps: Vector3::zeros(),
+        },
     });
-    h.ekf.fuse_compass(&Timestamped { valid_at_s: t, value: CompassReading { yaw_rad: f64::INFINITY } });
-    h.ekf.fuse_compass(&Timestamped { valid_at_s: t - 3.0, value: CompassReading { yaw_rad: 0.0 } });
+    h.ekf.fuse_compass(&Timestamped {
+        valid_at_s: t,
+        value: CompassReading { yaw_rad: f64::INFINITY },
+    });
+    h.ekf
+        .fuse_compass(&Timestamped { valid_at_s: t - 3.0, value: CompassReading { yaw_rad: 0.0 } });
     // An outlier far outside the gate.
-    h.ekf.fuse_compass(&Timestamped { valid_at_s: t, value: CompassReading { yaw_rad: before.euler_rad.z + 2.0 } });
+    h.ekf.fuse_compass(&Timestamped {
+        valid_at_s: t,
+        value: CompassReading { yaw_rad: before.euler_rad.z + 2.0 },
+    });
     let after = h.ekf.estimate();
     assert_eq!(after.diagnostics.gps.rejected_invalid, before.diagnostics.gps.rejected_invalid + 1);
-    assert_eq!(after.diagnostics.compass.rejected_invalid, before.diagnostics.compass.rejected_invalid + 1);
-    assert_eq!(after.diagnostics.compass.rejected_stale, before.diagnostics.compass.rejected_stale + 1);
-    assert_eq!(after.diagnostics.compass.rejected_gate, before.diagnostics.compass.rejected_gate + 1);
+    assert_eq!(
+        after.diagnostics.compass.rejected_invalid,
+        before.diagnostics.compass.rejected_invalid + 1
+    );
+    assert_eq!(
+        after.diagnostics.compass.rejected_stale,
+        before.diagnostics.compass.rejected_stale + 1
+    );
+    assert_eq!(
+        after.diagnostics.compass.rejected_gate,
+        before.diagnostics.compass.rejected_gate + 1
+    );
     assert!((after.pos_in_world_m - before.pos_in_world_m).norm() < 1e-12);
     assert!(after.diagnostics.last_rejection.is_some());
     assert!(covariance_ok(&h.ekf.state().p));
@@ -470,6 +494,7 @@ fn replay_matches_on_time_fusion() {
     let mut late = make();
     // On time: each fused at its valid time, in valid-time order, with the same 100 Hz predicts.
     let mut on_time = make();
+    #[allow(clippy::large_enum_variant)] // a test's recording, not a hot path
     enum M {
         G(Timestamped<GpsFix>),
         C(Timestamped<CompassReading>),
@@ -525,57 +550,4 @@ fn replay_matches_on_time_fusion() {
     let dp = (a.p - b.p).abs().max();
     println!("replay vs on-time: max |dx| {dx:.2e}, max |dP| {dp:.2e}");
     assert!(dx < 1e-9 && dp < 1e-9, "dx {dx} dP {dp}");
-}
-
-#[test]
-fn zz_debug_trace() {
-    let extra = std::env::var("EXTRA").unwrap_or_default().replace("\\n", "\n");
-    let cfg = scenario_cfg(&extra);
-    let vis = std::env::var("VIS").is_ok();
-    let mut h = Harness::new(&cfg, 12, Box::new(move |t| vis && !(20.0..25.0).contains(&t)));
-    h.over_platform = vis;
-    h.fly = std::env::var("FLY").is_ok();
-    h.fly_on_truth = std::env::var("ONEKF").is_err();
-    let step: f64 = std::env::var("STEP").ok().and_then(|v| v.parse().ok()).unwrap_or(0.3);
-    for k in 1..=40 {
-        h.run_until(18.0 + f64::from(k) * step);
-        let n = h.ekf.estimate();
-        let t = h.world.truth();
-        println!(
-            "t {:.1} relstd {:.3?} truth {:.2?} relerr {:.3?} estvel {:.2?} tvel {:.2?} estacc {:.2?} tacc {:.2?} eul {:.3?} teul {:.3?} gps {:?} vis {:?} {:?}",
-            t.time_s, n.rel_pos_std_m.as_slice(), t.heli.pos_in_world_m.as_slice(),
-            (n.rel_pos_m() - (t.heli.pos_in_world_m - t.platform.pos_in_world_m)).as_slice(),
-            n.vel_in_world_mps.as_slice(), t.heli.vel_in_world_mps.as_slice(), n.acc_in_world_mps2.as_slice(), t.heli.acc_in_world_mps2.as_slice(),
-            n.euler_rad.as_slice(), euler_of(&t.heli.world_from_body).as_slice(), n.diagnostics.gps, n.diagnostics.vision, n.diagnostics.last_rejection
-        );
-}
-}
-
-#[test]
-fn zz_static_gps_only() {
-    let cfg = scenario_cfg("");
-    let mut e = Ekf::new(&cfg.ekf, nominal_body_from_camera());
-    let mut rng = rng::from_seed(3);
-    let mut pending: Vec<(f64, Timestamped<GpsFix>)> = Vec::new();
-    let lat: f64 = std::env::var("LAT").ok().and_then(|v| v.parse().ok()).unwrap_or(0.1);
-    for k in 1..=2000 {
-        let t = f64::from(k) * 0.01;
-        if k % 20 == 0 {
-            let n = Vector3::new(gauss(&mut rng), gauss(&mut rng), gauss(&mut rng));
-            let nv = Vector3::new(gauss(&mut rng), gauss(&mut rng), gauss(&mut rng));
-            pending.push((t + lat, Timestamped { valid_at_s: t, value: GpsFix { pos_in_world_m: n * 0.5, vel_in_world_mps: nv * 0.1 } }));
-        }
-        if k % 5 == 0 {
-            e.fuse_compass(&Timestamped { valid_at_s: t, value: CompassReading { yaw_rad: 0.3 } });
-        }
-        while let Some(i) = pending.iter().position(|(a, _)| *a <= t + 1e-9) {
-            let (_, m) = pending.remove(i);
-            e.fuse_gps(&m);
-        }
-        e.predict_to(t);
-        if k % 100 == 0 {
-            let n = e.estimate();
-            println!("t {t:.1} pos {:.2?} vel {:.2?} acc {:.2?} gps {:?}", n.pos_in_world_m.as_slice(), n.vel_in_world_mps.as_slice(), n.acc_in_world_mps2.as_slice(), n.diagnostics.gps);
-        }
-    }
 }

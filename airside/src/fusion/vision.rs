@@ -15,11 +15,13 @@
 //! analytic `H` (with the inverse left Jacobian of SO(3) for the rotation part), `R` the fix's
 //! covariance with floors under its diagonal.
 
-use nalgebra::{Isometry3, Matrix3, Rotation3, SMatrix, SVector, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{
+    Isometry3, Matrix3, Rotation3, SMatrix, SVector, Translation3, UnitQuaternion, Vector3,
+};
 
 use super::ekf::{
-    EkfConfig, FilterState, FusionError, Innovation, N, gated_update, idx, joseph_update,
-    innovation_stats, set_block,
+    EkfConfig, FilterState, FusionError, Innovation, N, gated_update, idx, innovation_stats,
+    joseph_update, set_block,
 };
 use crate::frames::{rot_z, wrap_pi};
 use crate::sensors::VisionFix;
@@ -180,8 +182,9 @@ pub fn initialise_platform(
 ) -> Result<(), FusionError> {
     let x = &s.x;
     let r_wb = Rotation3::from_euler_angles(x[idx::ROLL], x[idx::PITCH], x[idx::YAW]);
-    let world_from_platform_rot =
-        r_wb * body_from_camera.rotation.to_rotation_matrix() * fix.platform_from_camera.rotation.to_rotation_matrix().transpose();
+    let world_from_platform_rot = r_wb
+        * body_from_camera.rotation.to_rotation_matrix()
+        * fix.platform_from_camera.rotation.to_rotation_matrix().transpose();
     let m = world_from_platform_rot.matrix();
     let heading = m[(1, 0)].atan2(m[(0, 0)]);
     let p = Vector3::new(x[idx::POS], x[idx::POS + 1], x[idx::POS + 2]);
