@@ -540,7 +540,10 @@ enum Event {
     Vision(Box<VisionFix>),
     /// The GPS frame jumped: helicopter and platform positions move together onto this GPS
     /// position (the shift is taken at the event's own time, so a replay reproduces it).
-    ResetToGps(GpsFix),
+    ResetToGps {
+        fix: GpsFix,
+        velocity_too: bool,
+    },
     /// The compass disagreed for too long: the heading and the platform heading turn together.
     ResetToCompass(CompassReading),
 }
@@ -571,6 +574,8 @@ pub struct Ekf {
     /// Start of the current run of gated-out GPS fixes.
     gps_gated_since_s: Option<f64>,
     compass_gated_since_s: Option<f64>,
+    /// Whether the velocity was among the gated-out parts of the current run.
+    gps_vel_gated: bool,
     diagnostics: Diagnostics,
 }
 
@@ -619,6 +624,7 @@ impl Ekf {
             platform_known: false,
             gps_gated_since_s: None,
             compass_gated_since_s: None,
+            gps_vel_gated: false,
             diagnostics: Diagnostics::default(),
         }
     }
@@ -704,12 +710,15 @@ impl Ekf {
             Event::GpsVel(z) => gps::fuse_vel(s, z, cfg, gates.gps).map(|_| ()),
             Event::Compass(m) => compass::fuse(s, m, cfg, gates.compass).map(|_| ()),
             Event::Vision(m) => vision::fuse(s, m, body_from_camera, cfg, gates.vision).map(|_| ()),
-            Event::ResetToGps(fix) => {
+            Event::ResetToGps { fix, velocity_too } => {
                 let z = fix.pos_in_world_m;
                 let d = z - Vector3::new(s.x[idx::POS], s.x[idx::POS + 1], s.x[idx::POS + 2]);
                 for k in 0..3 {
                     s.x[idx::POS + k] += d[k];
                     s.x[idx::PLAT + k] += d[k];
+                }
+                if !velocity_too {
+                    return Ok(());
                 }
                 let vv = cfg.gps_noise_velocity_mps.powi(2).max(cfg.init_vel_sigma_mps.powi(2));
                 for k in 0..3 {
@@ -811,9 +820,11 @@ impl Ekf {
         }
         let rv = self.insert(t, Event::GpsVel(fix.vel_in_world_mps), gps::NAME);
         let rp = self.insert(t, Event::GpsPos(fix.pos_in_world_m), gps::NAME);
-        let gated = matches!(rv, Err(FusionError::Gate { .. }))
-            || matches!(rp, Err(FusionError::Gate { .. }));
+        let vel_gated = matches!(rv, Err(FusionError::Gate { .. }));
+        self.gps_vel_gated |= vel_gated;
+        let gated = vel_gated || matches!(rp, Err(FusionError::Gate { .. }));
         if !gated {
+            self.gps_vel_gated = false;
             self.gps_gated_since_s = None;
             return rp.and(rv);
         }
@@ -825,9 +836,11 @@ impl Ekf {
         // the filter lost the helicopter's motion. Reset to the GPS: the position moves with the
         // platform (keeping what vision measured), the velocity and acceleration start afresh.
         self.gps_gated_since_s = None;
-        self.insert(t, Event::ResetToGps(*fix), gps::NAME)?;
+        let velocity_too = std::mem::take(&mut self.gps_vel_gated);
+        self.insert(t, Event::ResetToGps { fix: *fix, velocity_too }, gps::NAME)?;
         self.diagnostics.last_rejection = Some(format!(
-            "gps: position, velocity and platform reset to the GPS after {:.1} s gated out",
+            "gps: position and platform{} reset to the GPS after {:.1} s gated out",
+            if velocity_too { ", velocity" } else { "" },
             t - since
         ));
         Ok(())
