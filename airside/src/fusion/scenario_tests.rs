@@ -569,3 +569,21 @@ fn replay_matches_on_time_fusion() {
     println!("replay vs on-time: max |dx| {dx:.2e}, max |dP| {dp:.2e}");
     assert!(dx < 1e-9 && dp < 1e-9, "dx {dx} dP {dp}");
 }
+
+/// Without a prior the first vision fix places the platform, and the hover is as precise.
+#[test]
+fn first_fix_places_an_unknown_platform() {
+    let cfg = scenario_cfg("");
+    let mut h = Harness::new(&cfg, 17, Box::new(|t| t > 2.0));
+    h.ekf = Ekf::new(&cfg.ekf, nominal_body_from_camera());
+    h.run_until(2.0);
+    assert!(h.ekf.estimate().rel_pos_std_m.x > 10.0, "no platform yet");
+    h.run_until(20.0);
+    let rel_rms = rms(h.window(8.0, 20.0).map(|s| s.rel_err.norm()));
+    let head = rms(h.window(8.0, 20.0).map(|s| s.rel_heading_err));
+    println!(
+        "unknown platform: relative RMS {rel_rms:.4} m, heading RMS {:.3} deg",
+        head.to_degrees()
+    );
+    assert!(rel_rms < 0.03 && head < 1f64.to_radians());
+}
