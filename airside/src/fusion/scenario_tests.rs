@@ -47,6 +47,7 @@ struct Sample {
     yaw_err: f64,
     /// Estimated position minus (truth + GPS bias): how well the filter follows the GPS.
     gps_follow_err: Vector3<f64>,
+    true_speed: f64,
 }
 
 struct Harness {
@@ -239,6 +240,7 @@ impl Harness {
             ),
             yaw_err: wrap_pi(x[idx::YAW] - yaw_true),
             gps_follow_err: nav.pos_in_world_m - (truth.heli.pos_in_world_m + self.gps.bias_m()),
+            true_speed: truth.heli.vel_in_world_mps.norm(),
         });
     }
 
@@ -586,4 +588,29 @@ fn first_fix_places_an_unknown_platform() {
         head.to_degrees()
     );
     assert!(rel_rms < 0.03 && head < 1f64.to_radians());
+}
+
+/// Closes the loop on the EKF (controllers fly on the estimate), with and without vision, with
+/// the default process noise and with a jerk PSD 30× larger, and reports how the hover goes.
+/// Not an acceptance test yet: see BENCHMARKS.md, "Not done".
+#[test]
+fn report_flying_on_the_ekf() {
+    let loud = "[ekf]\njerk_psd_horizontal = 10.0\njerk_psd_vertical = 10.0\n";
+    for (tuning, extra) in [("default [ekf]", ""), ("jerk PSD 10", loud)] {
+        for (name, vision) in [("with vision", true), ("GPS + compass only", false)] {
+            let cfg = scenario_cfg(extra);
+            let mut h = Harness::new(&cfg, 21, Box::new(move |_| vision));
+            h.fly_on_truth = false;
+            h.over_platform = vision;
+            h.run_until(30.0);
+            let speed = rms(h.samples.iter().filter(|s| s.t > 10.0).map(|s| s.true_speed));
+            let truth = h.world.truth();
+            let rel = truth.heli.pos_in_world_m - truth.platform.pos_in_world_m;
+            println!(
+                "flying on the EKF, {tuning}, {name}: after 30 s at {:.2?} from the platform \
+                 (target [0, 0, 2] with vision); true speed RMS 10-30 s {speed:.2} m/s",
+                rel.as_slice()
+            );
+        }
+    }
 }
