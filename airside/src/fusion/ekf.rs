@@ -100,6 +100,9 @@ pub struct EkfConfig {
     /// After GPS has been gated out this long, the position (and the platform with it) is reset
     /// to the GPS: a jump of the satellite set moves the whole GPS frame.
     pub gps_reset_after_s: f64,
+    /// After vision fixes have been gated out this long, the platform is placed anew from the
+    /// latest fix.
+    pub vision_reset_after_s: f64,
     pub compass_noise_deg: f64,
     /// Floors under the vision covariance's diagonal: the pose solver's covariance is trusted
     /// only down to these.
@@ -139,6 +142,7 @@ impl EkfConfig {
         check::positive(s, "gps_noise_vertical_m", self.gps_noise_vertical_m)?;
         check::positive(s, "gps_noise_velocity_mps", self.gps_noise_velocity_mps)?;
         check::in_range(s, "gps_reset_after_s", self.gps_reset_after_s, 0.1, 600.0)?;
+        check::in_range(s, "vision_reset_after_s", self.vision_reset_after_s, 0.1, 600.0)?;
         check::positive(s, "compass_noise_deg", self.compass_noise_deg)?;
         check::positive(s, "vision_noise_floor_m", self.vision_noise_floor_m)?;
         check::positive(s, "vision_noise_floor_deg", self.vision_noise_floor_deg)?;
@@ -574,6 +578,7 @@ pub struct Ekf {
     /// Start of the current run of gated-out GPS fixes.
     gps_gated_since_s: Option<f64>,
     compass_gated_since_s: Option<f64>,
+    vision_gated_since_s: Option<f64>,
     /// Whether the velocity was among the gated-out parts of the current run.
     gps_vel_gated: bool,
     diagnostics: Diagnostics,
@@ -624,6 +629,7 @@ impl Ekf {
             platform_known: false,
             gps_gated_since_s: None,
             compass_gated_since_s: None,
+            vision_gated_since_s: None,
             gps_vel_gated: false,
             diagnostics: Diagnostics::default(),
         }
@@ -860,7 +866,25 @@ impl Ekf {
             self.events.clear();
             return Ok(());
         }
-        self.insert(t, Event::Vision(Box::new(*fix)), vision::NAME)
+        let r = self.insert(t, Event::Vision(Box::new(*fix)), vision::NAME);
+        if !matches!(r, Err(FusionError::Gate { .. })) {
+            self.vision_gated_since_s = None;
+            return r;
+        }
+        let since = *self.vision_gated_since_s.get_or_insert(t);
+        if t - since < self.cfg.vision_reset_after_s {
+            return r;
+        }
+        // The pattern has been in view and disagreeing for too long: the platform estimate (a
+        // prior given metres off with too small a sigma, or a drift) is wrong. Place it anew from
+        // this fix, as if it were unknown.
+        self.vision_gated_since_s = None;
+        vision::initialise_platform(&mut self.state, fix, &self.body_from_camera, &self.cfg)?;
+        self.history.clear();
+        self.events.clear();
+        self.diagnostics.last_rejection =
+            Some(format!("vision: platform placed anew after {:.1} s gated out", t - since));
+        Ok(())
     }
 
     fn fuse_compass_at(&mut self, t: f64, m: &CompassReading) -> Result<(), FusionError> {

@@ -590,6 +590,26 @@ fn first_fix_places_an_unknown_platform() {
     assert!(rel_rms < 0.03 && head < 1f64.to_radians());
 }
 
+/// A prior 10 m off with a 0.3 m sigma gates vision out; after a second the platform is placed
+/// anew from the fixes and the hover is precise again.
+#[test]
+fn a_wrong_prior_is_recovered_from() {
+    let cfg = scenario_cfg("");
+    let mut h = Harness::new(&cfg, 18, Box::new(|_| true));
+    let plat = h.world.truth().platform;
+    h.ekf.set_platform_prior(
+        plat.pos_in_world_m + Vector3::new(10.0, 0.0, 0.0),
+        plat.heading_rad,
+        0.3,
+    );
+    h.run_until(20.0);
+    let rel_rms = rms(h.window(8.0, 20.0).map(|s| s.rel_err.norm()));
+    let d = h.ekf.estimate().diagnostics;
+    println!("wrong prior: relative RMS {rel_rms:.4} m after recovery; vision {:?}", d.vision);
+    assert!(d.vision.rejected_gate > 0);
+    assert!(rel_rms < 0.03, "relative RMS {rel_rms} m");
+}
+
 /// Closes the loop on the EKF (controllers fly on the estimate), with and without vision, with
 /// the default process noise and with a jerk PSD 30× larger, and reports how the hover goes.
 /// Not an acceptance test yet: see BENCHMARKS.md, "Not done".
