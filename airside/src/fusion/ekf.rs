@@ -36,8 +36,9 @@
 //! Recovery: a source gated out for longer than its reset time is believed over the filter. GPS
 //! resets the position with the platform (a satellite-set jump moves the GPS frame) and, if the
 //! velocity disagreed too, velocity and acceleration. The compass turns the heading with the
-//! platform heading. Vision places the platform anew from the fix. Every reset is an event in the
-//! replay log, so late measurements replay across it.
+//! platform heading. Vision places the platform anew from the fix. GPS and compass resets are
+//! events in the replay log, so late measurements replay across them. Placing the platform (and
+//! a prior) clears the history instead, so older measurements then count as stale.
 //!
 //! Moving platform: the platform block is the only place that assumes a fixed deck. A moving
 //! deck extends it (velocity states `P_V` with `P' = P + dt·P_V`, and roll/pitch of the deck
