@@ -11,6 +11,7 @@ use serde::Deserialize;
 use crate::control::landing::LandingConfig;
 use crate::control::low_level::ControlConfig;
 use crate::control::takeoff::TakeoffConfig;
+use crate::fusion::ekf::EkfConfig;
 use crate::runtime::PilotConfig;
 use crate::sensors::compass::CompassConfig;
 use crate::sensors::gps::GpsConfig;
@@ -50,6 +51,7 @@ pub struct AirsideConfig {
     pub landing: LandingConfig,
     pub takeoff: TakeoffConfig,
     pub pilot: PilotConfig,
+    pub ekf: EkfConfig,
 }
 
 impl AirsideConfig {
@@ -104,6 +106,7 @@ impl AirsideConfig {
         self.landing.validate("landing")?;
         self.takeoff.validate("takeoff")?;
         self.pilot.validate("pilot")?;
+        self.ekf.validate("ekf")?;
         Ok(())
     }
 }
@@ -245,6 +248,28 @@ mod tests {
             AirsideConfig::from_overlay_str(Some(("t.toml", "[control.collective]\nkp = nan\n")))
                 .unwrap_err();
         assert!(e.to_string().contains("control.collective.kp"), "{e}");
+    }
+
+    #[test]
+    fn estimator_key_selects_and_rejects() {
+        let c = AirsideConfig::defaults().unwrap();
+        assert_eq!(c.sim.estimator, crate::sim::EstimatorKind::Truth);
+        let c = AirsideConfig::from_overlay_str(Some(("t.toml", "[sim]\nestimator = \"ekf\"\n")))
+            .unwrap();
+        assert_eq!(c.sim.estimator, crate::sim::EstimatorKind::Ekf);
+        let e = AirsideConfig::from_overlay_str(Some(("t.toml", "[sim]\nestimator = \"magic\"\n")))
+            .unwrap_err();
+        assert!(e.to_string().contains("magic"), "{e}");
+    }
+
+    #[test]
+    fn bad_ekf_gate_is_named() {
+        let e = AirsideConfig::from_overlay_str(Some((
+            "t.toml",
+            "[ekf]\nvision_gate_probability = 1.5\n",
+        )))
+        .unwrap_err();
+        assert!(e.to_string().contains("ekf.vision_gate_probability"), "{e}");
     }
 
     #[test]

@@ -18,12 +18,14 @@ use crate::control::landing::{Landing, LandingConfig, LandingOutput, LandingStat
 use crate::control::low_level::LowLevel;
 use crate::control::takeoff::{Takeoff, TakeoffConfig, TakeoffOutput, TakeoffPhase};
 use crate::control::{Reference, Sticks};
+use crate::fusion::ekf::Ekf;
+use crate::fusion::vision::nominal_body_from_camera;
 use crate::fusion::{Estimator, NavState, TruthEstimator};
 use crate::rng::{self, SimRng};
 use crate::sensors::compass::Compass;
 use crate::sensors::gps::Gps;
 use crate::sensors::{CompassReading, DelayLine, GpsFix, Timestamped, step_sensor};
-use crate::sim::{World, WorldTruth, ground_effect_ratio};
+use crate::sim::{EstimatorKind, World, WorldTruth, ground_effect_ratio};
 
 /// The high-level controller's mode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -123,6 +125,12 @@ pub struct Vehicle {
     compass_line: DelayLine<CompassReading>,
     sensor_rng: SimRng,
     estimator: Box<dyn Estimator>,
+    estimator_kind: EstimatorKind,
+    /// Until the estimator is ready the sticks stay centred; then the hold restarts from the
+    /// estimate, so nothing flies on the true start position.
+    awaiting_estimate: bool,
+    /// Whether a go-to was given (the first estimate must not override it with a hold).
+    commanded: bool,
     low: LowLevel,
     assisted: Assisted,
     assisted_cfg: AssistedConfig,
@@ -174,7 +182,11 @@ impl Vehicle {
         let mut sensor_rng = rng::stream(seed, "sensors");
         let gps = Gps::new(&cfg.gps, &mut sensor_rng);
         let compass = Compass::new(&cfg.compass, &mut sensor_rng);
-        let estimator: Box<dyn Estimator> = Box::new(TruthEstimator::new());
+        // The one switch between flying on the EKF and on the truth (`[sim] estimator`).
+        let estimator: Box<dyn Estimator> = match cfg.sim.estimator {
+            EstimatorKind::Ekf => Box::new(Ekf::new(&cfg.ekf, nominal_body_from_camera())),
+            EstimatorKind::Truth => Box::new(TruthEstimator::new()),
+        };
         let start = world.truth().heli.pos_in_world_m;
         let yaw = cfg.initial.yaw_deg.to_radians();
         let hold = GoTo { pos_in_world_m: start, yaw_rad: yaw };
@@ -192,6 +204,9 @@ impl Vehicle {
             compass,
             sensor_rng,
             estimator,
+            estimator_kind: cfg.sim.estimator,
+            awaiting_estimate: true,
+            commanded: false,
             low: LowLevel::new(&cfg.control),
             assisted: Assisted::new(&cfg.control.assisted, hold),
             assisted_cfg: cfg.control.assisted.clone(),
@@ -242,6 +257,10 @@ impl Vehicle {
 
     pub fn mode(&self) -> Mode {
         self.mode
+    }
+
+    pub fn estimator_kind(&self) -> EstimatorKind {
+        self.estimator_kind
     }
 
     pub fn authority(&self) -> Authority {
@@ -323,6 +342,7 @@ impl Vehicle {
         self.airborne()?;
         self.enter_assisted();
         self.assisted.go_to(target);
+        self.commanded = true;
         Ok(())
     }
 
@@ -352,7 +372,11 @@ impl Vehicle {
                 "platform position and heading must be finite".into(),
             ));
         }
-        self.estimator.set_platform_prior(pos_in_world_m, heading_rad);
+        self.estimator.set_platform_prior(
+            pos_in_world_m,
+            heading_rad,
+            self.landing_cfg.prior_sigma_m,
+        );
         Ok(())
     }
 
@@ -644,8 +668,26 @@ impl Vehicle {
         if self.tick.is_multiple_of(self.control_every) {
             self.estimator.predict_to(now);
             if self.authority == Authority::Autonomous {
-                let nav = self.estimator.estimate();
-                self.control(&nav, now);
+                if self.estimator.ready() {
+                    let nav = self.estimator.estimate();
+                    if std::mem::take(&mut self.awaiting_estimate) && self.mode == Mode::Assisted {
+                        // Fly from where the estimate says the helicopter is; hold there unless
+                        // a go-to came first.
+                        self.assisted.restart_from(nav.pos_in_world_m, nav.vel_in_world_mps);
+                        if !self.commanded {
+                            let here = GoTo {
+                                pos_in_world_m: nav.pos_in_world_m,
+                                yaw_rad: nav.euler_rad.z,
+                            };
+                            self.assisted.go_to(here);
+                        }
+                    }
+                    self.control(&nav, now);
+                } else if self.mode != Mode::Idle {
+                    // Nothing to fly on yet (the first GPS fix is still in flight): the
+                    // stabiliser holds attitude with centred sticks.
+                    self.sticks = Sticks::CENTRED;
+                }
             }
         }
         if self.authority == Authority::Manual {

@@ -80,6 +80,8 @@ pub struct LandingConfig {
     pub landed_hold_s: f64,
     /// Height above the platform an abort climbs back to.
     pub abort_height_m: f64,
+    /// 1σ of the approximate platform position given before the flight.
+    pub prior_sigma_m: f64,
 }
 
 impl LandingConfig {
@@ -123,7 +125,8 @@ impl LandingConfig {
         check::positive(s, "landed_height_m", self.landed_height_m)?;
         check::positive(s, "landed_speed_mps", self.landed_speed_mps)?;
         check::positive(s, "landed_hold_s", self.landed_hold_s)?;
-        check::positive(s, "abort_height_m", self.abort_height_m)
+        check::positive(s, "abort_height_m", self.abort_height_m)?;
+        check::positive(s, "prior_sigma_m", self.prior_sigma_m)
     }
 }
 

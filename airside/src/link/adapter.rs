@@ -16,9 +16,9 @@ use protocol::msg::{
 };
 
 use crate::control::assisted::GoTo;
+use crate::control::landing::Blocker;
 use crate::frames::euler_of;
 use crate::fusion::{NavState, SourceCounts};
-use crate::control::landing::Blocker;
 use crate::runtime::{Mode, Vehicle};
 
 /// What the link needs from the landing mode and the vision system. The defaults say "not
