@@ -1,0 +1,305 @@
+//! Image access and the sub-pixel refinement of a rectangle's corners (which the paper lacks).
+//!
+//! Frames: image pixels (u right, v down, integer values at pixel centres). The four edges of a
+//! white quadrilateral are located to sub-pixel precision where the intensity profile across each
+//! edge crosses the midpoint of its local dark and white levels; the edge points are undistorted
+//! to normalised coordinates, where the edges are straight lines, fitted by total least squares,
+//! and intersected; the corners are then distorted back to pixels.
+
+use image::GrayImage;
+use nalgebra::{Point2, Vector2};
+
+use super::camera_model::CameraModel;
+
+/// A borrowed 8-bit grayscale image.
+#[derive(Debug, Clone, Copy)]
+pub struct Img<'a> {
+    pub width: usize,
+    pub height: usize,
+    pub data: &'a [u8],
+}
+
+impl<'a> Img<'a> {
+    pub fn new(image: &'a GrayImage) -> Self {
+        Self { width: image.width() as usize, height: image.height() as usize, data: image.as_raw() }
+    }
+
+    /// The pixel nearest `p`, or `None` outside the image.
+    pub fn nearest(&self, p: &Point2<f64>) -> Option<u8> {
+        let x = p.x.round();
+        let y = p.y.round();
+        if !(x >= 0.0 && y >= 0.0 && x < self.width as f64 && y < self.height as f64) {
+            return None;
+        }
+        Some(self.data[y as usize * self.width + x as usize])
+    }
+
+    /// Bilinear interpolation at `p`, or `None` outside the image.
+    pub fn bilinear(&self, p: &Point2<f64>) -> Option<f64> {
+        if !(p.x >= 0.0 && p.y >= 0.0) {
+            return None;
+        }
+        let x0 = p.x.floor();
+        let y0 = p.y.floor();
+        let (xi, yi) = (x0 as usize, y0 as usize);
+        if xi + 1 >= self.width || yi + 1 >= self.height {
+            return None;
+        }
+        let fx = p.x - x0;
+        let fy = p.y - y0;
+        let i = yi * self.width + xi;
+        let a = f64::from(self.data[i]);
+        let b = f64::from(self.data[i + 1]);
+        let c = f64::from(self.data[i + self.width]);
+        let d = f64::from(self.data[i + self.width + 1]);
+        Some((a * (1.0 - fx) + b * fx) * (1.0 - fy) + (c * (1.0 - fx) + d * fx) * fy)
+    }
+}
+
+/// Shoelace area of a quadrilateral in pixel coordinates (negative for the pattern's corner order
+/// seen from above).
+pub fn signed_area(q: &[Point2<f64>; 4]) -> f64 {
+    let mut a = 0.0;
+    for k in 0..4 {
+        let (p, n) = (q[k], q[(k + 1) % 4]);
+        a += p.x * n.y - n.x * p.y;
+    }
+    0.5 * a
+}
+
+/// Whether the quadrilateral is strictly convex with every interior angle in (25°, 155°).
+pub fn is_convex(q: &[Point2<f64>; 4]) -> bool {
+    let sign = signed_area(q).signum();
+    if sign == 0.0 {
+        return false;
+    }
+    let min_sin = 25f64.to_radians().sin();
+    (0..4).all(|k| {
+        let a = q[(k + 3) % 4] - q[k];
+        let b = q[(k + 1) % 4] - q[k];
+        let (la, lb) = (a.norm(), b.norm());
+        if la < 1e-9 || lb < 1e-9 {
+            return false;
+        }
+        let cross = (b.x * a.y - b.y * a.x) / (la * lb);
+        cross * sign > min_sin
+    })
+}
+
+/// A line `p + s d` in normalised coordinates (`d` unit length).
+#[derive(Debug, Clone, Copy)]
+struct Line {
+    p: Vector2<f64>,
+    d: Vector2<f64>,
+}
+
+fn fit_line(points: &[Vector2<f64>]) -> Option<(Line, f64)> {
+    let n = points.len();
+    if n < 2 {
+        return None;
+    }
+    let c = points.iter().sum::<Vector2<f64>>() / n as f64;
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for q in points {
+        let r = q - c;
+        sxx += r.x * r.x;
+        sxy += r.x * r.y;
+        syy += r.y * r.y;
+    }
+    // Principal direction of the 2x2 scatter matrix.
+    let theta = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let d = Vector2::new(theta.cos(), theta.sin());
+    let normal = Vector2::new(-d.y, d.x);
+    let rms = (points.iter().map(|q| (q - c).dot(&normal).powi(2)).sum::<f64>() / n as f64).sqrt();
+    Some((Line { p: c, d }, rms))
+}
+
+fn intersect(a: &Line, b: &Line) -> Option<Vector2<f64>> {
+    let den = a.d.x * b.d.y - a.d.y * b.d.x;
+    if den.abs() < 0.2 {
+        return None;
+    }
+    let w = b.p - a.p;
+    let s = (w.x * b.d.y - w.y * b.d.x) / den;
+    Some(a.p + a.d * s)
+}
+
+/// Sub-pixel corners of the white quadrilateral whose approximate corners (within a pixel or two)
+/// are `approx`, in the pattern's order. `None` if an edge cannot be found or the result moves
+/// implausibly far.
+pub fn refine_quad(
+    img: &Img<'_>,
+    cam: &CameraModel,
+    approx: &[Point2<f64>; 4],
+) -> Option<[Point2<f64>; 4]> {
+    let mut corners = *approx;
+    for _ in 0..2 {
+        corners = refine_once(img, cam, &corners)?;
+    }
+    let moved = (0..4).map(|k| (corners[k] - approx[k]).norm()).fold(0.0, f64::max);
+    let min_side = (0..4).map(|k| (approx[(k + 1) % 4] - approx[k]).norm()).fold(f64::MAX, f64::min);
+    if moved > (0.35 * min_side).max(3.0) || !is_convex(&corners) {
+        return None;
+    }
+    Some(corners)
+}
+
+fn refine_once(
+    img: &Img<'_>,
+    cam: &CameraModel,
+    c: &[Point2<f64>; 4],
+) -> Option<[Point2<f64>; 4]> {
+    let centre = (c[0].coords + c[1].coords + c[2].coords + c[3].coords) / 4.0;
+    let min_side = (0..4).map(|k| (c[(k + 1) % 4] - c[k]).norm()).fold(f64::MAX, f64::min);
+    if min_side < 3.0 {
+        return None;
+    }
+    let reach = (0.25 * min_side).clamp(2.0, 5.0);
+    let mut lines = [Line { p: Vector2::zeros(), d: Vector2::zeros() }; 4];
+    let mut pts: Vec<Vector2<f64>> = Vec::with_capacity(32);
+    let mut profile: Vec<f64> = Vec::with_capacity(24);
+    for k in 0..4 {
+        let a = c[k].coords;
+        let b = c[(k + 1) % 4].coords;
+        let len = (b - a).norm();
+        let t = (b - a) / len;
+        let mut n = Vector2::new(-t.y, t.x);
+        if (0.5 * (a + b) - centre).dot(&n) < 0.0 {
+            n = -n;
+        }
+        let samples = ((len / 1.5).round() as usize).clamp(3, 24);
+        pts.clear();
+        for i in 0..samples {
+            let s = 0.15 + 0.7 * (i as f64 + 0.5) / samples as f64;
+            let base = a + (b - a) * s;
+            if let Some(d) = edge_offset(img, &base, &n, reach, &mut profile) {
+                let e = base + n * d;
+                let q = cam.pixel_to_normalised(&Point2::new(e.x, e.y));
+                pts.push(q.coords);
+            }
+        }
+        if pts.len() < 3 {
+            return None;
+        }
+        let (mut line, rms) = fit_line(&pts)?;
+        // One round of rejecting stray edge points (noise, a neighbour's edge), then refit.
+        let nrm = Vector2::new(-line.d.y, line.d.x);
+        let limit = (3.0 * rms).max(0.4 / cam.fx_px);
+        let before = pts.len();
+        pts.retain(|q| (q - line.p).dot(&nrm).abs() <= limit);
+        if pts.len() < 3 {
+            return None;
+        }
+        if pts.len() < before {
+            line = fit_line(&pts)?.0;
+        }
+        lines[k] = line;
+    }
+    let mut out = *c;
+    for k in 0..4 {
+        // Corner k joins edge k-1 (into it) and edge k (out of it).
+        let q = intersect(&lines[(k + 3) % 4], &lines[k])?;
+        out[k] = cam.distort_to_pixel(&Point2::new(q.x, q.y));
+        if !out[k].x.is_finite() || !out[k].y.is_finite() {
+            return None;
+        }
+    }
+    Some(out)
+}
+
+/// Offset along `n` (from white inside to dark outside) where the profile through `base` crosses
+/// the midpoint of its ends.
+fn edge_offset(
+    img: &Img<'_>,
+    base: &Vector2<f64>,
+    n: &Vector2<f64>,
+    reach: f64,
+    profile: &mut Vec<f64>,
+) -> Option<f64> {
+    let step = 0.5;
+    let count = (2.0 * reach / step).round() as usize + 1;
+    profile.clear();
+    for i in 0..count {
+        let d = -reach + step * i as f64;
+        let p = base + n * d;
+        profile.push(img.bilinear(&Point2::new(p.x, p.y))?);
+    }
+    let hi = 0.5 * (profile[0] + profile[1]);
+    let lo = 0.5 * (profile[count - 1] + profile[count - 2]);
+    if hi - lo < 12.0 {
+        return None;
+    }
+    let level = 0.5 * (hi + lo);
+    // The crossing nearest the middle of the profile.
+    let mid = (count - 1) as f64 / 2.0;
+    let mut best: Option<(f64, f64)> = None;
+    for i in 0..count - 1 {
+        let (f0, f1) = (profile[i], profile[i + 1]);
+        if f0 >= level && f1 < level {
+            let frac = (f0 - level) / (f0 - f1);
+            let idx = i as f64 + frac;
+            let dist = (idx - mid).abs();
+            if best.is_none_or(|(_, bd)| dist < bd) {
+                best = Some((-reach + step * idx, dist));
+            }
+        }
+    }
+    best.map(|(d, _)| d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn convexity_and_orientation() {
+        let q = [
+            Point2::new(10.0, 0.0),
+            Point2::new(0.0, 0.0),
+            Point2::new(0.0, 10.0),
+            Point2::new(10.0, 10.0),
+        ];
+        assert!(signed_area(&q) < 0.0);
+        assert!(is_convex(&q));
+        let bow = [q[0], q[2], q[1], q[3]];
+        assert!(!is_convex(&bow));
+    }
+
+    #[test]
+    fn refines_an_antialiased_square() {
+        // A white square with edges at x = 20.3 .. 40.6 and y = 15.2 .. 33.9 (area coverage).
+        let (w, h) = (64u32, 48u32);
+        let mut img = GrayImage::new(w, h);
+        let (x0, x1, y0, y1) = (20.3, 40.6, 15.2, 33.9);
+        for y in 0..h {
+            for x in 0..w {
+                let cov = |lo: f64, hi: f64, p: f64| ((p + 0.5).min(hi) - (p - 0.5).max(lo)).clamp(0.0, 1.0);
+                let c = cov(x0, x1, f64::from(x)) * cov(y0, y1, f64::from(y));
+                img.put_pixel(x, y, image::Luma([(30.0 + 200.0 * c).round() as u8]));
+            }
+        }
+        let cam = CameraModel {
+            width_px: w,
+            height_px: h,
+            fx_px: 50.0,
+            fy_px: 50.0,
+            cx_px: 32.0,
+            cy_px: 24.0,
+            k1: 0.0,
+            k2: 0.0,
+        };
+        let approx = [
+            Point2::new(40.0, 16.0),
+            Point2::new(21.0, 16.0),
+            Point2::new(21.0, 33.0),
+            Point2::new(40.0, 33.0),
+        ];
+        let r = refine_quad(&Img::new(&img), &cam, &approx).unwrap();
+        // Pixel centres are integers, so a pixel spans [x - 0.5, x + 0.5]. A box edge one pixel
+        // wide interpolates with a phase-dependent bias of up to about 0.05 px.
+        let truth = [(x1, y0), (x0, y0), (x0, y1), (x1, y1)];
+        for (p, t) in r.iter().zip(truth) {
+            assert!((p.x - t.0).abs() < 0.08 && (p.y - t.1).abs() < 0.08, "{p} vs {t:?}");
+        }
+    }
+}

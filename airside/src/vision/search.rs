@@ -1,0 +1,479 @@
+//! The whole-image search, for when there is no prior (first sight, after a loss): a global
+//! threshold (Otsu), connected components of the bright pixels (run-length union-find), the
+//! components that are filled quadrilaterals, their corners refined to sub-pixel, and a match to
+//! the pattern's layout.
+//!
+//! Matching: every quadrilateral (largest first) is tried as every rectangle of the pattern in each
+//! of its four corner rotations; the homography of that one correspondence must be a plausible
+//! rigid view (equal column norms, orthogonal columns, camera above the board), and it predicts
+//! where the other rectangles are. A hypothesis is accepted only when at least
+//! `min_rectangles` rectangles agree, the pose fits them all within a pixel and the pattern's dark
+//! board is dark where predicted: white clutter of other sizes does not line up that way.
+//!
+//! Frames: image pixels (u right, v down); normalised camera coordinates; platform frame.
+
+use nalgebra::{Isometry3, Point2, Point3};
+
+use super::camera_model::CameraModel;
+use super::pattern::Pattern;
+use super::pose::{self, Correspondence, PoseParams};
+use super::refine::{Img, is_convex, refine_quad, signed_area};
+use super::track::{FoundRectangle, otsu};
+
+/// A bright quadrilateral found in the image.
+#[derive(Debug, Clone, Copy)]
+pub struct Quad {
+    /// Corners in pixels, with a negative shoelace area (the pattern's order seen from above).
+    pub corners_px: [Point2<f64>; 4],
+    /// The same corners undistorted to normalised coordinates.
+    pub corners_n: [Point2<f64>; 4],
+    pub centre_px: Point2<f64>,
+    pub area_px: f64,
+}
+
+/// Working memory of the search, reused frame to frame.
+#[derive(Debug, Default)]
+pub struct SearchBuffers {
+    runs: Vec<Run>,
+    parent: Vec<u32>,
+    row_start: Vec<usize>,
+    comps: Vec<Comp>,
+    points: Vec<Point2<f64>>,
+    pub quads: Vec<Quad>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Run {
+    y: u32,
+    x0: u32,
+    /// One past the last bright pixel.
+    x1: u32,
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct Comp {
+    area: u64,
+    sx: f64,
+    sy: f64,
+    x0: u32,
+    y0: u32,
+    x1: u32,
+    y1: u32,
+    first_run: u32,
+    runs: u32,
+}
+
+/// Diagnostics of one search.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SearchReport {
+    pub threshold: Option<f64>,
+    pub components: usize,
+    pub quads: usize,
+    pub hypotheses: usize,
+}
+
+/// Tuning of the search.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SearchParams {
+    pub min_rectangles: usize,
+    pub min_side_px: f64,
+    pub max_rms_px: f64,
+    /// Fraction of the predicted dark-board points that must be dark.
+    pub min_dark_fraction: f64,
+}
+
+impl Default for SearchParams {
+    fn default() -> Self {
+        Self { min_rectangles: 3, min_side_px: 4.0, max_rms_px: 1.0, min_dark_fraction: 0.85 }
+    }
+}
+
+fn find(parent: &mut [u32], mut i: u32) -> u32 {
+    while parent[i as usize] != i {
+        let p = parent[parent[i as usize] as usize];
+        parent[i as usize] = p;
+        i = p;
+    }
+    i
+}
+
+/// The global threshold: Otsu over a subsample of the image.
+fn image_threshold(img: &Img<'_>) -> Option<(f64, f64)> {
+    let mut hist = [0u32; 256];
+    for y in (0..img.height).step_by(2) {
+        for &v in img.data[y * img.width..(y + 1) * img.width].iter().step_by(2) {
+            hist[usize::from(v)] += 1;
+        }
+    }
+    otsu(&hist)
+}
+
+/// Bright quadrilaterals at `threshold`, into `buf.quads`. Returns the number of components.
+fn find_quads(img: &Img<'_>, cam: &CameraModel, threshold: f64, buf: &mut SearchBuffers) -> usize {
+    let t = threshold.ceil().clamp(0.0, 255.0) as u8;
+    let (w, h) = (img.width, img.height);
+    buf.runs.clear();
+    buf.row_start.clear();
+    for y in 0..h {
+        buf.row_start.push(buf.runs.len());
+        let row = &img.data[y * w..(y + 1) * w];
+        let mut x = 0;
+        while x < w {
+            if row[x] >= t {
+                let x0 = x;
+                while x < w && row[x] >= t {
+                    x += 1;
+                }
+                buf.runs.push(Run { y: y as u32, x0: x0 as u32, x1: x as u32 });
+            } else {
+                x += 1;
+            }
+        }
+    }
+    buf.row_start.push(buf.runs.len());
+    let n = buf.runs.len();
+    buf.parent.clear();
+    buf.parent.extend(0..n as u32);
+    for y in 1..h {
+        let (mut i, i_end) = (buf.row_start[y], buf.row_start[y + 1]);
+        let (mut j, j_end) = (buf.row_start[y - 1], buf.row_start[y]);
+        while i < i_end && j < j_end {
+            let (a, b) = (buf.runs[i], buf.runs[j]);
+            if a.x0 < b.x1 && b.x0 < a.x1 {
+                let ra = find(&mut buf.parent, i as u32);
+                let rb = find(&mut buf.parent, j as u32);
+                if ra != rb {
+                    let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
+                    buf.parent[hi as usize] = lo;
+                }
+            }
+            if a.x1 < b.x1 {
+                i += 1;
+            } else {
+                j += 1;
+            }
+        }
+    }
+    // Components, keyed by root; runs are grouped by sorting indices by root.
+    let mut order: Vec<u32> = (0..n as u32).collect();
+    let mut roots: Vec<u32> = Vec::with_capacity(n);
+    for i in 0..n as u32 {
+        roots.push(find(&mut buf.parent, i));
+    }
+    order.sort_unstable_by_key(|i| roots[*i as usize]);
+    buf.comps.clear();
+    let mut k = 0;
+    while k < n {
+        let root = roots[order[k] as usize];
+        let mut c = Comp {
+            x0: u32::MAX,
+            y0: u32::MAX,
+            first_run: k as u32,
+            ..Comp::default()
+        };
+        while k < n && roots[order[k] as usize] == root {
+            let r = buf.runs[order[k] as usize];
+            let len = u64::from(r.x1 - r.x0);
+            c.area += len;
+            c.sx += (f64::from(r.x0) + f64::from(r.x1 - 1)) * 0.5 * len as f64;
+            c.sy += f64::from(r.y) * len as f64;
+            c.x0 = c.x0.min(r.x0);
+            c.x1 = c.x1.max(r.x1 - 1);
+            c.y0 = c.y0.min(r.y);
+            c.y1 = c.y1.max(r.y);
+            c.runs += 1;
+            k += 1;
+        }
+        buf.comps.push(c);
+    }
+    let ncomp = buf.comps.len();
+    buf.quads.clear();
+    let max_area = (w * h / 3) as u64;
+    for ci in 0..ncomp {
+        let c = buf.comps[ci];
+        if c.area < 12 || c.area > max_area {
+            continue;
+        }
+        if c.x0 == 0 || c.y0 == 0 || c.x1 as usize >= w - 1 || c.y1 as usize >= h - 1 {
+            continue;
+        }
+        if c.x1 - c.x0 < 3 || c.y1 - c.y0 < 3 {
+            continue;
+        }
+        buf.points.clear();
+        for r in &order[c.first_run as usize..(c.first_run + c.runs) as usize] {
+            let run = buf.runs[*r as usize];
+            buf.points.push(Point2::new(f64::from(run.x0), f64::from(run.y)));
+            buf.points.push(Point2::new(f64::from(run.x1 - 1), f64::from(run.y)));
+        }
+        let centroid = Point2::new(c.sx / c.area as f64, c.sy / c.area as f64);
+        let Some(q) = quad_corners(&buf.points, &centroid) else {
+            continue;
+        };
+        // A filled quadrilateral covers about the area of the quad through its extreme pixels
+        // (grown by half a pixel all round).
+        let quad_area = -signed_area(&q);
+        let perimeter: f64 = (0..4).map(|k| (q[(k + 1) % 4] - q[k]).norm()).sum();
+        let ratio = c.area as f64 / (quad_area + 0.5 * perimeter + 1.0);
+        if !(0.82..=1.18).contains(&ratio) {
+            continue;
+        }
+        let Some(corners_px) = refine_quad(img, cam, &q) else {
+            continue;
+        };
+        let corners_n = corners_px.map(|p| cam.pixel_to_normalised(&p));
+        let centre = (corners_px[0].coords + corners_px[1].coords + corners_px[2].coords + corners_px[3].coords) / 4.0;
+        buf.quads.push(Quad {
+            corners_px,
+            corners_n,
+            centre_px: Point2::from(centre),
+            area_px: -signed_area(&corners_px),
+        });
+    }
+    buf.quads.sort_by(|a, b| b.area_px.total_cmp(&a.area_px));
+    ncomp
+}
+
+/// The four extreme points of a blob's boundary points, ordered with a negative shoelace area.
+fn quad_corners(points: &[Point2<f64>], centroid: &Point2<f64>) -> Option<[Point2<f64>; 4]> {
+    let far = |from: &Point2<f64>| {
+        points.iter().copied().max_by(|a, b| (a - from).norm_squared().total_cmp(&(b - from).norm_squared()))
+    };
+    let a = far(centroid)?;
+    let c = far(&a)?;
+    let ac = c - a;
+    let len = ac.norm();
+    if len < 3.0 {
+        return None;
+    }
+    let side = |p: &Point2<f64>| (ac.x * (p.y - a.y) - ac.y * (p.x - a.x)) / len;
+    let b = points.iter().copied().max_by(|p, q| side(p).total_cmp(&side(q)))?;
+    let d = points.iter().copied().min_by(|p, q| side(p).total_cmp(&side(q)))?;
+    if side(&b) < 1.5 || side(&d) > -1.5 {
+        return None;
+    }
+    let mut q = [a, b, c, d];
+    if signed_area(&q) > 0.0 {
+        q = [a, d, c, b];
+    }
+    is_convex(&q).then_some(q)
+}
+
+/// One match of the pattern.
+#[derive(Debug, Clone)]
+struct Hypothesis {
+    found: Vec<FoundRectangle>,
+    pose: Isometry3<f64>,
+    rms: f64,
+}
+
+fn correspondences(pattern: &Pattern, found: &[FoundRectangle]) -> Vec<Correspondence> {
+    let mut v = Vec::with_capacity(found.len() * 4);
+    for f in found {
+        let c3 = pattern.rectangles[f.rectangle].corners_3d();
+        for k in 0..4 {
+            v.push(Correspondence { pattern_m: c3[k], pixel: f.corners_px[k] });
+        }
+    }
+    v
+}
+
+/// The quads that the pose (given as a board-to-normalised homography or a pose) predicts as the
+/// pattern's rectangles, each quad used once. `tol` is the fraction of a rectangle's predicted
+/// smallest side within which every corner must fall.
+fn collect_matches(
+    cam: &CameraModel,
+    pattern: &Pattern,
+    quads: &[Quad],
+    predict: &dyn Fn(&Point2<f64>) -> Option<Point2<f64>>,
+    tol: f64,
+    min_side_px: f64,
+    out: &mut Vec<FoundRectangle>,
+) -> usize {
+    out.clear();
+    let mut in_view = 0;
+    let mut used = vec![false; quads.len()];
+    for (ri, r) in pattern.rectangles.iter().enumerate() {
+        let mut pc = [Point2::origin(); 4];
+        let mut ok = true;
+        for (k, c) in r.corners().iter().enumerate() {
+            match predict(c) {
+                Some(p) if cam.in_image(&p, 1.0) => pc[k] = p,
+                _ => ok = false,
+            }
+        }
+        if !ok {
+            continue;
+        }
+        let min_side = (0..4).map(|k| (pc[(k + 1) % 4] - pc[k]).norm()).fold(f64::MAX, f64::min);
+        if min_side < min_side_px {
+            continue;
+        }
+        in_view += 1;
+        let centre = Point2::from((pc[0].coords + pc[1].coords + pc[2].coords + pc[3].coords) / 4.0);
+        let limit = tol * min_side + 1.0;
+        let mut best: Option<(usize, f64)> = None;
+        for (qi, q) in quads.iter().enumerate() {
+            if used[qi] || (q.centre_px - centre).norm() > limit {
+                continue;
+            }
+            let worst = (0..4).map(|k| (q.corners_px[k] - pc[k]).norm()).fold(0.0, f64::max);
+            if worst <= limit && best.is_none_or(|(_, b)| worst < b) {
+                best = Some((qi, worst));
+            }
+        }
+        if let Some((qi, _)) = best {
+            used[qi] = true;
+            out.push(FoundRectangle { rectangle: ri, corners_px: quads[qi].corners_px });
+        }
+    }
+    in_view
+}
+
+/// Searches the whole image for the pattern; the rectangles found and the pose.
+pub fn search(
+    img: &Img<'_>,
+    cam: &CameraModel,
+    pattern: &Pattern,
+    params: &SearchParams,
+    pose_params: &PoseParams,
+    buf: &mut SearchBuffers,
+) -> (Option<(Vec<FoundRectangle>, Isometry3<f64>)>, SearchReport) {
+    let mut report = SearchReport::default();
+    let Some((t, low_mean)) = image_threshold(img) else {
+        return (None, report);
+    };
+    // Otsu may split the ground from the board rather than the white from both: try a threshold
+    // nearer the dark class too.
+    for threshold in [t, 0.5 * (t + low_mean)] {
+        report.threshold = Some(threshold);
+        report.components = find_quads(img, cam, threshold, buf);
+        report.quads = buf.quads.len();
+        if let Some(h) = match_pattern(img, cam, pattern, params, pose_params, &buf.quads, threshold, &mut report)
+        {
+            return (Some((h.found, h.pose)), report);
+        }
+    }
+    (None, report)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn match_pattern(
+    img: &Img<'_>,
+    cam: &CameraModel,
+    pattern: &Pattern,
+    params: &SearchParams,
+    pose_params: &PoseParams,
+    quads: &[Quad],
+    threshold: f64,
+    report: &mut SearchReport,
+) -> Option<Hypothesis> {
+    if quads.len() < params.min_rectangles {
+        return None;
+    }
+    let mut best: Option<Hypothesis> = None;
+    let mut matches = Vec::new();
+    let max_seeds = quads.len().min(24);
+    for q in &quads[..max_seeds] {
+        for (ri, r) in pattern.rectangles.iter().enumerate() {
+            let src = r.corners();
+            for shift in 0..4 {
+                let dst: Vec<Point2<f64>> = (0..4).map(|k| q.corners_n[(k + shift) % 4]).collect();
+                let Some(h) = pose::homography(&src, &dst) else {
+                    continue;
+                };
+                let Some((p, ratio, cos)) = pose::pose_from_homography(&h) else {
+                    continue;
+                };
+                if !(0.7..=1.43).contains(&ratio) || cos.abs() > 0.3 || p.translation.vector.z < 0.05 {
+                    continue;
+                }
+                report.hypotheses += 1;
+                let predict_h = |b: &Point2<f64>| pose::apply(&h, b).map(|n| cam.distort_to_pixel(&n));
+                collect_matches(cam, pattern, quads, &predict_h, 0.45, params.min_side_px, &mut matches);
+                if matches.len() < params.min_rectangles || !matches.iter().any(|m| m.rectangle == ri) {
+                    continue;
+                }
+                if best.as_ref().is_some_and(|b| b.found.len() >= matches.len()) {
+                    continue;
+                }
+                let Some(hyp) = verify(img, cam, pattern, params, pose_params, quads, &matches, threshold)
+                else {
+                    continue;
+                };
+                let done = hyp.found.len() >= params.min_rectangles + 3;
+                best = match best {
+                    Some(b) if b.found.len() > hyp.found.len()
+                        || (b.found.len() == hyp.found.len() && b.rms <= hyp.rms) => Some(b),
+                    _ => Some(hyp),
+                };
+                if done {
+                    return best;
+                }
+            }
+        }
+    }
+    best
+}
+
+/// Refits a hypothesis with all its matches, re-matches under the fitted pose, and checks the fit
+/// and the dark board.
+#[allow(clippy::too_many_arguments)]
+fn verify(
+    img: &Img<'_>,
+    cam: &CameraModel,
+    pattern: &Pattern,
+    params: &SearchParams,
+    pose_params: &PoseParams,
+    quads: &[Quad],
+    matches: &[FoundRectangle],
+    threshold: f64,
+) -> Option<Hypothesis> {
+    let corr = correspondences(pattern, matches);
+    let sol = pose::solve(cam, &corr, None, 4 * params.min_rectangles, pose_params)?;
+    let pose0 = sol.platform_from_camera;
+    let predict = |b: &Point2<f64>| {
+        let q = pose0.inverse_transform_point(&Point3::new(b.x, b.y, 0.0));
+        cam.project(&q.coords)
+    };
+    let mut found = Vec::new();
+    collect_matches(cam, pattern, quads, &predict, 0.2, params.min_side_px, &mut found);
+    if found.len() < params.min_rectangles {
+        return None;
+    }
+    let corr = correspondences(pattern, &found);
+    let sol = pose::solve(cam, &corr, Some(&pose0), 4 * params.min_rectangles, pose_params)?;
+    if sol.rms_px > params.max_rms_px || sol.inliers.iter().filter(|a| !**a).count() > corr.len() / 4 {
+        return None;
+    }
+    let pose = sol.platform_from_camera;
+    if !board_is_dark(img, cam, pattern, &pose, threshold, params.min_dark_fraction) {
+        return None;
+    }
+    Some(Hypothesis { found, pose, rms: sol.rms_px })
+}
+
+/// Whether the pattern's dark-board check points that fall in the image are dark.
+pub fn board_is_dark(
+    img: &Img<'_>,
+    cam: &CameraModel,
+    pattern: &Pattern,
+    pose: &Isometry3<f64>,
+    threshold: f64,
+    min_fraction: f64,
+) -> bool {
+    let (mut seen, mut dark) = (0usize, 0usize);
+    for p in &pattern.dark_points_m {
+        let q = pose.inverse_transform_point(&Point3::new(p.x, p.y, 0.0));
+        let Some(uv) = cam.project(&q.coords) else {
+            continue;
+        };
+        if let Some(v) = img.nearest(&uv) {
+            seen += 1;
+            if f64::from(v) < threshold {
+                dark += 1;
+            }
+        }
+    }
+    seen >= 8 && dark as f64 >= min_fraction * seen as f64
+}
