@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use crate::control::low_level::ControlConfig;
+use crate::sensors::camera::CameraConfig;
 use crate::sensors::compass::CompassConfig;
 use crate::sensors::gps::GpsConfig;
 use crate::sim::{
@@ -43,6 +44,7 @@ pub struct AirsideConfig {
     pub initial: InitialConfig,
     pub gps: GpsConfig,
     pub compass: CompassConfig,
+    pub camera: CameraConfig,
     pub control: ControlConfig,
 }
 
@@ -83,6 +85,12 @@ impl AirsideConfig {
         Ok(cfg)
     }
 
+    /// Makes the simulated board the size of the pattern's board (`assets/platform.toml` is the
+    /// authority on the board; `[platform] board_size_m` is only its default).
+    pub fn use_pattern_board(&mut self, pattern: &crate::vision::Pattern) {
+        self.platform.board_size_m = pattern.board_size_m;
+    }
+
     /// Checks every value; the first bad one is reported with its key.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.sim.validate("sim")?;
@@ -94,6 +102,7 @@ impl AirsideConfig {
         self.initial.validate("initial")?;
         self.gps.validate("gps")?;
         self.compass.validate("compass")?;
+        self.camera.validate("camera")?;
         self.control.validate("control")?;
         Ok(())
     }
@@ -213,6 +222,15 @@ mod tests {
     #[test]
     fn defaults_are_valid() {
         AirsideConfig::defaults().unwrap();
+    }
+
+    #[test]
+    fn default_board_agrees_with_the_default_pattern() {
+        let mut cfg = AirsideConfig::defaults().unwrap();
+        let pattern = crate::vision::Pattern::default_pattern().unwrap();
+        assert_eq!(cfg.platform.board_size_m, pattern.board_size_m);
+        cfg.use_pattern_board(&pattern);
+        assert_eq!(cfg.platform.board_size_m, pattern.board_size_m);
     }
 
     #[test]

@@ -5,6 +5,9 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod cmd_fly;
+mod cmd_pattern;
+mod cmd_render;
+mod cmd_vision;
 
 /// The airside of the autonomous-landing system: simulated helicopter, sensors, vision, EKF and
 /// control.
@@ -19,6 +22,12 @@ struct Cli {
 enum Command {
     /// Fly headless in assisted mode and print a summary.
     Fly(cmd_fly::FlyArgs),
+    /// Find the platform in an image file and print the camera's pose as JSON.
+    Vision(cmd_vision::VisionArgs),
+    /// Render the simulated camera image for a pose given as JSON.
+    Render(cmd_render::RenderArgs),
+    /// Write a printable drawing (SVG, true size) of the platform's pattern.
+    Pattern(cmd_pattern::PatternArgs),
 }
 
 fn main() -> ExitCode {
@@ -31,6 +40,9 @@ fn main() -> ExitCode {
     };
     let result = match cli.command {
         Command::Fly(a) => cmd_fly::run(&a),
+        Command::Vision(a) => cmd_vision::run(&a),
+        Command::Render(a) => cmd_render::run(&a),
+        Command::Pattern(a) => cmd_pattern::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

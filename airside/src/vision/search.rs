@@ -312,19 +312,25 @@ fn collect_matches(
         in_view += 1;
         let centre = Point2::from((pc[0].coords + pc[1].coords + pc[2].coords + pc[3].coords) / 4.0);
         let limit = tol * min_side + 1.0;
-        let mut best: Option<(usize, f64)> = None;
+        let mut best: Option<(usize, usize, f64)> = None;
         for (qi, q) in quads.iter().enumerate() {
             if used[qi] || (q.centre_px - centre).norm() > limit {
                 continue;
             }
-            let worst = (0..4).map(|k| (q.corners_px[k] - pc[k]).norm()).fold(0.0, f64::max);
-            if worst <= limit && best.is_none_or(|(_, b)| worst < b) {
-                best = Some((qi, worst));
+            for shift in 0..4 {
+                let worst = (0..4)
+                    .map(|k| (q.corners_px[(k + shift) % 4] - pc[k]).norm())
+                    .fold(0.0, f64::max);
+                if worst <= limit && best.is_none_or(|(_, _, b)| worst < b) {
+                    best = Some((qi, shift, worst));
+                }
             }
         }
-        if let Some((qi, _)) = best {
+        if let Some((qi, shift, _)) = best {
             used[qi] = true;
-            out.push(FoundRectangle { rectangle: ri, corners_px: quads[qi].corners_px });
+            let q = &quads[qi].corners_px;
+            let corners_px = [q[shift % 4], q[(shift + 1) % 4], q[(shift + 2) % 4], q[(shift + 3) % 4]];
+            out.push(FoundRectangle { rectangle: ri, corners_px });
         }
     }
     in_view
