@@ -178,8 +178,12 @@ pub struct Renderer {
     camera: CameraModel,
     pattern: Pattern,
     look: ImageLook,
-    /// Undistorted normalised (x, y) of every pixel, when the camera has distortion.
-    rays: Option<Vec<[f32; 2]>>,
+    /// Undistorted normalised x and y of every pixel, for rows -1..h and columns 0..=w (the extra
+    /// row and column give the footprint's derivatives).
+    ray_x: Vec<f32>,
+    ray_y: Vec<f32>,
+    /// Standard normal quantiles: noise is drawn by indexing with random bits.
+    noise_table: Vec<f32>,
     texture: Vec<u8>,
     /// Per grid cell, the rectangles (index into `rects`) near it.
     cells: Vec<Vec<u16>>,
@@ -187,8 +191,18 @@ pub struct Renderer {
     rects: Vec<[f32; 4]>,
     row_lx: [Vec<f32>; 2],
     row_ly: [Vec<f32>; 2],
+    row_gx: Vec<f32>,
+    row_gy: Vec<f32>,
+    row_ix: Vec<f32>,
+    row_iy: Vec<f32>,
+    row_cb: Vec<f32>,
+    row_val: Vec<f32>,
+    /// Clutter of the frame as (cx, cy, cos, sin, half w, half h, grey).
+    patches: Vec<[f32; 7]>,
     scratch: Vec<u8>,
 }
+
+const NOISE_BITS: u32 = 12;
 
 /// A fast generator for the per-pixel noise, seeded per frame from the simulation's stream.
 struct Wy(u64);
@@ -200,30 +214,50 @@ impl Wy {
         let t = u128::from(self.0) * u128::from(self.0 ^ 0xe703_7ed1_a0b4_28db);
         ((t >> 64) as u64) ^ (t as u64)
     }
+}
 
-    /// A zero-mean, unit-variance sample: the sum of four uniform 16-bit numbers (Irwin-Hall).
-    #[inline]
-    fn gauss(&mut self) -> f32 {
-        let r = self.next();
-        let s = (r & 0xffff) + ((r >> 16) & 0xffff) + ((r >> 32) & 0xffff) + (r >> 48);
-        (s as f32 - 131_070.0) * (1.0 / 37_837.2)
-    }
+/// The standard normal CDF (Abramowitz and Stegun 7.1.26, error below 1.5e-7).
+fn normal_cdf(x: f64) -> f64 {
+    let z = x.abs() / std::f64::consts::SQRT_2;
+    let t = 1.0 / (1.0 + 0.327_591_1 * z);
+    let poly = t
+        * (0.254_829_592
+            + t * (-0.284_496_736 + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
+    let erf = 1.0 - poly * (-z * z).exp();
+    if x >= 0.0 { 0.5 * (1.0 + erf) } else { 0.5 * (1.0 - erf) }
+}
+
+fn normal_quantiles(n: usize) -> Vec<f32> {
+    (0..n)
+        .map(|i| {
+            let p = (i as f64 + 0.5) / n as f64;
+            let (mut lo, mut hi) = (-8.0, 8.0);
+            for _ in 0..60 {
+                let mid = 0.5 * (lo + hi);
+                if normal_cdf(mid) < p {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            (0.5 * (lo + hi)) as f32
+        })
+        .collect()
 }
 
 impl Renderer {
     /// A renderer; the ground texture is generated from `texture_seed` (world-fixed).
     pub fn new(camera: CameraModel, pattern: Pattern, look: ImageLook, texture_seed: u64) -> Self {
         let (w, h) = (camera.width_px as usize, camera.height_px as usize);
-        let rays = camera.has_distortion().then(|| {
-            let mut v = Vec::with_capacity(w * h);
-            for y in 0..h {
-                for x in 0..w {
-                    let n = camera.pixel_to_normalised(&nalgebra::Point2::new(x as f64, y as f64));
-                    v.push([n.x as f32, n.y as f32]);
-                }
+        let mut ray_x = Vec::with_capacity((w + 1) * (h + 1));
+        let mut ray_y = Vec::with_capacity((w + 1) * (h + 1));
+        for y in -1..h as i64 {
+            for x in 0..=w {
+                let n = camera.pixel_to_normalised(&nalgebra::Point2::new(x as f64, y as f64));
+                ray_x.push(n.x as f32);
+                ray_y.push(n.y as f32);
             }
-            v
-        });
+        }
         let texture = ground_texture(texture_seed);
         let [bw, bh] = pattern.board_size_m;
         let mut cells = vec![Vec::new(); GRID * GRID];
@@ -249,19 +283,33 @@ impl Renderer {
             .rectangles
             .iter()
             .map(|r| {
-                [r.center_m.x as f32, r.center_m.y as f32, 0.5 * r.size_m[0] as f32, 0.5 * r.size_m[1] as f32]
+                [
+                    r.center_m.x as f32,
+                    r.center_m.y as f32,
+                    0.5 * r.size_m[0] as f32,
+                    0.5 * r.size_m[1] as f32,
+                ]
             })
             .collect();
         Self {
             camera,
             pattern,
             look,
-            rays,
+            ray_x,
+            ray_y,
+            noise_table: normal_quantiles(1 << NOISE_BITS),
             texture,
             cells,
             rects,
             row_lx: [vec![0.0; w + 1], vec![0.0; w + 1]],
             row_ly: [vec![0.0; w + 1], vec![0.0; w + 1]],
+            row_gx: vec![0.0; w + 1],
+            row_gy: vec![0.0; w + 1],
+            row_ix: vec![0.0; w],
+            row_iy: vec![0.0; w],
+            row_cb: vec![0.0; w],
+            row_val: vec![0.0; w],
+            patches: Vec::new(),
             scratch: vec![0; w * h],
         }
     }
@@ -288,7 +336,9 @@ impl Renderer {
     }
 
     /// Renders what the camera at `world_from_camera` sees into `out` (resized if needed). The
-    /// board is drawn with the pattern's size at `platform`'s pose (`None`: no platform).
+    /// board is drawn with the pattern's size at `platform`'s pose (`None`: no platform);
+    /// `clutter` lies on the ground; `motion` (camera axes) blurs the image when the look's
+    /// motion blur is on.
     pub fn render(
         &mut self,
         world_from_camera: &Isometry3<f64>,
@@ -313,133 +363,182 @@ impl Renderer {
             None => (0.0, Vector3::new(0.0, 0.0, -1e9)),
         };
         let (sh, ch) = heading.sin_cos();
-        let ex = r.transpose() * Vector3::new(ch, sh, 0.0);
-        let ey = r.transpose() * Vector3::new(-sh, ch, 0.0);
-        let ez = r.transpose() * Vector3::z();
-        let wx = r.transpose() * Vector3::x();
-        let wy = r.transpose() * Vector3::y();
+        let rt = r.transpose();
+        let f = |v: Vector3<f64>| [v.x as f32, v.y as f32, v.z as f32];
+        let ex = f(rt * Vector3::new(ch, sh, 0.0));
+        let ey = f(rt * Vector3::new(-sh, ch, 0.0));
+        let ez = f(rt * Vector3::z());
+        let wx = f(rt * Vector3::x());
+        let wy = f(rt * Vector3::y());
         let d = c - ppos;
         let (ox, oy) = ((d.x * ch + d.y * sh) as f32, (-d.x * sh + d.y * ch) as f32);
         let board_dz = (ppos.z - c.z) as f32;
         let ground_dz = (-c.z) as f32;
-        let f = |v: Vector3<f64>| [v.x as f32, v.y as f32, v.z as f32];
-        let (ex, ey, ez, wx, wy) = (f(ex), f(ey), f(ez), f(wx), f(wy));
         let (cwx, cwy) = (c.x as f32, c.y as f32);
-        let has_board = platform.is_some();
+        let has_board = platform.is_some() && board_dz < 0.0;
         let hbw = 0.5 * self.pattern.board_size_m[0] as f32;
         let hbh = 0.5 * self.pattern.board_size_m[1] as f32;
         let board_grey = look.board_grey as f32;
         let white = (look.white_grey - look.board_grey) as f32;
-        let blur = look.blur_px as f32;
-        let (fx, fy) = (self.camera.fx_px as f32, self.camera.fy_px as f32);
+        let blur = 1.0 + 0.5 * look.blur_px as f32;
         let (cx, cy) = (self.camera.cx_px as f32, self.camera.cy_px as f32);
         let rmax2 = cx.max(w as f32 - cx).powi(2) + cy.max(h as f32 - cy).powi(2);
         let vig = look.vignetting as f32 / rmax2;
         let gain = gain as f32;
         let grid_sx = GRID as f32 / (2.0 * hbw);
         let grid_sy = GRID as f32 / (2.0 * hbh);
-
-        let ray = |rays: &Option<Vec<[f32; 2]>>, u: usize, v: isize| -> [f32; 2] {
-            match rays {
-                Some(t) if v >= 0 && (v as usize) < h => t[v as usize * w + u.min(w - 1)],
-                _ => [(u as f32 - cx) / fx, (v as f32 - cy) / fy],
-            }
-        };
-        // Board-plane coordinates of a row (u = 0..=w, the extra one for derivatives).
-        let board_row = |rays: &Option<Vec<[f32; 2]>>, v: isize, lx: &mut [f32], ly: &mut [f32]| {
-            for u in 0..=w {
-                let [x, y] = if u < w { ray(rays, u, v) } else {
-                    let a = ray(rays, w - 1, v);
-                    let b = ray(rays, w - 2, v);
-                    [2.0 * a[0] - b[0], 2.0 * a[1] - b[1]]
-                };
-                let rz = ez[0] * x + ez[1] * y + ez[2];
-                let s = if rz < -1e-6 { board_dz / rz } else { f32::INFINITY };
-                lx[u] = ox + s * (ex[0] * x + ex[1] * y + ex[2]);
-                ly[u] = oy + s * (ey[0] * x + ey[1] * y + ey[2]);
-            }
-        };
+        self.patches.clear();
+        for p in clutter {
+            let (s, co) = p.angle_rad.sin_cos();
+            self.patches.push([
+                p.center_in_world_m[0] as f32,
+                p.center_in_world_m[1] as f32,
+                co as f32,
+                s as f32,
+                0.5 * p.size_m[0] as f32,
+                0.5 * p.size_m[1] as f32,
+                p.grey as f32,
+            ]);
+        }
+        let stride = w + 1;
         let [mut lx_prev, mut lx_cur] = std::mem::take(&mut self.row_lx);
         let [mut ly_prev, mut ly_cur] = std::mem::take(&mut self.row_ly);
-        board_row(&self.rays, -1, &mut lx_prev, &mut ly_prev);
+        let (mut gxs, mut gys) = (std::mem::take(&mut self.row_gx), std::mem::take(&mut self.row_gy));
+        // Board-plane (platform x/y) and ground-plane (world x/y) points of LUT row `lut_row`.
+        let plane_row = |rx: &[f32],
+                         ry: &[f32],
+                         lx: &mut [f32],
+                         ly: &mut [f32],
+                         gx: &mut [f32],
+                         gy: &mut [f32]| {
+            for u in 0..rx.len() {
+                let (x, y) = (rx[u], ry[u]);
+                let rz = (ez[0] * x + ez[1] * y + ez[2]).min(-1e-6);
+                let inv = 1.0 / rz;
+                let sb = board_dz * inv;
+                lx[u] = ox + sb * (ex[0] * x + ex[1] * y + ex[2]);
+                ly[u] = oy + sb * (ey[0] * x + ey[1] * y + ey[2]);
+                let sg = ground_dz * inv;
+                gx[u] = cwx + sg * (wx[0] * x + wx[1] * y + wx[2]);
+                gy[u] = cwy + sg * (wy[0] * x + wy[1] * y + wy[2]);
+            }
+        };
+        plane_row(
+            &self.ray_x[..stride],
+            &self.ray_y[..stride],
+            &mut lx_prev,
+            &mut ly_prev,
+            &mut gxs,
+            &mut gys,
+        );
         let mut noise = Wy(seed);
+        let table = &self.noise_table[..];
+        let mask = (1u64 << NOISE_BITS) - 1;
         let sigma = look.noise_sigma as f32;
         let add_noise_now = !(look.motion_blur && motion.is_some());
         let target: &mut [u8] = if add_noise_now { &mut *out } else { &mut self.scratch[..] };
         for v in 0..h {
-            board_row(&self.rays, v as isize, &mut lx_cur, &mut ly_cur);
+            let lut = (v + 1) * stride..(v + 2) * stride;
+            plane_row(
+                &self.ray_x[lut.clone()],
+                &self.ray_y[lut],
+                &mut lx_cur,
+                &mut ly_cur,
+                &mut gxs,
+                &mut gys,
+            );
             let row = &mut target[v * w..(v + 1) * w];
             let dyv = v as f32 - cy;
+            let vrow = 1.0 - vig * dyv * dyv;
+            // Footprints and board coverage: plain arithmetic over the row (vectorised).
+            let (ixs, iys, cbs, vals) = (&mut self.row_ix[..w], &mut self.row_iy[..w], &mut self.row_cb[..w], &mut self.row_val[..w]);
             for u in 0..w {
                 let (lx, ly) = (lx_cur[u], ly_cur[u]);
-                let mut value;
-                let mut cov_board = 0.0;
-                let (mut fwx, mut fwy) = (0.0f32, 0.0f32);
-                if lx.is_finite() && ly.is_finite() {
-                    let dxu = lx_cur[u + 1] - lx;
-                    let dyu = ly_cur[u + 1] - ly;
-                    let dxv = lx - lx_prev[u];
-                    let dyv2 = ly - ly_prev[u];
-                    let ax = dxu.abs() + dxv.abs();
-                    let ay = dyu.abs() + dyv2.abs();
-                    fwx = (ax * ax + blur * blur * (dxu * dxu + dxv * dxv)).sqrt().max(1e-6);
-                    fwy = (ay * ay + blur * blur * (dyu * dyu + dyv2 * dyv2)).sqrt().max(1e-6);
-                    if has_board {
-                        cov_board = ramp(hbw - lx.abs(), fwx) * ramp(hbh - ly.abs(), fwy);
+                let dxu = lx_cur[u + 1] - lx;
+                let dyu = ly_cur[u + 1] - ly;
+                let dxv = lx - lx_prev[u];
+                let dyv2 = ly - ly_prev[u];
+                // The pixel's footprint on the board along platform x and y, widened by the blur.
+                let fx_w = ((dxu.abs() + dxv.abs()) * blur).max(1e-6);
+                let fy_w = ((dyu.abs() + dyv2.abs()) * blur).max(1e-6);
+                let inv = 1.0 / (fx_w * fy_w);
+                let (ix, iy) = (fy_w * inv, fx_w * inv);
+                ixs[u] = ix;
+                iys[u] = iy;
+                cbs[u] = if has_board { ramp(hbw - lx.abs(), ix) * ramp(hbh - ly.abs(), iy) } else { 0.0 };
+            }
+            // Ground where the board does not cover the pixel.
+            for u in 0..w {
+                if cbs[u] >= 1.0 {
+                    continue;
+                }
+                let (gx, gy) = (gxs[u], gys[u]);
+                let mut g = texture_at(&self.texture, gx, gy);
+                let ig = ixs[u].min(iys[u]);
+                for p in &self.patches {
+                    let dx = gx - p[0];
+                    let dy = gy - p[1];
+                    let px = p[2] * dx + p[3] * dy;
+                    let py = -p[3] * dx + p[2] * dy;
+                    let a = ramp(p[4] - px.abs(), ig);
+                    if a > 0.0 {
+                        g += (p[6] - g) * a * ramp(p[5] - py.abs(), ig);
                     }
                 }
-                let board_value = if cov_board > 0.0 {
-                    let gx = ((lx + hbw) * grid_sx).clamp(0.0, (GRID - 1) as f32) as usize;
-                    let gy = ((ly + hbh) * grid_sy).clamp(0.0, (GRID - 1) as f32) as usize;
-                    let mut white_cov = 0.0;
-                    for &i in &self.cells[gy * GRID + gx] {
-                        let [rcx, rcy, rhw, rhh] = self.rects[usize::from(i)];
-                        let a = ramp(rhw - (lx - rcx).abs(), fwx);
-                        if a > 0.0 {
-                            white_cov += a * ramp(rhh - (ly - rcy).abs(), fwy);
-                        }
-                    }
-                    board_grey + white * white_cov
-                } else {
-                    0.0
-                };
-                if cov_board < 1.0 {
-                    let [x, y] = ray(&self.rays, u, v as isize);
-                    let rz = ez[0] * x + ez[1] * y + ez[2];
-                    let ground = if rz < -1e-6 {
-                        let s = ground_dz / rz;
-                        let gx = cwx + s * (wx[0] * x + wx[1] * y + wx[2]);
-                        let gy = cwy + s * (wy[0] * x + wy[1] * y + wy[2]);
-                        let mut g = texture_at(&self.texture, gx, gy);
-                        for p in clutter {
-                            g = patch_over(p, gx, gy, fwx.max(fwy).max(1e-4), g);
-                        }
-                        g
-                    } else {
-                        // Sky.
-                        200.0
-                    };
-                    value = ground + (board_value - ground) * cov_board;
-                } else {
-                    value = board_value;
+                vals[u] = g;
+            }
+            // The board and its rectangles.
+            for u in 0..w {
+                let cb = cbs[u];
+                if cb <= 0.0 {
+                    continue;
                 }
-                let dxu = u as f32 - cx;
-                value *= gain * (1.0 - vig * (dxu * dxu + dyv * dyv));
+                let (lx, ly, ix, iy) = (lx_cur[u], ly_cur[u], ixs[u], iys[u]);
+                let gx = ((lx + hbw) * grid_sx).clamp(0.0, (GRID - 1) as f32) as usize;
+                let gy = ((ly + hbh) * grid_sy).clamp(0.0, (GRID - 1) as f32) as usize;
+                let mut white_cov = 0.0;
+                for &i in &self.cells[gy * GRID + gx] {
+                    let [rcx, rcy, rhw, rhh] = self.rects[usize::from(i)];
+                    let a = ramp(rhw - (lx - rcx).abs(), ix);
+                    if a > 0.0 {
+                        white_cov += a * ramp(rhh - (ly - rcy).abs(), iy);
+                    }
+                }
+                let board = board_grey + white * white_cov;
+                vals[u] = if cb >= 1.0 { board } else { vals[u] + (board - vals[u]) * cb };
+            }
+            // Exposure, vignetting, noise, quantisation.
+            let mut bits = 0u64;
+            for u in 0..w {
+                let du = u as f32 - cx;
+                let mut value = vals[u] * gain * (vrow - vig * du * du);
                 if add_noise_now {
-                    value += sigma * noise.gauss();
+                    if u % 5 == 0 {
+                        bits = noise.next();
+                    }
+                    value += sigma * table[(bits & mask) as usize];
+                    bits >>= NOISE_BITS;
                 }
-                row[u] = value.round().clamp(0.0, 255.0) as u8;
+                // `as u8` saturates at 0 and 255.
+                row[u] = (value + 0.5) as u8;
             }
             std::mem::swap(&mut lx_prev, &mut lx_cur);
             std::mem::swap(&mut ly_prev, &mut ly_cur);
         }
         self.row_lx = [lx_prev, lx_cur];
         self.row_ly = [ly_prev, ly_cur];
+        self.row_gx = gxs;
+        self.row_gy = gys;
         if !add_noise_now {
             let m = motion.copied().unwrap_or_default();
             self.motion_blur_into(world_from_camera, platform, &m, out);
-            for p in out.iter_mut() {
-                *p = (f32::from(*p) + sigma * noise.gauss()).round().clamp(0.0, 255.0) as u8;
+            let mut bits = 0u64;
+            for (i, p) in out.iter_mut().enumerate() {
+                if i % 5 == 0 {
+                    bits = noise.next();
+                }
+                *p = (f32::from(*p) + sigma * table[(bits & mask) as usize] + 0.5) as u8;
+                bits >>= NOISE_BITS;
             }
         }
     }
@@ -488,34 +587,27 @@ impl Renderer {
     }
 }
 
-/// Coverage of a 1-D box of footprint `width` whose centre is `inside` metres inside an edge.
+/// Coverage of a 1-D box of footprint `1 / inv_width` whose centre is `inside` metres inside an
+/// edge.
 #[inline]
-fn ramp(inside: f32, width: f32) -> f32 {
-    (inside / width + 0.5).clamp(0.0, 1.0)
+fn ramp(inside: f32, inv_width: f32) -> f32 {
+    (inside * inv_width + 0.5).clamp(0.0, 1.0)
+}
+
+/// `floor` to an integer without a libm call (baseline x86-64 has no rounding instruction).
+#[inline]
+fn floor_i32(x: f32) -> i32 {
+    let t = x as i32;
+    t - i32::from(x < t as f32)
 }
 
 #[inline]
 fn texture_at(tex: &[u8], x: f32, y: f32) -> f32 {
+    const MASK: i32 = TEX_SIZE as i32 - 1;
     let k = 1.0 / TEX_TEXEL_M as f32;
-    let (tx, ty) = (x * k, y * k);
-    let i = (tx.floor() as i64).rem_euclid(TEX_SIZE as i64) as usize;
-    let j = (ty.floor() as i64).rem_euclid(TEX_SIZE as i64) as usize;
-    // A second, rotated and stretched lookup breaks up the tiling.
-    let (ux, uy) = (0.137 * tx + 0.061 * ty, -0.061 * tx + 0.137 * ty);
-    let i2 = (ux.floor() as i64).rem_euclid(TEX_SIZE as i64) as usize;
-    let j2 = (uy.floor() as i64).rem_euclid(TEX_SIZE as i64) as usize;
-    0.7 * f32::from(tex[j * TEX_SIZE + i]) + 0.3 * f32::from(tex[j2 * TEX_SIZE + i2]) + 0.0
-}
-
-#[inline]
-fn patch_over(p: &GroundPatch, x: f32, y: f32, fw: f32, under: f32) -> f32 {
-    let (s, c) = (p.angle_rad as f32).sin_cos();
-    let dx = x - p.center_in_world_m[0] as f32;
-    let dy = y - p.center_in_world_m[1] as f32;
-    let lx = c * dx + s * dy;
-    let ly = -s * dx + c * dy;
-    let a = ramp(0.5 * p.size_m[0] as f32 - lx.abs(), fw) * ramp(0.5 * p.size_m[1] as f32 - ly.abs(), fw);
-    under + (p.grey as f32 - under) * a
+    let i = (floor_i32(x * k) & MASK) as usize;
+    let j = (floor_i32(y * k) & MASK) as usize;
+    f32::from(tex[j * TEX_SIZE + i])
 }
 
 fn gauss64(rng: &mut SimRng) -> f64 {
@@ -526,7 +618,7 @@ fn gauss64(rng: &mut SimRng) -> f64 {
 fn ground_texture(seed: u64) -> Vec<u8> {
     let mut rng = crate::rng::stream(seed, "ground-texture");
     let mut acc = vec![0f32; TEX_SIZE * TEX_SIZE];
-    for (period, amp) in [(128usize, 30.0f32), (64, 22.0), (32, 16.0), (16, 12.0), (8, 9.0), (4, 6.0)] {
+    for (period, amp) in [(256usize, 26.0f32), (128, 22.0), (64, 18.0), (32, 14.0), (16, 10.0), (8, 8.0), (4, 6.0), (2, 4.0)] {
         let n = TEX_SIZE / period;
         let lattice: Vec<f32> = (0..n * n).map(|_| rng.random::<f32>() * 2.0 - 1.0).collect();
         for y in 0..TEX_SIZE {

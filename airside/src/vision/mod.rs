@@ -10,6 +10,7 @@
 //! writes as `R_platform_camera` (rows) and `t_platform_camera` (metres).
 
 pub mod camera_model;
+pub mod eval;
 pub mod pattern;
 pub mod pose;
 pub mod refine;
@@ -82,6 +83,12 @@ pub struct VisionParams {
     pub min_side_px: f64,
     /// A fix is refused if its corners' RMS reprojection error exceeds this.
     pub max_rms_px: f64,
+    /// Tracking refuses a pose further from the prior than the larger of `prior_gate_m` and
+    /// `prior_gate_frac` of the prior's range, or turned more than `prior_gate_rad`; the search
+    /// runs instead.
+    pub prior_gate_m: f64,
+    pub prior_gate_frac: f64,
+    pub prior_gate_rad: f64,
     pub pose: PoseParams,
     pub search: SearchParams,
 }
@@ -91,6 +98,9 @@ impl Default for VisionParams {
         Self {
             min_side_px: 5.0,
             max_rms_px: 1.0,
+            prior_gate_m: 0.3,
+            prior_gate_frac: 0.3,
+            prior_gate_rad: 15f64.to_radians(),
             pose: PoseParams::default(),
             search: SearchParams::default(),
         }
@@ -152,7 +162,7 @@ impl Vision {
             out.diagnostics.threshold = rep.threshold;
             out.diagnostics.expected_rectangles = rep.expected;
             out.diagnostics.rectangles = self.found.len();
-            if self.solve_found(&mut out) {
+            if self.solve_found(&img, Some(prior), &mut out) {
                 return Ok(out);
             }
             out.diagnostics.tracking_lost = true;
@@ -182,13 +192,19 @@ impl Vision {
                 self.found = search_found;
             }
             out.diagnostics.rectangles = self.found.len();
-            self.solve_found(&mut out);
+            self.solve_found(&img, None, &mut out);
         }
         Ok(out)
     }
 
-    /// Solves the pose from `self.found` into `out`; whether a fix resulted.
-    fn solve_found(&mut self, out: &mut VisionOutput) -> bool {
+    /// Solves the pose from `self.found` into `out`; whether a fix resulted. A fix must show the
+    /// pattern's dark board where it predicts it, and (when tracking) stay near the prior.
+    fn solve_found(
+        &mut self,
+        img: &refine::Img<'_>,
+        prior: Option<&Isometry3<f64>>,
+        out: &mut VisionOutput,
+    ) -> bool {
         let mut corr = Vec::with_capacity(self.found.len() * 4);
         for f in &self.found {
             let c3 = self.pattern.rectangles[f.rectangle].corners_3d();
@@ -200,6 +216,24 @@ impl Vision {
             return false;
         };
         if sol.rms_px > self.params.max_rms_px {
+            return false;
+        }
+        let pose = sol.platform_from_camera;
+        if let Some(p) = prior {
+            let jump = (pose.translation.vector - p.translation.vector).norm();
+            let range = p.translation.vector.norm();
+            let turn = (p.rotation.inverse() * pose.rotation).angle();
+            if jump > self.params.prior_gate_m.max(self.params.prior_gate_frac * range)
+                || turn > self.params.prior_gate_rad
+            {
+                return false;
+            }
+        }
+        let Some(limit) = search::dark_limit(img, &self.found) else {
+            return false;
+        };
+        let min_dark = self.params.search.min_dark_fraction;
+        if !search::board_is_dark(img, &self.camera, &self.pattern, &pose, limit, min_dark) {
             return false;
         }
         out.corners_px.clear();

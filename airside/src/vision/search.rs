@@ -453,19 +453,41 @@ fn verify(
         return None;
     }
     let pose = sol.platform_from_camera;
-    if !board_is_dark(img, cam, pattern, &pose, threshold, params.min_dark_fraction) {
+    let limit = dark_limit(img, &found)?.min(threshold);
+    if !board_is_dark(img, cam, pattern, &pose, limit, params.min_dark_fraction) {
         return None;
     }
     Some(Hypothesis { found, pose, rms: sol.rms_px })
 }
 
-/// Whether the pattern's dark-board check points that fall in the image are dark.
+/// The grey level below which the board counts as dark: a fraction of the median intensity at
+/// the found rectangles' centres (the white level), so it follows brightness and does not depend
+/// on where a threshold fell between board, ground and white.
+pub fn dark_limit(img: &Img<'_>, found: &[FoundRectangle]) -> Option<f64> {
+    let mut whites: Vec<f64> = found
+        .iter()
+        .filter_map(|f| {
+            let c = (f.corners_px[0].coords + f.corners_px[1].coords + f.corners_px[2].coords + f.corners_px[3].coords) / 4.0;
+            img.nearest(&Point2::from(c)).map(f64::from)
+        })
+        .collect();
+    if whites.is_empty() {
+        return None;
+    }
+    whites.sort_by(f64::total_cmp);
+    Some(DARK_FRACTION_OF_WHITE * whites[whites.len() / 2])
+}
+
+/// The board is darker than this fraction of the white rectangles.
+pub const DARK_FRACTION_OF_WHITE: f64 = 0.45;
+
+/// Whether the pattern's dark-board check points that fall in the image are below `limit`.
 pub fn board_is_dark(
     img: &Img<'_>,
     cam: &CameraModel,
     pattern: &Pattern,
     pose: &Isometry3<f64>,
-    threshold: f64,
+    limit: f64,
     min_fraction: f64,
 ) -> bool {
     let (mut seen, mut dark) = (0usize, 0usize);
@@ -476,10 +498,10 @@ pub fn board_is_dark(
         };
         if let Some(v) = img.nearest(&uv) {
             seen += 1;
-            if f64::from(v) < threshold {
+            if f64::from(v) < limit {
                 dark += 1;
             }
         }
     }
-    seen >= 8 && dark as f64 >= min_fraction * seen as f64
+    seen >= 4 && dark as f64 >= min_fraction * seen as f64
 }

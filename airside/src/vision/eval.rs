@@ -1,0 +1,260 @@
+//! Synthetic evaluation of the vision system on images from the camera simulation: the accuracy
+//! campaign of issue 3's "Done when" and the false-detection campaign over platform-free images.
+//! What the tests and `airside vision-eval` run; deterministic from the seed.
+//!
+//! Frames: the platform lies at a random place and heading in the world (ENU); views are given as
+//! `platform_from_camera` (OpenCV camera axes) and turned into `world_from_camera` for the
+//! renderer. Errors: position error |t_est − t_true| as a percentage of the range |t_true|
+//! (camera to board centre), attitude error the angle of `R_trueᵀ R_est`, in degrees (edge
+//! units: this is a report).
+
+use nalgebra::{
+    Isometry3, Matrix3, Rotation3, Translation3, Unit, UnitQuaternion, Vector2, Vector3,
+};
+use rand::Rng;
+use serde::Serialize;
+
+use super::{CameraModel, Pattern, Vision, VisionParams};
+use crate::rng::{self, SimRng};
+use crate::sensors::camera::{GroundPatch, ImageLook, Renderer};
+use crate::sim::PlatformTruth;
+
+/// How the accuracy campaign runs the vision.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PriorMode {
+    /// No prior: the whole-image search.
+    Search,
+    /// A prior off by a few percent of the range and a couple of degrees: Algorithm 1.
+    Tracking,
+}
+
+/// The figures of an accuracy campaign.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AccuracyReport {
+    pub mode: PriorMode,
+    pub images: usize,
+    pub detected: usize,
+    pub position_error_pct_median: f64,
+    pub position_error_pct_p95: f64,
+    pub attitude_error_deg_median: f64,
+    pub attitude_error_deg_p95: f64,
+    pub attitude_error_deg_max: f64,
+    /// Worst position error, percent of range.
+    pub position_error_pct_max: f64,
+}
+
+/// The figures of a false-detection campaign.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FalseDetectionReport {
+    pub images: usize,
+    pub false_detections: usize,
+    /// Patches drawn in all images, of which white rectangles.
+    pub clutter_patches: usize,
+    pub white_rectangles: usize,
+}
+
+/// The nominal downward camera: camera x = platform -y, y = platform -x, z = -z, then rotated by
+/// `heading_rad` about platform z.
+pub fn look_down(heading_rad: f64) -> UnitQuaternion<f64> {
+    let base = Rotation3::from_matrix_unchecked(Matrix3::new(
+        0.0, -1.0, 0.0, //
+        -1.0, 0.0, 0.0, //
+        0.0, 0.0, -1.0,
+    ));
+    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), heading_rad)
+        * UnitQuaternion::from_rotation_matrix(&base)
+}
+
+/// A random view of the board: camera 0.5–6 m above it, tilted up to 25°, any heading, aimed
+/// near the centre.
+pub fn random_view(rng: &mut SimRng) -> Isometry3<f64> {
+    let h = rng.random_range(0.5..6.0);
+    let heading = rng.random_range(0.0..std::f64::consts::TAU);
+    let tilt = rng.random_range(0.0..25f64.to_radians());
+    let tilt_dir = rng.random_range(0.0..std::f64::consts::TAU);
+    let axis = Unit::new_normalize(Vector3::new(tilt_dir.cos(), tilt_dir.sin(), 0.0));
+    let rot = UnitQuaternion::from_axis_angle(&axis, tilt) * look_down(heading);
+    let aim_r = (0.1 + 0.05 * h) * rng.random::<f64>().sqrt();
+    let aim_a = rng.random_range(0.0..std::f64::consts::TAU);
+    let aim = Vector3::new(aim_r * aim_a.cos(), aim_r * aim_a.sin(), 0.0);
+    let optical = rot * Vector3::z();
+    // From the aim point back along the optical axis to height h.
+    let s = h / (-optical.z).max(0.2);
+    Isometry3::from_parts(Translation3::from(aim - optical * s), rot)
+}
+
+fn world_platform(rng: &mut SimRng, pattern: &Pattern) -> PlatformTruth {
+    PlatformTruth {
+        pos_in_world_m: Vector3::new(rng.random_range(-50.0..50.0), rng.random_range(-50.0..50.0), 0.0),
+        heading_rad: rng.random_range(-std::f64::consts::PI..std::f64::consts::PI),
+        size_m: Vector2::from(pattern.board_size_m),
+    }
+}
+
+fn world_from_platform(p: &PlatformTruth) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::from(p.pos_in_world_m),
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), p.heading_rad),
+    )
+}
+
+fn percentile(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let i = ((v.len() - 1) as f64 * q).round() as usize;
+    v[i]
+}
+
+/// The look of the campaign: noise σ 8, brightness 40–100 %.
+pub fn campaign_look(rng: &mut SimRng) -> ImageLook {
+    ImageLook {
+        noise_sigma: 8.0,
+        brightness: rng.random_range(0.4..1.0),
+        brightness_jitter: 0.0,
+        ..ImageLook::default()
+    }
+}
+
+/// Renders `images` random views and measures the vision's errors.
+pub fn accuracy_campaign(
+    camera: &CameraModel,
+    pattern: &Pattern,
+    images: usize,
+    seed: u64,
+    mode: PriorMode,
+) -> AccuracyReport {
+    let mut rng = rng::stream(seed, "vision-accuracy");
+    let mut renderer = Renderer::new(*camera, pattern.clone(), ImageLook::default(), seed);
+    let mut vision = Vision::new(pattern.clone(), *camera, VisionParams::default());
+    let mut img = renderer.blank_image();
+    let (mut pos, mut att) = (Vec::new(), Vec::new());
+    for _ in 0..images {
+        let truth = random_view(&mut rng);
+        let platform = world_platform(&mut rng, pattern);
+        renderer.set_look(campaign_look(&mut rng));
+        let wfc = world_from_platform(&platform) * truth;
+        renderer.render(&wfc, Some(&platform), &[], None, &mut rng, &mut img);
+        let range = truth.translation.vector.norm();
+        let prior = match mode {
+            PriorMode::Search => None,
+            PriorMode::Tracking => {
+                let dp = Vector3::new(gauss(&mut rng), gauss(&mut rng), gauss(&mut rng)) * 0.03 * range;
+                let dr = Vector3::new(gauss(&mut rng), gauss(&mut rng), gauss(&mut rng)) * 1.5f64.to_radians();
+                Some(Isometry3::from_parts(
+                    Translation3::from(truth.translation.vector + dp),
+                    UnitQuaternion::from_scaled_axis(dr) * truth.rotation,
+                ))
+            }
+        };
+        let Ok(out) = vision.process(&img, prior.as_ref()) else {
+            continue;
+        };
+        if let Some(f) = out.fix {
+            let e = (f.platform_from_camera.translation.vector - truth.translation.vector).norm();
+            pos.push(100.0 * e / range);
+            att.push((truth.rotation.inverse() * f.platform_from_camera.rotation).angle().to_degrees());
+        }
+    }
+    let detected = pos.len();
+    AccuracyReport {
+        mode,
+        images,
+        detected,
+        position_error_pct_median: percentile(&mut pos, 0.5),
+        position_error_pct_p95: percentile(&mut pos, 0.95),
+        position_error_pct_max: percentile(&mut pos, 1.0),
+        attitude_error_deg_median: percentile(&mut att, 0.5),
+        attitude_error_deg_p95: percentile(&mut att, 0.95),
+        attitude_error_deg_max: percentile(&mut att, 1.0),
+    }
+}
+
+fn gauss(rng: &mut SimRng) -> f64 {
+    rand_distr::Distribution::<f64>::sample(&rand_distr::StandardNormal, rng)
+}
+
+/// Random clutter around `centre` (world x/y): white rectangles of other sizes and shapes, grey and
+/// dark patches, some in tidy rows like a pattern.
+pub fn random_clutter(rng: &mut SimRng, centre: Vector2<f64>, spread_m: f64, out: &mut Vec<GroundPatch>) {
+    out.clear();
+    let n = rng.random_range(0..16);
+    for _ in 0..n {
+        let kind = rng.random_range(0..10);
+        let size = rng.random_range(0.05..1.2);
+        let aspect = rng.random_range(0.3..3.0);
+        let grey = match kind {
+            0..=5 => rng.random_range(200.0..255.0),
+            6..=7 => rng.random_range(0.0..40.0),
+            _ => rng.random_range(60.0..200.0),
+        };
+        out.push(GroundPatch {
+            center_in_world_m: [
+                centre.x + rng.random_range(-spread_m..spread_m),
+                centre.y + rng.random_range(-spread_m..spread_m),
+            ],
+            size_m: [size, size * aspect],
+            angle_rad: rng.random_range(0.0..std::f64::consts::PI),
+            grey,
+        });
+    }
+    // Sometimes a dark board-like square with white rectangles of its own (not the pattern).
+    if rng.random_bool(0.3) {
+        let c = [centre.x + rng.random_range(-2.0..2.0), centre.y + rng.random_range(-2.0..2.0)];
+        let a = rng.random_range(0.0..std::f64::consts::PI);
+        let side = rng.random_range(0.6..1.5);
+        out.push(GroundPatch { center_in_world_m: c, size_m: [side, side], angle_rad: a, grey: 25.0 });
+        let (s, co) = a.sin_cos();
+        for _ in 0..rng.random_range(2..7) {
+            let lx = rng.random_range(-0.35..0.35) * side;
+            let ly = rng.random_range(-0.35..0.35) * side;
+            let w = rng.random_range(0.04..0.25) * side;
+            let h = rng.random_range(0.04..0.25) * side;
+            out.push(GroundPatch {
+                center_in_world_m: [c[0] + co * lx - s * ly, c[1] + s * lx + co * ly],
+                size_m: [w, h],
+                angle_rad: a,
+                grey: 235.0,
+            });
+        }
+    }
+}
+
+/// Renders `images` platform-free views of textured, cluttered ground and counts detections.
+pub fn false_detection_campaign(
+    camera: &CameraModel,
+    pattern: &Pattern,
+    images: usize,
+    seed: u64,
+) -> FalseDetectionReport {
+    let mut rng = rng::stream(seed, "vision-false-detections");
+    let mut renderer = Renderer::new(*camera, pattern.clone(), ImageLook::default(), seed);
+    let mut vision = Vision::new(pattern.clone(), *camera, VisionParams::default());
+    let mut img = renderer.blank_image();
+    let mut clutter = Vec::new();
+    let mut report = FalseDetectionReport { images, false_detections: 0, clutter_patches: 0, white_rectangles: 0 };
+    for _ in 0..images {
+        let mut view = random_view(&mut rng);
+        // Heights up to 15 m: more ground, more clutter in view.
+        view.translation.vector *= rng.random_range(0.5..2.5);
+        let centre = Vector2::new(rng.random_range(-50.0..50.0), rng.random_range(-50.0..50.0));
+        let wfc = Isometry3::from_parts(
+            Translation3::new(centre.x, centre.y, 0.0),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), rng.random_range(0.0..6.3)),
+        ) * view;
+        random_clutter(&mut rng, centre, 0.6 * wfc.translation.vector.z.max(1.0), &mut clutter);
+        report.clutter_patches += clutter.len();
+        report.white_rectangles += clutter.iter().filter(|p| p.grey >= 200.0).count();
+        renderer.set_look(campaign_look(&mut rng));
+        renderer.render(&wfc, None, &clutter, None, &mut rng, &mut img);
+        let prior = rng.random_bool(0.5).then(|| random_view(&mut rng));
+        if let Ok(out) = vision.process(&img, prior.as_ref())
+            && out.fix.is_some()
+        {
+            report.false_detections += 1;
+        }
+    }
+    report
+}
