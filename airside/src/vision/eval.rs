@@ -118,6 +118,57 @@ pub fn campaign_look(rng: &mut SimRng) -> ImageLook {
     }
 }
 
+/// The truth and prior of one image of an accuracy campaign.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AccuracyCase {
+    pub truth: Isometry3<f64>,
+    pub prior: Option<Isometry3<f64>>,
+}
+
+/// Renders image `index` of the accuracy campaign of `seed` into `img` (each image has its own
+/// random stream, so any one can be regenerated alone).
+pub fn accuracy_case(
+    renderer: &mut Renderer,
+    seed: u64,
+    index: usize,
+    mode: PriorMode,
+    img: &mut image::GrayImage,
+) -> AccuracyCase {
+    let mut rng = rng::stream(seed ^ (index as u64).wrapping_mul(0x9E37_79B9), "vision-accuracy");
+    let truth = random_view(&mut rng);
+    let platform = world_platform(&mut rng, renderer.pattern());
+    renderer.set_look(campaign_look(&mut rng));
+    let wfc = world_from_platform(&platform) * truth;
+    renderer.render(&wfc, Some(&platform), &[], None, &mut rng, img);
+    let range = truth.translation.vector.norm();
+    let prior = match mode {
+        PriorMode::Search => None,
+        PriorMode::Tracking => {
+            let dp = Vector3::new(gauss(&mut rng), gauss(&mut rng), gauss(&mut rng)) * 0.03 * range;
+            let dr = Vector3::new(gauss(&mut rng), gauss(&mut rng), gauss(&mut rng))
+                * 1.5f64.to_radians();
+            Some(Isometry3::from_parts(
+                Translation3::from(truth.translation.vector + dp),
+                UnitQuaternion::from_scaled_axis(dr) * truth.rotation,
+            ))
+        }
+    };
+    AccuracyCase { truth, prior }
+}
+
+/// One image of an accuracy campaign.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AccuracyRecord {
+    pub index: usize,
+    pub height_m: f64,
+    pub range_m: f64,
+    pub detected: bool,
+    pub corners: usize,
+    pub position_error_pct: f64,
+    pub attitude_error_deg: f64,
+    pub reprojection_rms_px: f64,
+}
+
 /// Renders `images` random views and measures the vision's errors.
 pub fn accuracy_campaign(
     camera: &CameraModel,
@@ -126,43 +177,16 @@ pub fn accuracy_campaign(
     seed: u64,
     mode: PriorMode,
 ) -> AccuracyReport {
-    let mut rng = rng::stream(seed, "vision-accuracy");
-    let mut renderer = Renderer::new(*camera, pattern.clone(), ImageLook::default(), seed);
-    let mut vision = Vision::new(pattern.clone(), *camera, VisionParams::default());
-    let mut img = renderer.blank_image();
-    let (mut pos, mut att) = (Vec::new(), Vec::new());
-    for _ in 0..images {
-        let truth = random_view(&mut rng);
-        let platform = world_platform(&mut rng, pattern);
-        renderer.set_look(campaign_look(&mut rng));
-        let wfc = world_from_platform(&platform) * truth;
-        renderer.render(&wfc, Some(&platform), &[], None, &mut rng, &mut img);
-        let range = truth.translation.vector.norm();
-        let prior = match mode {
-            PriorMode::Search => None,
-            PriorMode::Tracking => {
-                let dp = Vector3::new(gauss(&mut rng), gauss(&mut rng), gauss(&mut rng)) * 0.03 * range;
-                let dr = Vector3::new(gauss(&mut rng), gauss(&mut rng), gauss(&mut rng)) * 1.5f64.to_radians();
-                Some(Isometry3::from_parts(
-                    Translation3::from(truth.translation.vector + dp),
-                    UnitQuaternion::from_scaled_axis(dr) * truth.rotation,
-                ))
-            }
-        };
-        let Ok(out) = vision.process(&img, prior.as_ref()) else {
-            continue;
-        };
-        if let Some(f) = out.fix {
-            let e = (f.platform_from_camera.translation.vector - truth.translation.vector).norm();
-            pos.push(100.0 * e / range);
-            att.push((truth.rotation.inverse() * f.platform_from_camera.rotation).angle().to_degrees());
-        }
-    }
-    let detected = pos.len();
+    let records = accuracy_records(camera, pattern, images, seed, mode);
+    let (mut pos, mut att): (Vec<f64>, Vec<f64>) = records
+        .iter()
+        .filter(|r| r.detected)
+        .map(|r| (r.position_error_pct, r.attitude_error_deg))
+        .unzip();
     AccuracyReport {
         mode,
         images,
-        detected,
+        detected: pos.len(),
         position_error_pct_median: percentile(&mut pos, 0.5),
         position_error_pct_p95: percentile(&mut pos, 0.95),
         position_error_pct_max: percentile(&mut pos, 1.0),
@@ -170,6 +194,46 @@ pub fn accuracy_campaign(
         attitude_error_deg_p95: percentile(&mut att, 0.95),
         attitude_error_deg_max: percentile(&mut att, 1.0),
     }
+}
+
+/// The per-image records of an accuracy campaign.
+pub fn accuracy_records(
+    camera: &CameraModel,
+    pattern: &Pattern,
+    images: usize,
+    seed: u64,
+    mode: PriorMode,
+) -> Vec<AccuracyRecord> {
+    let mut renderer = Renderer::new(*camera, pattern.clone(), ImageLook::default(), seed);
+    let mut vision = Vision::new(pattern.clone(), *camera, VisionParams::default());
+    let mut img = renderer.blank_image();
+    let mut records = Vec::with_capacity(images);
+    for index in 0..images {
+        let case = accuracy_case(&mut renderer, seed, index, mode, &mut img);
+        let (truth, prior) = (case.truth, case.prior);
+        let range = truth.translation.vector.norm();
+        let fix = vision.process(&img, prior.as_ref()).ok().and_then(|o| o.fix);
+        let mut rec = AccuracyRecord {
+            index,
+            height_m: truth.translation.vector.z,
+            range_m: range,
+            detected: fix.is_some(),
+            corners: 0,
+            position_error_pct: f64::NAN,
+            attitude_error_deg: f64::NAN,
+            reprojection_rms_px: f64::NAN,
+        };
+        if let Some(f) = fix {
+            let e = (f.platform_from_camera.translation.vector - truth.translation.vector).norm();
+            rec.corners = f.corners;
+            rec.position_error_pct = 100.0 * e / range;
+            rec.attitude_error_deg =
+                (truth.rotation.inverse() * f.platform_from_camera.rotation).angle().to_degrees();
+            rec.reprojection_rms_px = f.reprojection_rms_px;
+        }
+        records.push(rec);
+    }
+    records
 }
 
 fn gauss(rng: &mut SimRng) -> f64 {

@@ -81,8 +81,10 @@ pub struct VisionOutput {
 pub struct VisionParams {
     /// A rectangle smaller than this (its smallest projected side) is not tracked.
     pub min_side_px: f64,
-    /// A fix is refused if its corners' RMS reprojection error exceeds this.
+    /// A fix is refused if its corners' RMS reprojection error exceeds this, or if the pose solve
+    /// dropped more than this fraction of the corners.
     pub max_rms_px: f64,
+    pub max_dropped_fraction: f64,
     /// Tracking refuses a pose further from the prior than the larger of `prior_gate_m` and
     /// `prior_gate_frac` of the prior's range, or turned more than `prior_gate_rad`; the search
     /// runs instead.
@@ -97,10 +99,11 @@ impl Default for VisionParams {
     fn default() -> Self {
         Self {
             min_side_px: 5.0,
-            max_rms_px: 1.0,
-            prior_gate_m: 0.3,
-            prior_gate_frac: 0.3,
-            prior_gate_rad: 15f64.to_radians(),
+            max_rms_px: 0.6,
+            max_dropped_fraction: 0.25,
+            prior_gate_m: 0.2,
+            prior_gate_frac: 0.2,
+            prior_gate_rad: 10f64.to_radians(),
             pose: PoseParams::default(),
             search: SearchParams::default(),
         }
@@ -149,6 +152,7 @@ impl Vision {
         }
         let img = refine::Img::new(image);
         let mut out = VisionOutput::default();
+        let mut tracked: Option<VisionOutput> = None;
         if let Some(prior) = prior.filter(|p| is_finite_pose(p)) {
             let rep = track::track(
                 &img,
@@ -158,14 +162,31 @@ impl Vision {
                 self.params.min_side_px,
                 &mut self.found,
             );
+            // A second pass from the pose of the first finds the rectangles that a poor prior
+            // missed.
+            if !self.found.is_empty()
+                && let Some(p) = self.pose_of_found()
+            {
+                let first = std::mem::take(&mut self.found);
+                track::track(&img, &self.camera, &self.pattern, &p, self.params.min_side_px, &mut self.found);
+                if self.found.len() < first.len() {
+                    self.found = first;
+                }
+            }
             out.diagnostics.method = Some(Method::Tracking);
             out.diagnostics.threshold = rep.threshold;
             out.diagnostics.expected_rectangles = rep.expected;
             out.diagnostics.rectangles = self.found.len();
             if self.solve_found(&img, Some(prior), &mut out) {
-                return Ok(out);
+                // Few rectangles cannot vouch for their own identities: let the search (which
+                // needs several) overrule them when it can.
+                if self.found.len() >= self.params.search.min_rectangles {
+                    return Ok(out);
+                }
+                tracked = Some(out.clone());
+            } else {
+                out.diagnostics.tracking_lost = true;
             }
-            out.diagnostics.tracking_lost = true;
         }
         let (result, rep) = search::search(
             &img,
@@ -188,13 +209,34 @@ impl Vision {
             // segmentation merged or missed.
             let search_found = found;
             track::track(&img, &self.camera, &self.pattern, &pose, self.params.min_side_px, &mut self.found);
-            if self.found.len() < search_found.len() {
+            let solved = self.found.len() >= search_found.len() && self.solve_found(&img, None, &mut out);
+            if !solved {
                 self.found = search_found;
+                self.solve_found(&img, None, &mut out);
             }
             out.diagnostics.rectangles = self.found.len();
-            self.solve_found(&img, None, &mut out);
         }
-        Ok(out)
+        match tracked {
+            Some(t) if out.fix.is_none() => Ok(t),
+            _ => Ok(out),
+        }
+    }
+
+    /// The pose of `self.found` without any checks (for a second tracking pass).
+    fn pose_of_found(&self) -> Option<Isometry3<f64>> {
+        let corr = self.correspondences();
+        pose::solve(&self.camera, &corr, None, 4, &self.params.pose).map(|s| s.platform_from_camera)
+    }
+
+    fn correspondences(&self) -> Vec<Correspondence> {
+        let mut corr = Vec::with_capacity(self.found.len() * 4);
+        for f in &self.found {
+            let c3 = self.pattern.rectangles[f.rectangle].corners_3d();
+            for k in 0..4 {
+                corr.push(Correspondence { pattern_m: c3[k], pixel: f.corners_px[k] });
+            }
+        }
+        corr
     }
 
     /// Solves the pose from `self.found` into `out`; whether a fix resulted. A fix must show the
@@ -205,17 +247,14 @@ impl Vision {
         prior: Option<&Isometry3<f64>>,
         out: &mut VisionOutput,
     ) -> bool {
-        let mut corr = Vec::with_capacity(self.found.len() * 4);
-        for f in &self.found {
-            let c3 = self.pattern.rectangles[f.rectangle].corners_3d();
-            for k in 0..4 {
-                corr.push(Correspondence { pattern_m: c3[k], pixel: f.corners_px[k] });
-            }
-        }
+        let corr = self.correspondences();
         let Some(sol) = pose::solve(&self.camera, &corr, None, 4, &self.params.pose) else {
             return false;
         };
-        if sol.rms_px > self.params.max_rms_px {
+        let dropped = sol.inliers.iter().filter(|a| !**a).count();
+        if sol.rms_px > self.params.max_rms_px
+            || dropped as f64 > self.params.max_dropped_fraction * corr.len() as f64
+        {
             return false;
         }
         let pose = sol.platform_from_camera;

@@ -270,7 +270,45 @@ pub fn refine(
     Some((pose, rss))
 }
 
-/// The full solve: homography start (or `start`), LM, outliers dropped one by one, covariance.
+/// A robust start: the pose of every rectangle alone (consecutive groups of four
+/// correspondences are one rectangle's corners), the one most other corners agree with, and the
+/// corners that agree. With fewer than two rectangles, the homography of all.
+fn consensus_start(
+    cam: &CameraModel,
+    corr: &[Correspondence],
+    params: &PoseParams,
+) -> Option<(Isometry3<f64>, Vec<bool>)> {
+    let all = vec![true; corr.len()];
+    if corr.len() < 8 || corr.len() % 4 != 0 {
+        return Some((initial_pose(cam, corr)?, all));
+    }
+    let agree_px = 2.0 * params.outlier_px;
+    let mut best: Option<(usize, f64, Isometry3<f64>)> = None;
+    for group in corr.chunks_exact(4) {
+        let Some(p) = initial_pose(cam, group) else {
+            continue;
+        };
+        let res = residuals(cam, &p, corr);
+        let agree = res.iter().filter(|r| r.is_some_and(|r| r <= agree_px)).count();
+        let spread: f64 = res.iter().flatten().filter(|r| **r <= agree_px).sum();
+        if best.as_ref().is_none_or(|(n, s, _)| agree > *n || (agree == *n && spread < *s)) {
+            best = Some((agree, spread, p));
+        }
+    }
+    let (_, _, p) = best?;
+    // Refine on the agreeing corners, then keep those within the outlier distance.
+    let res = residuals(cam, &p, corr);
+    let active: Vec<bool> = res.iter().map(|r| r.is_some_and(|r| r <= agree_px)).collect();
+    if active.iter().filter(|a| **a).count() < 4 {
+        return Some((initial_pose(cam, corr)?, all));
+    }
+    let (p, _) = refine(cam, corr, &active, &p, params.max_iterations)?;
+    let res = residuals(cam, &p, corr);
+    let active = res.iter().map(|r| r.is_some_and(|r| r <= agree_px)).collect();
+    Some((p, active))
+}
+
+/// The full solve: a robust start (or `start`), LM, outliers dropped one by one, covariance.
 /// `None` with fewer than `min_corners` corners left or a degenerate geometry.
 pub fn solve(
     cam: &CameraModel,
@@ -283,12 +321,26 @@ pub fn solve(
     if corr.len() < min_corners {
         return None;
     }
-    let initial = match start {
-        Some(p) => *p,
-        None => initial_pose(cam, corr)?,
+    let (initial, mut active) = match start {
+        Some(p) => (*p, vec![true; corr.len()]),
+        None => consensus_start(cam, corr, params)?,
     };
-    let mut active = vec![true; corr.len()];
+    if active.iter().filter(|a| **a).count() < min_corners {
+        return None;
+    }
     let (mut pose, mut rss) = refine(cam, corr, &active, &initial, params.max_iterations)?;
+    // Take back the corners the start left out that fit the refined pose.
+    let res = residuals(cam, &pose, corr);
+    let mut changed = false;
+    for (a, r) in active.iter_mut().zip(&res) {
+        if !*a && r.is_some_and(|r| r <= params.outlier_px) {
+            *a = true;
+            changed = true;
+        }
+    }
+    if changed {
+        (pose, rss) = refine(cam, corr, &active, &pose, params.max_iterations)?;
+    }
     loop {
         let res = residuals(cam, &pose, corr);
         let mut norms: Vec<f64> =

@@ -154,10 +154,14 @@ fn refine_once(
     if min_side < 3.0 {
         return None;
     }
-    let reach = (0.25 * min_side).clamp(2.0, 5.0);
+    let reach = (0.25 * min_side).clamp(2.0, 3.5);
     let mut lines = [Line { p: Vector2::zeros(), d: Vector2::zeros() }; 4];
-    let mut pts: Vec<Vector2<f64>> = Vec::with_capacity(32);
-    let mut profile: Vec<f64> = Vec::with_capacity(24);
+    let mut pts: Vec<Vector2<f64>> = Vec::with_capacity(48);
+    let mut profile_buf: Vec<f64> = Vec::with_capacity(48 * 16);
+    let profile = &mut profile_buf;
+    let mut bases: Vec<Vector2<f64>> = Vec::with_capacity(48);
+    let (mut his, mut los): (Vec<f64>, Vec<f64>) = (Vec::with_capacity(48), Vec::with_capacity(48));
+    let (his, los) = (&mut his, &mut los);
     for k in 0..4 {
         let a = c[k].coords;
         let b = c[(k + 1) % 4].coords;
@@ -167,12 +171,37 @@ fn refine_once(
         if (0.5 * (a + b) - centre).dot(&n) < 0.0 {
             n = -n;
         }
-        let samples = ((len / 1.5).round() as usize).clamp(3, 24);
+        let samples = (len.round() as usize).clamp(3, 48);
         pts.clear();
+        // Every profile across the edge first, then one white and one dark level for the edge
+        // (medians over its profiles), then each profile's crossing of their midpoint.
+        profile.clear();
+        bases.clear();
+        let count = (2.0 * reach / PROFILE_STEP_PX).round() as usize + 1;
         for i in 0..samples {
-            let s = 0.15 + 0.7 * (i as f64 + 0.5) / samples as f64;
+            let s = 0.12 + 0.76 * (i as f64 + 0.5) / samples as f64;
             let base = a + (b - a) * s;
-            if let Some(d) = edge_offset(img, &base, &n, reach, &mut profile) {
+            if sample_profile(img, &base, &n, reach, count, profile) {
+                bases.push(base);
+            }
+        }
+        if bases.len() < 3 {
+            return None;
+        }
+        his.clear();
+        los.clear();
+        for prof in profile.chunks_exact(count) {
+            his.push(prof[..3].iter().copied().fold(f64::MIN, f64::max));
+            los.push(prof[count - 3..].iter().copied().fold(f64::MAX, f64::min));
+        }
+        let hi = median(his);
+        let lo = median(los);
+        if hi - lo < 12.0 {
+            return None;
+        }
+        let level = 0.5 * (hi + lo);
+        for (prof, base) in profile.chunks_exact(count).zip(bases.iter()) {
+            if let Some(d) = crossing(prof, level, reach) {
                 let e = base + n * d;
                 let q = cam.pixel_to_normalised(&Point2::new(e.x, e.y));
                 pts.push(q.coords);
@@ -207,40 +236,50 @@ fn refine_once(
     Some(out)
 }
 
-/// Offset along `n` (from white inside to dark outside) where the profile through `base` crosses
-/// the midpoint of its ends.
-fn edge_offset(
+const PROFILE_STEP_PX: f64 = 0.5;
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Appends the `count` samples of the profile through `base` along `n` (from white inside to dark
+/// outside), from `-reach` to `+reach`; false (and nothing appended) if it leaves the image.
+fn sample_profile(
     img: &Img<'_>,
     base: &Vector2<f64>,
     n: &Vector2<f64>,
     reach: f64,
-    profile: &mut Vec<f64>,
-) -> Option<f64> {
-    let step = 0.5;
-    let count = (2.0 * reach / step).round() as usize + 1;
-    profile.clear();
+    count: usize,
+    out: &mut Vec<f64>,
+) -> bool {
+    let start = out.len();
     for i in 0..count {
-        let d = -reach + step * i as f64;
+        let d = -reach + PROFILE_STEP_PX * i as f64;
         let p = base + n * d;
-        profile.push(img.bilinear(&Point2::new(p.x, p.y))?);
+        match img.bilinear(&Point2::new(p.x, p.y)) {
+            Some(v) => out.push(v),
+            None => {
+                out.truncate(start);
+                return false;
+            }
+        }
     }
-    let hi = 0.5 * (profile[0] + profile[1]);
-    let lo = 0.5 * (profile[count - 1] + profile[count - 2]);
-    if hi - lo < 12.0 {
-        return None;
-    }
-    let level = 0.5 * (hi + lo);
-    // The crossing nearest the middle of the profile.
+    true
+}
+
+/// Offset of the profile's downward crossing of `level` nearest its middle.
+fn crossing(profile: &[f64], level: f64, reach: f64) -> Option<f64> {
+    let count = profile.len();
     let mid = (count - 1) as f64 / 2.0;
     let mut best: Option<(f64, f64)> = None;
     for i in 0..count - 1 {
         let (f0, f1) = (profile[i], profile[i + 1]);
         if f0 >= level && f1 < level {
-            let frac = (f0 - level) / (f0 - f1);
-            let idx = i as f64 + frac;
+            let idx = i as f64 + (f0 - level) / (f0 - f1);
             let dist = (idx - mid).abs();
             if best.is_none_or(|(_, bd)| dist < bd) {
-                best = Some((-reach + step * idx, dist));
+                best = Some((-reach + PROFILE_STEP_PX * idx, dist));
             }
         }
     }

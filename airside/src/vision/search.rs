@@ -80,11 +80,19 @@ pub struct SearchParams {
     pub max_rms_px: f64,
     /// Fraction of the predicted dark-board points that must be dark.
     pub min_dark_fraction: f64,
+    /// Fraction of the rectangles predicted in view at twice `min_side_px` that must be found.
+    pub min_found_fraction: f64,
 }
 
 impl Default for SearchParams {
     fn default() -> Self {
-        Self { min_rectangles: 3, min_side_px: 4.0, max_rms_px: 1.0, min_dark_fraction: 0.85 }
+        Self {
+            min_rectangles: 3,
+            min_side_px: 4.0,
+            max_rms_px: 1.0,
+            min_dark_fraction: 0.85,
+            min_found_fraction: 0.6,
+        }
     }
 }
 
@@ -445,6 +453,13 @@ fn verify(
     let mut found = Vec::new();
     collect_matches(cam, pattern, quads, &predict, 0.2, params.min_side_px, &mut found);
     if found.len() < params.min_rectangles {
+        return None;
+    }
+    // Most of the clearly visible rectangles must be there: a wrong match (a rotated or shifted
+    // pattern, clutter) predicts rectangles where there are none.
+    let mut clear = Vec::new();
+    let in_view = collect_matches(cam, pattern, quads, &predict, 0.2, 2.0 * params.min_side_px, &mut clear);
+    if (clear.len() as f64) < params.min_found_fraction * in_view as f64 {
         return None;
     }
     let corr = correspondences(pattern, &found);
