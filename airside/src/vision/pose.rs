@@ -295,7 +295,9 @@ fn consensus_start(
             best = Some((agree, spread, p));
         }
     }
-    let (_, _, p) = best?;
+    let Some((_, _, p)) = best else {
+        return Some((initial_pose(cam, corr)?, all));
+    };
     // Refine on the agreeing corners, then keep those within the outlier distance.
     let res = residuals(cam, &p, corr);
     let active: Vec<bool> = res.iter().map(|r| r.is_some_and(|r| r <= agree_px)).collect();
