@@ -8,6 +8,7 @@ mod cmd_fly;
 mod cmd_pattern;
 mod cmd_render;
 mod cmd_vision;
+mod cmd_vision_eval;
 
 /// The airside of the autonomous-landing system: simulated helicopter, sensors, vision, EKF and
 /// control.
@@ -24,6 +25,8 @@ enum Command {
     Fly(cmd_fly::FlyArgs),
     /// Find the platform in an image file and print the camera's pose as JSON.
     Vision(cmd_vision::VisionArgs),
+    /// Run the vision system's synthetic accuracy and false-detection campaigns.
+    VisionEval(cmd_vision_eval::VisionEvalArgs),
     /// Render the simulated camera image for a pose given as JSON.
     Render(cmd_render::RenderArgs),
     /// Write a printable drawing (SVG, true size) of the platform's pattern.
@@ -41,6 +44,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Fly(a) => cmd_fly::run(&a),
         Command::Vision(a) => cmd_vision::run(&a),
+        Command::VisionEval(a) => cmd_vision_eval::run(&a),
         Command::Render(a) => cmd_render::run(&a),
         Command::Pattern(a) => cmd_pattern::run(&a),
     };

@@ -761,4 +761,32 @@ mod tests {
         let dark = a.get_pixel(320, 240 + 25)[0];
         assert!(dark < 60, "{dark}");
     }
+
+    #[test]
+    fn motion_blur_smears_along_the_motion_and_the_board_is_still_read() {
+        let cam = CameraModel::default_camera().unwrap();
+        let pat = Pattern::default_pattern().unwrap();
+        let look = ImageLook { motion_blur: true, exposure_s: 0.01, noise_sigma: 0.0, ..ImageLook::default() };
+        let mut r = Renderer::new(cam, pat.clone(), look, 5);
+        let platform = PlatformTruth {
+            pos_in_world_m: Vector3::zeros(),
+            heading_rad: 0.0,
+            size_m: nalgebra::Vector2::new(1.2, 1.2),
+        };
+        let pose = Isometry3::from_parts(Translation3::new(0.0, 0.0, 2.0), crate::vision::eval::look_down(0.0));
+        let mut still = r.blank_image();
+        let mut moving = r.blank_image();
+        r.render(&pose, Some(&platform), &[], None, &mut crate::rng::from_seed(1), &mut still);
+        // 1 m/s along camera x at 2 m for 10 ms: about 2.3 pixels of smear.
+        let m = CameraMotion { vel_mps: Vector3::new(1.0, 0.0, 0.0), rate_radps: Vector3::zeros() };
+        r.render(&pose, Some(&platform), &[], Some(&m), &mut crate::rng::from_seed(1), &mut moving);
+        assert_ne!(still, moving);
+        // Edges across the motion (vertical in the image) soften; the pattern is still found.
+        let grad = |img: &GrayImage| {
+            (1..639u32).map(|x| (i32::from(img.get_pixel(x + 1, 240)[0]) - i32::from(img.get_pixel(x, 240)[0])).abs()).max().unwrap_or(0)
+        };
+        assert!(grad(&moving) < grad(&still), "{} {}", grad(&moving), grad(&still));
+        let mut v = crate::vision::Vision::new(pat, cam, crate::vision::VisionParams::default());
+        assert!(v.process(&moving, Some(&pose)).unwrap().fix.is_some());
+    }
 }

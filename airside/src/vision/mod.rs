@@ -165,6 +165,7 @@ impl Vision {
             // A second pass from the pose of the first finds the rectangles that a poor prior
             // missed.
             if !self.found.is_empty()
+                && self.found.len() < rep.expected
                 && let Some(p) = self.pose_of_found()
             {
                 let first = std::mem::take(&mut self.found);
@@ -178,9 +179,12 @@ impl Vision {
             out.diagnostics.expected_rectangles = rep.expected;
             out.diagnostics.rectangles = self.found.len();
             if self.solve_found(&img, Some(prior), &mut out) {
-                // Few rectangles cannot vouch for their own identities: let the search (which
-                // needs several) overrule them when it can.
-                if self.found.len() >= self.params.search.min_rectangles {
+                // Few rectangles cannot vouch for their own identities, and dropped corners hint
+                // at a mistracked one: let the search (which needs several) overrule such a fix
+                // when it finds more corners.
+                if self.found.len() >= self.params.search.min_rectangles
+                    && out.diagnostics.corners_dropped == 0
+                {
                     return Ok(out);
                 }
                 tracked = Some(out.clone());
@@ -216,8 +220,9 @@ impl Vision {
             }
             out.diagnostics.rectangles = self.found.len();
         }
+        let corners = |o: &VisionOutput| o.fix.as_ref().map_or(0, |f| f.corners);
         match tracked {
-            Some(t) if out.fix.is_none() => Ok(t),
+            Some(t) if corners(&t) >= corners(&out) => Ok(t),
             _ => Ok(out),
         }
     }

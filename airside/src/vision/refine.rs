@@ -135,7 +135,7 @@ pub fn refine_quad(
     let mut corners = *approx;
     // The first pass looks further across the edges: a walked corner may have stopped a few
     // pixels short along an edge, which leaves the quad's side off the true edge near it.
-    for wide in [true, false, false] {
+    for wide in [true, false] {
         corners = refine_once(img, cam, &corners, wide)?;
     }
     let moved = (0..4).map(|k| (corners[k] - approx[k]).norm()).fold(0.0, f64::max);

@@ -38,6 +38,9 @@ pub struct SearchBuffers {
     parent: Vec<u32>,
     row_start: Vec<usize>,
     comps: Vec<Comp>,
+    /// Per run, its component; per component, where its boundary points start.
+    comp_of: Vec<u32>,
+    first_point: Vec<u32>,
     points: Vec<Point2<f64>>,
     pub quads: Vec<Quad>,
 }
@@ -59,6 +62,7 @@ struct Comp {
     y0: u32,
     x1: u32,
     y1: u32,
+    /// Runs filed so far (while gathering boundary points).
     first_run: u32,
     runs: u32,
 }
@@ -162,60 +166,77 @@ fn find_quads(img: &Img<'_>, cam: &CameraModel, threshold: f64, buf: &mut Search
             }
         }
     }
-    // Components, keyed by root; runs are grouped by sorting indices by root.
-    let mut order: Vec<u32> = (0..n as u32).collect();
-    let mut roots: Vec<u32> = Vec::with_capacity(n);
-    for i in 0..n as u32 {
-        roots.push(find(&mut buf.parent, i));
-    }
-    order.sort_unstable_by_key(|i| roots[*i as usize]);
+    // Components: statistics per root in one pass, then boundary points only for the
+    // components that can be quadrilaterals.
     buf.comps.clear();
-    let mut k = 0;
-    while k < n {
-        let root = roots[order[k] as usize];
-        let mut c = Comp {
-            x0: u32::MAX,
-            y0: u32::MAX,
-            first_run: k as u32,
-            ..Comp::default()
-        };
-        while k < n && roots[order[k] as usize] == root {
-            let r = buf.runs[order[k] as usize];
-            let len = u64::from(r.x1 - r.x0);
-            c.area += len;
-            c.sx += (f64::from(r.x0) + f64::from(r.x1 - 1)) * 0.5 * len as f64;
-            c.sy += f64::from(r.y) * len as f64;
-            c.x0 = c.x0.min(r.x0);
-            c.x1 = c.x1.max(r.x1 - 1);
-            c.y0 = c.y0.min(r.y);
-            c.y1 = c.y1.max(r.y);
-            c.runs += 1;
-            k += 1;
+    buf.comp_of.clear();
+    buf.comp_of.resize(n, u32::MAX);
+    for i in 0..n {
+        let root = find(&mut buf.parent, i as u32) as usize;
+        if buf.comp_of[root] == u32::MAX {
+            buf.comp_of[root] = buf.comps.len() as u32;
+            buf.comps.push(Comp { x0: u32::MAX, y0: u32::MAX, ..Comp::default() });
         }
-        buf.comps.push(c);
+        let ci = buf.comp_of[root] as usize;
+        buf.comp_of[i] = ci as u32;
+        let r = buf.runs[i];
+        let c = &mut buf.comps[ci];
+        let len = u64::from(r.x1 - r.x0);
+        c.area += len;
+        c.sx += (f64::from(r.x0) + f64::from(r.x1 - 1)) * 0.5 * len as f64;
+        c.sy += f64::from(r.y) * len as f64;
+        c.x0 = c.x0.min(r.x0);
+        c.x1 = c.x1.max(r.x1 - 1);
+        c.y0 = c.y0.min(r.y);
+        c.y1 = c.y1.max(r.y);
+        c.runs += 1;
     }
     let ncomp = buf.comps.len();
     buf.quads.clear();
     let max_area = (w * h / 3) as u64;
+    let candidate = |c: &Comp| {
+        c.area >= 12
+            && c.area <= max_area
+            && c.x0 > 0
+            && c.y0 > 0
+            && (c.x1 as usize) < w - 1
+            && (c.y1 as usize) < h - 1
+            && c.x1 - c.x0 >= 3
+            && c.y1 - c.y0 >= 3
+    };
+    // Boundary points (run ends) of the candidates, grouped by component.
+    buf.first_point.clear();
+    let mut total = 0u32;
+    for c in &mut buf.comps {
+        buf.first_point.push(total);
+        if candidate(c) {
+            total += 2 * c.runs;
+        }
+        c.first_run = 0;
+    }
+    buf.points.clear();
+    buf.points.resize(total as usize, Point2::origin());
+    for i in 0..n {
+        let ci = buf.comp_of[i] as usize;
+        let c = &mut buf.comps[ci];
+        if !candidate(c) {
+            continue;
+        }
+        let r = buf.runs[i];
+        let at = (buf.first_point[ci] + 2 * c.first_run) as usize;
+        buf.points[at] = Point2::new(f64::from(r.x0), f64::from(r.y));
+        buf.points[at + 1] = Point2::new(f64::from(r.x1 - 1), f64::from(r.y));
+        c.first_run += 1;
+    }
     for ci in 0..ncomp {
         let c = buf.comps[ci];
-        if c.area < 12 || c.area > max_area {
+        if !candidate(&c) {
             continue;
         }
-        if c.x0 == 0 || c.y0 == 0 || c.x1 as usize >= w - 1 || c.y1 as usize >= h - 1 {
-            continue;
-        }
-        if c.x1 - c.x0 < 3 || c.y1 - c.y0 < 3 {
-            continue;
-        }
-        buf.points.clear();
-        for r in &order[c.first_run as usize..(c.first_run + c.runs) as usize] {
-            let run = buf.runs[*r as usize];
-            buf.points.push(Point2::new(f64::from(run.x0), f64::from(run.y)));
-            buf.points.push(Point2::new(f64::from(run.x1 - 1), f64::from(run.y)));
-        }
+        let start = buf.first_point[ci] as usize;
+        let points = &buf.points[start..start + 2 * c.runs as usize];
         let centroid = Point2::new(c.sx / c.area as f64, c.sy / c.area as f64);
-        let Some(q) = quad_corners(&buf.points, &centroid) else {
+        let Some(q) = quad_corners(points, &centroid) else {
             continue;
         };
         // A filled quadrilateral covers about the area of the quad through its extreme pixels
