@@ -2,6 +2,8 @@
 //! prior, refinement and pose), the whole-image search (no prior), and the pose solve alone. The
 //! views are the default camera at 1.5 m and 5 m over the board, tilted, noise σ 8.
 
+#![allow(clippy::expect_used)] // a benchmark without its fixtures cannot run
+
 use airside::rng;
 use airside::sensors::camera::{ImageLook, Renderer};
 use airside::sim::PlatformTruth;
@@ -55,8 +57,10 @@ fn bench_vision(c: &mut Criterion) {
                     .iter()
                     .flat_map(|rect| rect.corners_3d())
                     .min_by(|a, b| {
-                        let pa = cam.project(&fix.platform_from_camera.inverse_transform_point(a).coords);
-                        let pb = cam.project(&fix.platform_from_camera.inverse_transform_point(b).coords);
+                        let pa = cam
+                            .project(&fix.platform_from_camera.inverse_transform_point(a).coords);
+                        let pb = cam
+                            .project(&fix.platform_from_camera.inverse_transform_point(b).coords);
                         let da = pa.map_or(f64::MAX, |p| (p - px).norm());
                         let db = pb.map_or(f64::MAX, |p| (p - px).norm());
                         da.total_cmp(&db)

@@ -36,7 +36,8 @@ pub struct RenderArgs {
 }
 
 pub fn read_pose(path: &std::path::Path) -> anyhow::Result<nalgebra::Isometry3<f64>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let pose: PoseJson = serde_json::from_str(&text)
         .with_context(|| format!("{}: expected {{\"t_platform_camera\": [x, y, z], \"R_platform_camera\": [[..], [..], [..]]}}", path.display()))?;
     pose.to_isometry().map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))

@@ -44,7 +44,8 @@ pub fn run(a: &VisionArgs) -> anyhow::Result<()> {
     let img = read_gray(&a.image)?;
     let mut vision = Vision::new(pattern, camera, VisionParams::default());
     let start = Instant::now();
-    let out = vision.process(&img, prior.as_ref()).with_context(|| format!("{}", a.image.display()))?;
+    let out =
+        vision.process(&img, prior.as_ref()).with_context(|| format!("{}", a.image.display()))?;
     let time_us = start.elapsed().as_secs_f64() * 1e6;
     let pose = out.fix.as_ref().map(|f| PoseJson::from_isometry(&f.platform_from_camera));
     let o = Output {
@@ -66,7 +67,9 @@ pub fn read_gray(path: &std::path::Path) -> anyhow::Result<image::GrayImage> {
         .with_guessed_format()
         .with_context(|| format!("reading {}", path.display()))?
         .decode()
-        .with_context(|| format!("decoding {} (expected an 8-bit grayscale PNG)", path.display()))?;
+        .with_context(|| {
+            format!("decoding {} (expected an 8-bit grayscale PNG)", path.display())
+        })?;
     match dynimg {
         image::DynamicImage::ImageLuma8(g) => Ok(g),
         other => anyhow::bail!(

@@ -36,13 +36,18 @@ struct Report {
 }
 
 pub fn run(a: &VisionEvalArgs) -> anyhow::Result<()> {
-    anyhow::ensure!((1..=100_000).contains(&a.images), "--images {}: must be in [1, 100000]", a.images);
+    anyhow::ensure!(
+        (1..=100_000).contains(&a.images),
+        "--images {}: must be in [1, 100000]",
+        a.images
+    );
     let camera = CameraModel::load(a.camera.as_deref()).context("loading the camera")?;
     let pattern = Pattern::load(a.platform.as_deref()).context("loading the platform pattern")?;
     let search = accuracy_campaign(&camera, &pattern, a.images, a.seed, PriorMode::Search);
     let tracking =
         accuracy_campaign(&camera, &pattern, a.images, a.seed.wrapping_add(1), PriorMode::Tracking);
-    let false_detections = false_detection_campaign(&camera, &pattern, a.images, a.seed.wrapping_add(2));
+    let false_detections =
+        false_detection_campaign(&camera, &pattern, a.images, a.seed.wrapping_add(2));
     let ok = |r: &airside::vision::eval::AccuracyReport| {
         r.position_error_pct_median < 1.0
             && r.attitude_error_deg_median < 0.3

@@ -228,9 +228,12 @@ mod tests {
     fn default_board_agrees_with_the_default_pattern() {
         let mut cfg = AirsideConfig::defaults().unwrap();
         let pattern = crate::vision::Pattern::default_pattern().unwrap();
-        assert_eq!(cfg.platform.board_size_m, pattern.board_size_m);
+        let same =
+            |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 1e-12 && (a[1] - b[1]).abs() < 1e-12;
+        assert!(same(cfg.platform.board_size_m, pattern.board_size_m), "assets disagree");
+        cfg.platform.board_size_m = [1.0, 1.0];
         cfg.use_pattern_board(&pattern);
-        assert_eq!(cfg.platform.board_size_m, pattern.board_size_m);
+        assert!(same(cfg.platform.board_size_m, pattern.board_size_m));
     }
 
     #[test]

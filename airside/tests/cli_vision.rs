@@ -1,6 +1,8 @@
 //! The `vision`, `render` and `pattern` commands of the `airside` binary: the JSON they print and
 //! the clear errors (exit status 2) on bad input.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers, like tests, may panic
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -45,8 +47,16 @@ fn render_then_vision_finds_the_pose_with_and_without_prior() {
         args.extend(extra.iter().copied());
         let v = json(&airside(&args));
         assert_eq!(v["detected"], true, "{v}");
-        let t: Vec<f64> = v["t_platform_camera"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
-        assert!((t[0] - 0.1).abs() < 0.01 && (t[1] + 0.05).abs() < 0.01 && (t[2] - 2.5).abs() < 0.01, "{v}");
+        let t: Vec<f64> = v["t_platform_camera"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        assert!(
+            (t[0] - 0.1).abs() < 0.01 && (t[1] + 0.05).abs() < 0.01 && (t[2] - 2.5).abs() < 0.01,
+            "{v}"
+        );
         let r = v["R_platform_camera"].as_array().unwrap();
         assert_eq!(r.len(), 3);
         assert!((r[2][2].as_f64().unwrap() + 1.0).abs() < 1e-3, "{v}");
@@ -97,7 +107,10 @@ fn bad_input_is_a_clear_error_with_status_2() {
     fails_with(&["vision", "--image", &img, "--platform", &overlap], "rectangles 1 and 2 overlap");
     let none = write(&tmp("none.toml"), "board_size_m = [1.0, 1.0]\n");
     fails_with(&["vision", "--image", &img, "--platform", &none], "no [[rectangle]]");
-    fails_with(&["pattern", "--platform", &none, "--out", &tmp("x.svg").display().to_string()], "no [[rectangle]]");
+    fails_with(
+        &["pattern", "--platform", &none, "--out", &tmp("x.svg").display().to_string()],
+        "no [[rectangle]]",
+    );
     // A camera file with a bad value.
     let cam = write(
         &tmp("cam.toml"),

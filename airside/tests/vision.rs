@@ -5,10 +5,12 @@
 //! `#[ignore]`d: `cargo test --release -p airside --test vision -- --ignored --nocapture`, or
 //! `airside vision-eval --images 1000`.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers, like tests, may panic
+
 use airside::config::AirsideConfig;
 use airside::rng;
-use airside::sensors::camera::{CameraSensor, ImageLook, Renderer};
 use airside::sensors::Sensor;
+use airside::sensors::camera::{CameraSensor, ImageLook, Renderer};
 use airside::sim::{PlatformTruth, WorldTruth};
 use airside::vision::eval::{
     AccuracyReport, PriorMode, accuracy_campaign, false_detection_campaign, look_down,
@@ -69,7 +71,12 @@ fn platform_at_origin(pat: &Pattern) -> PlatformTruth {
     }
 }
 
-fn render(pat: &Pattern, cam: &CameraModel, pose: &Isometry3<f64>, look: ImageLook) -> image::GrayImage {
+fn render(
+    pat: &Pattern,
+    cam: &CameraModel,
+    pose: &Isometry3<f64>,
+    look: ImageLook,
+) -> image::GrayImage {
     let mut r = Renderer::new(*cam, pat.clone(), look, 4);
     let mut img = r.blank_image();
     r.render(pose, Some(&platform_at_origin(pat)), &[], None, &mut rng::from_seed(4), &mut img);
@@ -87,7 +94,11 @@ fn errors(truth: &Isometry3<f64>, est: &Isometry3<f64>) -> (f64, f64) {
 fn a_single_rectangle_in_view_gives_a_pose_with_a_prior() {
     let (cam, pat) = setup();
     // 0.4 m above the large rectangle at the (+x, -y) corner: nothing else is in view.
-    let r = pat.rectangles.iter().min_by(|a, b| (a.center_m.y - a.center_m.x).total_cmp(&(b.center_m.y - b.center_m.x))).unwrap();
+    let r = pat
+        .rectangles
+        .iter()
+        .min_by(|a, b| (a.center_m.y - a.center_m.x).total_cmp(&(b.center_m.y - b.center_m.x)))
+        .unwrap();
     let truth = Isometry3::from_parts(
         Translation3::new(r.center_m.x, r.center_m.y, 0.45),
         UnitQuaternion::from_euler_angles(0.05, -0.03, 0.0) * look_down(0.4),
@@ -99,7 +110,7 @@ fn a_single_rectangle_in_view_gives_a_pose_with_a_prior() {
     );
     let mut v = Vision::new(pat.clone(), cam, VisionParams::default());
     let out = v.process(&img, Some(&prior)).unwrap();
-    let fix = out.fix.clone().unwrap_or_else(|| panic!("a fix from one rectangle: {:?}", out.diagnostics));
+    let fix = out.fix.unwrap_or_else(|| panic!("a fix from one rectangle: {:?}", out.diagnostics));
     assert_eq!(fix.corners, 4);
     assert_eq!(out.corners_px.len(), 4);
     let (dp, da) = errors(&truth, &fix.platform_from_camera);
@@ -115,13 +126,22 @@ fn a_partial_view_of_the_board_gives_a_pose() {
     let (cam, pat) = setup();
     // Over the board's edge at 1.2 m: half the board is out of the image.
     let truth = Isometry3::from_parts(Translation3::new(0.55, 0.1, 1.2), look_down(0.0));
-    let img = render(&pat, &cam, &truth, ImageLook { noise_sigma: 8.0, brightness: 0.6, ..ImageLook::default() });
+    let img = render(
+        &pat,
+        &cam,
+        &truth,
+        ImageLook { noise_sigma: 8.0, brightness: 0.6, ..ImageLook::default() },
+    );
     let mut v = Vision::new(pat.clone(), cam, VisionParams::default());
     for prior in [None, Some(truth)] {
         let out = v.process(&img, prior.as_ref()).unwrap();
         let fix = out.fix.expect("a fix from a partial view");
         let (dp, da) = errors(&truth, &fix.platform_from_camera);
-        println!("partial view, prior {}: {} corners, {dp:.4} m, {da:.3} deg", prior.is_some(), fix.corners);
+        println!(
+            "partial view, prior {}: {} corners, {dp:.4} m, {da:.3} deg",
+            prior.is_some(),
+            fix.corners
+        );
         assert!(fix.corners >= 4 && fix.corners < 4 * pat.rectangles.len());
         assert!(dp < 0.012 && da < 0.5, "{dp} {da}");
     }
@@ -133,7 +153,10 @@ fn at_least_four_rectangles_in_view_from_6_m_to_0_4_m_over_the_centre() {
     for i in 0..=28 {
         let h = 0.4 + 0.2 * f64::from(i);
         for k in 0..12 {
-            let pose = Isometry3::from_parts(Translation3::new(0.0, 0.0, h), look_down(f64::from(k) * 0.5236));
+            let pose = Isometry3::from_parts(
+                Translation3::new(0.0, 0.0, h),
+                look_down(f64::from(k) * std::f64::consts::FRAC_PI_6),
+            );
             let visible = pat
                 .rectangles
                 .iter()
@@ -171,7 +194,9 @@ fn the_pattern_is_far_from_its_own_rotations() {
                     let oc = o.corners();
                     // Best match of the rotated corners with the other's, any cyclic order.
                     (0..4)
-                        .map(|s| (0..4).map(|j| (rc[j] - oc[(j + s) % 4]).norm()).fold(0.0, f64::max))
+                        .map(|s| {
+                            (0..4).map(|j| (rc[j] - oc[(j + s) % 4]).norm()).fold(0.0, f64::max)
+                        })
                         .fold(f64::MAX, f64::min)
                         > 0.02
                 })
@@ -191,7 +216,10 @@ fn any_image_and_any_prior_give_a_result_not_a_panic() {
         None,
         Some(Isometry3::identity()),
         Some(Isometry3::translation(0.0, 0.0, -3.0)),
-        Some(Isometry3::from_parts(Translation3::new(f64::NAN, 0.0, 1.0), UnitQuaternion::identity())),
+        Some(Isometry3::from_parts(
+            Translation3::new(f64::NAN, 0.0, 1.0),
+            UnitQuaternion::identity(),
+        )),
         Some(Isometry3::from_parts(Translation3::new(0.0, 0.0, 1e-9), look_down(0.0))),
         Some(Isometry3::from_parts(Translation3::new(0.0, 0.0, 1e6), look_down(0.0))),
         Some(Isometry3::from_parts(Translation3::new(0.0, 0.0, 0.05), look_down(1.0))),
@@ -199,7 +227,9 @@ fn any_image_and_any_prior_give_a_result_not_a_panic() {
     let mut images = vec![
         image::GrayImage::new(w, h),
         image::GrayImage::from_pixel(w, h, image::Luma([255])),
-        image::GrayImage::from_fn(w, h, |x, y| image::Luma([if (x / 7 + y / 7) % 2 == 0 { 250 } else { 5 }])),
+        image::GrayImage::from_fn(w, h, |x, y| {
+            image::Luma([if (x / 7 + y / 7) % 2 == 0 { 250 } else { 5 }])
+        }),
         image::GrayImage::from_fn(w, h, |x, _| image::Luma([(x % 256) as u8])),
     ];
     for _ in 0..4 {
@@ -220,11 +250,13 @@ fn the_camera_sensor_renders_what_the_vision_reads() {
     let cfg = AirsideConfig::defaults().unwrap();
     let (cam, pat) = setup();
     let mut sensor = CameraSensor::new(&cfg.camera, cam, pat.clone(), 7);
-    let mut truth = WorldTruth::default();
-    truth.platform = PlatformTruth {
-        pos_in_world_m: Vector3::new(12.0, 6.0, 0.0),
-        heading_rad: 0.5,
-        size_m: Vector2::from(pat.board_size_m),
+    let mut truth = WorldTruth {
+        platform: PlatformTruth {
+            pos_in_world_m: Vector3::new(12.0, 6.0, 0.0),
+            heading_rad: 0.5,
+            size_m: Vector2::from(pat.board_size_m),
+        },
+        ..WorldTruth::default()
     };
     truth.heli.pos_in_world_m = Vector3::new(12.3, 5.8, 3.0);
     truth.heli.world_from_body = UnitQuaternion::from_euler_angles(0.05, -0.08, 1.2);

@@ -63,11 +63,23 @@ impl CameraConfig {
     pub fn validate(&self, s: &str) -> Result<(), ConfigError> {
         check::all_finite(s, "mount_position_m", &self.mount_position_m)?;
         for v in self.mount_position_m {
-            check::rule(v.abs() <= 2.0, s, "mount_position_m", self.mount_position_m, "must be within 2 m of the centre of mass")?;
+            check::rule(
+                v.abs() <= 2.0,
+                s,
+                "mount_position_m",
+                self.mount_position_m,
+                "must be within 2 m of the centre of mass",
+            )?;
         }
         check::all_finite(s, "mount_rpy_deg", &self.mount_rpy_deg)?;
         for v in self.mount_rpy_deg {
-            check::rule(v.abs() <= 30.0, s, "mount_rpy_deg", self.mount_rpy_deg, "each angle must be within 30 degrees of the nominal downward mount")?;
+            check::rule(
+                v.abs() <= 30.0,
+                s,
+                "mount_rpy_deg",
+                self.mount_rpy_deg,
+                "each angle must be within 30 degrees of the nominal downward mount",
+            )?;
         }
         check::in_range(s, "rate_hz", self.rate_hz, 1.0, 200.0)?;
         check::in_range(s, "latency_s", self.latency_s, 0.0, 1.0)?;
@@ -222,7 +234,8 @@ fn normal_cdf(x: f64) -> f64 {
     let t = 1.0 / (1.0 + 0.327_591_1 * z);
     let poly = t
         * (0.254_829_592
-            + t * (-0.284_496_736 + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
+            + t * (-0.284_496_736
+                + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
     let erf = 1.0 - poly * (-z * z).exp();
     if x >= 0.0 { 0.5 * (1.0 + erf) } else { 0.5 * (1.0 - erf) }
 }
@@ -403,7 +416,8 @@ impl Renderer {
         let stride = w + 1;
         let [mut lx_prev, mut lx_cur] = std::mem::take(&mut self.row_lx);
         let [mut ly_prev, mut ly_cur] = std::mem::take(&mut self.row_ly);
-        let (mut gxs, mut gys) = (std::mem::take(&mut self.row_gx), std::mem::take(&mut self.row_gy));
+        let (mut gxs, mut gys) =
+            (std::mem::take(&mut self.row_gx), std::mem::take(&mut self.row_gy));
         // Board-plane (platform x/y) and ground-plane (world x/y) points of LUT row `lut_row`.
         let plane_row = |rx: &[f32],
                          ry: &[f32],
@@ -451,7 +465,12 @@ impl Renderer {
             let dyv = v as f32 - cy;
             let vrow = 1.0 - vig * dyv * dyv;
             // Footprints and board coverage: plain arithmetic over the row (vectorised).
-            let (ixs, iys, cbs, vals) = (&mut self.row_ix[..w], &mut self.row_iy[..w], &mut self.row_cb[..w], &mut self.row_val[..w]);
+            let (ixs, iys, cbs, vals) = (
+                &mut self.row_ix[..w],
+                &mut self.row_iy[..w],
+                &mut self.row_cb[..w],
+                &mut self.row_val[..w],
+            );
             for u in 0..w {
                 let (lx, ly) = (lx_cur[u], ly_cur[u]);
                 let dxu = lx_cur[u + 1] - lx;
@@ -465,7 +484,11 @@ impl Renderer {
                 let (ix, iy) = (fy_w * inv, fx_w * inv);
                 ixs[u] = ix;
                 iys[u] = iy;
-                cbs[u] = if has_board { ramp(hbw - lx.abs(), ix) * ramp(hbh - ly.abs(), iy) } else { 0.0 };
+                cbs[u] = if has_board {
+                    ramp(hbw - lx.abs(), ix) * ramp(hbh - ly.abs(), iy)
+                } else {
+                    0.0
+                };
             }
             // Ground where the board does not cover the pixel.
             for u in 0..w {
@@ -618,7 +641,16 @@ fn gauss64(rng: &mut SimRng) -> f64 {
 fn ground_texture(seed: u64) -> Vec<u8> {
     let mut rng = crate::rng::stream(seed, "ground-texture");
     let mut acc = vec![0f32; TEX_SIZE * TEX_SIZE];
-    for (period, amp) in [(256usize, 26.0f32), (128, 22.0), (64, 18.0), (32, 14.0), (16, 10.0), (8, 8.0), (4, 6.0), (2, 4.0)] {
+    for (period, amp) in [
+        (256usize, 26.0f32),
+        (128, 22.0),
+        (64, 18.0),
+        (32, 14.0),
+        (16, 10.0),
+        (8, 8.0),
+        (4, 6.0),
+        (2, 4.0),
+    ] {
         let n = TEX_SIZE / period;
         let lattice: Vec<f32> = (0..n * n).map(|_| rng.random::<f32>() * 2.0 - 1.0).collect();
         for y in 0..TEX_SIZE {
@@ -636,7 +668,9 @@ fn ground_texture(seed: u64) -> Vec<u8> {
             }
         }
     }
-    acc.iter().map(|v| (120.0 + v + 8.0 * (rng.random::<f32>() - 0.5)).round().clamp(0.0, 255.0) as u8).collect()
+    acc.iter()
+        .map(|v| (120.0 + v + 8.0 * (rng.random::<f32>() - 0.5)).round().clamp(0.0, 255.0) as u8)
+        .collect()
 }
 
 /// The camera as a sensor of the simulation: renders a frame at its rate from the truth.
@@ -650,7 +684,12 @@ pub struct CameraSensor {
 }
 
 impl CameraSensor {
-    pub fn new(cfg: &CameraConfig, camera: CameraModel, pattern: Pattern, texture_seed: u64) -> Self {
+    pub fn new(
+        cfg: &CameraConfig,
+        camera: CameraModel,
+        pattern: Pattern,
+        texture_seed: u64,
+    ) -> Self {
         Self {
             renderer: Renderer::new(camera, pattern, cfg.look(), texture_seed),
             body_from_camera: cfg.body_from_camera(),
@@ -674,7 +713,8 @@ impl CameraSensor {
     /// The true `world_from_camera` and the camera's motion (camera axes) of a truth.
     pub fn camera_truth(&self, truth: &WorldTruth) -> (Isometry3<f64>, CameraMotion) {
         let hs = &truth.heli;
-        let world_from_body = Isometry3::from_parts(Translation3::from(hs.pos_in_world_m), hs.world_from_body);
+        let world_from_body =
+            Isometry3::from_parts(Translation3::from(hs.pos_in_world_m), hs.world_from_body);
         let world_from_camera = world_from_body * self.body_from_camera;
         let r_bc = self.body_from_camera.rotation;
         let vel_body = hs.world_from_body.inverse() * hs.vel_in_world_mps
@@ -702,7 +742,14 @@ impl Sensor for CameraSensor {
             None => Arc::new(self.renderer.blank_image()),
         };
         if let Some(img) = Arc::get_mut(&mut frame) {
-            self.renderer.render(&world_from_camera, Some(&truth.platform), &[], Some(&motion), rng, img);
+            self.renderer.render(
+                &world_from_camera,
+                Some(&truth.platform),
+                &[],
+                Some(&motion),
+                rng,
+                img,
+            );
         }
         if self.pool.len() < 8 {
             self.pool.push(Arc::clone(&frame));
@@ -729,8 +776,11 @@ mod tests {
 
     #[test]
     fn bad_mount_is_named() {
-        let e = AirsideConfig::from_overlay_str(Some(("t", "[camera]\nmount_rpy_deg = [0.0, 45.0, 0.0]\n")))
-            .unwrap_err();
+        let e = AirsideConfig::from_overlay_str(Some((
+            "t",
+            "[camera]\nmount_rpy_deg = [0.0, 45.0, 0.0]\n",
+        )))
+        .unwrap_err();
         assert!(e.to_string().contains("camera.mount_rpy_deg"), "{e}");
     }
 
@@ -748,7 +798,8 @@ mod tests {
         let mut c = cfg.camera.clone();
         c.mount_position_m = [0.0; 3];
         c.mount_rpy_deg = [0.0; 3];
-        let body = Isometry3::from_parts(Translation3::new(1.0, 2.0, 2.0), UnitQuaternion::identity());
+        let body =
+            Isometry3::from_parts(Translation3::new(1.0, 2.0, 2.0), UnitQuaternion::identity());
         let pose = body * c.body_from_camera();
         let mut a = r.blank_image();
         let mut b = r.blank_image();
@@ -766,14 +817,22 @@ mod tests {
     fn motion_blur_smears_along_the_motion_and_the_board_is_still_read() {
         let cam = CameraModel::default_camera().unwrap();
         let pat = Pattern::default_pattern().unwrap();
-        let look = ImageLook { motion_blur: true, exposure_s: 0.01, noise_sigma: 0.0, ..ImageLook::default() };
+        let look = ImageLook {
+            motion_blur: true,
+            exposure_s: 0.01,
+            noise_sigma: 0.0,
+            ..ImageLook::default()
+        };
         let mut r = Renderer::new(cam, pat.clone(), look, 5);
         let platform = PlatformTruth {
             pos_in_world_m: Vector3::zeros(),
             heading_rad: 0.0,
             size_m: nalgebra::Vector2::new(1.2, 1.2),
         };
-        let pose = Isometry3::from_parts(Translation3::new(0.0, 0.0, 2.0), crate::vision::eval::look_down(0.0));
+        let pose = Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, 2.0),
+            crate::vision::eval::look_down(0.0),
+        );
         let mut still = r.blank_image();
         let mut moving = r.blank_image();
         r.render(&pose, Some(&platform), &[], None, &mut crate::rng::from_seed(1), &mut still);
@@ -783,7 +842,13 @@ mod tests {
         assert_ne!(still, moving);
         // Edges across the motion (vertical in the image) soften; the pattern is still found.
         let grad = |img: &GrayImage| {
-            (1..639u32).map(|x| (i32::from(img.get_pixel(x + 1, 240)[0]) - i32::from(img.get_pixel(x, 240)[0])).abs()).max().unwrap_or(0)
+            (1..639u32)
+                .map(|x| {
+                    (i32::from(img.get_pixel(x + 1, 240)[0]) - i32::from(img.get_pixel(x, 240)[0]))
+                        .abs()
+                })
+                .max()
+                .unwrap_or(0)
         };
         assert!(grad(&moving) < grad(&still), "{} {}", grad(&moving), grad(&still));
         let mut v = crate::vision::Vision::new(pat, cam, crate::vision::VisionParams::default());

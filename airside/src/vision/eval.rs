@@ -86,7 +86,11 @@ pub fn random_view(rng: &mut SimRng) -> Isometry3<f64> {
 
 fn world_platform(rng: &mut SimRng, pattern: &Pattern) -> PlatformTruth {
     PlatformTruth {
-        pos_in_world_m: Vector3::new(rng.random_range(-50.0..50.0), rng.random_range(-50.0..50.0), 0.0),
+        pos_in_world_m: Vector3::new(
+            rng.random_range(-50.0..50.0),
+            rng.random_range(-50.0..50.0),
+            0.0,
+        ),
         heading_rad: rng.random_range(-std::f64::consts::PI..std::f64::consts::PI),
         size_m: Vector2::from(pattern.board_size_m),
     }
@@ -242,7 +246,12 @@ fn gauss(rng: &mut SimRng) -> f64 {
 
 /// Random clutter around `centre` (world x/y): white rectangles of other sizes and shapes, grey and
 /// dark patches, some in tidy rows like a pattern.
-pub fn random_clutter(rng: &mut SimRng, centre: Vector2<f64>, spread_m: f64, out: &mut Vec<GroundPatch>) {
+pub fn random_clutter(
+    rng: &mut SimRng,
+    centre: Vector2<f64>,
+    spread_m: f64,
+    out: &mut Vec<GroundPatch>,
+) {
     out.clear();
     let n = rng.random_range(0..16);
     for _ in 0..n {
@@ -269,7 +278,12 @@ pub fn random_clutter(rng: &mut SimRng, centre: Vector2<f64>, spread_m: f64, out
         let c = [centre.x + rng.random_range(-2.0..2.0), centre.y + rng.random_range(-2.0..2.0)];
         let a = rng.random_range(0.0..std::f64::consts::PI);
         let side = rng.random_range(0.6..1.5);
-        out.push(GroundPatch { center_in_world_m: c, size_m: [side, side], angle_rad: a, grey: 25.0 });
+        out.push(GroundPatch {
+            center_in_world_m: c,
+            size_m: [side, side],
+            angle_rad: a,
+            grey: 25.0,
+        });
         let (s, co) = a.sin_cos();
         for _ in 0..rng.random_range(2..7) {
             let lx = rng.random_range(-0.35..0.35) * side;
@@ -298,7 +312,12 @@ pub fn false_detection_campaign(
     let mut vision = Vision::new(pattern.clone(), *camera, VisionParams::default());
     let mut img = renderer.blank_image();
     let mut clutter = Vec::new();
-    let mut report = FalseDetectionReport { images, false_detections: 0, clutter_patches: 0, white_rectangles: 0 };
+    let mut report = FalseDetectionReport {
+        images,
+        false_detections: 0,
+        clutter_patches: 0,
+        white_rectangles: 0,
+    };
     for _ in 0..images {
         let mut view = random_view(&mut rng);
         // Heights up to 15 m: more ground, more clutter in view.

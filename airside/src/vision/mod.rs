@@ -169,7 +169,14 @@ impl Vision {
                 && let Some(p) = self.pose_of_found()
             {
                 let first = std::mem::take(&mut self.found);
-                track::track(&img, &self.camera, &self.pattern, &p, self.params.min_side_px, &mut self.found);
+                track::track(
+                    &img,
+                    &self.camera,
+                    &self.pattern,
+                    &p,
+                    self.params.min_side_px,
+                    &mut self.found,
+                );
                 if self.found.len() < first.len() {
                     self.found = first;
                 }
@@ -212,8 +219,16 @@ impl Vision {
             // Track from the search's pose: Algorithm 1 also picks up rectangles the
             // segmentation merged or missed.
             let search_found = found;
-            track::track(&img, &self.camera, &self.pattern, &pose, self.params.min_side_px, &mut self.found);
-            let solved = self.found.len() >= search_found.len() && self.solve_found(&img, None, &mut out);
+            track::track(
+                &img,
+                &self.camera,
+                &self.pattern,
+                &pose,
+                self.params.min_side_px,
+                &mut self.found,
+            );
+            let solved =
+                self.found.len() >= search_found.len() && self.solve_found(&img, None, &mut out);
             if !solved {
                 self.found = search_found;
                 self.solve_found(&img, None, &mut out);
@@ -234,14 +249,7 @@ impl Vision {
     }
 
     fn correspondences(&self) -> Vec<Correspondence> {
-        let mut corr = Vec::with_capacity(self.found.len() * 4);
-        for f in &self.found {
-            let c3 = self.pattern.rectangles[f.rectangle].corners_3d();
-            for k in 0..4 {
-                corr.push(Correspondence { pattern_m: c3[k], pixel: f.corners_px[k] });
-            }
-        }
-        corr
+        search::correspondences(&self.pattern, &self.found)
     }
 
     /// Solves the pose from `self.found` into `out`; whether a fix resulted. A fix must show the
@@ -301,7 +309,8 @@ impl Vision {
 }
 
 fn is_finite_pose(p: &Isometry3<f64>) -> bool {
-    p.translation.vector.iter().all(|v| v.is_finite()) && p.rotation.coords.iter().all(|v| v.is_finite())
+    p.translation.vector.iter().all(|v| v.is_finite())
+        && p.rotation.coords.iter().all(|v| v.is_finite())
 }
 
 /// The pose as the commands' JSON writes it: `R_platform_camera` (rows) and `t_platform_camera`.

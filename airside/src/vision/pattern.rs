@@ -139,10 +139,8 @@ impl Pattern {
             .iter()
             .map(|r| Rectangle { center_m: Point2::from(r.center_m), size_m: r.size_m })
             .collect();
-        Self::new(file.board_size_m, rectangles).map_err(|message| PatternError::Invalid {
-            origin: origin.to_string(),
-            message,
-        })
+        Self::new(file.board_size_m, rectangles)
+            .map_err(|message| PatternError::Invalid { origin: origin.to_string(), message })
     }
 
     /// A validated pattern; the error message names the bad rectangle (numbered from 1, in file
@@ -257,7 +255,7 @@ mod tests {
     #[test]
     fn default_pattern_is_valid_and_asymmetric() {
         let p = Pattern::default_pattern().unwrap();
-        assert_eq!(p.board_size_m, [1.2, 1.2]);
+        assert!(p.board_size_m.iter().all(|s| (s - 1.2).abs() < 1e-12));
         assert!(p.rectangles.len() >= 8);
         assert!(p.dark_points_m.len() > 50);
     }

@@ -63,28 +63,10 @@ pub fn homography(src: &[Point2<f64>], dst: &[Point2<f64>]) -> Option<Matrix3<f6
         let b = td * Vector3::new(d.x, d.y, 1.0);
         let (x, y) = (a.x / a.z, a.y / a.z);
         let (u, v) = (b.x / b.z, b.y / b.z);
-        let r1 = SVector::<f64, 9>::from_column_slice(&[
-            -x,
-            -y,
-            -1.0,
-            0.0,
-            0.0,
-            0.0,
-            u * x,
-            u * y,
-            u,
-        ]);
-        let r2 = SVector::<f64, 9>::from_column_slice(&[
-            0.0,
-            0.0,
-            0.0,
-            -x,
-            -y,
-            -1.0,
-            v * x,
-            v * y,
-            v,
-        ]);
+        let r1 =
+            SVector::<f64, 9>::from_column_slice(&[-x, -y, -1.0, 0.0, 0.0, 0.0, u * x, u * y, u]);
+        let r2 =
+            SVector::<f64, 9>::from_column_slice(&[0.0, 0.0, 0.0, -x, -y, -1.0, v * x, v * y, v]);
         ata += r1 * r1.transpose() + r2 * r2.transpose();
     }
     let eig = ata.symmetric_eigen();
@@ -162,7 +144,8 @@ pub fn pose_from_homography(h: &Matrix3<f64>) -> Option<(Isometry3<f64>, f64, f6
 
 /// The pose from ≥ 4 correspondences by a homography on the board plane.
 pub fn initial_pose(cam: &CameraModel, corr: &[Correspondence]) -> Option<Isometry3<f64>> {
-    let src: Vec<Point2<f64>> = corr.iter().map(|c| Point2::new(c.pattern_m.x, c.pattern_m.y)).collect();
+    let src: Vec<Point2<f64>> =
+        corr.iter().map(|c| Point2::new(c.pattern_m.x, c.pattern_m.y)).collect();
     let dst: Vec<Point2<f64>> = corr.iter().map(|c| cam.pixel_to_normalised(&c.pixel)).collect();
     let h = homography(&src, &dst)?;
     pose_from_homography(&h).map(|(p, _, _)| p)
@@ -279,7 +262,7 @@ fn consensus_start(
     params: &PoseParams,
 ) -> Option<(Isometry3<f64>, Vec<bool>)> {
     let all = vec![true; corr.len()];
-    if corr.len() < 8 || corr.len() % 4 != 0 {
+    if corr.len() < 8 || !corr.len().is_multiple_of(4) {
         return Some((initial_pose(cam, corr)?, all));
     }
     let agree_px = 2.0 * params.outlier_px;
@@ -398,10 +381,7 @@ mod tests {
             0.0, -1.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, -1.0,
         ));
         let r = Rotation3::from_axis_angle(&Vector3::z_axis(), yaw) * base;
-        Isometry3::from_parts(
-            Translation3::new(x, y, z),
-            UnitQuaternion::from_rotation_matrix(&r),
-        )
+        Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::from_rotation_matrix(&r))
     }
 
     fn grid() -> Vec<Point3<f64>> {
@@ -417,8 +397,8 @@ mod tests {
     #[test]
     fn exact_points_give_the_pose_and_an_outlier_is_dropped() {
         let cam = CameraModel::default_camera().unwrap();
-        let truth = look_down(0.3, -0.2, 3.0, 0.7)
-            * UnitQuaternion::from_euler_angles(0.1, -0.15, 0.05);
+        let truth =
+            look_down(0.3, -0.2, 3.0, 0.7) * UnitQuaternion::from_euler_angles(0.1, -0.15, 0.05);
         let mut corr: Vec<Correspondence> = grid()
             .into_iter()
             .filter_map(|p| {
@@ -458,8 +438,9 @@ mod tests {
                     Correspondence { pattern_m: p, pixel: uv + n }
                 })
                 .collect();
-            let s = solve(&cam, &corr, None, 4, &PoseParams { outlier_px: 10.0, ..Default::default() })
-                .unwrap();
+            let s =
+                solve(&cam, &corr, None, 4, &PoseParams { outlier_px: 10.0, ..Default::default() })
+                    .unwrap();
             let dt = truth.translation.vector - s.platform_from_camera.translation.vector;
             let dth = (truth.rotation * s.platform_from_camera.rotation.inverse()).scaled_axis();
             errs.push(Vector6::new(dt.x, dt.y, dt.z, dth.x, dth.y, dth.z));

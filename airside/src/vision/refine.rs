@@ -21,7 +21,11 @@ pub struct Img<'a> {
 
 impl<'a> Img<'a> {
     pub fn new(image: &'a GrayImage) -> Self {
-        Self { width: image.width() as usize, height: image.height() as usize, data: image.as_raw() }
+        Self {
+            width: image.width() as usize,
+            height: image.height() as usize,
+            data: image.as_raw(),
+        }
     }
 
     /// The pixel nearest `p`, or `None` outside the image.
@@ -139,7 +143,8 @@ pub fn refine_quad(
         corners = refine_once(img, cam, &corners, wide)?;
     }
     let moved = (0..4).map(|k| (corners[k] - approx[k]).norm()).fold(0.0, f64::max);
-    let min_side = (0..4).map(|k| (approx[(k + 1) % 4] - approx[k]).norm()).fold(f64::MAX, f64::min);
+    let min_side =
+        (0..4).map(|k| (approx[(k + 1) % 4] - approx[k]).norm()).fold(f64::MAX, f64::min);
     if moved > (0.35 * min_side).max(3.0) || !is_convex(&corners) {
         return None;
     }
@@ -157,7 +162,8 @@ fn refine_once(
     if min_side < 3.0 {
         return None;
     }
-    let reach = if wide { (0.15 * min_side).clamp(2.0, 8.0) } else { (0.25 * min_side).clamp(2.0, 3.5) };
+    let reach =
+        if wide { (0.15 * min_side).clamp(2.0, 8.0) } else { (0.25 * min_side).clamp(2.0, 3.5) };
     let mut lines = [Line { p: Vector2::zeros(), d: Vector2::zeros() }; 4];
     let mut pts: Vec<Vector2<f64>> = Vec::with_capacity(48);
     let mut profile_buf: Vec<f64> = Vec::with_capacity(48 * 16);
@@ -322,7 +328,9 @@ mod tests {
         let (x0, x1, y0, y1) = (20.3, 40.6, 15.2, 33.9);
         for y in 0..h {
             for x in 0..w {
-                let cov = |lo: f64, hi: f64, p: f64| ((p + 0.5).min(hi) - (p - 0.5).max(lo)).clamp(0.0, 1.0);
+                let cov = |lo: f64, hi: f64, p: f64| {
+                    ((p + 0.5).min(hi) - (p - 0.5).max(lo)).clamp(0.0, 1.0)
+                };
                 let c = cov(x0, x1, f64::from(x)) * cov(y0, y1, f64::from(y));
                 img.put_pixel(x, y, image::Luma([(30.0 + 200.0 * c).round() as u8]));
             }

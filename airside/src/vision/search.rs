@@ -251,7 +251,11 @@ fn find_quads(img: &Img<'_>, cam: &CameraModel, threshold: f64, buf: &mut Search
             continue;
         };
         let corners_n = corners_px.map(|p| cam.pixel_to_normalised(&p));
-        let centre = (corners_px[0].coords + corners_px[1].coords + corners_px[2].coords + corners_px[3].coords) / 4.0;
+        let centre = (corners_px[0].coords
+            + corners_px[1].coords
+            + corners_px[2].coords
+            + corners_px[3].coords)
+            / 4.0;
         buf.quads.push(Quad {
             corners_px,
             corners_n,
@@ -266,7 +270,10 @@ fn find_quads(img: &Img<'_>, cam: &CameraModel, threshold: f64, buf: &mut Search
 /// The four extreme points of a blob's boundary points, ordered with a negative shoelace area.
 fn quad_corners(points: &[Point2<f64>], centroid: &Point2<f64>) -> Option<[Point2<f64>; 4]> {
     let far = |from: &Point2<f64>| {
-        points.iter().copied().max_by(|a, b| (a - from).norm_squared().total_cmp(&(b - from).norm_squared()))
+        points
+            .iter()
+            .copied()
+            .max_by(|a, b| (a - from).norm_squared().total_cmp(&(b - from).norm_squared()))
     };
     let a = far(centroid)?;
     let c = far(&a)?;
@@ -296,16 +303,20 @@ struct Hypothesis {
     rms: f64,
 }
 
-fn correspondences(pattern: &Pattern, found: &[FoundRectangle]) -> Vec<Correspondence> {
+/// Corner correspondences of found rectangles, four per rectangle in the pattern's corner order.
+pub fn correspondences(pattern: &Pattern, found: &[FoundRectangle]) -> Vec<Correspondence> {
     let mut v = Vec::with_capacity(found.len() * 4);
     for f in found {
         let c3 = pattern.rectangles[f.rectangle].corners_3d();
-        for k in 0..4 {
-            v.push(Correspondence { pattern_m: c3[k], pixel: f.corners_px[k] });
+        for (p, px) in c3.iter().zip(&f.corners_px) {
+            v.push(Correspondence { pattern_m: *p, pixel: *px });
         }
     }
     v
 }
+
+/// The rectangles the search found and the pose they give, if it found the pattern.
+pub type SearchResult = Option<(Vec<FoundRectangle>, Isometry3<f64>)>;
 
 /// The quads that the pose (given as a board-to-normalised homography or a pose) predicts as the
 /// pattern's rectangles, each quad used once. `tol` is the fraction of a rectangle's predicted
@@ -339,7 +350,8 @@ fn collect_matches(
             continue;
         }
         in_view += 1;
-        let centre = Point2::from((pc[0].coords + pc[1].coords + pc[2].coords + pc[3].coords) / 4.0);
+        let centre =
+            Point2::from((pc[0].coords + pc[1].coords + pc[2].coords + pc[3].coords) / 4.0);
         let limit = tol * min_side + 1.0;
         let mut best: Option<(usize, usize, f64)> = None;
         for (qi, q) in quads.iter().enumerate() {
@@ -358,7 +370,8 @@ fn collect_matches(
         if let Some((qi, shift, _)) = best {
             used[qi] = true;
             let q = &quads[qi].corners_px;
-            let corners_px = [q[shift % 4], q[(shift + 1) % 4], q[(shift + 2) % 4], q[(shift + 3) % 4]];
+            let corners_px =
+                [q[shift % 4], q[(shift + 1) % 4], q[(shift + 2) % 4], q[(shift + 3) % 4]];
             out.push(FoundRectangle { rectangle: ri, corners_px });
         }
     }
@@ -373,7 +386,7 @@ pub fn search(
     params: &SearchParams,
     pose_params: &PoseParams,
     buf: &mut SearchBuffers,
-) -> (Option<(Vec<FoundRectangle>, Isometry3<f64>)>, SearchReport) {
+) -> (SearchResult, SearchReport) {
     let mut report = SearchReport::default();
     let Some((t, low_mean)) = image_threshold(img) else {
         return (None, report);
@@ -384,8 +397,16 @@ pub fn search(
         report.threshold = Some(threshold);
         report.components = find_quads(img, cam, threshold, buf);
         report.quads = buf.quads.len();
-        if let Some(h) = match_pattern(img, cam, pattern, params, pose_params, &buf.quads, threshold, &mut report)
-        {
+        if let Some(h) = match_pattern(
+            img,
+            cam,
+            pattern,
+            params,
+            pose_params,
+            &buf.quads,
+            threshold,
+            &mut report,
+        ) {
             return (Some((h.found, h.pose)), report);
         }
     }
@@ -420,26 +441,45 @@ fn match_pattern(
                 let Some((p, ratio, cos)) = pose::pose_from_homography(&h) else {
                     continue;
                 };
-                if !(0.7..=1.43).contains(&ratio) || cos.abs() > 0.3 || p.translation.vector.z < 0.05 {
+                if !(0.7..=1.43).contains(&ratio)
+                    || cos.abs() > 0.3
+                    || p.translation.vector.z < 0.05
+                {
                     continue;
                 }
                 report.hypotheses += 1;
-                let predict_h = |b: &Point2<f64>| pose::apply(&h, b).map(|n| cam.distort_to_pixel(&n));
-                collect_matches(cam, pattern, quads, &predict_h, 0.45, params.min_side_px, &mut matches);
-                if matches.len() < params.min_rectangles || !matches.iter().any(|m| m.rectangle == ri) {
+                let predict_h =
+                    |b: &Point2<f64>| pose::apply(&h, b).map(|n| cam.distort_to_pixel(&n));
+                collect_matches(
+                    cam,
+                    pattern,
+                    quads,
+                    &predict_h,
+                    0.45,
+                    params.min_side_px,
+                    &mut matches,
+                );
+                if matches.len() < params.min_rectangles
+                    || !matches.iter().any(|m| m.rectangle == ri)
+                {
                     continue;
                 }
                 if best.as_ref().is_some_and(|b| b.found.len() >= matches.len()) {
                     continue;
                 }
-                let Some(hyp) = verify(img, cam, pattern, params, pose_params, quads, &matches, threshold)
+                let Some(hyp) =
+                    verify(img, cam, pattern, params, pose_params, quads, &matches, threshold)
                 else {
                     continue;
                 };
                 let done = hyp.found.len() >= params.min_rectangles + 3;
                 best = match best {
-                    Some(b) if b.found.len() > hyp.found.len()
-                        || (b.found.len() == hyp.found.len() && b.rms <= hyp.rms) => Some(b),
+                    Some(b)
+                        if b.found.len() > hyp.found.len()
+                            || (b.found.len() == hyp.found.len() && b.rms <= hyp.rms) =>
+                    {
+                        Some(b)
+                    }
                     _ => Some(hyp),
                 };
                 if done {
@@ -479,13 +519,16 @@ fn verify(
     // Most of the clearly visible rectangles must be there: a wrong match (a rotated or shifted
     // pattern, clutter) predicts rectangles where there are none.
     let mut clear = Vec::new();
-    let in_view = collect_matches(cam, pattern, quads, &predict, 0.2, 2.0 * params.min_side_px, &mut clear);
+    let in_view =
+        collect_matches(cam, pattern, quads, &predict, 0.2, 2.0 * params.min_side_px, &mut clear);
     if (clear.len() as f64) < params.min_found_fraction * in_view as f64 {
         return None;
     }
     let corr = correspondences(pattern, &found);
     let sol = pose::solve(cam, &corr, Some(&pose0), 4 * params.min_rectangles, pose_params)?;
-    if sol.rms_px > params.max_rms_px || sol.inliers.iter().filter(|a| !**a).count() > corr.len() / 4 {
+    if sol.rms_px > params.max_rms_px
+        || sol.inliers.iter().filter(|a| !**a).count() > corr.len() / 4
+    {
         return None;
     }
     let pose = sol.platform_from_camera;
@@ -503,7 +546,11 @@ pub fn dark_limit(img: &Img<'_>, found: &[FoundRectangle]) -> Option<f64> {
     let mut whites: Vec<f64> = found
         .iter()
         .filter_map(|f| {
-            let c = (f.corners_px[0].coords + f.corners_px[1].coords + f.corners_px[2].coords + f.corners_px[3].coords) / 4.0;
+            let c = (f.corners_px[0].coords
+                + f.corners_px[1].coords
+                + f.corners_px[2].coords
+                + f.corners_px[3].coords)
+                / 4.0;
             img.nearest(&Point2::from(c)).map(f64::from)
         })
         .collect();

@@ -57,7 +57,8 @@ pub fn expected_blobs(
             continue;
         };
         let corners = [a, b, c, d];
-        let min_side_px = (0..4).map(|k| (corners[(k + 1) % 4] - corners[k]).norm()).fold(f64::MAX, f64::min);
+        let min_side_px =
+            (0..4).map(|k| (corners[(k + 1) % 4] - corners[k]).norm()).fold(f64::MAX, f64::min);
         out.push(Expected { rectangle: i, centre, corners, min_side_px });
     }
     out
