@@ -13,6 +13,7 @@ use crate::control::low_level::ControlConfig;
 use crate::control::takeoff::TakeoffConfig;
 use crate::fusion::ekf::EkfConfig;
 use crate::runtime::PilotConfig;
+use crate::sensors::camera::CameraConfig;
 use crate::sensors::compass::CompassConfig;
 use crate::sensors::gps::GpsConfig;
 use crate::sim::{
@@ -47,6 +48,7 @@ pub struct AirsideConfig {
     pub initial: InitialConfig,
     pub gps: GpsConfig,
     pub compass: CompassConfig,
+    pub camera: CameraConfig,
     pub control: ControlConfig,
     pub landing: LandingConfig,
     pub takeoff: TakeoffConfig,
@@ -91,6 +93,12 @@ impl AirsideConfig {
         Ok(cfg)
     }
 
+    /// Makes the simulated board the size of the pattern's board (`assets/platform.toml` is the
+    /// authority on the board; `[platform] board_size_m` is only its default).
+    pub fn use_pattern_board(&mut self, pattern: &crate::vision::Pattern) {
+        self.platform.board_size_m = pattern.board_size_m;
+    }
+
     /// Checks every value; the first bad one is reported with its key.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.sim.validate("sim")?;
@@ -102,6 +110,7 @@ impl AirsideConfig {
         self.initial.validate("initial")?;
         self.gps.validate("gps")?;
         self.compass.validate("compass")?;
+        self.camera.validate("camera")?;
         self.control.validate("control")?;
         self.landing.validate("landing")?;
         self.takeoff.validate("takeoff")?;
@@ -225,6 +234,18 @@ mod tests {
     #[test]
     fn defaults_are_valid() {
         AirsideConfig::defaults().unwrap();
+    }
+
+    #[test]
+    fn default_board_agrees_with_the_default_pattern() {
+        let mut cfg = AirsideConfig::defaults().unwrap();
+        let pattern = crate::vision::Pattern::default_pattern().unwrap();
+        let same =
+            |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 1e-12 && (a[1] - b[1]).abs() < 1e-12;
+        assert!(same(cfg.platform.board_size_m, pattern.board_size_m), "assets disagree");
+        cfg.platform.board_size_m = [1.0, 1.0];
+        cfg.use_pattern_board(&pattern);
+        assert!(same(cfg.platform.board_size_m, pattern.board_size_m));
     }
 
     #[test]

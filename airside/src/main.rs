@@ -8,6 +8,10 @@ mod cmd_campaign;
 mod cmd_fly;
 mod cmd_land;
 mod cmd_serve;
+mod cmd_pattern;
+mod cmd_render;
+mod cmd_vision;
+mod cmd_vision_eval;
 
 /// The airside of the autonomous-landing system: simulated helicopter, sensors, vision, EKF and
 /// control.
@@ -28,6 +32,14 @@ enum Command {
     Campaign(cmd_campaign::CampaignArgs),
     /// Serve the simulated vehicle over the QUIC link (real time x --speed).
     Serve(cmd_serve::ServeArgs),
+    /// Find the platform in an image file and print the camera's pose as JSON.
+    Vision(cmd_vision::VisionArgs),
+    /// Run the vision system's synthetic accuracy and false-detection campaigns.
+    VisionEval(cmd_vision_eval::VisionEvalArgs),
+    /// Render the simulated camera image for a pose given as JSON.
+    Render(cmd_render::RenderArgs),
+    /// Write a printable drawing (SVG, true size) of the platform's pattern.
+    Pattern(cmd_pattern::PatternArgs),
 }
 
 fn main() -> ExitCode {
@@ -43,6 +55,10 @@ fn main() -> ExitCode {
         Command::Land(a) => cmd_land::run(&a),
         Command::Campaign(a) => cmd_campaign::run(&a),
         Command::Serve(a) => cmd_serve::run(&a),
+        Command::Vision(a) => cmd_vision::run(&a),
+        Command::VisionEval(a) => cmd_vision_eval::run(&a),
+        Command::Render(a) => cmd_render::run(&a),
+        Command::Pattern(a) => cmd_pattern::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
