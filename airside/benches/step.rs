@@ -10,7 +10,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 fn windy() -> AirsideConfig {
     AirsideConfig::from_overlay_str(Some((
         "bench",
-        "[wind]\nmean_mps = [3.0, 0.0, 0.0]\ngust_sigma_mps = 1.0\ngust_sigma_vertical_mps = 0.3\n",
+        "[sim]\ncamera_in_loop = false\n[wind]\nmean_mps = [3.0, 0.0, 0.0]\ngust_sigma_mps = 1.0\ngust_sigma_vertical_mps = 0.3\n",
     )))
     .expect("bench config")
 }

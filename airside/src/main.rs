@@ -7,9 +7,9 @@ use clap::{Parser, Subcommand};
 mod cmd_campaign;
 mod cmd_fly;
 mod cmd_land;
-mod cmd_serve;
 mod cmd_pattern;
 mod cmd_render;
+mod cmd_serve;
 mod cmd_vision;
 mod cmd_vision_eval;
 

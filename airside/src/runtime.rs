@@ -19,13 +19,17 @@ use crate::control::low_level::LowLevel;
 use crate::control::takeoff::{Takeoff, TakeoffConfig, TakeoffOutput, TakeoffPhase};
 use crate::control::{Reference, Sticks};
 use crate::fusion::ekf::Ekf;
-use crate::fusion::vision::nominal_body_from_camera;
 use crate::fusion::{Estimator, NavState, TruthEstimator};
 use crate::rng::{self, SimRng};
+use crate::sensors::VisionFix;
+use crate::sensors::camera::CameraSensor;
 use crate::sensors::compass::Compass;
 use crate::sensors::gps::Gps;
 use crate::sensors::{CompassReading, DelayLine, GpsFix, Timestamped, step_sensor};
 use crate::sim::{EstimatorKind, World, WorldTruth, ground_effect_ratio};
+use crate::vision::{CameraModel, Pattern, Vision, VisionOutput, VisionParams};
+use nalgebra::{Isometry3, Translation3};
+use std::sync::Arc;
 
 /// The high-level controller's mode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -106,6 +110,26 @@ pub enum VehicleEvent {
 pub struct Delivered {
     pub gps: Option<Timestamped<GpsFix>>,
     pub compass: Option<Timestamped<CompassReading>>,
+    /// A camera frame and what the vision system made of it.
+    pub camera: Option<Timestamped<CameraDelivery>>,
+}
+
+/// One camera frame through the vision system.
+#[derive(Debug, Clone)]
+pub struct CameraDelivery {
+    pub image: Arc<image::GrayImage>,
+    pub vision: VisionOutput,
+    /// Whether the vision system had a prior (tracking) or searched the whole image.
+    pub had_prior: bool,
+}
+
+/// The camera, its delay line and the vision system that reads its frames.
+struct CameraRig {
+    sensor: CameraSensor,
+    line: DelayLine<Arc<image::GrayImage>>,
+    vision: Vision,
+    body_from_camera: Isometry3<f64>,
+    rng: SimRng,
 }
 
 /// A landing in progress: the state machine, its reference shaping and the heading it holds.
@@ -126,6 +150,9 @@ pub struct Vehicle {
     sensor_rng: SimRng,
     estimator: Box<dyn Estimator>,
     estimator_kind: EstimatorKind,
+    camera: Option<CameraRig>,
+    /// Why the camera is not in the loop when it was asked for.
+    camera_error: Option<String>,
     /// Until the estimator is ready the sticks stay centred; then the hold restarts from the
     /// estimate, so nothing flies on the true start position.
     awaiting_estimate: bool,
@@ -178,13 +205,34 @@ impl std::fmt::Debug for Vehicle {
 impl Vehicle {
     /// A vehicle from the configuration and a seed: the same seed gives the same run.
     pub fn new(cfg: &AirsideConfig, seed: u64) -> Self {
+        let (camera, camera_error) = if cfg.sim.camera_in_loop {
+            match (Pattern::default_pattern(), CameraModel::load(None)) {
+                (Ok(pattern), Ok(model)) => (Some((pattern, model)), None),
+                (Err(e), _) => (None, Some(format!("platform pattern: {e}"))),
+                (_, Err(e)) => (None, Some(format!("camera model: {e}"))),
+            }
+        } else {
+            (None, None)
+        };
+        let mut cfg = cfg.clone();
+        if let Some((pattern, _)) = &camera {
+            cfg.use_pattern_board(pattern);
+        }
+        let cfg = &cfg;
+        let camera = camera.map(|(pattern, model)| CameraRig {
+            sensor: CameraSensor::new(&cfg.camera, model.clone(), pattern.clone(), seed),
+            line: DelayLine::new(cfg.camera.rate_hz, cfg.camera.latency_s, 0.0103),
+            vision: Vision::new(pattern, model, VisionParams::default()),
+            body_from_camera: cfg.camera.body_from_camera(),
+            rng: rng::stream(seed, "camera"),
+        });
         let world = World::new(cfg, rng::stream(seed, "world"));
         let mut sensor_rng = rng::stream(seed, "sensors");
         let gps = Gps::new(&cfg.gps, &mut sensor_rng);
         let compass = Compass::new(&cfg.compass, &mut sensor_rng);
         // The one switch between flying on the EKF and on the truth (`[sim] estimator`).
         let estimator: Box<dyn Estimator> = match cfg.sim.estimator {
-            EstimatorKind::Ekf => Box::new(Ekf::new(&cfg.ekf, nominal_body_from_camera())),
+            EstimatorKind::Ekf => Box::new(Ekf::new(&cfg.ekf, cfg.camera.body_from_camera())),
             EstimatorKind::Truth => Box::new(TruthEstimator::new()),
         };
         let start = world.truth().heli.pos_in_world_m;
@@ -205,6 +253,8 @@ impl Vehicle {
             sensor_rng,
             estimator,
             estimator_kind: cfg.sim.estimator,
+            camera,
+            camera_error,
             awaiting_estimate: true,
             commanded: false,
             low: LowLevel::new(&cfg.control),
@@ -261,6 +311,62 @@ impl Vehicle {
 
     pub fn estimator_kind(&self) -> EstimatorKind {
         self.estimator_kind
+    }
+
+    /// Why the camera is not in the loop although `[sim] camera_in_loop` asked for it.
+    pub fn camera_error(&self) -> Option<&str> {
+        self.camera_error.as_deref()
+    }
+
+    /// The prior pose for the vision system (camera in the platform frame) from the estimate.
+    fn vision_prior(nav: &NavState, body_from_camera: &Isometry3<f64>) -> Isometry3<f64> {
+        let world_from_platform = Isometry3::from_parts(
+            Translation3::from(nav.platform.pos_in_world_m),
+            nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, nav.platform.heading_rad),
+        );
+        let e = nav.euler_rad;
+        let world_from_body = Isometry3::from_parts(
+            Translation3::from(nav.pos_in_world_m),
+            nalgebra::UnitQuaternion::from_euler_angles(e.x, e.y, e.z),
+        );
+        world_from_platform.inverse() * world_from_body * body_from_camera
+    }
+
+    /// Camera frames delivered now go through the vision system; fixes go to the estimator.
+    fn step_camera(&mut self, now: f64) {
+        self.delivered.camera = None;
+        let Some(rig) = self.camera.as_mut() else { return };
+        let truth = self.world.truth();
+        let Some(frame) = step_sensor(&mut rig.sensor, &mut rig.line, truth, now, &mut rig.rng)
+        else {
+            return;
+        };
+        // Track from the estimate while the target was seen lately; otherwise search the image.
+        let nav = self.estimator.estimate();
+        let recent = nav
+            .diagnostics
+            .last_vision_s
+            .is_some_and(|t| frame.valid_at_s - t <= self.landing_cfg.target_timeout_s);
+        let prior = recent.then(|| Self::vision_prior(&nav, &rig.body_from_camera));
+        let output = match rig.vision.process(&frame.value, prior.as_ref()) {
+            Ok(o) => o,
+            // A frame the vision system cannot read is dropped; the vehicle flies on.
+            Err(_) => VisionOutput::default(),
+        };
+        if let Some(fix) = output.fix {
+            self.estimator.fuse_vision(&Timestamped::<VisionFix> {
+                valid_at_s: frame.valid_at_s,
+                value: fix,
+            });
+        }
+        self.delivered.camera = Some(Timestamped {
+            valid_at_s: frame.valid_at_s,
+            value: CameraDelivery {
+                image: frame.value,
+                vision: output,
+                had_prior: prior.is_some(),
+            },
+        });
     }
 
     pub fn authority(&self) -> Authority {
@@ -657,7 +763,8 @@ impl Vehicle {
             self.estimator.fuse_compass(m);
         }
 
-        let contact = truth.contact;
+        self.step_camera(now);
+        let contact = self.world.truth().contact;
         if contact.touchdowns > self.touchdowns_reported {
             self.touchdowns_reported = contact.touchdowns;
             self.events

@@ -12,7 +12,7 @@ use airside::sim::{HeliState, World, ground_effect_ratio};
 use nalgebra::Vector3;
 
 fn cfg(overlay: &str) -> AirsideConfig {
-    let base = "[sim]\nestimator = \"truth\"\n";
+    let base = "[sim]\nestimator = \"truth\"\ncamera_in_loop = false\n";
     let text = format!("{base}{overlay}");
     AirsideConfig::from_overlay_str(Some(("test", &text))).unwrap()
 }

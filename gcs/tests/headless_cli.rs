@@ -51,7 +51,10 @@ fn a_go_to_over_the_link_exits_0_and_prints_json_lines() {
         let tls = protocol::tls::server_config_from_dir(&dir).unwrap();
         let mut o = ServeOptions::new(SocketAddr::from(([127, 0, 0, 1], 0)), tls);
         o.speed = 10.0;
-        let v = Vehicle::new(&AirsideConfig::defaults().unwrap(), 9);
+        let mut cfg = AirsideConfig::defaults().unwrap();
+        // A test of the link, not of vision: no rendered frames, so x10 holds on loaded cores.
+        cfg.sim.camera_in_loop = false;
+        let v = Vehicle::new(&cfg, 9);
         link::start(v, VehicleHooks::default(), o).unwrap()
     });
     let addr = server.local_addr().to_string();
@@ -90,7 +93,10 @@ fn a_go_to_over_the_link_exits_0_and_prints_json_lines() {
     protocol::tls::ensure_auth_dir(&other).unwrap();
     let server = rt.block_on(async {
         let tls = protocol::tls::server_config_from_dir(&other).unwrap();
-        let v = Vehicle::new(&AirsideConfig::defaults().unwrap(), 9);
+        let mut cfg = AirsideConfig::defaults().unwrap();
+        // A test of the link, not of vision: no rendered frames, so x10 holds on loaded cores.
+        cfg.sim.camera_in_loop = false;
+        let v = Vehicle::new(&cfg, 9);
         link::start(
             v,
             VehicleHooks::default(),

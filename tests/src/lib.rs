@@ -44,7 +44,10 @@ pub mod link {
         let tls = protocol::tls::server_config_from_dir(&dir)?;
         let mut opts = ServeOptions::new(SocketAddr::from(([127, 0, 0, 1], 0)), tls);
         opts.speed = speed;
-        let cfg = AirsideConfig::defaults()?;
+        let mut cfg = AirsideConfig::defaults()?;
+        // The link tests exercise the link, not the vision system: no rendered frames, so the
+        // simulation keeps its speed-up on two loaded cores.
+        cfg.sim.camera_in_loop = false;
         let server = link::start(Vehicle::new(&cfg, seed), hooks, opts)?;
         Ok((server, dir))
     }

@@ -32,6 +32,9 @@ pub struct SimConfig {
     /// What the controllers fly on: the EKF (flight) or the simulated truth (to test the world
     /// and the controllers alone).
     pub estimator: EstimatorKind,
+    /// Whether the camera renders frames and the vision system reads them in the loop (off for
+    /// fast tests of the world and the controllers alone).
+    pub camera_in_loop: bool,
 }
 
 /// The `[sim] estimator` key.
