@@ -1,5 +1,6 @@
-//! The ground control station binary, a thin shell over the `gcs` library. The windowed station
-//! (egui/eframe with a wgpu 3D view) comes later; `gcs headless` drives the link from scripts.
+//! The ground control station binary, a thin shell over the `gcs` library. `gcs` opens the
+//! windowed station (with an embedded simulated vehicle unless `--connect` names one);
+//! `gcs headless` drives the link from scripts.
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -13,7 +14,9 @@ use gcs::headless::{Goal, HeadlessArgs, Until, parse_point};
 #[command(name = "gcs", version, about = "The operator's ground control station")]
 struct Cli {
     #[command(subcommand)]
-    command: Cmd,
+    command: Option<Cmd>,
+    #[command(flatten)]
+    station: gcs::app::StationArgs,
 }
 
 #[derive(Debug, Subcommand)]
@@ -82,7 +85,15 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let Cmd::Headless(h) = cli.command;
+    let Some(Cmd::Headless(h)) = cli.command else {
+        return match gcs::app::run_from_args(&cli.station) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("gcs: {e}");
+                ExitCode::from(1)
+            }
+        };
+    };
     let Some(("headless", sub)) = matches.subcommand() else {
         return ExitCode::from(2);
     };

@@ -1,0 +1,56 @@
+//! The station's per-frame CPU work with full buffers: 30 minutes of 50 Hz telemetry in the
+//! tracks (90 000 samples each), then per frame: ingest one new sample, decimate x and y of
+//! every track for the two Fig. 5 plots (800 px wide, whole 30 minutes shown), and build the
+//! 3D view's geometry (grid, platform, helicopter, ghosts, frustum, five decimated tracks).
+//!
+//! Run: `cargo bench -p gcs --bench station_frame`.
+
+use std::hint::black_box;
+use std::sync::Arc;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use gcs::link::Inbound;
+use gcs::panels::plots::series;
+use gcs::scene::SceneView;
+use gcs::scene::geometry::Geometry;
+use gcs::scene::pattern::Pattern;
+use gcs::station::Station;
+use gcs::tracks::TRACK_CAPACITY;
+
+fn full_station() -> (Station, u64) {
+    let mut st = Station::default();
+    let n = TRACK_CAPACITY as u64;
+    for seq in 0..n {
+        st.ingest(
+            Inbound::Telemetry(Arc::new(gcs::fixtures::telemetry(seq))),
+            seq as f64 / 50.0,
+            0,
+        );
+    }
+    (st, n)
+}
+
+fn frame(c: &mut Criterion) {
+    let (mut st, mut seq) = full_station();
+    assert_eq!(st.tracks.estimate.len(), TRACK_CAPACITY);
+    let mut view = SceneView::new(Ok(Pattern::fallback()));
+    let mut geometry = Geometry::default();
+    c.bench_function("station_frame_30min_full", |b| {
+        b.iter(|| {
+            st.ingest(
+                Inbound::Telemetry(Arc::new(gcs::fixtures::telemetry(seq))),
+                seq as f64 / 50.0,
+                0,
+            );
+            seq += 1;
+            let t1 = st.tracks.latest_time_s().unwrap_or(0.0);
+            let x = series(&st.tracks, 0, f64::NEG_INFINITY, t1, 800, true);
+            let y = series(&st.tracks, 1, f64::NEG_INFINITY, t1, 800, true);
+            view.build(&st, &mut geometry);
+            black_box((x.lines.len(), y.lines.len(), geometry.vertex_count()))
+        })
+    });
+}
+
+criterion_group!(benches, frame);
+criterion_main!(benches);

@@ -1,0 +1,233 @@
+//! The station's side of the link, kept off the UI thread: the protocol's async [`Client`] runs
+//! on a tokio runtime in a background thread and talks to the UI through channels only.
+//!
+//! UI → network: [`Outgoing`] commands on an unbounded channel (sending never blocks).
+//! Network → UI: [`Inbound`] items on a std channel that the UI drains once per frame with
+//! `try_recv`; the network side asks egui for a repaint after each item, so the window wakes up
+//! when something arrives and sleeps otherwise. Frames: as in [`protocol::msg`].
+
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::mpsc as std_mpsc;
+
+use airside::config::AirsideConfig;
+use airside::link::{ServeOptions, ServerHandle, Unwired};
+use airside::runtime::Vehicle;
+
+use protocol::client::{Client, ClientOptions, LinkStatus, Notice};
+use protocol::{CameraFrame, Command, CommandResult, Event, Telemetry};
+use tokio::sync::{broadcast, mpsc};
+
+/// A command the UI wants sent; `ticket` is the UI's own number for it (the protocol's command
+/// id is assigned by the session, which the client does not hand back).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outgoing {
+    pub ticket: u64,
+    pub command: Command,
+}
+
+/// What the network side tells the UI.
+#[derive(Debug, Clone)]
+pub enum Inbound {
+    /// The station's id on the link (once, at start).
+    StationId(u64),
+    Status(LinkStatus),
+    Telemetry(Arc<Telemetry>),
+    Event(Event),
+    Camera(Arc<CameraFrame>),
+    CommandResult {
+        ticket: u64,
+        result: CommandResult,
+    },
+    /// The link could not be set up at all (bad auth directory, no socket); nothing retries.
+    Fatal(String),
+}
+
+/// The UI's ends of the channels.
+#[derive(Debug)]
+pub struct LinkHandle {
+    pub commands: mpsc::UnboundedSender<Outgoing>,
+    pub inbox: std_mpsc::Receiver<Inbound>,
+}
+
+/// The network's ends, for tests and for [`spawn_client`].
+#[derive(Debug)]
+pub struct NetEnds {
+    pub commands: mpsc::UnboundedReceiver<Outgoing>,
+    pub inbox: std_mpsc::Sender<Inbound>,
+}
+
+/// A pair of connected channel ends.
+pub fn channels() -> (LinkHandle, NetEnds) {
+    let (ctx, crx) = mpsc::unbounded_channel();
+    let (itx, irx) = std_mpsc::channel();
+    (LinkHandle { commands: ctx, inbox: irx }, NetEnds { commands: crx, inbox: itx })
+}
+
+/// Something that wakes the UI (egui's `Context::request_repaint` in the app; a no-op in tests).
+pub type Waker = Arc<dyn Fn() + Send + Sync>;
+
+/// Where the vehicle is.
+#[derive(Debug, Clone)]
+pub enum LinkSetup {
+    /// A vehicle elsewhere: its address and the auth directory holding `operator.crt`,
+    /// `operator.key` and the pinned `vehicle.crt`.
+    Remote { addr: SocketAddr, auth_dir: PathBuf },
+    /// A simulated vehicle in this process (the code of `airside serve`) on a loopback port,
+    /// with throw-away identities made at start.
+    Embedded { seed: u64, speed: f64 },
+}
+
+/// The TLS configuration and address of a remote vehicle.
+fn remote_target(
+    addr: SocketAddr,
+    auth_dir: &Path,
+) -> Result<(SocketAddr, quinn::ClientConfig), String> {
+    let tls = protocol::tls::client_config_from_dir(auth_dir)
+        .map_err(|e| format!("auth directory {}: {e}", auth_dir.display()))?;
+    Ok((addr, tls))
+}
+
+/// Starts the embedded vehicle on 127.0.0.1 (any free port) and returns its address and the
+/// station's TLS configuration pinned to it. Must run inside a tokio runtime.
+fn start_embedded(
+    seed: u64,
+    speed: f64,
+) -> Result<(ServerHandle, SocketAddr, quinn::ClientConfig), String> {
+    use protocol::tls;
+    let cfg =
+        AirsideConfig::defaults().map_err(|e| format!("simulated vehicle configuration: {e}"))?;
+    let vehicle_id =
+        tls::generate_identity(protocol::VEHICLE_SERVER_NAME).map_err(|e| e.to_string())?;
+    let operator = tls::generate_identity("heliland-operator").map_err(|e| e.to_string())?;
+    let pin = tls::fingerprint(&vehicle_id.cert);
+    let server_tls =
+        tls::server_config(vehicle_id, vec![operator.cert.clone()]).map_err(|e| e.to_string())?;
+    let client_tls = tls::client_config(operator, pin).map_err(|e| e.to_string())?;
+    let mut opts = ServeOptions::new(SocketAddr::from(([127, 0, 0, 1], 0)), server_tls);
+    opts.speed = speed;
+    opts.vehicle_name = "embedded-sim".into();
+    let vehicle = Vehicle::new(&cfg, seed);
+    let server = airside::link::start(vehicle, Unwired, opts)
+        .map_err(|e| format!("simulated vehicle: {e}"))?;
+    let addr = server.local_addr();
+    Ok((server, addr, client_tls))
+}
+
+/// Starts the link in a background thread with its own tokio runtime and returns at once
+/// (with the embedded vehicle too, for [`LinkSetup::Embedded`]). Every status change,
+/// telemetry sample, event, camera frame and command result is forwarded to `inbox`, each
+/// followed by a call to `wake`. Ends when the UI drops its command sender.
+pub fn spawn_link(
+    setup: LinkSetup,
+    station_name: String,
+    ends: NetEnds,
+    wake: Waker,
+) -> std::io::Result<std::thread::JoinHandle<()>> {
+    std::thread::Builder::new().name("gcs-link".into()).spawn(move || {
+        let (inbox, wake_fatal) = (ends.inbox.clone(), wake.clone());
+        let fatal = move |why: String| {
+            let _ = inbox.send(Inbound::Fatal(why));
+            wake_fatal();
+        };
+        let rt = match tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .enable_all()
+            .thread_name("gcs-link-rt")
+            .build()
+        {
+            Ok(rt) => rt,
+            Err(e) => return fatal(format!("cannot start the network runtime: {e}")),
+        };
+        rt.block_on(async move {
+            let (server, addr, tls) = match setup {
+                LinkSetup::Remote { addr, auth_dir } => match remote_target(addr, &auth_dir) {
+                    Ok((a, t)) => (None, a, t),
+                    Err(e) => return fatal(e),
+                },
+                LinkSetup::Embedded { seed, speed } => match start_embedded(seed, speed) {
+                    Ok((s, a, t)) => (Some(s), a, t),
+                    Err(e) => return fatal(e),
+                },
+            };
+            run_client(Target { addr, tls, station_name }, ends, wake).await;
+            if let Some(s) = server {
+                s.shutdown().await;
+            }
+        });
+    })
+}
+
+/// Where to connect and with which TLS configuration.
+#[derive(Debug, Clone)]
+pub struct Target {
+    pub addr: SocketAddr,
+    pub tls: quinn::ClientConfig,
+    pub station_name: String,
+}
+
+/// The network task: forwards the client's output to the UI and the UI's commands to the client.
+pub async fn run_client(target: Target, mut ends: NetEnds, wake: Waker) {
+    let mut opts = ClientOptions::new(target.addr, target.tls);
+    opts.station_name = target.station_name;
+    let client = match Client::start(opts) {
+        Ok(c) => Arc::new(c),
+        Err(e) => {
+            let _ = ends.inbox.send(Inbound::Fatal(format!("cannot start the link: {e}")));
+            wake();
+            return;
+        }
+    };
+    let inbox = ends.inbox.clone();
+    let send = move |item: Inbound| -> bool {
+        let ok = inbox.send(item).is_ok();
+        wake();
+        ok
+    };
+    send(Inbound::StationId(client.station_id()));
+    send(Inbound::Status(client.status()));
+    let mut telemetry = client.subscribe_telemetry();
+    let mut notices = client.subscribe();
+    let (results_tx, mut results) = mpsc::unbounded_channel::<(u64, CommandResult)>();
+    loop {
+        tokio::select! {
+            out = ends.commands.recv() => {
+                let Some(out) = out else { break };
+                // Each command waits for its result on its own task, so a slow answer never
+                // holds the next command back.
+                let (client, tx) = (client.clone(), results_tx.clone());
+                tokio::spawn(async move {
+                    let result = match client.command(out.command).await {
+                        Ok(r) => r,
+                        Err(e) => CommandResult::rejected(0, protocol::RejectCode::Timeout, format!("not sent: {e}")),
+                    };
+                    let _ = tx.send((out.ticket, result));
+                });
+            }
+            r = results.recv() => {
+                if let Some((ticket, result)) = r
+                    && !send(Inbound::CommandResult { ticket, result })
+                {
+                    break;
+                }
+            }
+            t = telemetry.recv() => match t {
+                Ok(t) => if !send(Inbound::Telemetry(t)) { break },
+                // A lagging UI skips samples; the tracks show a gap, the link is unaffected.
+                Err(broadcast::error::RecvError::Lagged(_)) => {}
+                Err(broadcast::error::RecvError::Closed) => break,
+            },
+            n = notices.recv() => match n {
+                Ok(Notice::Status(s)) => if !send(Inbound::Status(s)) { break },
+                Ok(Notice::Event(e)) => if !send(Inbound::Event(e)) { break },
+                Ok(Notice::Camera(f)) => if !send(Inbound::Camera(f)) { break },
+                Err(broadcast::error::RecvError::Lagged(_)) => {}
+                Err(broadcast::error::RecvError::Closed) => break,
+            },
+        }
+    }
+    if let Ok(c) = Arc::try_unwrap(client) {
+        c.close().await;
+    }
+}

@@ -1,0 +1,117 @@
+//! The station's panels driven through egui_kittest: clicks go in through the accessibility
+//! tree, commands come out on the link channel, results and telemetry go back in.
+
+use std::sync::Arc;
+
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+use gcs::app::StationApp;
+use gcs::link::{Inbound, channels};
+use gcs::panels::commands::CommandPanel;
+use gcs::panels::landing::LandingPanel;
+use gcs::panels::link::LinkPanel;
+use gcs::scene::pattern::Pattern;
+use gcs::station::Station;
+use protocol::client::LinkStatus;
+use protocol::{Command, CommandResult, LandingStep, ModeRequest, RejectCode};
+
+#[test]
+fn pressing_land_sends_the_command_and_the_result_renders() {
+    let (handle, mut net) = channels();
+    let panel = CommandPanel::new(handle.commands.clone());
+    let mut harness = Harness::new_ui_state(|ui, p: &mut CommandPanel| p.ui(ui), panel);
+    harness.run();
+    harness.get_by_label("Land").click();
+    harness.run();
+
+    let out = net.commands.try_recv().expect("a command on the link channel");
+    assert_eq!(out.command, Command::SetMode { mode: ModeRequest::Landing });
+    harness.get_by_label("pending…");
+
+    harness.state_mut().on_result(out.ticket, CommandResult::accepted(7));
+    harness.run();
+    assert!(harness.query_by_label("pending…").is_none());
+    harness.get_by_label("accepted");
+}
+
+#[test]
+fn a_refusal_shows_why() {
+    let (handle, mut net) = channels();
+    let panel = CommandPanel::new(handle.commands.clone());
+    let mut harness = Harness::new_ui_state(|ui, p: &mut CommandPanel| p.ui(ui), panel);
+    harness.run();
+    harness.get_by_label("Abort").click();
+    harness.run();
+    let out = net.commands.try_recv().expect("abort sent");
+    assert_eq!(out.command, Command::Abort);
+    harness
+        .state_mut()
+        .on_result(out.ticket, CommandResult::rejected(3, RejectCode::WrongMode, "not landing"));
+    harness.run();
+    harness.get_by_label("refused: wrong mode: not landing");
+}
+
+#[test]
+fn step_panel_lights_the_blocking_condition() {
+    let mut station = Station::default();
+    let mut t = gcs::fixtures::telemetry(100);
+    t.landing = Some(LandingStep {
+        rh_m: 4.0,
+        d_m: 0.3,
+        s_mps: 0.35,
+        a_m: 0.1,
+        d_max_m: Some(0.7),
+        s_max_mps: Some(0.2),
+        a_max_m: Some(0.2),
+        blocked_by: String::new(),
+    });
+    station.ingest(Inbound::Telemetry(Arc::new(t)), 0.0, 0);
+    let mut harness = Harness::new_ui_state(
+        |ui, s: &mut (LandingPanel, Station)| s.0.ui(ui, &s.1),
+        (LandingPanel, station),
+    );
+    harness.run();
+    harness.get_by_label("rh = 4.0 m above the platform");
+    harness.get_by_label("held back by: s");
+    harness.get_by_label("0.35 m/s < 0.20");
+    // d and a hold, s blocks.
+    assert_eq!(harness.query_all_by_label("ok").count(), 2);
+    assert_eq!(harness.query_all_by_label("blocks").count(), 1);
+}
+
+#[test]
+fn link_panel_explains_a_refused_certificate() {
+    let mut station = Station::default();
+    station.ingest(
+        Inbound::Status(LinkStatus::Lost {
+            reason: "handshake: the cryptographic handshake failed".into(),
+            code: None,
+            auth_refused: true,
+        }),
+        0.0,
+        0,
+    );
+    let mut harness = Harness::new_ui_state(
+        |ui, s: &mut (LinkPanel, Station)| s.0.ui(ui, &s.1, 1.0),
+        (LinkPanel, station),
+    );
+    harness.run();
+    harness.get_by_label_contains("certificate refused");
+    harness.get_by_label_contains("retrying");
+}
+
+#[test]
+fn whole_app_shows_telemetry_from_the_inbox() {
+    let (handle, net) = channels();
+    let app = StationApp::new(handle, Ok(Pattern::fallback()), false);
+    net.inbox.send(Inbound::StationId(42)).unwrap();
+    net.inbox.send(Inbound::Telemetry(Arc::new(gcs::fixtures::telemetry(500)))).unwrap();
+    let mut harness = Harness::builder()
+        .with_size(eframe::egui::vec2(1400.0, 900.0))
+        .build_ui_state(|ui, app: &mut StationApp| app.show(ui), app);
+    harness.run_steps(3);
+    assert!(harness.state().station.latest.is_some());
+    harness.get_by_label("Telemetry");
+    harness.get_by_label("rh = 5.0 m above the platform");
+    harness.get_by_label_contains("held back by: d, a");
+}
