@@ -208,10 +208,17 @@ impl StationApp {
             });
         });
         egui::Panel::bottom("gcs-bottom").resizable(true).default_size(300.0).show(ui, |ui| {
-            ui.columns(2, |cols| {
-                // Fig. 5 takes most of the width; Fig. 8 is square.
-                self.plots.ui(&mut cols[0], &self.station);
-                self.touchdowns.ui(&mut cols[1], &self.station);
+            // Fig. 5 takes the width; Fig. 8 is a square at the right.
+            let h = ui.available_height();
+            let fig8 = h.min(ui.available_width() * 0.35);
+            ui.horizontal(|ui| {
+                let w = (ui.available_width() - fig8 - 8.0).max(100.0);
+                ui.allocate_ui(egui::vec2(w, h), |ui| {
+                    ui.vertical(|ui| self.plots.ui(ui, &self.station));
+                });
+                ui.allocate_ui(egui::vec2(fig8, h), |ui| {
+                    ui.vertical(|ui| self.touchdowns.ui(ui, &self.station));
+                });
             });
         });
         egui::CentralPanel::default().show(ui, |ui| {

@@ -67,7 +67,7 @@ impl PlotsPanel {
 
     pub fn ui(&mut self, ui: &mut egui::Ui, station: &Station) {
         ui.horizontal(|ui| {
-            ui.strong("Fig. 5: x and y of GPS, vision (ground frame) and reference");
+            ui.strong("Fig. 5: x, y of GPS, vision (ground frame), reference");
             for (i, (_, name)) in WINDOWS.iter().enumerate() {
                 ui.selectable_value(&mut self.window, i, *name);
             }
@@ -108,7 +108,7 @@ pub struct TouchdownPlot;
 
 impl TouchdownPlot {
     pub fn ui(&mut self, ui: &mut egui::Ui, station: &Station) {
-        ui.strong(format!("Fig. 8: touchdowns ({}), platform frame", station.touchdowns.len()));
+        ui.strong(format!("Fig. 8: {} touchdowns (platform frame)", station.touchdowns.len()));
         let circle = |r: f64| -> Vec<[f64; 2]> {
             (0..=64)
                 .map(|i| {

@@ -95,6 +95,19 @@ impl OrbitCamera {
         self.target[1] += k * (-dx_px * right[1] + dy_px * away[1]);
     }
 
+    /// Looks at the helicopter and the platform together: the target between them, far
+    /// enough back that both are in view.
+    pub fn frame(&mut self, heli_in_world_m: [f64; 3], platform_in_world_m: [f64; 3]) {
+        let mid: [f32; 3] =
+            std::array::from_fn(|i| ((heli_in_world_m[i] + platform_in_world_m[i]) / 2.0) as f32);
+        let sep = (0..3)
+            .map(|i| (heli_in_world_m[i] - platform_in_world_m[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        self.target = mid;
+        self.distance_m = (sep as f32 * 1.1).clamp(6.0, 200.0);
+    }
+
     pub fn zoom(&mut self, scroll: f32) {
         self.distance_m = (self.distance_m * (-scroll * 0.0025).exp()).clamp(1.0, 2000.0);
     }
@@ -125,6 +138,8 @@ pub struct SceneView {
     /// Reused between frames so building the geometry allocates nothing once warm.
     scratch: Geometry,
     path: Vec<[f32; 3]>,
+    /// Whether the view has been framed on the first telemetry (or on request).
+    framed: bool,
 }
 
 impl SceneView {
@@ -143,6 +158,7 @@ impl SceneView {
             pattern_note,
             scratch: Geometry::default(),
             path: Vec::new(),
+            framed: false,
         }
     }
 
@@ -227,8 +243,10 @@ impl SceneView {
                     RichText::new(kind.label()).color(color_of(kind.rgba())),
                 );
             }
-            if ui.button("reset view").clicked() {
+            if ui.button("frame").on_hover_text("look at the helicopter and the platform").clicked()
+            {
                 self.camera = OrbitCamera::default();
+                self.framed = false;
             }
         });
     }
@@ -263,10 +281,14 @@ impl SceneView {
         if resp.double_clicked() {
             self.follow = !self.follow;
         }
-        if self.follow
-            && let Some(t) = &station.latest
-        {
-            self.camera.target = t.state.pos_in_world_m.map(|v| v as f32);
+        if let Some(t) = &station.latest {
+            if !self.framed {
+                self.camera.frame(t.state.pos_in_world_m, t.state.platform_pos_in_world_m);
+                self.framed = true;
+            }
+            if self.follow {
+                self.camera.target = t.state.pos_in_world_m.map(|v| v as f32);
+            }
         }
 
         let mut geometry = std::mem::take(&mut self.scratch);
