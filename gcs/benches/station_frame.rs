@@ -10,7 +10,7 @@ use std::sync::Arc;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use gcs::link::Inbound;
-use gcs::panels::plots::series;
+use gcs::panels::plots::series_xy;
 use gcs::scene::SceneView;
 use gcs::scene::geometry::Geometry;
 use gcs::scene::pattern::Pattern;
@@ -44,13 +44,30 @@ fn frame(c: &mut Criterion) {
             );
             seq += 1;
             let t1 = st.tracks.latest_time_s().unwrap_or(0.0);
-            let x = series(&st.tracks, 0, f64::NEG_INFINITY, t1, 800, true);
-            let y = series(&st.tracks, 1, f64::NEG_INFINITY, t1, 800, true);
+            let [x, y] = series_xy(&st.tracks, f64::NEG_INFINITY, t1, 800, true);
             view.build(&st, &mut geometry);
-            black_box((x.lines.len(), y.lines.len(), geometry.vertex_count()))
+            let plotted: usize = x.lines.iter().chain(&y.lines).map(|l| l.1.len()).sum();
+            black_box((plotted, geometry.vertex_count()))
         })
     });
 }
 
-criterion_group!(benches, frame);
+/// The two parts of a frame on their own, to see where the time goes.
+fn parts(c: &mut Criterion) {
+    let (st, _) = full_station();
+    let t1 = st.tracks.latest_time_s().unwrap_or(0.0);
+    c.bench_function("fig5_plots_decimation_30min", |b| {
+        b.iter(|| black_box(series_xy(&st.tracks, f64::NEG_INFINITY, t1, 800, true)))
+    });
+    let mut view = SceneView::new(Ok(Pattern::fallback()));
+    let mut geometry = Geometry::default();
+    c.bench_function("scene_geometry_30min", |b| {
+        b.iter(|| {
+            view.build(&st, &mut geometry);
+            black_box(geometry.vertex_count())
+        })
+    });
+}
+
+criterion_group!(benches, frame, parts);
 criterion_main!(benches);

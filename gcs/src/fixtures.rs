@@ -14,7 +14,7 @@ pub fn telemetry(seq: u64) -> Telemetry {
     let pos = [12.0 + 3.0 * c, 6.0 + 3.0 * s, 3.0 + 0.5 * (t * 0.1).sin()];
     let platform = [12.0, 6.0, 0.0];
     let heading = 30f64.to_radians();
-    let gps = if seq % 10 == 0 {
+    let gps = if seq.is_multiple_of(10) {
         vec![GpsSample {
             valid_at_s: t - 0.1,
             pos_in_world_m: [pos[0] + 0.8, pos[1] - 0.5, pos[2] + 0.3],
@@ -23,7 +23,7 @@ pub fn telemetry(seq: u64) -> Telemetry {
     } else {
         Vec::new()
     };
-    let vision = if seq % 2 == 0 {
+    let vision = if seq.is_multiple_of(2) {
         // The camera relative to the platform, in the platform frame.
         let d = [pos[0] - platform[0], pos[1] - platform[1]];
         let (hs, hc) = heading.sin_cos();

@@ -160,23 +160,29 @@ impl Track {
         columns: usize,
         out: &mut Vec<[f64; 2]>,
     ) {
-        let axis = axis.min(2);
+        self.decimate_axes([axis], t0, t1, columns, [out]);
+    }
+
+    /// [`Track::decimate_axis`] for several coordinates in one pass over the points (the two
+    /// plots of Fig. 5 read x and y of the same samples).
+    pub fn decimate_axes<const N: usize>(
+        &self,
+        axes: [usize; N],
+        t0: f64,
+        t1: f64,
+        columns: usize,
+        mut outs: [&mut Vec<[f64; 2]>; N],
+    ) {
+        let axes = axes.map(|a| a.min(2));
         let range = self.range(t0, t1);
         let n = range.len();
-        if n == 0 {
+        let (Some(first), Some(last)) = (
+            self.points.get(range.start),
+            range.end.checked_sub(1).and_then(|i| self.points.get(i)),
+        ) else {
             return;
-        }
+        };
         let columns = columns.max(1);
-        if n <= 4 * columns {
-            for i in range {
-                if let Some(p) = self.points.get(i) {
-                    out.push([p.time_s, f64::from(p.pos_in_world_m[axis])]);
-                }
-            }
-            return;
-        }
-        let width = (t1 - t0).max(f64::EPSILON) / columns as f64;
-        let mut bucket: Option<Bucket> = None;
         let (a, b) = self.points.as_slices();
         let (start, end) = (range.start, range.end);
         // Walk the two slices of the ring directly: indexing through `get` costs a modulo.
@@ -184,21 +190,45 @@ impl Track {
             &a[start.min(a.len())..end.min(a.len())],
             &b[start.saturating_sub(a.len())..end.saturating_sub(a.len())],
         ];
+        if n <= 4 * columns {
+            for p in parts.into_iter().flatten() {
+                for (k, out) in outs.iter_mut().enumerate() {
+                    out.push([p.time_s, f64::from(p.pos_in_world_m[axes[k]])]);
+                }
+            }
+            return;
+        }
+        // Columns span the data actually in the window, so an open window (t0 = -inf) works.
+        let (lo, hi) = (t0.max(first.time_s), t1.min(last.time_s));
+        let width = (hi - lo).max(f64::EPSILON) / columns as f64;
+        // The hot loop compares with the next column edge instead of dividing per point.
+        let mut edge = f64::NEG_INFINITY;
+        let mut buckets = [Bucket::new(0.0, 0.0); N];
+        let mut open = false;
         for p in parts.into_iter().flatten() {
-            let v = f64::from(p.pos_in_world_m[axis]);
-            let col = ((p.time_s - t0) / width) as i64;
-            match &mut bucket {
-                Some(bk) if bk.col == col => bk.add(p.time_s, v),
-                _ => {
-                    if let Some(bk) = bucket.take() {
+            let t = p.time_s;
+            if t >= edge {
+                if open {
+                    for (bk, out) in buckets.iter().zip(outs.iter_mut()) {
                         bk.flush(out);
                     }
-                    bucket = Some(Bucket::new(col, p.time_s, v));
+                }
+                let col = ((t - lo) / width).floor();
+                edge = lo + (col + 1.0) * width;
+                for (k, bk) in buckets.iter_mut().enumerate() {
+                    *bk = Bucket::new(t, f64::from(p.pos_in_world_m[axes[k]]));
+                }
+                open = true;
+            } else {
+                for (k, bk) in buckets.iter_mut().enumerate() {
+                    bk.add(t, f64::from(p.pos_in_world_m[axes[k]]));
                 }
             }
         }
-        if let Some(bk) = bucket {
-            bk.flush(out);
+        if open {
+            for (bk, out) in buckets.iter().zip(outs.iter_mut()) {
+                bk.flush(out);
+            }
         }
     }
 
@@ -219,7 +249,7 @@ impl Track {
             }
             i += stride;
         }
-        if (range.end - 1 - range.start) % stride != 0
+        if !(range.end - 1 - range.start).is_multiple_of(stride)
             && let Some(p) = self.points.get(range.end - 1)
         {
             out.push(p.pos_in_world_m);
@@ -230,7 +260,6 @@ impl Track {
 /// Samples of one plot column.
 #[derive(Debug, Clone, Copy)]
 struct Bucket {
-    col: i64,
     first: [f64; 2],
     min: [f64; 2],
     max: [f64; 2],
@@ -238,8 +267,8 @@ struct Bucket {
 }
 
 impl Bucket {
-    fn new(col: i64, t: f64, v: f64) -> Self {
-        Self { col, first: [t, v], min: [t, v], max: [t, v], last: [t, v] }
+    fn new(t: f64, v: f64) -> Self {
+        Self { first: [t, v], min: [t, v], max: [t, v], last: [t, v] }
     }
 
     fn add(&mut self, t: f64, v: f64) {
@@ -253,7 +282,7 @@ impl Bucket {
     }
 
     /// Emits the distinct samples in time order.
-    fn flush(self, out: &mut Vec<[f64; 2]>) {
+    fn flush(&self, out: &mut Vec<[f64; 2]>) {
         let mut pts = [self.first, self.min, self.max, self.last];
         pts.sort_by(|a, b| a[0].total_cmp(&b[0]));
         let mut prev_t = f64::NAN;
@@ -432,6 +461,16 @@ mod tests {
         assert!(out.len() <= 4 * 800 + 4, "{}", out.len());
         assert!(out.windows(2).all(|w| w[0][0] <= w[1][0]));
         assert!(out.iter().any(|p| (p[1] - 50.0).abs() < 1e-9));
+    }
+
+    #[test]
+    fn open_window_still_uses_every_column() {
+        let t = line_track(50_000);
+        let (mut x, mut y) = (Vec::new(), Vec::new());
+        t.decimate_axes([0, 1], f64::NEG_INFINITY, f64::INFINITY, 500, [&mut x, &mut y]);
+        assert!(x.len() > 1000 && x.len() <= 2000, "{}", x.len());
+        assert!(y.len() > 1000 && y.len() <= 2000, "{}", y.len());
+        assert!(x.windows(2).all(|w| w[0][0] <= w[1][0]));
     }
 
     #[test]

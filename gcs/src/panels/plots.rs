@@ -23,25 +23,26 @@ pub struct Series {
     pub lines: Vec<(TrackKind, Vec<[f64; 2]>)>,
 }
 
-/// Decimates `axis` of every plotted track over `[t0, t1]` for a plot `columns` pixels wide.
-pub fn series(
+/// Decimates x and y of every plotted track over `[t0, t1]` for plots `columns` pixels wide,
+/// in one pass per track.
+pub fn series_xy(
     tracks: &Tracks,
-    axis: usize,
     t0: f64,
     t1: f64,
     columns: usize,
     with_truth: bool,
-) -> Series {
-    let mut s = Series::default();
+) -> [Series; 2] {
+    let (mut sx, mut sy) = (Series::default(), Series::default());
     for kind in TrackKind::ALL {
         if kind == TrackKind::Truth && !with_truth {
             continue;
         }
-        let mut pts = Vec::new();
-        tracks.get(kind).decimate_axis(axis, t0, t1, columns, &mut pts);
-        s.lines.push((kind, pts));
+        let (mut x, mut y) = (Vec::new(), Vec::new());
+        tracks.get(kind).decimate_axes([0, 1], t0, t1, columns, [&mut x, &mut y]);
+        sx.lines.push((kind, x));
+        sy.lines.push((kind, y));
     }
-    s
+    [sx, sy]
 }
 
 #[derive(Debug)]
@@ -81,8 +82,8 @@ impl PlotsPanel {
         let columns = ui.available_width().max(50.0) as usize;
         let h = ((ui.available_height() - 8.0) / 2.0).max(60.0);
         let link = egui::Id::unique("fig5-x-link");
-        for (axis, name) in [(0, "x (east) m"), (1, "y (north) m")] {
-            let s = series(&station.tracks, axis, t0, t1, columns, self.show_truth);
+        let both = series_xy(&station.tracks, t0, t1, columns, self.show_truth);
+        for (axis, (s, name)) in both.into_iter().zip(["x (east) m", "y (north) m"]).enumerate() {
             Plot::new(("fig5", axis))
                 .height(h)
                 .legend(Legend::default())

@@ -100,6 +100,7 @@ impl Pattern {
 }
 
 #[cfg(test)]
+#[allow(clippy::float_cmp, reason = "parsed literals compare exactly")]
 mod tests {
     use super::*;
 
