@@ -75,6 +75,15 @@ impl<T: Copy> Ring<T> {
         self.items.len().checked_sub(1).and_then(|i| self.get(i))
     }
 
+    pub fn last_mut(&mut self) -> Option<&mut T> {
+        let n = self.items.len();
+        if n == 0 {
+            return None;
+        }
+        let j = (self.head + n - 1) % n;
+        self.items.get_mut(j)
+    }
+
     /// The items as two slices, oldest first (the second is empty until the buffer wraps).
     pub fn as_slices(&self) -> (&[T], &[T]) {
         let (newer, older) = self.items.split_at(self.head);
@@ -100,11 +109,31 @@ impl<T: Copy> Ring<T> {
 #[derive(Debug, Clone)]
 pub struct Track {
     points: Ring<TrackPoint>,
+    /// Summaries of aligned blocks of [`BLOCK`] consecutive points, so a plot column that spans
+    /// many points reads a few summaries instead (the cost of a frame follows the plot's width,
+    /// not the 30 minutes held).
+    blocks: Ring<BlockSummary>,
+    /// Points pushed since the track was last cleared: the global index of the next point.
+    pushed: u64,
+}
+
+/// Points per block summary.
+pub const BLOCK: usize = 16;
+
+/// First, minimum, maximum and last `[t, v]` of each coordinate over one block.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct BlockSummary {
+    last_t: f64,
+    axes: [Bucket; 3],
 }
 
 impl Track {
     pub fn new(capacity: usize) -> Self {
-        Self { points: Ring::with_capacity(capacity) }
+        Self {
+            points: Ring::with_capacity(capacity),
+            blocks: Ring::with_capacity(capacity / BLOCK + 2),
+            pushed: 0,
+        }
     }
 
     pub fn points(&self) -> &Ring<TrackPoint> {
@@ -132,13 +161,41 @@ impl Track {
         if let Some(last) = self.points.last()
             && time_s < last.time_s
         {
-            self.points.clear();
+            self.clear();
         }
-        self.points.push(TrackPoint { time_s, pos_in_world_m: pos_in_world_m.map(|v| v as f32) });
+        let p = TrackPoint { time_s, pos_in_world_m: pos_in_world_m.map(|v| v as f32) };
+        self.points.push(p);
+        let v = |k: usize| f64::from(p.pos_in_world_m[k]);
+        if self.pushed.is_multiple_of(BLOCK as u64) {
+            let axes = std::array::from_fn(|k| Bucket::new(time_s, v(k)));
+            self.blocks.push(BlockSummary { last_t: time_s, axes });
+        } else if let Some(b) = self.blocks.last_mut() {
+            b.last_t = time_s;
+            for (k, bk) in b.axes.iter_mut().enumerate() {
+                bk.add(time_s, v(k));
+            }
+        }
+        self.pushed += 1;
     }
 
     pub fn clear(&mut self) {
         self.points.clear();
+        self.blocks.clear();
+        self.pushed = 0;
+    }
+
+    /// The summary of the block starting at logical index `i`, if `i` starts a block whose
+    /// points are all still held.
+    fn block_at(&self, i: usize) -> Option<&BlockSummary> {
+        let global = self.pushed - self.points.len() as u64 + i as u64;
+        if !global.is_multiple_of(BLOCK as u64) {
+            return None;
+        }
+        let k = global / BLOCK as u64;
+        let newest = (self.pushed - 1) / BLOCK as u64;
+        let back = usize::try_from(newest - k).ok()?;
+        let idx = self.blocks.len().checked_sub(1 + back)?;
+        self.blocks.get(idx)
     }
 
     /// The index range of the points with `t0 <= time_s <= t1`.
@@ -201,11 +258,14 @@ impl Track {
         // Columns span the data actually in the window, so an open window (t0 = -inf) works.
         let (lo, hi) = (t0.max(first.time_s), t1.min(last.time_s));
         let width = (hi - lo).max(f64::EPSILON) / columns as f64;
-        // The hot loop compares with the next column edge instead of dividing per point.
+        // The hot loop compares with the next column edge instead of dividing per point, and
+        // takes a whole block's summary when the block fits in the current column.
         let mut edge = f64::NEG_INFINITY;
         let mut buckets = [Bucket::new(0.0, 0.0); N];
         let mut open = false;
-        for p in parts.into_iter().flatten() {
+        let mut i = start;
+        while i < end {
+            let Some(p) = self.points.get(i) else { break };
             let t = p.time_s;
             if t >= edge {
                 if open {
@@ -215,15 +275,26 @@ impl Track {
                 }
                 let col = ((t - lo) / width).floor();
                 edge = lo + (col + 1.0) * width;
+                open = false;
+            }
+            if i + BLOCK <= end
+                && let Some(b) = self.block_at(i)
+                && b.last_t < edge
+            {
                 for (k, bk) in buckets.iter_mut().enumerate() {
-                    *bk = Bucket::new(t, f64::from(p.pos_in_world_m[axes[k]]));
+                    let s = &b.axes[axes[k]];
+                    if open { bk.merge(s) } else { *bk = *s }
                 }
                 open = true;
-            } else {
-                for (k, bk) in buckets.iter_mut().enumerate() {
-                    bk.add(t, f64::from(p.pos_in_world_m[axes[k]]));
-                }
+                i += BLOCK;
+                continue;
             }
+            for (k, bk) in buckets.iter_mut().enumerate() {
+                let v = f64::from(p.pos_in_world_m[axes[k]]);
+                if open { bk.add(t, v) } else { *bk = Bucket::new(t, v) }
+            }
+            open = true;
+            i += 1;
         }
         if open {
             for (bk, out) in buckets.iter().zip(outs.iter_mut()) {
@@ -258,7 +329,7 @@ impl Track {
 }
 
 /// Samples of one plot column.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 struct Bucket {
     first: [f64; 2],
     min: [f64; 2],
@@ -279,6 +350,17 @@ impl Bucket {
             self.max = [t, v];
         }
         self.last = [t, v];
+    }
+
+    /// Takes in a later run of samples.
+    fn merge(&mut self, later: &Bucket) {
+        if later.min[1] < self.min[1] {
+            self.min = later.min;
+        }
+        if later.max[1] > self.max[1] {
+            self.max = later.max;
+        }
+        self.last = later.last;
     }
 
     /// Emits the distinct samples in time order.
@@ -461,6 +543,50 @@ mod tests {
         assert!(out.len() <= 4 * 800 + 4, "{}", out.len());
         assert!(out.windows(2).all(|w| w[0][0] <= w[1][0]));
         assert!(out.iter().any(|p| (p[1] - 50.0).abs() < 1e-9));
+    }
+
+    /// The decimation without block summaries, for comparison.
+    fn naive(t: &Track, axis: usize, lo: f64, hi: f64, columns: usize) -> Vec<[f64; 2]> {
+        let width = (hi - lo) / columns as f64;
+        let mut out = Vec::new();
+        let mut cur: Option<(i64, Bucket)> = None;
+        for p in t.points().iter() {
+            let c = ((p.time_s - lo) / width).floor() as i64;
+            let v = f64::from(p.pos_in_world_m[axis]);
+            match &mut cur {
+                Some((col, bk)) if *col == c => bk.add(p.time_s, v),
+                _ => {
+                    if let Some((_, bk)) = cur.take() {
+                        bk.flush(&mut out);
+                    }
+                    cur = Some((c, Bucket::new(p.time_s, v)));
+                }
+            }
+        }
+        if let Some((_, bk)) = cur {
+            bk.flush(&mut out);
+        }
+        out
+    }
+
+    #[test]
+    fn block_summaries_give_the_same_plot_as_every_point() {
+        // A wrapped ring (capacity not a multiple of the block) with an irregular signal.
+        let mut t = Track::new(10_007);
+        for i in 0..23_456u64 {
+            let ts = i as f64 * 0.02;
+            let x = ((i * 7919) % 1000) as f64 / 100.0 + (ts * 0.3).sin();
+            t.push(ts, [x, -x, 0.0]);
+        }
+        let first = t.points().get(0).map(|p| p.time_s).unwrap();
+        let last = t.last().map(|p| p.time_s).unwrap();
+        let mut fast = Vec::new();
+        t.decimate_axis(0, f64::NEG_INFINITY, f64::INFINITY, 300, &mut fast);
+        let slow = naive(&t, 0, first, last, 300);
+        assert_eq!(fast.len(), slow.len());
+        for (a, b) in fast.iter().zip(&slow) {
+            assert!((a[0] - b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-6, "{a:?} {b:?}");
+        }
     }
 
     #[test]
