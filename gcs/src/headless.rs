@@ -38,6 +38,9 @@ pub struct HeadlessArgs {
     pub connect: SocketAddr,
     pub auth_dir: PathBuf,
     pub goals: Vec<Goal>,
+    /// Sent before the goals: the approximate platform position (world ENU metres) and
+    /// heading (radians) a landing starts from.
+    pub platform_prior: Option<([f64; 3], f64)>,
     pub until: Until,
     /// Give up after this long (wall time).
     pub timeout: Duration,
@@ -79,6 +82,19 @@ impl HeadlessError {
     }
 }
 
+/// Parses `x,y,z,heading_deg` (metres, world ENU; degrees counter-clockwise from east) into
+/// a position and a heading in radians.
+pub fn parse_prior(s: &str) -> Result<([f64; 3], f64), String> {
+    let (xyz, h) =
+        s.rsplit_once(',').ok_or_else(|| format!("`{s}`: expected x,y,z,heading_deg"))?;
+    let p = parse_point(xyz).map_err(|_| format!("`{s}`: expected x,y,z,heading_deg"))?;
+    let h: f64 = h.trim().parse().map_err(|_| format!("`{h}` in `{s}` is not a number"))?;
+    if !h.is_finite() {
+        return Err(format!("`{h}` in `{s}` is not finite"));
+    }
+    Ok((p, h.to_radians()))
+}
+
 /// Parses `x,y,z` (metres, world ENU).
 pub fn parse_point(s: &str) -> Result<[f64; 3], String> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
@@ -113,10 +129,19 @@ impl<W: Write> Printer<W> {
 
     fn telemetry(&mut self, t: &Arc<Telemetry>) -> Result<(), HeadlessError> {
         self.seen += 1;
-        if self.every > 0 && self.seen % self.every == 0 {
+        if self.every > 0 && self.seen.is_multiple_of(self.every) {
             self.line(&Message::Telemetry(Box::new((**t).clone())))?;
         }
         Ok(())
+    }
+}
+
+/// Gives command authority back at the end of a successful run, so the vehicle does not see
+/// its commander vanish (which would trigger the link-loss failsafe).
+async fn release<W: Write>(client: &Client, p: &mut Printer<W>) -> Result<(), HeadlessError> {
+    match client.command(Command::ReleaseCommand).await {
+        Ok(r) => p.line(&Message::CommandResult(r)),
+        Err(e) => Err(HeadlessError::Unreachable(e.to_string())),
     }
 }
 
@@ -130,10 +155,15 @@ fn reached(t: &Telemetry, p: &[f64; 3], tol: f64) -> bool {
 /// Runs the plan; `Ok(())` when the goal is reached.
 pub async fn run<W: Write>(a: &HeadlessArgs, out: W) -> Result<(), HeadlessError> {
     if a.goals.is_empty() && a.until == Until::Done {
-        return Err(HeadlessError::BadArgs("nothing to do: give --goto, --land or --until landed".into()));
+        return Err(HeadlessError::BadArgs(
+            "nothing to do: give --goto, --land or --until landed".into(),
+        ));
     }
     if !(a.tolerance_m.is_finite() && a.tolerance_m > 0.0) {
-        return Err(HeadlessError::BadArgs(format!("--tolerance {}: must be positive", a.tolerance_m)));
+        return Err(HeadlessError::BadArgs(format!(
+            "--tolerance {}: must be positive",
+            a.tolerance_m
+        )));
     }
     let tls = protocol::tls::client_config_from_dir(&a.auth_dir)
         .map_err(|e| HeadlessError::Auth(format!("{}: {e}", a.auth_dir.display())))?;
@@ -167,14 +197,20 @@ async fn drive<W: Write>(client: &Client, a: &HeadlessArgs, out: W) -> Result<()
         let name = format!("{c:?}");
         match client.command(c).await {
             Ok(r) if r.is_accepted() => Ok(r),
-            Ok(r) => Err(HeadlessError::Rejected { command: name, reason: format!("{:?}: {}", r.code, r.reason) }),
+            Ok(r) => Err(HeadlessError::Rejected {
+                command: name,
+                reason: format!("{:?}: {}", r.code, r.reason),
+            }),
             Err(e) => Err(HeadlessError::Unreachable(e.to_string())),
         }
     };
     let r = send(Command::TakeCommand).await?;
     p.line(&Message::CommandResult(r))?;
+    if let Some((pos_in_world_m, heading_rad)) = a.platform_prior {
+        let r = send(Command::SetPlatformPrior { pos_in_world_m, heading_rad }).await?;
+        p.line(&Message::CommandResult(r))?;
+    }
 
-    let mut landing_commanded = false;
     let mut goals = a.goals.iter().peekable();
     let mut current: Option<Goal> = None;
     loop {
@@ -183,10 +219,7 @@ async fn drive<W: Write>(client: &Client, a: &HeadlessArgs, out: W) -> Result<()
                 Some(g) => {
                     let cmd = match g {
                         Goal::GoTo(pt) => Command::GoTo { pos_in_world_m: *pt, yaw_rad: None },
-                        Goal::Land => {
-                            landing_commanded = true;
-                            Command::SetMode { mode: ModeRequest::Landing }
-                        }
+                        Goal::Land => Command::SetMode { mode: ModeRequest::Landing },
                     };
                     let r = send(cmd).await?;
                     p.line(&Message::CommandResult(r))?;
@@ -194,10 +227,11 @@ async fn drive<W: Write>(client: &Client, a: &HeadlessArgs, out: W) -> Result<()
                 }
                 None => {
                     if a.until == Until::Done {
+                        release(client, &mut p).await?;
                         return Ok(());
                     }
+                    // `--until landed` without a landing of our own: wait for one.
                     current = Some(Goal::Land);
-                    let _ = landing_commanded;
                 }
             }
         }
@@ -211,6 +245,10 @@ async fn drive<W: Write>(client: &Client, a: &HeadlessArgs, out: W) -> Result<()
                         None => false,
                     };
                     if done {
+                        if goals.peek().is_none() && matches!(current, Some(Goal::Land)) {
+                            release(client, &mut p).await?;
+                            return Ok(());
+                        }
                         current = None;
                     }
                 }
