@@ -12,7 +12,7 @@ use std::sync::Arc;
 use std::sync::mpsc as std_mpsc;
 
 use airside::config::AirsideConfig;
-use airside::link::{ServeOptions, ServerHandle, Unwired};
+use airside::link::{ServeOptions, ServerHandle, VehicleHooks};
 use airside::runtime::Vehicle;
 
 use protocol::client::{Client, ClientOptions, LinkStatus, Notice};
@@ -74,8 +74,9 @@ pub enum LinkSetup {
     /// A vehicle elsewhere: its address and the auth directory holding `operator.crt`,
     /// `operator.key` and the pinned `vehicle.crt`.
     Remote { addr: SocketAddr, auth_dir: PathBuf },
-    /// A simulated vehicle in this process (the code of `airside serve`) on a loopback port,
-    /// with throw-away identities made at start.
+    /// A simulated vehicle in this process (the code of `airside serve`: the same
+    /// `airside::link::start` with the same `VehicleHooks`) on a loopback port, with throw-away
+    /// identities made at start.
     Embedded { seed: u64, speed: f64 },
 }
 
@@ -109,7 +110,7 @@ fn start_embedded(
     opts.speed = speed;
     opts.vehicle_name = "embedded-sim".into();
     let vehicle = Vehicle::new(&cfg, seed);
-    let server = airside::link::start(vehicle, Unwired, opts)
+    let server = airside::link::start(vehicle, VehicleHooks::default(), opts)
         .map_err(|e| format!("simulated vehicle: {e}"))?;
     let addr = server.local_addr();
     Ok((server, addr, client_tls))
