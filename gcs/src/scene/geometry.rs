@@ -89,6 +89,16 @@ impl Geometry {
         self.lines.push(Vertex { pos: b, color });
     }
 
+    /// A small three-axis cross of half-size `r` at `p`.
+    pub fn cross(&mut self, p: [f32; 3], r: f32, color: [f32; 4]) {
+        for k in 0..3 {
+            let (mut a, mut b) = (p, p);
+            a[k] -= r;
+            b[k] += r;
+            self.line(a, b, color);
+        }
+    }
+
     /// A polyline as segments.
     pub fn polyline(&mut self, pts: &[[f32; 3]], color: [f32; 4]) {
         for w in pts.windows(2) {

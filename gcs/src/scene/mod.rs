@@ -105,7 +105,7 @@ impl OrbitCamera {
             .sum::<f64>()
             .sqrt();
         self.target = mid;
-        self.distance_m = (sep as f32 * 1.1).clamp(6.0, 200.0);
+        self.distance_m = (sep as f32 * 0.85).clamp(6.0, 200.0);
     }
 
     pub fn zoom(&mut self, scroll: f32) {
@@ -222,7 +222,15 @@ impl SceneView {
                 MAX_PATH_POINTS,
                 &mut self.path,
             );
-            out.polyline(&self.path, kind.rgba());
+            if *kind == TrackKind::Gps {
+                // GPS fixes are scattered by noise and bias: as a line they scribble over the
+                // helicopter, as small crosses they show the spread.
+                for p in &self.path {
+                    out.cross(*p, 0.06, kind.rgba());
+                }
+            } else {
+                out.polyline(&self.path, kind.rgba());
+            }
         }
         // The reference as a small cross where the controller is taking the helicopter.
         let r = t.reference.pos_in_world_m.map(|v| v as f32);
