@@ -115,3 +115,63 @@ fn whole_app_shows_telemetry_from_the_inbox() {
     harness.get_by_label("rh = 5.0 m above the platform");
     harness.get_by_label_contains("held back by: d, a");
 }
+
+fn welcome() -> protocol::Welcome {
+    protocol::Welcome {
+        version: protocol::PROTOCOL_VERSION,
+        vehicle_name: "sim".into(),
+        simulated: true,
+        commander: None,
+        last_command_id: 0,
+    }
+}
+
+#[test]
+fn loss_and_reconnection_raise_alerts_that_expire() {
+    use gcs::station::{ALERT_SECONDS, AlertKind};
+    let mut st = Station::default();
+    st.ingest(Inbound::Status(LinkStatus::Connecting { attempt: 1 }), 0.0, 0);
+    st.ingest(Inbound::Status(LinkStatus::Connected(welcome())), 0.5, 0);
+    assert!(st.alerts.is_empty(), "a first connection is no news");
+    st.ingest(
+        Inbound::Status(LinkStatus::Lost {
+            reason: "timed out".into(),
+            code: None,
+            auth_refused: false,
+        }),
+        10.0,
+        0,
+    );
+    assert_eq!(st.alerts.last().map(|a| a.kind), Some(AlertKind::LinkLost));
+    st.ingest(Inbound::Status(LinkStatus::Connecting { attempt: 1 }), 10.2, 0);
+    st.ingest(Inbound::Status(LinkStatus::Connected(welcome())), 11.0, 0);
+    assert_eq!(st.alerts.last().map(|a| a.kind), Some(AlertKind::Reconnected));
+    st.expire_alerts(11.0 + ALERT_SECONDS + 0.1);
+    assert!(st.alerts.is_empty());
+}
+
+#[test]
+fn camera_panel_shows_the_image_and_its_corners() {
+    use gcs::panels::camera::CameraPanel;
+    let mut station = Station::default();
+    station.ingest(
+        Inbound::Camera(Arc::new(protocol::CameraFrame {
+            seq: 3,
+            time_s: 12.5,
+            width_px: 8,
+            height_px: 6,
+            gray8: vec![128; 48],
+            downscale: 4,
+            corners_px: vec![[1.0, 1.0], [6.0, 1.0], [6.0, 4.0]],
+        })),
+        0.0,
+        0,
+    );
+    let mut harness = Harness::new_ui_state(
+        |ui, s: &mut (CameraPanel, Station)| s.0.ui(ui, &s.1),
+        (CameraPanel::default(), station),
+    );
+    harness.run();
+    harness.get_by_label_contains("3 corners");
+    harness.get_by_label_contains("8×6 (÷4)");
+}
