@@ -30,7 +30,7 @@ pub struct StepChange {
 }
 
 /// Where the helicopter touched down relative to the platform centre, as in the paper's Fig. 8
-/// (platform frame, metres). Known in simulation only (the truth carries the positions).
+/// (platform frame, metres): from the truth in simulation, else from the estimate.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Touchdown {
     pub time_s: f64,
@@ -229,10 +229,22 @@ impl Station {
             EventKind::TargetLost => "vision lost the platform".into(),
             EventKind::TargetFound => "vision found the platform".into(),
             EventKind::Touchdown { vz_mps, on_platform } => {
-                if let Some(truth) = self.latest.as_ref().and_then(|t| t.truth.as_ref()) {
-                    let dx = truth.pos_in_world_m[0] - truth.platform_pos_in_world_m[0];
-                    let dy = truth.pos_in_world_m[1] - truth.platform_pos_in_world_m[1];
-                    let (s, c) = truth.platform_heading_rad.sin_cos();
+                // The truth in simulation; on a real vehicle the estimate relative to the
+                // estimated platform (what the landing itself steered by).
+                let pose = self.latest.as_ref().map(|t| match &t.truth {
+                    Some(tr) => {
+                        (tr.pos_in_world_m, tr.platform_pos_in_world_m, tr.platform_heading_rad)
+                    }
+                    None => (
+                        t.state.pos_in_world_m,
+                        t.state.platform_pos_in_world_m,
+                        t.state.platform_heading_rad,
+                    ),
+                });
+                if let Some((heli, platform, heading)) = pose {
+                    let dx = heli[0] - platform[0];
+                    let dy = heli[1] - platform[1];
+                    let (s, c) = heading.sin_cos();
                     self.touchdowns.push(Touchdown {
                         time_s: e.time_s,
                         offset_in_platform_m: [c * dx + s * dy, -s * dx + c * dy],

@@ -175,3 +175,29 @@ fn camera_panel_shows_the_image_and_its_corners() {
     harness.get_by_label_contains("3 corners");
     harness.get_by_label_contains("8×6 (÷4)");
 }
+
+#[test]
+fn touchdown_lands_in_the_platform_frame() {
+    let mut st = Station::default();
+    let mut t = gcs::fixtures::telemetry(10);
+    if let Some(truth) = &mut t.truth {
+        truth.platform_pos_in_world_m = [10.0, 5.0, 0.0];
+        truth.platform_heading_rad = std::f64::consts::FRAC_PI_2;
+        truth.pos_in_world_m = [10.0, 5.3, 0.2];
+    }
+    st.ingest(Inbound::Telemetry(Arc::new(t)), 0.0, 0);
+    st.ingest(
+        Inbound::Event(protocol::Event {
+            seq: 1,
+            time_s: 30.0,
+            kind: protocol::EventKind::Touchdown { vz_mps: -0.4, on_platform: true },
+        }),
+        0.0,
+        0,
+    );
+    let td = &st.touchdowns[0];
+    // 0.3 m north of the centre is +x of a platform turned 90° counter-clockwise.
+    assert!(
+        (td.offset_in_platform_m[0] - 0.3).abs() < 1e-9 && td.offset_in_platform_m[1].abs() < 1e-9
+    );
+}
