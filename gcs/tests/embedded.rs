@@ -1,0 +1,53 @@
+//! The station against its embedded simulated vehicle over loopback QUIC, driven through
+//! egui_kittest: the link thread connects, telemetry fills the panels, the station takes
+//! command, and a Go to pressed in the window comes back accepted. The UI only ever polls its
+//! inbox, so every step of the harness returns at once whatever the network does.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+use gcs::app::StationApp;
+use gcs::link::{LinkSetup, channels, spawn_link};
+use gcs::scene::pattern::Pattern;
+
+fn step_until(harness: &mut Harness<'_, StationApp>, what: &str, ok: impl Fn(&StationApp) -> bool) {
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while !ok(harness.state()) {
+        let t = Instant::now();
+        harness.step();
+        assert!(t.elapsed() < Duration::from_millis(500), "a frame took {:?}", t.elapsed());
+        assert!(Instant::now() < deadline, "timed out waiting for {what}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn go_to_through_the_window_is_accepted_by_the_embedded_vehicle() {
+    let (handle, ends) = channels();
+    let _link = spawn_link(
+        LinkSetup::Embedded { seed: 3, speed: 1.0 },
+        "kittest".into(),
+        ends,
+        Arc::new(|| {}),
+    )
+    .expect("link thread");
+    let app = StationApp::new(handle, Ok(Pattern::fallback()), false);
+    let mut harness = Harness::builder()
+        .with_size(eframe::egui::vec2(1400.0, 900.0))
+        .build_ui_state(|ui, app: &mut StationApp| app.show(ui), app);
+    step_until(&mut harness, "telemetry", |a| a.station.latest.is_some());
+    step_until(&mut harness, "command authority", |a| a.station.holds_command());
+    harness.get_by_label("Go to").click();
+    harness.step();
+    step_until(&mut harness, "the go-to result", |a| {
+        a.commands.sent.iter().any(|s| {
+            matches!(&s.command, protocol::Command::GoTo { .. })
+                && matches!(&s.state, gcs::panels::commands::CommandState::Done(_))
+        })
+    });
+    harness.step();
+    harness.run_steps(2);
+    assert!(harness.query_all_by_label("accepted").count() >= 2, "take command and go to accepted");
+}
