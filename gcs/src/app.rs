@@ -121,7 +121,9 @@ impl StationApp {
         for _ in 0..MAX_ITEMS_PER_FRAME {
             match self.link.inbox.try_recv() {
                 Ok(Inbound::CommandResult { ticket, result }) => {
-                    self.commands.on_result(ticket, result)
+                    if let Some(rtt) = self.commands.on_result(ticket, result) {
+                        self.station.command_round_trip_s = Some(rtt.as_secs_f64());
+                    }
                 }
                 Ok(item) => self.station.ingest(item, now, wall),
                 Err(_) => break,

@@ -111,6 +111,9 @@ pub struct Station {
     pub touchdowns: Vec<Touchdown>,
     pub camera: Option<Arc<CameraFrame>>,
     pub alerts: Vec<Alert>,
+    /// The last command's round trip (press to the vehicle's result), seconds: the link's
+    /// round trip plus the vehicle's handling.
+    pub command_round_trip_s: Option<f64>,
     /// The commander as last reported by telemetry or an event.
     pub commander: Option<u64>,
 }

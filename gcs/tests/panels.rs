@@ -28,7 +28,7 @@ fn pressing_land_sends_the_command_and_the_result_renders() {
     assert_eq!(out.command, Command::SetMode { mode: ModeRequest::Landing });
     harness.get_by_label("pending…");
 
-    harness.state_mut().on_result(out.ticket, CommandResult::accepted(7));
+    let _ = harness.state_mut().on_result(out.ticket, CommandResult::accepted(7));
     harness.run();
     assert!(harness.query_by_label("pending…").is_none());
     harness.get_by_label("accepted");
@@ -44,9 +44,10 @@ fn a_refusal_shows_why() {
     harness.run();
     let out = net.commands.try_recv().expect("abort sent");
     assert_eq!(out.command, Command::Abort);
-    harness
+    let rtt = harness
         .state_mut()
         .on_result(out.ticket, CommandResult::rejected(3, RejectCode::WrongMode, "not landing"));
+    assert!(rtt.is_some(), "a vehicle answer gives a round trip");
     harness.run();
     harness.get_by_label("refused: wrong mode: not landing");
 }

@@ -56,6 +56,8 @@ pub struct Sent {
     pub control: Control,
     pub command: Command,
     pub state: CommandState,
+    /// When it was handed to the link, for the command round trip.
+    pub sent_at: std::time::Instant,
 }
 
 /// The command panel.
@@ -117,15 +119,23 @@ impl CommandPanel {
         if self.sent.len() >= 64 {
             self.sent.remove(0);
         }
-        self.sent.push(Sent { ticket, control, command, state });
+        self.sent.push(Sent {
+            ticket,
+            control,
+            command,
+            state,
+            sent_at: std::time::Instant::now(),
+        });
         ticket
     }
 
-    /// Records the vehicle's result for a ticket.
-    pub fn on_result(&mut self, ticket: u64, result: CommandResult) {
-        if let Some(s) = self.sent.iter_mut().find(|s| s.ticket == ticket) {
-            s.state = CommandState::Done(result);
-        }
+    /// Records the vehicle's result for a ticket; returns the command's round trip (press to
+    /// result) when the vehicle answered (not for a local timeout).
+    pub fn on_result(&mut self, ticket: u64, result: CommandResult) -> Option<std::time::Duration> {
+        let s = self.sent.iter_mut().find(|s| s.ticket == ticket)?;
+        let answered = result.code != Some(RejectCode::Timeout);
+        s.state = CommandState::Done(result);
+        answered.then(|| s.sent_at.elapsed())
     }
 
     fn latest(&self, control: Control) -> Option<&Sent> {

@@ -64,6 +64,12 @@ impl LinkPanel {
                 None => ui.label("—"),
             };
             ui.end_row();
+            ui.label("command RTT");
+            match station.command_round_trip_s {
+                Some(s) => ui.label(format!("{:.1} ms (last command)", s * 1000.0)),
+                None => ui.label("— (no command yet)"),
+            };
+            ui.end_row();
             ui.label("loss");
             ui.label(format!(
                 "{:.1} % ({} of {} samples)",
