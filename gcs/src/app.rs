@@ -329,7 +329,7 @@ pub struct StationArgs {
     #[arg(long, requires = "auth_dir")]
     pub connect: Option<std::net::SocketAddr>,
     /// Directory holding operator.crt, operator.key and the pinned vehicle.crt (with --connect).
-    #[arg(long)]
+    #[arg(long, requires = "connect")]
     pub auth_dir: Option<PathBuf>,
     /// Render the window to this PNG after --after seconds, then exit.
     #[arg(long, requires = "after")]

@@ -4,7 +4,8 @@
 //!   prints telemetry as JSON lines (the tests and scripts use it).
 //! - [`app`]: the windowed station (eframe/egui) with its [`panels`] and the wgpu 3D view
 //!   ([`scene`]), fed by [`station`] state that the [`link`] thread fills from the network;
-//!   [`tracks`] keeps 30 minutes of positions and decimates them for drawing.
+//!   [`tracks`] keeps 30 minutes of positions and decimates them for drawing; [`fixtures`]
+//!   makes synthetic telemetry for the tests and the benchmark.
 //!
 //! The link client itself is [`protocol::client`]. Frames: world ENU metres (see
 //! `protocol::msg`).
