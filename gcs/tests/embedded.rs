@@ -50,4 +50,21 @@ fn go_to_through_the_window_is_accepted_by_the_embedded_vehicle() {
     harness.step();
     harness.run_steps(2);
     assert!(harness.query_all_by_label("accepted").count() >= 2, "take command and go to accepted");
+
+    // Land: whatever the vehicle answers (accepted once the landing mode is wired into the
+    // link, refused with its reason before), the answer replaces "pending".
+    harness.get_by_label("Land").click();
+    harness.step();
+    step_until(&mut harness, "the land result", |a| {
+        a.commands.sent.iter().any(|s| {
+            s.command == protocol::Command::SetMode { mode: protocol::ModeRequest::Landing }
+                && matches!(&s.state, gcs::panels::commands::CommandState::Done(_))
+        })
+    });
+    harness.run_steps(2);
+    assert!(harness.query_by_label("pending…").is_none());
+    let answered = harness.query_all_by_label_contains("refused").count()
+        + harness.query_all_by_label("accepted").count();
+    assert!(answered >= 3, "the land result is shown");
+    assert!(harness.state().station.command_round_trip_s.is_some());
 }
