@@ -1,0 +1,204 @@
+//! The station's panels driven through egui_kittest: clicks go in through the accessibility
+//! tree, commands come out on the link channel, results and telemetry go back in.
+
+use std::sync::Arc;
+
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+use gcs::app::StationApp;
+use gcs::link::{Inbound, channels};
+use gcs::panels::commands::CommandPanel;
+use gcs::panels::landing::LandingPanel;
+use gcs::panels::link::LinkPanel;
+use gcs::scene::pattern::Pattern;
+use gcs::station::Station;
+use protocol::client::LinkStatus;
+use protocol::{Command, CommandResult, LandingStep, ModeRequest, RejectCode};
+
+#[test]
+fn pressing_land_sends_the_command_and_the_result_renders() {
+    let (handle, mut net) = channels();
+    let panel = CommandPanel::new(handle.commands.clone());
+    let mut harness = Harness::new_ui_state(|ui, p: &mut CommandPanel| p.ui(ui), panel);
+    harness.run();
+    harness.get_by_label("Land").click();
+    harness.run();
+
+    let out = net.commands.try_recv().expect("a command on the link channel");
+    assert_eq!(out.command, Command::SetMode { mode: ModeRequest::Landing });
+    harness.get_by_label("pending…");
+
+    let _ = harness.state_mut().on_result(out.ticket, CommandResult::accepted(7));
+    harness.run();
+    assert!(harness.query_by_label("pending…").is_none());
+    harness.get_by_label("accepted");
+}
+
+#[test]
+fn a_refusal_shows_why() {
+    let (handle, mut net) = channels();
+    let panel = CommandPanel::new(handle.commands.clone());
+    let mut harness = Harness::new_ui_state(|ui, p: &mut CommandPanel| p.ui(ui), panel);
+    harness.run();
+    harness.get_by_label("Abort").click();
+    harness.run();
+    let out = net.commands.try_recv().expect("abort sent");
+    assert_eq!(out.command, Command::Abort);
+    let rtt = harness
+        .state_mut()
+        .on_result(out.ticket, CommandResult::rejected(3, RejectCode::WrongMode, "not landing"));
+    assert!(rtt.is_some(), "a vehicle answer gives a round trip");
+    harness.run();
+    harness.get_by_label("refused: wrong mode: not landing");
+}
+
+#[test]
+fn step_panel_lights_the_blocking_condition() {
+    let mut station = Station::default();
+    let mut t = gcs::fixtures::telemetry(100);
+    t.landing = Some(LandingStep {
+        rh_m: 4.0,
+        d_m: 0.3,
+        s_mps: 0.35,
+        a_m: 0.1,
+        d_max_m: Some(0.7),
+        s_max_mps: Some(0.2),
+        a_max_m: Some(0.2),
+        blocked_by: String::new(),
+    });
+    station.ingest(Inbound::Telemetry(Arc::new(t)), 0.0, 0);
+    let mut harness = Harness::new_ui_state(
+        |ui, s: &mut (LandingPanel, Station)| s.0.ui(ui, &s.1),
+        (LandingPanel, station),
+    );
+    harness.run();
+    harness.get_by_label("rh = 4.0 m above the platform");
+    harness.get_by_label("held back by: s");
+    harness.get_by_label("0.35 m/s < 0.20");
+    // d and a hold, s blocks.
+    assert_eq!(harness.query_all_by_label("ok").count(), 2);
+    assert_eq!(harness.query_all_by_label("blocks").count(), 1);
+}
+
+#[test]
+fn link_panel_explains_a_refused_certificate() {
+    let mut station = Station::default();
+    station.ingest(
+        Inbound::Status(LinkStatus::Lost {
+            reason: "handshake: the cryptographic handshake failed".into(),
+            code: None,
+            auth_refused: true,
+        }),
+        0.0,
+        0,
+    );
+    let mut harness = Harness::new_ui_state(
+        |ui, s: &mut (LinkPanel, Station)| s.0.ui(ui, &s.1, 1.0),
+        (LinkPanel, station),
+    );
+    harness.run();
+    harness.get_by_label_contains("certificate refused");
+    harness.get_by_label_contains("retrying");
+}
+
+#[test]
+fn whole_app_shows_telemetry_from_the_inbox() {
+    let (handle, net) = channels();
+    let app = StationApp::new(handle, Ok(Pattern::fallback()), false);
+    net.inbox.send(Inbound::StationId(42)).unwrap();
+    net.inbox.send(Inbound::Telemetry(Arc::new(gcs::fixtures::telemetry(500)))).unwrap();
+    let mut harness = Harness::builder()
+        .with_size(eframe::egui::vec2(1400.0, 900.0))
+        .build_ui_state(|ui, app: &mut StationApp| app.show(ui), app);
+    harness.run_steps(3);
+    assert!(harness.state().station.latest.is_some());
+    harness.get_by_label("Telemetry");
+    harness.get_by_label("rh = 5.0 m above the platform");
+    harness.get_by_label_contains("held back by: d, a");
+}
+
+fn welcome() -> protocol::Welcome {
+    protocol::Welcome {
+        version: protocol::PROTOCOL_VERSION,
+        vehicle_name: "sim".into(),
+        simulated: true,
+        commander: None,
+        last_command_id: 0,
+    }
+}
+
+#[test]
+fn loss_and_reconnection_raise_alerts_that_expire() {
+    use gcs::station::{ALERT_SECONDS, AlertKind};
+    let mut st = Station::default();
+    st.ingest(Inbound::Status(LinkStatus::Connecting { attempt: 1 }), 0.0, 0);
+    st.ingest(Inbound::Status(LinkStatus::Connected(welcome())), 0.5, 0);
+    assert!(st.alerts.is_empty(), "a first connection is no news");
+    st.ingest(
+        Inbound::Status(LinkStatus::Lost {
+            reason: "timed out".into(),
+            code: None,
+            auth_refused: false,
+        }),
+        10.0,
+        0,
+    );
+    assert_eq!(st.alerts.last().map(|a| a.kind), Some(AlertKind::LinkLost));
+    st.ingest(Inbound::Status(LinkStatus::Connecting { attempt: 1 }), 10.2, 0);
+    st.ingest(Inbound::Status(LinkStatus::Connected(welcome())), 11.0, 0);
+    assert_eq!(st.alerts.last().map(|a| a.kind), Some(AlertKind::Reconnected));
+    st.expire_alerts(11.0 + ALERT_SECONDS + 0.1);
+    assert!(st.alerts.is_empty());
+}
+
+#[test]
+fn camera_panel_shows_the_image_and_its_corners() {
+    use gcs::panels::camera::CameraPanel;
+    let mut station = Station::default();
+    station.ingest(
+        Inbound::Camera(Arc::new(protocol::CameraFrame {
+            seq: 3,
+            time_s: 12.5,
+            width_px: 8,
+            height_px: 6,
+            gray8: vec![128; 48],
+            downscale: 4,
+            corners_px: vec![[1.0, 1.0], [6.0, 1.0], [6.0, 4.0]],
+        })),
+        0.0,
+        0,
+    );
+    let mut harness = Harness::new_ui_state(
+        |ui, s: &mut (CameraPanel, Station)| s.0.ui(ui, &s.1),
+        (CameraPanel::default(), station),
+    );
+    harness.run();
+    harness.get_by_label_contains("3 corners");
+    harness.get_by_label_contains("8×6 (÷4)");
+}
+
+#[test]
+fn touchdown_lands_in_the_platform_frame() {
+    let mut st = Station::default();
+    let mut t = gcs::fixtures::telemetry(10);
+    if let Some(truth) = &mut t.truth {
+        truth.platform_pos_in_world_m = [10.0, 5.0, 0.0];
+        truth.platform_heading_rad = std::f64::consts::FRAC_PI_2;
+        truth.pos_in_world_m = [10.0, 5.3, 0.2];
+    }
+    st.ingest(Inbound::Telemetry(Arc::new(t)), 0.0, 0);
+    st.ingest(
+        Inbound::Event(protocol::Event {
+            seq: 1,
+            time_s: 30.0,
+            kind: protocol::EventKind::Touchdown { vz_mps: -0.4, on_platform: true },
+        }),
+        0.0,
+        0,
+    );
+    let td = &st.touchdowns[0];
+    // 0.3 m north of the centre is +x of a platform turned 90° counter-clockwise.
+    assert!(
+        (td.offset_in_platform_m[0] - 0.3).abs() < 1e-9 && td.offset_in_platform_m[1].abs() < 1e-9
+    );
+}
