@@ -217,7 +217,7 @@ impl Station {
 
     fn on_event(&mut self, e: Event, now_s: f64) {
         let text = match &e.kind {
-            EventKind::ModeChanged { from, to } => format!("mode {from:?} → {to:?}"),
+            EventKind::ModeChanged { from, to } => format!("mode {from:?} -> {to:?}"),
             EventKind::StepChanged { from_rh_m, to_rh_m } => {
                 if self.steps.len() == EVENT_LOG {
                     self.steps.pop_front();
@@ -227,7 +227,7 @@ impl Station {
                     from_rh_m: *from_rh_m,
                     to_rh_m: *to_rh_m,
                 });
-                format!("step rh {from_rh_m:.1} m → {to_rh_m:.1} m")
+                format!("step rh {from_rh_m:.1} m -> {to_rh_m:.1} m")
             }
             EventKind::TargetLost => "vision lost the platform".into(),
             EventKind::TargetFound => "vision found the platform".into(),

@@ -67,7 +67,7 @@ impl LandingPanel {
         egui::ScrollArea::vertical().id_salt("step-history").max_height(90.0).show(ui, |ui| {
             for s in station.steps.iter().rev() {
                 ui.label(format!(
-                    "t = {:7.1} s   rh {:+.1} m → {:+.1} m",
+                    "t = {:7.1} s   rh {:+.1} m -> {:+.1} m",
                     s.time_s, s.from_rh_m, s.to_rh_m
                 ));
             }
