@@ -220,7 +220,7 @@ impl Vehicle {
         }
         let cfg = &cfg;
         let camera = camera.map(|(pattern, model)| CameraRig {
-            sensor: CameraSensor::new(&cfg.camera, model.clone(), pattern.clone(), seed),
+            sensor: CameraSensor::new(&cfg.camera, model, pattern.clone(), seed),
             line: DelayLine::new(cfg.camera.rate_hz, cfg.camera.latency_s, 0.0103),
             vision: Vision::new(pattern, model, VisionParams::default()),
             body_from_camera: cfg.camera.body_from_camera(),
@@ -348,11 +348,8 @@ impl Vehicle {
             .last_vision_s
             .is_some_and(|t| frame.valid_at_s - t <= self.landing_cfg.target_timeout_s);
         let prior = recent.then(|| Self::vision_prior(&nav, &rig.body_from_camera));
-        let output = match rig.vision.process(&frame.value, prior.as_ref()) {
-            Ok(o) => o,
-            // A frame the vision system cannot read is dropped; the vehicle flies on.
-            Err(_) => VisionOutput::default(),
-        };
+        // A frame the vision system cannot read is dropped; the vehicle flies on.
+        let output = rig.vision.process(&frame.value, prior.as_ref()).unwrap_or_default();
         if let Some(fix) = output.fix {
             self.estimator.fuse_vision(&Timestamped::<VisionFix> {
                 valid_at_s: frame.valid_at_s,
