@@ -151,6 +151,8 @@ pub struct Vehicle {
     estimator: Box<dyn Estimator>,
     estimator_kind: EstimatorKind,
     camera: Option<CameraRig>,
+    /// The last frame through the vision system, for the station's camera view.
+    last_camera: Option<Timestamped<CameraDelivery>>,
     /// Why the camera is not in the loop when it was asked for.
     camera_error: Option<String>,
     /// Until the estimator is ready the sticks stay centred; then the hold restarts from the
@@ -254,6 +256,7 @@ impl Vehicle {
             estimator,
             estimator_kind: cfg.sim.estimator,
             camera,
+            last_camera: None,
             camera_error,
             awaiting_estimate: true,
             commanded: false,
@@ -311,6 +314,11 @@ impl Vehicle {
 
     pub fn estimator_kind(&self) -> EstimatorKind {
         self.estimator_kind
+    }
+
+    /// The last camera frame and what the vision system made of it.
+    pub fn last_camera(&self) -> Option<&Timestamped<CameraDelivery>> {
+        self.last_camera.as_ref()
     }
 
     /// Why the camera is not in the loop although `[sim] camera_in_loop` asked for it.

@@ -39,15 +39,34 @@ pub mod link {
         seed: u64,
         hooks: H,
     ) -> anyhow::Result<(ServerHandle, PathBuf)> {
+        // The link tests exercise the link, not the vision system: no rendered frames, so the
+        // simulation keeps its speed-up on two loaded cores.
+        serve_config(tag, speed, seed, hooks, |c| c.sim.camera_in_loop = false)
+    }
+
+    /// The full stack (camera and vision in the loop), for whole landings over the link.
+    pub fn serve_full_stack(
+        tag: &str,
+        speed: f64,
+        seed: u64,
+    ) -> anyhow::Result<(ServerHandle, PathBuf)> {
+        serve_config(tag, speed, seed, VehicleHooks::default(), |_| {})
+    }
+
+    fn serve_config<H: link::LandingHooks>(
+        tag: &str,
+        speed: f64,
+        seed: u64,
+        hooks: H,
+        adjust: impl FnOnce(&mut AirsideConfig),
+    ) -> anyhow::Result<(ServerHandle, PathBuf)> {
         let dir = temp_auth_dir(tag);
         protocol::tls::ensure_auth_dir(&dir)?;
         let tls = protocol::tls::server_config_from_dir(&dir)?;
         let mut opts = ServeOptions::new(SocketAddr::from(([127, 0, 0, 1], 0)), tls);
         opts.speed = speed;
         let mut cfg = AirsideConfig::defaults()?;
-        // The link tests exercise the link, not the vision system: no rendered frames, so the
-        // simulation keeps its speed-up on two loaded cores.
-        cfg.sim.camera_in_loop = false;
+        adjust(&mut cfg);
         let server = link::start(Vehicle::new(&cfg, seed), hooks, opts)?;
         Ok((server, dir))
     }

@@ -9,7 +9,9 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::Duration;
 
-use heliland_tests::link::{Relay, close_code, raw_connect, serve, serve_with, station};
+use heliland_tests::link::{
+    Relay, close_code, raw_connect, serve, serve_full_stack, serve_with, station,
+};
 use protocol::client::{Client, ClientError, ClientOptions, Notice};
 use protocol::codec::{ErrorCode, encode, encode_frame};
 use protocol::msg::{Command, EventKind, Hello, Message, RejectCode, Telemetry};
@@ -394,15 +396,11 @@ async fn landing_commands_state_and_camera_frames_go_through_the_hooks() {
     server.shutdown().await;
 }
 
-/// The whole landing over the link, driven by `gcs headless --land --until landed`.
-///
-/// NOT YET PASSING: it needs the landing mode wired into `airside::link::VehicleHooks`
-/// (`LandingHooks::land`, `is_landing`, `landing_step`, `landed`). Run with `--ignored` once
-/// it is.
+/// The whole landing over the link, driven by `gcs headless --land --until landed`, with the
+/// camera and vision in the loop (the simulation runs as fast as rendering allows, up to x10).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-#[ignore = "needs the landing mode wired into airside::link::VehicleHooks"]
 async fn a_whole_landing_over_the_link() {
-    let (server, dir) = serve("landing", 10.0, 5).unwrap();
+    let (server, dir) = serve_full_stack("landing", 10.0, 5).unwrap();
     let args = gcs::headless::HeadlessArgs {
         connect: server.local_addr(),
         auth_dir: dir.clone(),

@@ -71,9 +71,16 @@ pub struct Unwired;
 
 impl LandingHooks for Unwired {}
 
-/// The hooks wired to the vehicle's landing mode.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct Wired;
+/// The hooks wired to the vehicle's landing mode, vision system and camera.
+#[derive(Debug, Clone, Default)]
+pub struct Wired {
+    /// Frames sent so far, and the time of the last one (a frame is sent once).
+    frames_sent: u64,
+    last_frame_s: Option<f64>,
+}
+
+/// Camera frames cross the link at this fraction of the full resolution.
+const CAMERA_DOWNSCALE: u32 = 2;
 
 impl LandingHooks for Wired {
     fn land(&mut self, v: &mut Vehicle) -> Result<(), String> {
@@ -119,6 +126,54 @@ impl LandingHooks for Wired {
     }
     fn landed(&self, v: &Vehicle) -> bool {
         v.is_landed()
+    }
+    fn vision_delivered(&self, v: &Vehicle) -> Option<VisionSample> {
+        let cam = v.delivered().camera.as_ref()?;
+        let fix = cam.value.vision.fix?;
+        let t = fix.platform_from_camera.translation.vector;
+        let q = fix.platform_from_camera.rotation;
+        Some(VisionSample {
+            valid_at_s: cam.valid_at_s,
+            camera_in_platform_m: [t.x, t.y, t.z],
+            platform_from_camera_wxyz: [q.w, q.i, q.j, q.k],
+            pos_std_m: [0, 1, 2].map(|i| fix.covariance[(i, i)].max(0.0).sqrt()),
+            corners: u32::try_from(fix.corners).unwrap_or(u32::MAX),
+            reprojection_rms_px: fix.reprojection_rms_px,
+        })
+    }
+    fn camera_frame(&mut self, v: &Vehicle) -> Option<CameraFrame> {
+        let cam = v.last_camera()?;
+        if self.last_frame_s == Some(cam.valid_at_s) {
+            return None;
+        }
+        self.last_frame_s = Some(cam.valid_at_s);
+        self.frames_sent += 1;
+        let img = &cam.value.image;
+        let k = CAMERA_DOWNSCALE;
+        let (w, h) = (img.width() / k, img.height() / k);
+        let mut gray8 = Vec::with_capacity((w * h) as usize);
+        // Box filter: each sent pixel is the mean of a k x k block.
+        for y in 0..h {
+            for x in 0..w {
+                let mut sum = 0u32;
+                for dy in 0..k {
+                    for dx in 0..k {
+                        sum += u32::from(img.get_pixel(x * k + dx, y * k + dy)[0]);
+                    }
+                }
+                gray8.push((sum / (k * k)) as u8);
+            }
+        }
+        let s = f64::from(k);
+        Some(CameraFrame {
+            seq: self.frames_sent,
+            time_s: cam.valid_at_s,
+            width_px: w,
+            height_px: h,
+            gray8,
+            downscale: k,
+            corners_px: cam.value.vision.corners_px.iter().map(|p| [p.x / s, p.y / s]).collect(),
+        })
     }
 }
 
