@@ -364,14 +364,16 @@ impl Vehicle {
                 value: fix,
             });
         }
-        self.delivered.camera = Some(Timestamped {
+        let delivery = Timestamped {
             valid_at_s: frame.valid_at_s,
             value: CameraDelivery {
                 image: frame.value,
                 vision: output,
                 had_prior: prior.is_some(),
             },
-        });
+        };
+        self.last_camera = Some(delivery.clone());
+        self.delivered.camera = Some(delivery);
     }
 
     pub fn authority(&self) -> Authority {

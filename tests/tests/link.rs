@@ -424,3 +424,31 @@ async fn a_whole_landing_over_the_link() {
     watcher.close().await;
     server.shutdown().await;
 }
+
+/// Real camera frames (downscaled, with the detected corners) reach a station on their own
+/// stream while telemetry keeps flowing.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn real_camera_frames_reach_the_station() {
+    let (server, dir) = serve_full_stack("camera", 1.0, 7).unwrap();
+    let watcher = station(server.local_addr(), &dir, "watcher").unwrap();
+    watcher.wait_connected(T).await.unwrap();
+    let mut notices = watcher.subscribe();
+    let frame = tokio::time::timeout(Duration::from_secs(10), async {
+        loop {
+            if let Ok(Notice::Camera(f)) = notices.recv().await {
+                return f;
+            }
+        }
+    })
+    .await
+    .expect("a camera frame within 10 s");
+    assert_eq!((frame.width_px, frame.height_px, frame.downscale), (320, 240, 2));
+    assert_eq!(frame.gray8.len(), 320 * 240);
+    // The ground texture is not flat grey.
+    let (lo, hi) = frame.gray8.iter().fold((255u8, 0u8), |(l, h), &p| (l.min(p), h.max(p)));
+    assert!(hi - lo > 40, "grey levels {lo}..{hi}");
+    let t = telemetry_until(&watcher, T, |_| true).await;
+    assert!(t.time_s > 0.0);
+    watcher.close().await;
+    server.shutdown().await;
+}

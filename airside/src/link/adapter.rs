@@ -488,3 +488,22 @@ impl<H: LandingHooks> Adapter<H> {
         }
     }
 }
+
+#[cfg(test)]
+mod wired_tests {
+    use super::*;
+    use crate::config::AirsideConfig;
+
+    #[test]
+    fn camera_frames_are_downscaled_once_each() {
+        let mut v = Vehicle::new(&AirsideConfig::defaults().unwrap(), 3);
+        v.run_for(0.5);
+        let mut hooks = Wired::default();
+        let f = hooks.camera_frame(&v).expect("a frame after half a second");
+        assert_eq!((f.width_px, f.height_px), (320, 240));
+        assert_eq!(f.gray8.len(), 320 * 240);
+        assert!(hooks.camera_frame(&v).is_none(), "the same frame is not sent twice");
+        v.run_for(0.1);
+        assert_eq!(hooks.camera_frame(&v).map(|f| f.seq), Some(2));
+    }
+}
