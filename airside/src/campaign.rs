@@ -143,7 +143,8 @@ pub fn draw_run(base: &AirsideConfig, profile: Profile, seed: u64) -> (LandingRu
     cfg.initial.yaw_deg = g.random_range(-180.0..180.0);
 
     let brightness = draw(&mut g, r.brightness);
-    crate::vision_conditions::apply(&mut cfg, brightness, r.image_noise);
+    cfg.camera.brightness = brightness;
+    cfg.camera.noise_sigma = r.image_noise;
 
     let conditions = Conditions {
         wind_mps: wind,
@@ -312,6 +313,8 @@ mod tests {
             assert!(ca.compass_noise_deg >= 2.0);
             assert!((1.0..=3.0).contains(&ca.prior_error_m));
             assert!(ca.gps_jump_m == 0.0 || (1.0..=3.0).contains(&ca.gps_jump_m));
+            assert!((0.4..=1.0).contains(&a.cfg.camera.brightness));
+            assert!((a.cfg.camera.noise_sigma - 8.0).abs() < 1e-12, "image noise sigma 8");
             a.cfg.validate().unwrap();
         }
         let jumps =

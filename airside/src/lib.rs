@@ -23,4 +23,3 @@ pub mod runtime;
 pub mod sensors;
 pub mod sim;
 pub mod vision;
-mod vision_conditions;
