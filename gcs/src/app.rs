@@ -12,7 +12,7 @@ use std::sync::atomic::{AtomicU8, Ordering};
 use std::time::{Duration, Instant};
 
 use eframe::egui::{self, RichText};
-use protocol::Command;
+use protocol::{Command, ModeRequest};
 
 use crate::link::{self, Inbound, LinkHandle, LinkSetup};
 use crate::panels::camera::CameraPanel;
@@ -61,6 +61,8 @@ pub struct StationApp {
     seen_connections: u32,
     /// Ask for command authority on connection when nobody holds it.
     pub auto_take_command: bool,
+    /// At start-up, once command is asked for: send this platform prior and press Land.
+    pub land_on_connect: Option<([f64; 3], f64)>,
 }
 
 impl std::fmt::Debug for StationApp {
@@ -102,6 +104,7 @@ impl StationApp {
             shot_state: Arc::new(AtomicU8::new(SHOT_IDLE)),
             seen_connections: 0,
             auto_take_command: true,
+            land_on_connect: None,
         }
     }
 
@@ -137,6 +140,14 @@ impl StationApp {
             if self.station.commander.is_none() && self.auto_take_command {
                 self.commands.send(Control::TakeCommand, Command::TakeCommand);
             }
+        }
+        // Commands travel independently, so the landing waits until authority is granted.
+        if self.station.holds_command()
+            && let Some((pos_in_world_m, heading_rad)) = self.land_on_connect.take()
+        {
+            self.commands
+                .send(Control::Land, Command::SetPlatformPrior { pos_in_world_m, heading_rad });
+            self.commands.send(Control::Land, Command::SetMode { mode: ModeRequest::Landing });
         }
     }
 
@@ -259,6 +270,8 @@ pub struct RunOptions {
     pub setup: LinkSetup,
     pub screenshot: Option<ScreenshotPlan>,
     pub window_size: [f32; 2],
+    /// Once connected: send this platform prior (world ENU metres, heading radians) and land.
+    pub land_on_connect: Option<([f64; 3], f64)>,
 }
 
 /// Errors of the windowed station.
@@ -296,6 +309,7 @@ pub fn run(opts: RunOptions) -> Result<(), RunError> {
     let shot_state = Arc::new(AtomicU8::new(SHOT_IDLE));
     let shot_for_app = shot_state.clone();
     let screenshot = opts.screenshot.clone();
+    let land_on_connect = opts.land_on_connect;
     eframe::run_native(
         "heliland station",
         native,
@@ -311,6 +325,7 @@ pub fn run(opts: RunOptions) -> Result<(), RunError> {
             let mut app =
                 StationApp::new(handle, load_pattern(), has_wgpu).with_screenshot(screenshot);
             app.shot_state = shot_for_app;
+            app.land_on_connect = land_on_connect;
             Ok(Box::new(app))
         }),
     )
@@ -343,6 +358,14 @@ pub struct StationArgs {
     /// Simulated seconds per wall second for the embedded vehicle.
     #[arg(long, default_value_t = 1.0)]
     pub speed: f64,
+    /// Once connected: send `--platform-prior` and press Land (demos, screenshots of a landing).
+    #[arg(long)]
+    pub land: bool,
+    /// The approximate platform pose `x,y,z,heading_deg` that `--land` sends (world ENU metres,
+    /// degrees counter-clockwise from east); the default is about 1.4 m off the embedded
+    /// vehicle's platform.
+    #[arg(long, default_value = "13,5,0,30", value_parser = crate::headless::parse_prior, allow_hyphen_values = true)]
+    pub platform_prior: ([f64; 3], f64),
     /// Window size in logical pixels, WIDTHxHEIGHT.
     #[arg(long, default_value = "1600x1000", value_parser = parse_size)]
     pub size: [f32; 2],
@@ -388,6 +411,7 @@ pub fn run_from_args(a: &StationArgs) -> Result<(), ArgsError> {
         (Some(addr), Some(dir)) => LinkSetup::Remote { addr, auth_dir: dir.clone() },
         _ => LinkSetup::Embedded { seed: a.seed, speed: a.speed },
     };
-    run(RunOptions { setup, screenshot, window_size: a.size })?;
+    let land_on_connect = a.land.then(|| (a.platform_prior.0, a.platform_prior.1.to_radians()));
+    run(RunOptions { setup, screenshot, window_size: a.size, land_on_connect })?;
     Ok(())
 }

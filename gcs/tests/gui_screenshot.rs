@@ -1,5 +1,5 @@
-//! The real window under Xvfb with Mesa's software Vulkan: `gcs --screenshot F --after S`
-//! with the embedded simulated vehicle, and a check that the PNG shows the scene (the
+//! The real window under Xvfb with Mesa's software Vulkan: `gcs --land --screenshot F --after S`
+//! with the embedded simulated vehicle during a landing, and a check that the PNG shows the scene (the
 //! helicopter's yellow body and the platform's white pattern in the 3D view, not a blank
 //! window).
 //!
@@ -54,7 +54,9 @@ fn screenshot_of_the_live_window_shows_helicopter_and_platform() {
         .arg(env!("CARGO_BIN_EXE_gcs"))
         .args(["--size", "1600x1000", "--screenshot"])
         .arg(&out)
-        .args(["--after", "6"])
+        // During a landing: the station sends the prior and Land once it holds command; by
+        // 14 s the helicopter is over the platform, stepping down.
+        .args(["--land", "--after", "14"])
         .env("XDG_RUNTIME_DIR", &xdg)
         .status()
         .expect("xvfb-run runs");
