@@ -56,12 +56,9 @@ mod tests {
             let a = f64::from(k) * 0.77;
             let w = wrap_pi(a);
             assert!(w > -std::f64::consts::PI && w <= std::f64::consts::PI);
-            assert!(
-                ((a - w) / std::f64::consts::TAU).fract().abs() < 1e-9 || {
-                    let n = ((a - w) / std::f64::consts::TAU).round();
-                    ((a - w) - n * std::f64::consts::TAU).abs() < 1e-9
-                }
-            );
+            // The same angle: the difference is a whole number of turns.
+            let turns = (a - w) / std::f64::consts::TAU;
+            assert!((turns - turns.round()).abs() < 1e-9, "{a} wrapped to {w}");
         }
     }
 

@@ -85,16 +85,12 @@ pub fn run_landing(run: &LandingRun, mut observe: impl FnMut(&mut Vehicle)) -> L
     let t_land = v.time_s();
     let land_ok = prior_ok && v.land().is_ok();
     let mut outcome = if land_ok { Outcome::TimedOut } else { Outcome::Aborted };
-    let mut steps = Vec::new();
     while land_ok && v.time_s() - t_land < run.max_time_s {
         v.step();
         observe(&mut v);
         let t = v.truth();
         let tilt = tilt_of(&t.heli.world_from_body).to_degrees();
         max_tilt = max_tilt.max(tilt);
-        if let Some(st) = v.landing_status() {
-            steps.clone_from(&st.steps);
-        }
         if tilt > CRASH_TILT_DEG {
             outcome = Outcome::Crashed;
             break;
@@ -114,6 +110,8 @@ pub fn run_landing(run: &LandingRun, mut observe: impl FnMut(&mut Vehicle)) -> L
             break;
         }
     }
+    // The vehicle keeps the last landing's status after it ends: read the steps once.
+    let steps = v.landing_status().map(|st| st.steps.clone()).unwrap_or_default();
     let t = v.truth();
     let rel = t.heli.pos_in_world_m - t.platform.pos_in_world_m;
     let contact = t.contact;

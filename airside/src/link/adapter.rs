@@ -21,9 +21,8 @@ use crate::frames::euler_of;
 use crate::fusion::{NavState, SourceCounts};
 use crate::runtime::{Mode, Vehicle};
 
-/// What the link needs from the landing mode and the vision system. The defaults say "not
-/// available"; the lead wires the real methods here (`Vehicle::land`, `abort`,
-/// `set_platform_prior`, the landing-step state, delivered vision fixes, camera frames).
+/// What the link needs from the landing mode and the vision system. [`Wired`] connects them to
+/// the vehicle; the defaults say "not available", for test doubles that replace only a few.
 pub trait LandingHooks: Send + 'static {
     /// `set_mode landing`: start a landing from the current platform estimate.
     fn land(&mut self, _v: &mut Vehicle) -> Result<(), String> {
@@ -64,12 +63,6 @@ pub trait LandingHooks: Send + 'static {
         None
     }
 }
-
-/// The hooks before the landing mode exists: landing commands are rejected as unsupported.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct Unwired;
-
-impl LandingHooks for Unwired {}
 
 /// The hooks wired to the vehicle's landing mode, vision system and camera.
 #[derive(Debug, Clone, Default)]

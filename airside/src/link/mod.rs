@@ -6,6 +6,6 @@ pub mod adapter;
 pub mod server;
 
 pub use adapter::{
-    Adapter, AssistedFailsafe, FailsafePolicy, LandingFailsafe, LandingHooks, Unwired, VehicleHooks,
+    Adapter, AssistedFailsafe, FailsafePolicy, LandingFailsafe, LandingHooks, VehicleHooks,
 };
 pub use server::{ServeOptions, ServerHandle, start};
