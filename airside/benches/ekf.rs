@@ -21,7 +21,7 @@ fn state() -> FilterState {
     let mut p = StateCov::identity() * 0.01;
     p[(idx::POS, idx::PLAT)] = 0.005;
     p[(idx::PLAT, idx::POS)] = 0.005;
-    FilterState { time_s: 0.0, x, p }
+    FilterState::new(0.0, x, p)
 }
 
 fn fix_for(s: &FilterState) -> VisionFix {

@@ -274,10 +274,10 @@ mod tests {
     #[test]
     fn estimator_key_selects_and_rejects() {
         let c = AirsideConfig::defaults().unwrap();
-        assert_eq!(c.sim.estimator, crate::sim::EstimatorKind::Truth);
-        let c = AirsideConfig::from_overlay_str(Some(("t.toml", "[sim]\nestimator = \"ekf\"\n")))
-            .unwrap();
         assert_eq!(c.sim.estimator, crate::sim::EstimatorKind::Ekf);
+        let c = AirsideConfig::from_overlay_str(Some(("t.toml", "[sim]\nestimator = \"truth\"\n")))
+            .unwrap();
+        assert_eq!(c.sim.estimator, crate::sim::EstimatorKind::Truth);
         let e = AirsideConfig::from_overlay_str(Some(("t.toml", "[sim]\nestimator = \"magic\"\n")))
             .unwrap_err();
         assert!(e.to_string().contains("magic"), "{e}");

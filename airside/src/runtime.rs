@@ -136,9 +136,20 @@ struct CameraRig {
 #[derive(Debug, Clone)]
 struct ActiveLanding {
     landing: Landing,
+    /// Shapes the reference *relative to the estimated platform*: a GPS fix moves the estimated
+    /// helicopter and platform together, and a reference shaped in the world would lag that
+    /// common move and fly the helicopter off the board.
     shaper: ReferenceShaper,
     yaw_rad: f64,
+    /// Platform estimate and helicopter-to-platform estimate at the last control tick.
+    last: Option<(Vector3<f64>, Vector3<f64>)>,
 }
+
+/// A change of the estimated helicopter-to-platform position this much larger than the
+/// estimated velocity explains, in one control tick, is the platform estimate jumping (the
+/// first sighting, a platform placed anew): the reference then stays where it is in the world
+/// and the shaper flies it over smoothly.
+const REL_JUMP_M: f64 = 0.03;
 
 /// The whole simulated vehicle: world, sensors, estimator and controllers.
 pub struct Vehicle {
@@ -508,13 +519,15 @@ impl Vehicle {
             },
             self.reference.pos_in_world_m,
         );
-        shaper.reset(self.reference.pos_in_world_m, self.reference.vel_in_world_mps);
+        let platform = self.estimator.estimate().platform.pos_in_world_m;
+        shaper.reset(self.reference.pos_in_world_m - platform, self.reference.vel_in_world_mps);
         let now = self.time_s();
         self.takeoff = None;
         self.landing = Some(ActiveLanding {
             landing: Landing::new(&self.landing_cfg, now),
             shaper,
             yaw_rad: self.reference.yaw_rad,
+            last: None,
         });
         self.set_mode(Mode::Landing);
         Ok(())
@@ -702,6 +715,7 @@ impl Vehicle {
             return;
         };
         let before = active.landing.status().steps.len();
+        active.landing.set_collective(self.sticks.collective);
         let out = active.landing.update(nav, nav.diagnostics.last_vision_s, now);
         let st = active.landing.status();
         let in_view = st.target_in_view;
@@ -722,11 +736,31 @@ impl Vehicle {
         }
         match out {
             LandingOutput::Fly { target_in_world_m, max_descent_mps } => {
+                let flare = st.flare;
+                let platform = nav.platform.pos_in_world_m;
+                let rel = nav.pos_in_world_m - platform;
+                if let Some((last_platform, last_rel)) = active.last {
+                    let unexplained = rel - last_rel - nav.vel_in_world_mps * dt;
+                    if unexplained.norm() > REL_JUMP_M {
+                        let s = &mut active.shaper;
+                        let moved = platform - last_platform;
+                        let (p, v) = (s.position(), s.velocity());
+                        s.reset(p - moved, v);
+                    }
+                }
+                active.last = Some((platform, rel));
                 active.shaper.set_max_descent(max_descent_mps);
-                let (p, v) = active.shaper.step(target_in_world_m, dt);
-                self.reference =
-                    Reference { pos_in_world_m: p, vel_in_world_mps: v, yaw_rad: active.yaw_rad };
+                let (p, v) = active.shaper.step(target_in_world_m - platform, dt);
+                self.reference = Reference {
+                    pos_in_world_m: platform + p,
+                    vel_in_world_mps: v,
+                    yaw_rad: active.yaw_rad,
+                };
+                let previous = self.sticks.collective;
                 self.sticks = self.low.update(nav, &self.reference, dt);
+                if flare {
+                    self.sticks.collective = self.sticks.collective.min(previous);
+                }
             }
             LandingOutput::Idle => {
                 self.end_landing();
@@ -807,6 +841,10 @@ impl Vehicle {
         if self.authority == Authority::Manual {
             // Every physics tick, so stale sticks centre at once.
             self.sticks = self.pilot_sticks(now);
+        }
+        if self.tick.is_multiple_of(self.control_every) {
+            let s = self.sticks;
+            self.estimator.command(now, [s.roll, s.elevate, s.collective]);
         }
     }
 

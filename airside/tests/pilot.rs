@@ -7,8 +7,11 @@ use airside::config::AirsideConfig;
 use airside::control::Sticks;
 use airside::runtime::{Authority, Mode, PilotInput, Vehicle};
 
+/// These check modes and the pilot's path, not fusion: they fly on the simulated truth (GPS alone
+/// cannot hold 0.2 m against the ground; the EKF's own tests are in `fusion`).
 fn cfg(overlay: &str) -> AirsideConfig {
-    AirsideConfig::from_overlay_str(Some(("test", overlay))).unwrap()
+    let overlay = format!("[sim]\nestimator = \"truth\"\n{overlay}");
+    AirsideConfig::from_overlay_str(Some(("test", &overlay))).unwrap()
 }
 
 fn manual(sticks: Sticks) -> PilotInput {

@@ -39,9 +39,13 @@ pub mod link {
         seed: u64,
         hooks: H,
     ) -> anyhow::Result<(ServerHandle, PathBuf)> {
-        // The link tests exercise the link, not the vision system: no rendered frames, so the
-        // simulation keeps its speed-up on two loaded cores.
-        serve_config(tag, speed, seed, hooks, |c| c.sim.camera_in_loop = false)
+        // The link tests exercise the link, not the vision system or the EKF: no rendered
+        // frames, so the simulation keeps its speed-up on two loaded cores, and the truth to fly
+        // on, so a go-to ends where it was sent (not a GPS bias away).
+        serve_config(tag, speed, seed, hooks, |c| {
+            c.sim.camera_in_loop = false;
+            c.sim.estimator = airside::sim::EstimatorKind::Truth;
+        })
     }
 
     /// The full stack (camera and vision in the loop), for whole landings over the link.

@@ -397,7 +397,8 @@ async fn landing_commands_state_and_camera_frames_go_through_the_hooks() {
 }
 
 /// The whole landing over the link, driven by `gcs headless --land --until landed`, with the
-/// camera and vision in the loop (the simulation runs as fast as rendering allows, up to x10).
+/// camera, vision and the EKF in the loop (the simulation runs as fast as rendering allows, up
+/// to x10), from a platform prior 1.4 m off the true board (at 12, 6, heading 30 degrees).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_whole_landing_over_the_link() {
     let (server, dir) = serve_full_stack("landing", 10.0, 5).unwrap();
@@ -405,7 +406,7 @@ async fn a_whole_landing_over_the_link() {
         connect: server.local_addr(),
         auth_dir: dir.clone(),
         goals: vec![gcs::headless::Goal::Land],
-        platform_prior: None,
+        platform_prior: Some(([13.0, 5.0, 0.0], 30f64.to_radians())),
         until: gcs::headless::Until::Landed,
         timeout: Duration::from_secs(120),
         tolerance_m: 0.5,

@@ -59,6 +59,10 @@ impl ReferenceShaper {
         self.pos
     }
 
+    pub fn velocity(&self) -> Vector3<f64> {
+        self.vel
+    }
+
     /// Changes the descent limit (the landing mode's final push descends at its own rate).
     pub fn set_max_descent(&mut self, max_descent_mps: f64) {
         self.cfg.max_descent_mps = max_descent_mps;

@@ -73,11 +73,22 @@ pub struct LandingConfig {
     pub search_after_s: f64,
     pub search_spacing_m: f64,
     pub search_give_up_s: f64,
-    /// Landed when the estimated height of the centre of mass above the platform is below this
-    /// and the estimated speed below `landed_speed_mps`, for `landed_hold_s`.
+    /// Landed when the estimated height of the centre of mass above the platform is below this,
+    /// the estimated vertical speed below `landed_speed_mps` and the horizontal speed below
+    /// `landed_horizontal_speed_mps`, for `landed_hold_s`.
     pub landed_height_m: f64,
     pub landed_speed_mps: f64,
+    pub landed_horizontal_speed_mps: f64,
     pub landed_hold_s: f64,
+    /// In the final push below this estimated height above the platform (where the camera is
+    /// too close to read the pattern), the collective only goes down: a touchdown the estimate
+    /// has not caught up with yet cannot throw the helicopter back up.
+    pub flare_height_m: f64,
+    /// Ground contact in the flare: the collective this far below where the flare began while
+    /// the estimated vertical speed stays under `landed_speed_mps` (thrust short of the weight,
+    /// yet no descent: the ground carries the helicopter). Counts instead of the horizontal
+    /// speed, which GPS noise shakes once the camera is too close to see the pattern.
+    pub landed_collective_drop: f64,
     /// Height above the platform an abort climbs back to.
     pub abort_height_m: f64,
     /// 1σ of the approximate platform position given before the flight.
@@ -124,6 +135,9 @@ impl LandingConfig {
         check::positive(s, "search_give_up_s", self.search_give_up_s)?;
         check::positive(s, "landed_height_m", self.landed_height_m)?;
         check::positive(s, "landed_speed_mps", self.landed_speed_mps)?;
+        check::positive(s, "landed_horizontal_speed_mps", self.landed_horizontal_speed_mps)?;
+        check::non_negative(s, "flare_height_m", self.flare_height_m)?;
+        check::in_range(s, "landed_collective_drop", self.landed_collective_drop, 0.01, 2.0)?;
         check::positive(s, "landed_hold_s", self.landed_hold_s)?;
         check::positive(s, "abort_height_m", self.abort_height_m)?;
         check::positive(s, "prior_sigma_m", self.prior_sigma_m)
@@ -183,6 +197,8 @@ pub struct LandingStatus {
     /// What holds the next step back.
     pub blockers: Vec<Blocker>,
     pub target_in_view: bool,
+    /// In the final push below `flare_height_m`: the collective may only go down.
+    pub flare: bool,
     pub steps: Vec<StepEvent>,
 }
 
@@ -210,6 +226,9 @@ pub struct Landing {
     rh_before_loss_m: f64,
     landed_for_s: f64,
     seen_once: bool,
+    /// The collective stick given last, and where it was when the flare began.
+    collective: Option<f64>,
+    flare_collective: Option<f64>,
     last_s: Option<f64>,
 }
 
@@ -228,6 +247,7 @@ impl Landing {
                 next_thresholds: None,
                 blockers: Vec::new(),
                 target_in_view: false,
+                flare: false,
                 steps: Vec::new(),
             },
             started_s: now_s,
@@ -235,7 +255,16 @@ impl Landing {
             rh_before_loss_m: cfg.start_height_m,
             landed_for_s: 0.0,
             seen_once: false,
+            collective: None,
+            flare_collective: None,
             last_s: None,
+        }
+    }
+
+    /// The collective stick the helicopter was given last (for the ground-contact check).
+    pub fn set_collective(&mut self, collective: f64) {
+        if collective.is_finite() {
+            self.collective = Some(collective);
         }
     }
 
@@ -380,9 +409,21 @@ impl Landing {
             }
         }
 
+        st.flare = st.phase == LandingPhase::Final && h < cfg.flare_height_m;
+        if !st.flare {
+            self.flare_collective = None;
+        } else if self.flare_collective.is_none() {
+            self.flare_collective = self.collective;
+        }
         if st.phase == LandingPhase::Final {
-            let down =
-                h < cfg.landed_height_m && nav.vel_in_world_mps.norm() < cfg.landed_speed_mps;
+            let v = nav.vel_in_world_mps;
+            let thrust_off = match (self.flare_collective, self.collective) {
+                (Some(start), Some(now)) => start - now >= cfg.landed_collective_drop,
+                _ => false,
+            };
+            let down = h < cfg.landed_height_m
+                && v.z.abs() < cfg.landed_speed_mps
+                && (v.xy().norm() < cfg.landed_horizontal_speed_mps || thrust_off);
             self.landed_for_s = if down { self.landed_for_s + dt } else { 0.0 };
             if self.landed_for_s >= cfg.landed_hold_s {
                 st.phase = LandingPhase::Landed;

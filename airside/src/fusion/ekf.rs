@@ -130,6 +130,13 @@ pub struct EkfConfig {
     pub init_yaw_sigma_deg: f64,
     /// Platform heading uncertainty of a prior given with `set_platform_prior`.
     pub platform_prior_heading_sigma_deg: f64,
+    /// The stabiliser's identified response (the control input, see [`InputState`]): tilt at
+    /// full cyclic stick, its attitude time constant (with the servo delay), vertical
+    /// acceleration per unit of collective (0 turns the vertical input off) and the rotor lag.
+    pub stick_tilt_deg: f64,
+    pub attitude_tau_s: f64,
+    pub collective_accel_mps2: f64,
+    pub rotor_lag_s: f64,
 }
 
 impl EkfConfig {
@@ -174,7 +181,11 @@ impl EkfConfig {
             self.platform_prior_heading_sigma_deg,
             1e-3,
             90.0,
-        )
+        )?;
+        check::in_range(s, "stick_tilt_deg", self.stick_tilt_deg, 0.0, 60.0)?;
+        check::in_range(s, "attitude_tau_s", self.attitude_tau_s, 1e-3, 10.0)?;
+        check::in_range(s, "collective_accel_mps2", self.collective_accel_mps2, 0.0, 50.0)?;
+        check::in_range(s, "rotor_lag_s", self.rotor_lag_s, 1e-3, 10.0)
     }
 }
 
@@ -203,6 +214,31 @@ pub struct FilterState {
     pub time_s: f64,
     pub x: StateVec,
     pub p: StateCov,
+    /// The commanded sticks and what the stabiliser makes of them (deterministic, outside `x`).
+    pub input: InputState,
+}
+
+impl FilterState {
+    pub fn new(time_s: f64, x: StateVec, p: StateCov) -> Self {
+        Self { time_s, x, p, input: InputState::default() }
+    }
+}
+
+/// The control input the filter knows: the sticks the computer (or the pilot) gave, held until
+/// the next ones, and their identified effect through the stabiliser. The stabiliser steers roll
+/// and pitch to `stick × stick_tilt` with a first-order lag, and the tilted thrust accelerates
+/// the helicopter; collective changes thrust through the rotor's lag. Only the *changes* of the
+/// commanded acceleration and attitude are fed into the state, so constant offsets the model
+/// does not know (wind drag, ground effect, trim) stay in the states, where the measurements put
+/// them.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct InputState {
+    /// `[roll, elevate, collective]` sticks in `[-1, 1]`.
+    pub sticks: [f64; 3],
+    /// Roll and pitch the stabiliser is turning the helicopter to (after its lag), radians.
+    pub attitude_rad: [f64; 2],
+    /// Vertical acceleration the collective asks for (after the rotor's lag), m/s².
+    pub climb_mps2: f64,
 }
 
 /// A linearised measurement: innovation `y = z - h(x)`, Jacobian `H = ∂h/∂x`, noise `R`.
@@ -222,6 +258,10 @@ pub struct ProcessModel {
     level_tau_s: f64,
     plat_psd: [f64; 4],
     frame_psd: [f64; 3],
+    stick_tilt_rad: f64,
+    attitude_tau_s: f64,
+    collective_accel_mps2: f64,
+    rotor_lag_s: f64,
 }
 
 impl ProcessModel {
@@ -247,7 +287,56 @@ impl ProcessModel {
                 cfg.gps_frame_walk_horizontal_m.powi(2),
                 cfg.gps_frame_walk_vertical_m.powi(2),
             ],
+            stick_tilt_rad: cfg.stick_tilt_deg.to_radians(),
+            attitude_tau_s: cfg.attitude_tau_s,
+            collective_accel_mps2: cfg.collective_accel_mps2,
+            rotor_lag_s: cfg.rotor_lag_s,
         }
+    }
+
+    /// Horizontal acceleration (world) of thrust that holds the weight at this roll and pitch.
+    fn tilt_accel(roll: f64, pitch: f64, yaw: f64) -> [f64; 2] {
+        const G: f64 = 9.80665;
+        let (sr, cr) = roll.sin_cos();
+        let (sp, cp) = pitch.sin_cos();
+        let (sy, cy) = yaw.sin_cos();
+        // Body z in the world for ZYX Euler angles; thrust along it balances gravity.
+        let zx = cy * cr * sp + sy * sr;
+        let zy = sy * cr * sp - cy * sr;
+        let zz = (cr * cp).max(0.2);
+        [G * zx / zz, G * zy / zz]
+    }
+
+    /// Advances the input model over `dt` with the sticks held, and feeds the change of the
+    /// commanded attitude and acceleration into the state: `x` moves with what the computer
+    /// asked for, the measurements correct what it got.
+    fn propagate_input(&self, s: &mut FilterState, dt: f64) {
+        let u = &mut s.input;
+        let yaw = s.x[idx::YAW];
+        let k_att = (-dt / self.attitude_tau_s).exp();
+        let k_rot = (-dt / self.rotor_lag_s).exp();
+        let before = u.attitude_rad;
+        let acc_before = Self::tilt_accel(before[0], before[1], yaw);
+        let rate_before = [
+            (u.sticks[0] * self.stick_tilt_rad - before[0]) / self.attitude_tau_s,
+            (u.sticks[1] * self.stick_tilt_rad - before[1]) / self.attitude_tau_s,
+        ];
+        for k in 0..2 {
+            let target = u.sticks[k] * self.stick_tilt_rad;
+            u.attitude_rad[k] = target + (u.attitude_rad[k] - target) * k_att;
+        }
+        let climb_before = u.climb_mps2;
+        let climb_target = u.sticks[2] * self.collective_accel_mps2;
+        u.climb_mps2 = climb_target + (u.climb_mps2 - climb_target) * k_rot;
+        let after = u.attitude_rad;
+        let acc_after = Self::tilt_accel(after[0], after[1], yaw);
+        for k in 0..2 {
+            s.x[idx::ACC + k] += acc_after[k] - acc_before[k];
+            s.x[idx::EUL + k] += after[k] - before[k];
+            let rate_after = (u.sticks[k] * self.stick_tilt_rad - after[k]) / self.attitude_tau_s;
+            s.x[idx::RATE + k] += rate_after - rate_before[k];
+        }
+        s.x[idx::ACC + 2] += u.climb_mps2 - climb_before;
     }
 
     /// Decay factors over `dt`: Euler rates, and roll/pitch angles.
@@ -273,16 +362,20 @@ impl ProcessModel {
         f
     }
 
-    /// `x' = F x`.
-    fn propagate_state(&self, x: &mut StateVec, dt: f64) {
+    /// `x' = F x`, with roll and pitch relaxing towards `level` (the commanded attitude) and
+    /// the rates towards `level_rate` instead of towards zero.
+    fn propagate_state(&self, x: &mut StateVec, dt: f64, level: [f64; 2], level_rate: [f64; 2]) {
         let (dw, de) = self.decays(dt);
         for i in 0..3 {
             let (a, v, w) = (x[idx::ACC + i], x[idx::VEL + i], x[idx::RATE + i]);
             x[idx::POS + i] += dt * v + 0.5 * dt * dt * a;
             x[idx::VEL + i] += dt * a;
-            let e = if i < 2 { de * x[idx::EUL + i] } else { x[idx::EUL + i] };
-            x[idx::EUL + i] = e + dt * w;
-            x[idx::RATE + i] = dw * w;
+            let (l, lw) = if i < 2 { (level[i], level_rate[i]) } else { (0.0, 0.0) };
+            let e = if i < 2 { l + de * (x[idx::EUL + i] - l) } else { x[idx::EUL + i] };
+            // The commanded part of the motion arrives through the input model: only the rate's
+            // deviation from it turns the angle here.
+            x[idx::EUL + i] = e + dt * (w - lw);
+            x[idx::RATE + i] = lw + dw * (w - lw);
         }
         x[idx::YAW] = wrap_pi(x[idx::YAW]);
     }
@@ -361,7 +454,11 @@ pub fn predict(s: &mut FilterState, model: &ProcessModel, dt: f64) {
     if dt <= 0.0 {
         return;
     }
-    model.propagate_state(&mut s.x, dt);
+    let level = s.input.attitude_rad;
+    let level_rate = [0, 1]
+        .map(|k| (s.input.sticks[k] * model.stick_tilt_rad - level[k]) / model.attitude_tau_s);
+    model.propagate_state(&mut s.x, dt, level, level_rate);
+    model.propagate_input(s, dt);
     // F P Fᵀ = ((P Fᵀ)ᵀ Fᵀ) for symmetric P: two passes of column operations.
     model.right_multiply_ft(&mut s.p, dt);
     s.p.transpose_mut();
@@ -557,6 +654,8 @@ enum Event {
     },
     /// The compass disagreed for too long: the heading and the platform heading turn together.
     ResetToCompass(CompassReading),
+    /// New `[roll, elevate, collective]` sticks from this time on.
+    Input([f64; 3]),
 }
 
 /// Which source a counted decision belongs to.
@@ -628,7 +727,7 @@ impl Ekf {
             cfg: cfg.clone(),
             body_from_camera,
             gates,
-            state: FilterState { time_s: 0.0, x: StateVec::zeros(), p },
+            state: FilterState::new(0.0, StateVec::zeros(), p),
             history: VecDeque::new(),
             events: VecDeque::new(),
             pos_ready: false,
@@ -738,6 +837,16 @@ impl Ekf {
                     gps::reset_state(s, idx::VEL + k, fix.vel_in_world_mps[k], vv);
                     gps::reset_state(s, idx::ACC + k, 0.0, cfg.init_acc_sigma_mps2.powi(2));
                 }
+                Ok(())
+            }
+            Event::Input(sticks) => {
+                // The commanded Euler rate steps with the sticks (the attitude does not): the
+                // rate states take the step, so what they carry beyond it stays a deviation.
+                let gain = cfg.stick_tilt_deg.to_radians() / cfg.attitude_tau_s;
+                for (k, (new, old)) in sticks.iter().zip(s.input.sticks).take(2).enumerate() {
+                    s.x[idx::RATE + k] += gain * (new - old);
+                }
+                s.input.sticks = *sticks;
                 Ok(())
             }
             Event::ResetToCompass(m) => {
@@ -1012,6 +1121,18 @@ impl Estimator for Ekf {
         }
     }
 
+    fn command(&mut self, now_s: f64, sticks: [f64; 3]) {
+        if !finite_time(now_s) || !sticks.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        if !self.is_ready() {
+            self.state.input.sticks = sticks.map(|v| v.clamp(-1.0, 1.0));
+            return;
+        }
+        // An event like a measurement, so a replay across this time applies it in order.
+        let _ = self.insert(now_s, Event::Input(sticks.map(|v| v.clamp(-1.0, 1.0))), "input");
+    }
+
     fn ready(&self) -> bool {
         self.is_ready()
     }
@@ -1052,7 +1173,7 @@ mod tests {
         let m = ProcessModel::new(&cfg);
         let p0 = random_cov(3);
         let x0 = StateVec::from_fn(|i, _| 0.1 * i as f64);
-        let mut s = FilterState { time_s: 1.0, x: x0, p: p0 };
+        let mut s = FilterState::new(1.0, x0, p0);
         let dt = 0.013;
         predict(&mut s, &m, dt);
         let f = m.transition(dt);
@@ -1074,7 +1195,7 @@ mod tests {
         let r = SMatrix::<f64, 3, 3>::from_diagonal(&Vector3::new(0.2, 0.3, 0.1));
         let y = Vector3::new(0.1, -0.2, 0.05);
         let inn = Innovation { y, h, r };
-        let mut s = FilterState { time_s: 0.0, x: StateVec::zeros(), p: p0 };
+        let mut s = FilterState::new(0.0, StateVec::zeros(), p0);
         let (sm, _) = innovation_stats(&s, &inn, "t").unwrap();
         joseph_update(&mut s, &inn, &sm, "t").unwrap();
         let k = p0 * h.transpose() * sm.try_inverse().unwrap();

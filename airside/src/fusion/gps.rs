@@ -119,7 +119,7 @@ mod tests {
     fn jacobians_match_finite_differences() {
         let cfg = crate::config::AirsideConfig::defaults().unwrap().ekf;
         let x0 = StateVec::from_fn(|i, _| 0.3 * i as f64 - 2.0);
-        let s0 = FilterState { time_s: 0.0, x: x0, p: crate::fusion::ekf::StateCov::identity() };
+        let s0 = FilterState::new(0.0, x0, crate::fusion::ekf::StateCov::identity());
         let z = Vector3::new(1.0, 2.0, 3.0);
         let m = crate::sensors::CompassReading { yaw_rad: 0.4 };
         for j in 0..N {

@@ -88,6 +88,9 @@ pub trait Estimator: Send {
     fn fuse_vision(&mut self, m: &Timestamped<VisionFix>);
     /// The current estimate.
     fn estimate(&self) -> NavState;
+    /// The `[roll, elevate, collective]` sticks the stabiliser gets from `now_s` on: a known
+    /// control input for estimators with a model of the helicopter's response.
+    fn command(&mut self, _now_s: f64, _sticks: [f64; 3]) {}
     /// Whether the estimate can be flown on (position and heading initialised).
     fn ready(&self) -> bool {
         true
