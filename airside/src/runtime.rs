@@ -43,6 +43,8 @@ pub enum Mode {
     Assisted,
     /// Algorithm 2: find the platform and land on it.
     Landing,
+    /// The safety pilot flies (switch in manual): no autonomous mode is active.
+    Manual,
 }
 
 /// Who flies: the computer, or the safety pilot through the switch.
@@ -582,6 +584,7 @@ impl Vehicle {
                 self.end_landing();
                 self.takeoff = None;
                 self.low.reset();
+                self.set_mode(Mode::Manual);
                 self.sticks = self.pilot_sticks(now);
             }
             Authority::Autonomous => {
@@ -598,6 +601,11 @@ impl Vehicle {
                 }
             }
         }
+    }
+
+    /// Vehicle seconds since the last pilot input (`None`: none yet).
+    pub fn pilot_age_s(&self) -> Option<f64> {
+        self.pilot.map(|(_, at)| self.time_s() - at)
     }
 
     /// The pilot's sticks if fresh, centred if stale.
@@ -658,6 +666,8 @@ impl Vehicle {
             }
             Mode::TakingOff => self.control_takeoff(nav, now),
             Mode::Landing => self.control_landing(nav, now),
+            // Only reached if the authority and the mode disagree: hold rather than fly blind.
+            Mode::Manual => self.hold_here(),
         }
     }
 

@@ -127,3 +127,90 @@ fn stale_pilot_sticks_centre() {
     let tilt = airside::frames::tilt_of(&v.truth().heli.world_from_body).to_degrees();
     assert!(tilt < 2.0, "tilt {tilt}");
 }
+
+/// Flies a landing (camera and vision in the loop: each step needs the target in view) until
+/// the reference height reaches `rh_m`, then flips the switch to manual. The landing must stop
+/// within one control tick, the pilot's sticks must reach the stabiliser, the roll stick must
+/// bank the helicopter, and the switch back to autonomous must hold where it is.
+fn switch_during_step(rh_m: f64, seed: u64) {
+    let mut v = Vehicle::new(&cfg(""), seed);
+    v.run_for(1.0);
+    v.land().unwrap();
+    let t0 = v.time_s();
+    while v.landing_status().is_none_or(|s| (s.rh_m - rh_m).abs() > 1e-9) {
+        assert!(v.is_landing(), "the landing ended before step rh={rh_m} (at {:.1} s)", v.time_s());
+        assert!(v.time_s() - t0 < 90.0, "step rh={rh_m} not reached in 90 s");
+        v.step();
+    }
+    let stick = Sticks { roll: 0.4, elevate: 0.0, collective: 0.15, yaw: 0.0 };
+    v.pilot_input(manual(stick));
+    assert_eq!(v.authority(), Authority::Manual);
+    // One control tick: 10 physics ticks at 1 kHz / 100 Hz.
+    for _ in 0..10 {
+        v.step();
+    }
+    assert!(!v.is_landing(), "rh={rh_m}: the landing must stop at the switch");
+    assert_ne!(v.mode(), Mode::Landing);
+    assert_eq!(v.sticks(), stick, "rh={rh_m}: the pilot's sticks fly");
+    assert!(v.land().is_err(), "commands are refused while the pilot has control");
+    // The roll stick banks right and the helicopter moves to its right (-y at yaw 0, give or
+    // take the landing's heading): measure along the body's right axis.
+    let right = -(v.truth().heli.world_from_body * nalgebra::Vector3::y()).xy();
+    let v0 = v.truth().heli.vel_in_world_mps.xy().dot(&right);
+    for _ in 0..800 {
+        v.pilot_input(manual(stick));
+        v.step();
+    }
+    let dv = v.truth().heli.vel_in_world_mps.xy().dot(&right) - v0;
+    assert!(dv > 0.3, "rh={rh_m}: the roll stick must move the helicopter right: {dv:.2} m/s");
+    assert_eq!(v.truth().contact.points_in_contact, 0, "rh={rh_m}: still flying");
+    // Back to autonomous: an assisted hold where it is, never the landing again.
+    v.pilot_input(PilotInput { sticks: Sticks::CENTRED, manual: false });
+    assert_eq!(v.authority(), Authority::Autonomous);
+    assert_eq!(v.mode(), Mode::Assisted);
+    let at_switch = v.truth().heli.pos_in_world_m;
+    v.run_for(8.0);
+    assert!(!v.is_landing());
+    let p = v.truth().heli.pos_in_world_m;
+    assert!(
+        (p - at_switch).norm() < 0.6,
+        "rh={rh_m}: held {:.2} m from the switch point",
+        (p - at_switch).norm()
+    );
+    assert!(v.truth().heli.vel_in_world_mps.norm() < 0.2);
+}
+
+#[test]
+fn switch_to_manual_at_rh_5() {
+    switch_during_step(5.0, 11);
+}
+
+#[test]
+fn switch_to_manual_at_rh_4() {
+    switch_during_step(4.0, 11);
+}
+
+#[test]
+fn switch_to_manual_at_rh_3() {
+    switch_during_step(3.0, 11);
+}
+
+#[test]
+fn switch_to_manual_at_rh_2() {
+    switch_during_step(2.0, 11);
+}
+
+#[test]
+fn switch_to_manual_at_rh_1_5() {
+    switch_during_step(1.5, 11);
+}
+
+#[test]
+fn switch_to_manual_at_rh_1() {
+    switch_during_step(1.0, 11);
+}
+
+#[test]
+fn switch_to_manual_in_the_final_push() {
+    switch_during_step(-3.0, 11);
+}

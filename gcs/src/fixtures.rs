@@ -86,5 +86,7 @@ pub fn telemetry(seq: u64) -> Telemetry {
         }),
         commander: None,
         stations: 1,
+        control: protocol::msg::ControlWire::Computer,
+        pilot_age_s: None,
     }
 }

@@ -124,6 +124,7 @@ fn welcome() -> protocol::Welcome {
         simulated: true,
         commander: None,
         last_command_id: 0,
+        features: Vec::new(),
     }
 }
 

@@ -88,6 +88,7 @@ pub enum ClientError {
 
 enum Request {
     Command(Command, oneshot::Sender<CommandResult>),
+    Pilot([f64; 4], bool),
     Close,
 }
 
@@ -107,6 +108,7 @@ impl std::fmt::Debug for Request {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Request::Command(c, _) => write!(f, "Command({c:?})"),
+            Request::Pilot(s, m) => write!(f, "Pilot({s:?}, manual {m})"),
             Request::Close => f.write_str("Close"),
         }
     }
@@ -208,6 +210,13 @@ impl Client {
         let (tx, rx) = oneshot::channel();
         self.requests.send(Request::Command(command, tx)).map_err(|_| ClientError::Closed)?;
         rx.await.map_err(|_| ClientError::Closed)
+    }
+
+    /// Sends one pilot sample now (a datagram: `[roll, elevate, collective, yaw]` in [-1, 1]
+    /// and the manual switch). Call it at the pilot rate; while the link is down samples are
+    /// dropped, never queued.
+    pub fn pilot(&self, sticks: [f64; 4], manual: bool) -> Result<(), ClientError> {
+        self.requests.send(Request::Pilot(sticks, manual)).map_err(|_| ClientError::Closed)
     }
 
     /// Every telemetry sample from now on (a slow reader skips samples, never stalls the link).
@@ -344,6 +353,10 @@ impl Driver {
             Some(Request::Command(c, tx)) => {
                 let id = self.session.command(Instant::now().into_std(), c);
                 self.waiting.entry(id).or_default().push(tx);
+                true
+            }
+            Some(Request::Pilot(sticks, manual)) => {
+                self.session.pilot(Instant::now().into_std(), sticks, manual);
                 true
             }
         }

@@ -274,6 +274,62 @@ mod tests {
         assert_eq!(f, want);
     }
 
+    /// Additions since the first release decode from what an older peer sends: a `welcome`
+    /// without `features`, a mode string this build does not know.
+    #[test]
+    fn older_and_newer_peers_still_decode() {
+        let mut old = Vec::new();
+        let t = |s: &str| Value::Text(s.into());
+        let v = Value::Map(vec![
+            (t("type"), t("welcome")),
+            (t("version"), Value::Integer(1.into())),
+            (t("vehicle_name"), t("old")),
+            (t("simulated"), Value::Bool(true)),
+            (t("commander"), Value::Null),
+            (t("last_command_id"), Value::Integer(0.into())),
+        ]);
+        ciborium::into_writer(&v, &mut old).unwrap();
+        let Message::Welcome(w) = decode(&old).unwrap() else { panic!("not a welcome") };
+        assert!(w.features.is_empty());
+
+        let mut newer = Vec::new();
+        ciborium::into_writer(&t("hovering_upside_down"), &mut newer).unwrap();
+        let m: ModeWire = ciborium::from_reader(newer.as_slice()).unwrap();
+        assert_eq!(m, ModeWire::Other);
+        let c: ControlWire = ciborium::from_reader(newer.as_slice()).unwrap();
+        assert_eq!(c, ControlWire::Other);
+        for (m, s) in [(ModeWire::TakingOff, "taking_off"), (ModeWire::Manual, "manual")] {
+            let mut b = Vec::new();
+            ciborium::into_writer(&m, &mut b).unwrap();
+            let mut want = Vec::new();
+            ciborium::into_writer(&t(s), &mut want).unwrap();
+            assert_eq!(b, want);
+        }
+    }
+
+    #[test]
+    fn pilot_and_take_off_on_the_wire() {
+        let p = Message::Pilot(PilotSticks {
+            seq: 9,
+            sticks: [0.5, -0.25, 0.0, 1.0],
+            manual: true,
+            sent_ms: 1200,
+        });
+        let b = encode(&p).unwrap();
+        assert_eq!(decode(&b).unwrap(), p);
+        let v: Value = ciborium::from_reader(b.as_slice()).unwrap();
+        let keys: Vec<String> = v
+            .as_map()
+            .unwrap()
+            .iter()
+            .filter_map(|(k, _)| k.as_text().map(str::to_string))
+            .collect();
+        assert_eq!(keys, ["type", "seq", "sticks", "manual", "sent_ms"]);
+        let c =
+            Message::Command(CommandRequest { id: 4, command: Command::TakeOff { height_m: 5.0 } });
+        assert_eq!(decode(&encode(&c).unwrap()).unwrap(), c);
+    }
+
     #[test]
     fn error_codes() {
         let mut d = FrameDecoder::new();
@@ -322,6 +378,7 @@ mod roundtrip {
             Just(Command::ReleaseCommand),
             Just(Command::SetMode { mode: ModeRequest::Landing }),
             Just(Command::SetMode { mode: ModeRequest::Assisted }),
+            finite().prop_map(|height_m| Command::TakeOff { height_m }),
             (v3(), proptest::option::of(finite()))
                 .prop_map(|(p, y)| Command::GoTo { pos_in_world_m: p, yaw_rad: y }),
             (v3(), finite())
@@ -344,6 +401,13 @@ mod roundtrip {
             (any::<u64>(), ".{0,20}").prop_map(|(id, r)| Message::CommandResult(
                 CommandResult::rejected(id, RejectCode::WrongMode, r)
             )),
+            (any::<u64>(), [finite(), finite(), finite(), finite()], any::<bool>(), any::<u64>())
+                .prop_map(|(seq, sticks, manual, sent_ms)| Message::Pilot(PilotSticks {
+                    seq,
+                    sticks,
+                    manual,
+                    sent_ms
+                })),
             (any::<u16>(), any::<u64>(), ".{0,20}").prop_map(
                 |(version, station_id, station_name)| {
                     Message::Hello(Hello { version, station_id, station_name })

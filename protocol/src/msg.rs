@@ -34,6 +34,9 @@ pub enum Message {
     Telemetry(Box<Telemetry>),
     /// Vehicle → station on the camera stream, at a low rate.
     CameraFrame(CameraFrame),
+    /// Station → vehicle in datagrams, at the pilot rate (50 Hz): the safety pilot's sticks
+    /// and switch. Only the commander's are used; stale ones centre the sticks.
+    Pilot(PilotSticks),
 }
 
 /// The `type` strings of [`Message`], for telling an unknown type from a malformed message.
@@ -46,6 +49,7 @@ pub const MESSAGE_TYPES: &[&str] = &[
     "event",
     "telemetry",
     "camera_frame",
+    "pilot",
 ];
 
 impl Message {
@@ -60,6 +64,7 @@ impl Message {
             Message::Event(_) => "event",
             Message::Telemetry(_) => "telemetry",
             Message::CameraFrame(_) => "camera_frame",
+            Message::Pilot(_) => "pilot",
         }
     }
 }
@@ -88,6 +93,34 @@ pub struct Welcome {
     /// The highest command id of this station the vehicle remembers having applied, so a
     /// reconnecting station knows where it stands (0: none).
     pub last_command_id: u64,
+    /// What this vehicle implements beyond the base protocol ([`FEATURE_PILOT`],
+    /// [`FEATURE_TAKE_OFF`]); absent from older vehicles (empty).
+    #[serde(default)]
+    pub features: Vec<String>,
+}
+
+/// A `welcome.features` entry: the vehicle takes `pilot` datagrams.
+pub const FEATURE_PILOT: &str = "pilot";
+/// A `welcome.features` entry: the vehicle takes the `take_off` command.
+pub const FEATURE_TAKE_OFF: &str = "take_off";
+
+/// The safety pilot's transmitter, one sample: stick values and the autonomous/manual switch,
+/// as an RC receiver would give them. Sent as a datagram (unreliable: a lost sample is better
+/// replaced by the next than resent late).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PilotSticks {
+    /// Per station, increasing by one per sample; the vehicle drops a sample whose `seq` is not
+    /// above the last one it used from that station (reordered datagrams).
+    pub seq: u64,
+    /// `[roll, elevate, collective, yaw]`, each in [-1, 1] (clamped by the vehicle; NaN is
+    /// centre). Roll > 0 banks right, elevate > 0 pitches nose down (forward), collective 0 is
+    /// hover thrust, yaw > 0 turns left.
+    pub sticks: [f64; 4],
+    /// The switch: true gives the pilot control at once, false gives it back to the computer.
+    pub manual: bool,
+    /// The sender's session clock, milliseconds (for logs and latency; the vehicle judges
+    /// staleness by its own receipt time).
+    pub sent_ms: u64,
 }
 
 /// Liveness. The receiver of a heartbeat with `echo_of: None` answers at once with a heartbeat
@@ -135,6 +168,9 @@ pub enum Command {
     TakeCommand,
     /// Give command authority up.
     ReleaseCommand,
+    /// Autonomous take-off from the ground to `height_m` above it (spool-up, climb, settle,
+    /// then an assisted hold). Only from the ground with the motor idle.
+    TakeOff { height_m: f64 },
 }
 
 impl Command {
@@ -206,7 +242,28 @@ impl CommandResult {
 pub enum ModeWire {
     Assisted,
     Landing,
-    /// Any other mode a newer vehicle reports.
+    /// On the ground, motor at idle.
+    Idle,
+    /// Autonomous take-off in progress.
+    TakingOff,
+    /// The safety pilot flies (the switch is in manual).
+    Manual,
+    /// Any other mode a newer vehicle reports (any unknown string decodes to this).
+    #[serde(other)]
+    Other,
+}
+
+/// Who flies the helicopter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ControlWire {
+    /// The flight computer (autonomous: the mode says what it does).
+    #[default]
+    Computer,
+    /// The safety pilot, through the switch.
+    Pilot,
+    /// Any other value a newer vehicle reports.
+    #[serde(other)]
     Other,
 }
 
@@ -376,6 +433,13 @@ pub struct Telemetry {
     pub commander: Option<u64>,
     /// Stations connected now.
     pub stations: u32,
+    /// Who flies now: the computer or the safety pilot (absent from older vehicles: computer).
+    #[serde(default)]
+    pub control: ControlWire,
+    /// Vehicle seconds since the last pilot sample the vehicle used (`null`: none yet). Above
+    /// the vehicle's `stale_after_s` the pilot's sticks count as centred.
+    #[serde(default)]
+    pub pilot_age_s: Option<f64>,
 }
 
 /// A downscaled camera image with the corners the vision system found in it.

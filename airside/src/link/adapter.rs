@@ -10,16 +10,17 @@
 
 use nalgebra::Vector3;
 use protocol::msg::{
-    CameraFrame, Command, EstimatorDiagnostics, Event, EventKind, GpsSample, LandingStep,
-    ModeRequest, ModeWire, ReferenceWire, RejectCode, SourceCountsWire, StateEstimate, Telemetry,
-    TrueState, VisionSample,
+    CameraFrame, Command, ControlWire, EstimatorDiagnostics, Event, EventKind, GpsSample,
+    LandingStep, ModeRequest, ModeWire, ReferenceWire, RejectCode, SourceCountsWire, StateEstimate,
+    Telemetry, TrueState, VisionSample,
 };
 
+use crate::control::Sticks;
 use crate::control::assisted::GoTo;
 use crate::control::landing::Blocker;
 use crate::frames::euler_of;
 use crate::fusion::{NavState, SourceCounts};
-use crate::runtime::{Mode, Vehicle};
+use crate::runtime::{Authority, CommandError, Mode, PilotInput, Vehicle};
 
 /// What the link needs from the landing mode and the vision system. [`Wired`] connects them to
 /// the vehicle; the defaults say "not available", for test doubles that replace only a few.
@@ -288,8 +289,24 @@ impl<H: LandingHooks> Adapter<H> {
         match v.mode() {
             Mode::Assisted => ModeWire::Assisted,
             Mode::Landing => ModeWire::Landing,
-            Mode::Idle | Mode::TakingOff => ModeWire::Other,
+            Mode::Idle => ModeWire::Idle,
+            Mode::TakingOff => ModeWire::TakingOff,
+            Mode::Manual => ModeWire::Manual,
         }
+    }
+
+    /// Who flies now, as telemetry reports it.
+    pub fn control(&self, v: &Vehicle) -> ControlWire {
+        match v.authority() {
+            Authority::Autonomous => ControlWire::Computer,
+            Authority::Manual => ControlWire::Pilot,
+        }
+    }
+
+    /// A pilot sample the server let through (the commander's, in order), received now.
+    pub fn pilot(&mut self, v: &mut Vehicle, sticks: [f64; 4], manual: bool) {
+        let [roll, elevate, collective, yaw] = sticks;
+        v.pilot_input(PilotInput { sticks: Sticks { roll, elevate, collective, yaw }, manual });
     }
 
     pub fn is_landing(&self, v: &Vehicle) -> bool {
@@ -354,6 +371,8 @@ impl<H: LandingHooks> Adapter<H> {
             }),
             commander,
             stations,
+            control: self.control(v),
+            pilot_age_s: v.pilot_age_s(),
         }
     }
 
@@ -445,6 +464,18 @@ impl<H: LandingHooks> Adapter<H> {
                     .set_platform_prior(v, Vector3::new(p[0], p[1], p[2]), *heading_rad)
                     .map_err(unsupported)
             }
+            Command::TakeOff { height_m } => {
+                if !(height_m.is_finite() && *height_m > 0.0) {
+                    return Err((
+                        RejectCode::InvalidArgument,
+                        format!("take_off height_m {height_m}: must be a positive number"),
+                    ));
+                }
+                v.take_off(*height_m).map_err(|e| match e {
+                    CommandError::Invalid(_) => (RejectCode::InvalidArgument, e.to_string()),
+                    _ => (RejectCode::WrongMode, e.to_string()),
+                })
+            }
             Command::TakeCommand | Command::ReleaseCommand => {
                 Err((RejectCode::Unsupported, "authority is handled by the server".into()))
             }
@@ -458,7 +489,14 @@ impl<H: LandingHooks> Adapter<H> {
     }
 
     /// The commanding station's link is lost: act on the policy; returns what was done.
+    ///
+    /// With the pilot in control the link carried the switch too: nobody can fly the sticks
+    /// any more, so the computer takes over and holds where the helicopter is.
     pub fn failsafe(&mut self, v: &mut Vehicle, policy: FailsafePolicy) -> String {
+        if v.authority() == Authority::Manual {
+            v.pilot_input(PilotInput { sticks: Sticks::CENTRED, manual: false });
+            return "pilot link lost: the computer holds position".into();
+        }
         if self.hooks.is_landing(v) {
             match policy.landing {
                 LandingFailsafe::Continue => "landing continues".into(),

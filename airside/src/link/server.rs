@@ -5,7 +5,7 @@
 //! - control (station-opened bidirectional stream): hello/welcome, commands, results, events;
 //! - telemetry (vehicle-opened unidirectional stream): one frame per sample, 50 Hz wall time;
 //! - camera (vehicle-opened unidirectional stream): camera frames at a low rate;
-//! - datagrams: heartbeats only.
+//! - datagrams: heartbeats, and the commander's pilot samples (sticks and switch) at 50 Hz.
 //!
 //! Commands are checked against command authority and the [`CommandLedger`] (never applied
 //! twice), then applied by the [`Adapter`] on the simulation thread. Frames: see
@@ -19,10 +19,12 @@ use std::time::Duration;
 
 use protocol::codec::{ErrorCode, encode_frame};
 use protocol::msg::{
-    Command, CommandRequest, CommandResult, Event, EventKind, Message, RejectCode, Welcome,
+    Command, CommandRequest, CommandResult, Event, EventKind, FEATURE_PILOT, FEATURE_TAKE_OFF,
+    Message, PilotSticks, RejectCode, Welcome,
 };
 use protocol::session::{
-    Authority, Channel, CommandLedger, ServerEvent, ServerSession, Timing, Verdict,
+    Authority, Channel, CommandLedger, PilotFilter, PilotVerdict, ServerEvent, ServerSession,
+    Timing, Verdict,
 };
 use tokio::sync::{broadcast, mpsc};
 use tokio::time::Instant;
@@ -106,6 +108,11 @@ pub struct Stats {
     /// Bits of the simulation time (f64).
     sim_time_bits: AtomicU64,
     pub refused_handshakes: AtomicU64,
+    /// Pilot samples handed to the vehicle, dropped as out of order, dropped as not from the
+    /// commander.
+    pub pilot_used: AtomicU64,
+    pub pilot_out_of_order: AtomicU64,
+    pub pilot_not_commander: AtomicU64,
 }
 
 impl Stats {
@@ -155,6 +162,7 @@ impl ServerHandle {
 enum ToSim {
     Hello { conn: u64, station: u64, reply: mpsc::UnboundedSender<FromSim> },
     Command { conn: u64, station: u64, req: CommandRequest },
+    Pilot { station: u64, sample: PilotSticks },
     Gone { conn: u64 },
 }
 
@@ -215,6 +223,7 @@ pub fn start<H: LandingHooks>(
         conns: HashMap::new(),
         ledger: CommandLedger::new(opts.ledger_window, opts.ledger_stations),
         authority: Authority::default(),
+        pilot: PilotFilter::new(),
         stop: stop.clone(),
     };
     let sim = std::thread::Builder::new()
@@ -255,6 +264,7 @@ struct SimLoop<H> {
     conns: HashMap<u64, ConnInfo>,
     ledger: CommandLedger,
     authority: Authority,
+    pilot: PilotFilter,
     stop: Arc<AtomicBool>,
 }
 
@@ -354,6 +364,7 @@ impl<H: LandingHooks> SimLoop<H> {
                     simulated: true,
                     commander: self.authority.commander(),
                     last_command_id: self.ledger.highest(station),
+                    features: vec![FEATURE_PILOT.into(), FEATURE_TAKE_OFF.into()],
                 };
                 let _ = reply.send(FromSim::Welcome(w));
                 self.conns.insert(conn, ConnInfo { station, reply });
@@ -363,6 +374,18 @@ impl<H: LandingHooks> SimLoop<H> {
                 if let Some(c) = self.conns.get(&conn) {
                     let _ = c.reply.send(FromSim::Result(result));
                 }
+            }
+            ToSim::Pilot { station, sample } => {
+                // Received now: the vehicle times staleness from this moment (vehicle time).
+                let counter = match self.pilot.check(station, &sample, &self.authority) {
+                    PilotVerdict::Use => {
+                        self.adapter.pilot(&mut self.vehicle, sample.sticks, sample.manual);
+                        &self.shared.stats.pilot_used
+                    }
+                    PilotVerdict::OutOfOrder => &self.shared.stats.pilot_out_of_order,
+                    PilotVerdict::NotCommander => &self.shared.stats.pilot_not_commander,
+                };
+                counter.fetch_add(1, Ordering::Relaxed);
             }
             ToSim::Gone { conn } => {
                 let Some(info) = self.conns.remove(&conn) else { return };
@@ -526,6 +549,11 @@ async fn serve_connection(incoming: quinn::Incoming, shared: Arc<Shared>) {
                 ServerEvent::Command(req) => {
                     if let Some(station) = session.station_id() {
                         shared.send(ToSim::Command { conn: id, station, req });
+                    }
+                }
+                ServerEvent::Pilot(sample) => {
+                    if let Some(station) = session.station_id() {
+                        shared.send(ToSim::Pilot { station, sample });
                     }
                 }
                 ServerEvent::Closed(e) => closed = Some(e),

@@ -19,7 +19,8 @@ use std::time::{Duration, Instant};
 use crate::PROTOCOL_VERSION;
 use crate::codec::{ErrorCode, FrameDecoder, LinkError, decode, encode, encode_frame};
 use crate::msg::{
-    Command, CommandRequest, CommandResult, Event, Heartbeat, Hello, Message, RejectCode, Welcome,
+    Command, CommandRequest, CommandResult, Event, Heartbeat, Hello, Message, PilotSticks,
+    RejectCode, Welcome,
 };
 
 /// The session's timers.
@@ -138,6 +139,9 @@ pub enum ServerEvent {
     /// A command from the station: check it against the [`CommandLedger`], apply, answer with
     /// [`ServerSession::send_result`].
     Command(CommandRequest),
+    /// A pilot sample (datagram) from the station: the vehicle checks who sent it and its
+    /// order, then hands it to the vehicle with the time it was received.
+    Pilot(PilotSticks),
     /// The session ended: close the connection with this code (no_error for an orderly end).
     Closed(LinkError),
 }
@@ -241,6 +245,14 @@ impl ServerSession {
         }
         match decode(bytes) {
             Ok(Message::Heartbeat(hb)) => self.on_heartbeat(now, &hb),
+            Ok(Message::Pilot(p)) => {
+                self.live.last_heard = now;
+                // A datagram may overtake the welcome: before it, the sample is dropped (the
+                // next one follows within 20 ms), not a violation.
+                if self.state == ServerState::Established {
+                    self.events.push_back(ServerEvent::Pilot(p));
+                }
+            }
             Ok(other) => self.fail(LinkError::new(
                 ErrorCode::ProtocolViolation,
                 format!("`{}` is not allowed in a datagram", other.type_name()),
@@ -259,6 +271,10 @@ impl ServerSession {
     fn on_control_message(&mut self, now: Instant, msg: Message) {
         self.live.last_heard = now;
         match (self.state, msg) {
+            (_, Message::Pilot(_)) => self.fail(LinkError::new(
+                ErrorCode::ProtocolViolation,
+                "`pilot` travels in datagrams, not on the control stream",
+            )),
             (ServerState::AwaitHello, Message::Hello(h)) => {
                 if h.version != PROTOCOL_VERSION {
                     self.fail(LinkError::new(
@@ -439,6 +455,9 @@ pub struct ClientSession {
     transmits: VecDeque<Transmit>,
     events: VecDeque<ClientEvent>,
     welcome: Option<Welcome>,
+    /// The last pilot sample's `seq`; kept across reconnects so the vehicle's order check
+    /// never sees a number again.
+    pilot_seq: u64,
 }
 
 /// The most vehicle-to-station unidirectional streams a station reads (telemetry, camera).
@@ -465,6 +484,7 @@ impl ClientSession {
             transmits: VecDeque::new(),
             events: VecDeque::new(),
             welcome: None,
+            pilot_seq: 0,
         };
         s.restart(now);
         s
@@ -524,6 +544,24 @@ impl ClientSession {
             self.send_due_commands(now);
         }
         id
+    }
+
+    /// Sends one pilot sample (`[roll, elevate, collective, yaw]` and the switch) as a
+    /// datagram; returns its `seq`. Not connected: nothing is queued (a late stick value is
+    /// worse than none), `None`.
+    pub fn pilot(&mut self, now: Instant, sticks: [f64; 4], manual: bool) -> Option<u64> {
+        if !self.is_established() {
+            return None;
+        }
+        self.pilot_seq += 1;
+        let p = PilotSticks {
+            seq: self.pilot_seq,
+            sticks,
+            manual,
+            sent_ms: self.live.ms_since_start(now),
+        };
+        self.push(datagram(&Message::Pilot(p)));
+        Some(self.pilot_seq)
     }
 
     fn send_due_commands(&mut self, now: Instant) {
@@ -890,6 +928,51 @@ impl Authority {
     /// Whether `station` may send commands that need authority.
     pub fn allows(&self, station: u64) -> bool {
         self.commander == Some(station)
+    }
+}
+
+/// What [`PilotFilter`] says about a pilot sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PilotVerdict {
+    /// Use it: hand it to the vehicle with the time it was received.
+    Use,
+    /// Its `seq` is not above the last one used from this station (a reordered or repeated
+    /// datagram): dropped.
+    OutOfOrder,
+    /// The station does not hold command: only the commander flies.
+    NotCommander,
+}
+
+/// The vehicle's gate for pilot samples: only the commander's, and only in `seq` order.
+/// Staleness is the vehicle's own rule (receipt time, `[pilot] stale_after_s`).
+#[derive(Debug, Default)]
+pub struct PilotFilter {
+    last_seq: HashMap<u64, u64>,
+    /// Counts since start, for diagnostics.
+    pub used: u64,
+    pub out_of_order: u64,
+    pub not_commander: u64,
+}
+
+impl PilotFilter {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Judges one sample from `station` against the current command authority.
+    pub fn check(&mut self, station: u64, p: &PilotSticks, authority: &Authority) -> PilotVerdict {
+        if !authority.allows(station) {
+            self.not_commander += 1;
+            return PilotVerdict::NotCommander;
+        }
+        let last = self.last_seq.entry(station).or_insert(0);
+        if p.seq <= *last {
+            self.out_of_order += 1;
+            return PilotVerdict::OutOfOrder;
+        }
+        *last = p.seq;
+        self.used += 1;
+        PilotVerdict::Use
     }
 }
 

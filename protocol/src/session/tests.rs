@@ -23,6 +23,7 @@ struct FakeVehicle {
     ledger: CommandLedger,
     authority: Authority,
     applied: Vec<(u64, u64)>,
+    pilots: Vec<PilotSticks>,
 }
 
 impl FakeVehicle {
@@ -36,6 +37,7 @@ impl FakeVehicle {
                         simulated: true,
                         commander: self.authority.commander(),
                         last_command_id: self.ledger.highest(h.station_id),
+                        features: Vec::new(),
                     };
                     self.session.welcome(now, w);
                 }
@@ -55,6 +57,7 @@ impl FakeVehicle {
                     };
                     self.session.send_result(result);
                 }
+                ServerEvent::Pilot(p) => self.pilots.push(p),
                 ServerEvent::Closed(_) => {}
             }
         }
@@ -149,6 +152,7 @@ fn pair(net: &Net) -> (ClientSession, FakeVehicle) {
         ledger: CommandLedger::new(64, 8),
         authority: Authority::default(),
         applied: Vec::new(),
+        pilots: Vec::new(),
     };
     (st, v)
 }
@@ -180,6 +184,54 @@ fn commands_over_latency_and_datagram_loss() {
     assert_eq!(v.applied.len(), sent.len());
     let rtt = st.rtt().unwrap();
     assert!(rtt >= Duration::from_millis(160) && rtt <= Duration::from_millis(200), "{rtt:?}");
+}
+
+#[test]
+fn pilot_samples_travel_as_datagrams_in_order_and_keep_the_link_alive() {
+    let mut net = Net::new(30, 0.2);
+    let (mut st, mut v) = pair(&net);
+    assert_eq!(st.pilot(net.now, [0.1, 0.0, 0.0, 0.0], true), None, "not connected: dropped");
+    let mut sent = 0;
+    for k in 0..500 {
+        if st.is_established() && k % 2 == 0 {
+            let x = f64::from(k) / 500.0;
+            st.pilot(net.now, [x, -x, 0.0, 0.0], true).unwrap();
+            sent += 1;
+        }
+        let ev = net.step(TICK, &mut st, &mut v);
+        assert!(!ev.iter().any(|e| matches!(e, ClientEvent::LinkLost(_))), "{ev:?}");
+    }
+    // Datagrams are lossy (20 % here): most arrive, in increasing seq, none twice.
+    assert!(v.pilots.len() > sent / 2 && v.pilots.len() <= sent, "{} of {sent}", v.pilots.len());
+    assert!(v.pilots.windows(2).all(|w| w[0].seq < w[1].seq));
+    assert!(v.pilots.iter().all(|p| p.manual));
+}
+
+#[test]
+fn pilot_on_the_control_stream_is_a_violation() {
+    let now = Instant::now();
+    let mut s = ServerSession::new(now, Timing::default());
+    let hello = Hello { version: PROTOCOL_VERSION, station_id: 3, station_name: "p".into() };
+    s.handle_control(now, &encode_frame(&Message::Hello(hello)).unwrap());
+    let p = PilotSticks { seq: 1, sticks: [0.0; 4], manual: true, sent_ms: 0 };
+    s.handle_control(now, &encode_frame(&Message::Pilot(p)).unwrap());
+    assert_eq!(s.close_reason().map(|e| e.code), Some(ErrorCode::ProtocolViolation));
+}
+
+#[test]
+fn pilot_filter_takes_only_the_commanders_samples_in_order() {
+    let mut f = PilotFilter::new();
+    let mut a = Authority::default();
+    let p = |seq| PilotSticks { seq, sticks: [0.2, 0.0, 0.0, 0.0], manual: true, sent_ms: seq };
+    assert_eq!(f.check(7, &p(1), &a), PilotVerdict::NotCommander, "nobody holds command");
+    a.take(7, false).unwrap();
+    assert_eq!(f.check(8, &p(1), &a), PilotVerdict::NotCommander, "an observer does not fly");
+    assert_eq!(f.check(7, &p(1), &a), PilotVerdict::Use);
+    assert_eq!(f.check(7, &p(3), &a), PilotVerdict::Use);
+    assert_eq!(f.check(7, &p(2), &a), PilotVerdict::OutOfOrder, "older than the last used");
+    assert_eq!(f.check(7, &p(3), &a), PilotVerdict::OutOfOrder, "a repeat");
+    assert_eq!(f.check(7, &p(4), &a), PilotVerdict::Use);
+    assert_eq!((f.used, f.out_of_order, f.not_commander), (3, 2, 2));
 }
 
 #[test]
@@ -383,7 +435,7 @@ mod fuzz {
             let mut s = ServerSession::new(now, Timing::default());
             let hello = encode_frame(&Message::Hello(Hello { version: PROTOCOL_VERSION, station_id: 3, station_name: "p".into() })).unwrap();
             s.handle_control(now, &hello);
-            s.welcome(now, Welcome { version: 1, vehicle_name: "v".into(), simulated: true, commander: None, last_command_id: 0 });
+            s.welcome(now, Welcome { version: 1, vehicle_name: "v".into(), simulated: true, commander: None, last_command_id: 0, features: Vec::new() });
             s.handle_control(now, &tail);
             let mut framed = (tail.len() as u32).to_be_bytes().to_vec();
             framed.extend_from_slice(&tail);
