@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
 # Installs what a fresh machine lacks for the full test suite, and nothing it already has:
+# - Debian packages to build the station's gamepad support (libudev-dev, pkg-config);
 # - Debian packages for the station's GUI test (a real window under Xvfb with Mesa's software
 #   Vulkan) and for screenshots;
 # - the Python rerun-sdk of the rerun crate's version, whose `rerun rrd verify` and
@@ -15,6 +16,9 @@ command -v xvfb-run >/dev/null 2>&1 || need_apt+=(xvfb xauth)
 [ -e /usr/share/vulkan/icd.d/lvp_icd.x86_64.json ] || ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1 || need_apt+=(mesa-vulkan-drivers)
 ldconfig -p 2>/dev/null | grep -q libxkbcommon-x11.so || need_apt+=(libxkbcommon-x11-0)
 ldconfig -p 2>/dev/null | grep -q libvulkan.so.1 || need_apt+=(libvulkan1)
+# The station's gamepad support (gilrs) links libudev and finds it with pkg-config.
+command -v pkg-config >/dev/null 2>&1 || need_apt+=(pkg-config)
+pkg-config --exists libudev 2>/dev/null || need_apt+=(libudev-dev)
 if [ ${#need_apt[@]} -gt 0 ]; then
     if [ "$(id -u)" = 0 ]; then SUDO=""; else SUDO="sudo"; fi
     echo "setup: installing ${need_apt[*]}"

@@ -19,6 +19,7 @@ use crate::panels::camera::CameraPanel;
 use crate::panels::commands::{CommandPanel, Control};
 use crate::panels::landing::LandingPanel;
 use crate::panels::link::{LinkPanel, link_summary, show_alerts};
+use crate::panels::pilot::{PilotPanel, control_text};
 use crate::panels::plots::{PlotsPanel, TouchdownPlot};
 use crate::panels::telemetry::TelemetryPanel;
 use crate::scene::SceneView;
@@ -47,6 +48,7 @@ pub struct StationApp {
     pub station: Station,
     link: LinkHandle,
     pub commands: CommandPanel,
+    pub pilot: PilotPanel,
     landing: LandingPanel,
     telemetry: TelemetryPanel,
     link_panel: LinkPanel,
@@ -90,6 +92,7 @@ impl StationApp {
         Self {
             station: Station::default(),
             commands: CommandPanel::new(link.commands.clone()),
+            pilot: PilotPanel::new(link.pilot.clone()),
             link,
             landing: LandingPanel,
             telemetry: TelemetryPanel,
@@ -194,13 +197,18 @@ impl StationApp {
                 let (text, color) = link_summary(&self.station.link.view);
                 ui.label(RichText::new(text.lines().next().unwrap_or_default()).color(color));
                 if let Some(t) = &self.station.latest {
-                    ui.label(format!("· t = {:.1} s · mode {:?}", t.time_s, t.mode));
+                    ui.label(format!("· t = {:.1} s", t.time_s));
                 }
+                // Who flies, at all times, where the eye goes first.
+                let (who, color) = control_text(&self.station);
+                ui.label(RichText::new(who).heading().strong().color(color));
             });
         });
         egui::Panel::left("gcs-left").resizable(true).default_size(330.0).show(ui, |ui| {
             egui::ScrollArea::vertical().id_salt("left-scroll").show(ui, |ui| {
                 self.commands.ui(ui);
+                ui.separator();
+                self.pilot.ui(ui, &self.station);
                 ui.separator();
                 self.link_panel.ui(ui, &self.station, now);
                 ui.separator();
@@ -324,6 +332,8 @@ pub fn run(opts: RunOptions) -> Result<(), RunError> {
             };
             let mut app =
                 StationApp::new(handle, load_pattern(), has_wgpu).with_screenshot(screenshot);
+            // A gamepad is optional: without one (or without the input subsystem) the keys fly.
+            app.pilot.open_gamepad();
             app.shot_state = shot_for_app;
             app.land_on_connect = land_on_connect;
             Ok(Box::new(app))

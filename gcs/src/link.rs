@@ -17,6 +17,8 @@ use airside::runtime::Vehicle;
 
 use protocol::client::{Client, ClientOptions, LinkStatus, Notice};
 use protocol::{CameraFrame, Command, CommandResult, Event, Telemetry};
+
+use crate::panels::pilot::PilotOut;
 use tokio::sync::{broadcast, mpsc};
 
 /// A command the UI wants sent; `ticket` is the UI's own number for it (the protocol's command
@@ -48,6 +50,8 @@ pub enum Inbound {
 #[derive(Debug)]
 pub struct LinkHandle {
     pub commands: mpsc::UnboundedSender<Outgoing>,
+    /// Pilot samples, sent on as datagrams at once (never queued behind commands).
+    pub pilot: mpsc::UnboundedSender<PilotOut>,
     pub inbox: std_mpsc::Receiver<Inbound>,
 }
 
@@ -55,14 +59,19 @@ pub struct LinkHandle {
 #[derive(Debug)]
 pub struct NetEnds {
     pub commands: mpsc::UnboundedReceiver<Outgoing>,
+    pub pilot: mpsc::UnboundedReceiver<PilotOut>,
     pub inbox: std_mpsc::Sender<Inbound>,
 }
 
 /// A pair of connected channel ends.
 pub fn channels() -> (LinkHandle, NetEnds) {
     let (ctx, crx) = mpsc::unbounded_channel();
+    let (ptx, prx) = mpsc::unbounded_channel();
     let (itx, irx) = std_mpsc::channel();
-    (LinkHandle { commands: ctx, inbox: irx }, NetEnds { commands: crx, inbox: itx })
+    (
+        LinkHandle { commands: ctx, pilot: ptx, inbox: irx },
+        NetEnds { commands: crx, pilot: prx, inbox: itx },
+    )
 }
 
 /// Something that wakes the UI (egui's `Context::request_repaint` in the app; a no-op in tests).
@@ -191,6 +200,7 @@ pub async fn run_client(target: Target, mut ends: NetEnds, wake: Waker) {
     let mut telemetry = client.subscribe_telemetry();
     let mut notices = client.subscribe();
     let (results_tx, mut results) = mpsc::unbounded_channel::<(u64, CommandResult)>();
+    let mut pilot_open = true;
     loop {
         tokio::select! {
             out = ends.commands.recv() => {
@@ -206,6 +216,13 @@ pub async fn run_client(target: Target, mut ends: NetEnds, wake: Waker) {
                     let _ = tx.send((out.ticket, result));
                 });
             }
+            p = ends.pilot.recv(), if pilot_open => match p {
+                Some(p) => {
+                    let _ = client.pilot(p.sticks, p.manual);
+                }
+                // A closed pilot channel only means the UI flies no sticks.
+                None => pilot_open = false,
+            },
             r = results.recv() => {
                 if let Some((ticket, result)) = r
                     && !send(Inbound::CommandResult { ticket, result })

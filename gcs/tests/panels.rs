@@ -203,3 +203,119 @@ fn touchdown_lands_in_the_platform_frame() {
         (td.offset_in_platform_m[0] - 0.3).abs() < 1e-9 && td.offset_in_platform_m[1].abs() < 1e-9
     );
 }
+
+fn pilot_harness() -> (Harness<'static, gcs::panels::pilot::PilotPanel>, gcs::link::NetEnds) {
+    let (handle, net) = channels();
+    let panel = gcs::panels::pilot::PilotPanel::new(handle.pilot.clone());
+    let station = Station::default();
+    // A 20 ms step: one frame per pilot sample.
+    let harness = Harness::builder().with_step_dt(0.02).build_ui_state(
+        move |ui, p: &mut gcs::panels::pilot::PilotPanel| p.ui(ui, &station),
+        panel,
+    );
+    (harness, net)
+}
+
+#[test]
+fn pilot_keys_fly_the_sticks_and_m_flips_the_switch() {
+    use eframe::egui::Key;
+    let (mut h, mut net) = pilot_harness();
+    h.step();
+    assert!(!h.state().link_on && !h.state().manual);
+    assert!(net.pilot.try_recv().is_err(), "nothing is sent while the pilot link is off");
+
+    h.key_press(Key::M);
+    h.step();
+    assert!(h.state().manual, "M switches to manual");
+    assert!(h.state().link_on, "manual turns the pilot link on");
+
+    h.key_down(Key::W);
+    h.key_down(Key::D);
+    h.key_down(Key::ArrowUp);
+    h.key_down(Key::Q);
+    h.step();
+    h.step();
+    assert_eq!(h.state().sticks, [0.5, 0.5, 0.5, 0.5]);
+    let mut last = None;
+    while let Ok(p) = net.pilot.try_recv() {
+        last = Some(p);
+    }
+    let last = last.expect("samples sent while manual");
+    assert!(last.manual);
+    assert_eq!(last.sticks, [0.5, 0.5, 0.5, 0.5]);
+
+    h.key_up(Key::W);
+    h.key_up(Key::D);
+    h.key_up(Key::ArrowUp);
+    h.key_up(Key::Q);
+    h.key_down(Key::S);
+    h.key_down(Key::A);
+    h.key_down(Key::ArrowDown);
+    h.key_down(Key::E);
+    h.step();
+    assert_eq!(h.state().sticks, [-0.5, -0.5, -0.5, -0.5]);
+    h.key_up(Key::S);
+    h.key_up(Key::A);
+    h.key_up(Key::ArrowDown);
+    h.key_up(Key::E);
+    h.step();
+    assert_eq!(h.state().sticks, [0.0; 4], "released keys spring back to centre");
+
+    // The switch button flips back to auto; samples keep coming so the vehicle hears it.
+    h.get_by_label("Switch: MANUAL").click();
+    h.step();
+    assert!(!h.state().manual);
+    while net.pilot.try_recv().is_ok() {}
+    h.step();
+    h.step();
+    let p = net.pilot.try_recv().expect("auto is sent too");
+    assert!(!p.manual);
+}
+
+#[test]
+fn pilot_samples_go_out_at_the_pilot_rate() {
+    let (mut h, mut net) = pilot_harness();
+    h.state_mut().toggle_switch();
+    for _ in 0..50 {
+        h.step();
+    }
+    let mut n = 0;
+    while net.pilot.try_recv().is_ok() {
+        n += 1;
+    }
+    // One second of 20 ms frames at 50 Hz.
+    assert!((45..=51).contains(&n), "{n} samples in a second");
+}
+
+#[test]
+fn take_off_button_sends_the_height() {
+    let (handle, mut net) = channels();
+    let panel = CommandPanel::new(handle.commands.clone());
+    let mut harness = Harness::new_ui_state(|ui, p: &mut CommandPanel| p.ui(ui), panel);
+    harness.run();
+    harness.get_by_label("Take off").click();
+    harness.run();
+    let out = net.commands.try_recv().expect("take-off sent");
+    assert_eq!(out.command, Command::TakeOff { height_m: 5.0 });
+}
+
+#[test]
+fn the_top_bar_says_who_flies() {
+    let (handle, net) = channels();
+    let app = StationApp::new(handle, Ok(Pattern::fallback()), false);
+    let mut t = gcs::fixtures::telemetry(500);
+    t.control = protocol::ControlWire::Pilot;
+    t.mode = protocol::ModeWire::Manual;
+    t.pilot_age_s = Some(0.02);
+    net.inbox.send(Inbound::Telemetry(Arc::new(t))).unwrap();
+    let mut harness = Harness::builder()
+        .with_size(eframe::egui::vec2(1400.0, 900.0))
+        .build_ui_state(|ui, app: &mut StationApp| app.show(ui), app);
+    harness.run_steps(3);
+    assert!(harness.query_all_by_label_contains("CONTROL: PILOT").count() >= 1);
+    let mut t = gcs::fixtures::telemetry(501);
+    t.mode = protocol::ModeWire::TakingOff;
+    net.inbox.send(Inbound::Telemetry(Arc::new(t))).unwrap();
+    harness.run_steps(3);
+    assert!(harness.query_all_by_label("CONTROL: COMPUTER (taking off)").count() >= 1);
+}

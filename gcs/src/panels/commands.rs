@@ -23,6 +23,7 @@ pub enum Control {
     TakeCommand,
     ReleaseCommand,
     PlatformPrior,
+    TakeOff,
 }
 
 impl Control {
@@ -36,6 +37,7 @@ impl Control {
             Control::TakeCommand => "Take command",
             Control::ReleaseCommand => "Release command",
             Control::PlatformPrior => "Set platform prior",
+            Control::TakeOff => "Take off",
         }
     }
 }
@@ -69,6 +71,8 @@ pub struct CommandPanel {
     pub sent: Vec<Sent>,
     goto: [String; 4],
     prior: [String; 3],
+    /// The take-off height field, metres above the ground.
+    takeoff_m: String,
 }
 
 /// The text of a result for the operator.
@@ -104,6 +108,7 @@ impl CommandPanel {
             sent: Vec::new(),
             goto: ["0".into(), "0".into(), "5".into(), String::new()],
             prior: ["12".into(), "6".into(), "30".into()],
+            takeoff_m: "5".into(),
         }
     }
 
@@ -178,6 +183,26 @@ impl CommandPanel {
 
     pub fn ui(&mut self, ui: &mut egui::Ui) {
         ui.heading("Commands");
+        ui.horizontal(|ui| {
+            ui.add(
+                egui::TextEdit::singleline(&mut self.takeoff_m)
+                    .hint_text("height m")
+                    .desired_width(42.0),
+            );
+            ui.label("m");
+            match parse_takeoff(&self.takeoff_m) {
+                Ok(cmd) => {
+                    if ui.button(RichText::new("Take off").strong()).clicked() {
+                        self.send(Control::TakeOff, cmd);
+                    }
+                    self.status_text(Control::TakeOff, ui);
+                }
+                Err(why) => {
+                    ui.add_enabled(false, egui::Button::new("Take off"));
+                    ui.label(RichText::new(why).color(BAD));
+                }
+            }
+        });
         self.button(ui, Control::Assisted, Command::SetMode { mode: ModeRequest::Assisted });
         self.button(ui, Control::Land, Command::SetMode { mode: ModeRequest::Landing });
         self.button(ui, Control::Hold, Command::Hold);
@@ -249,6 +274,15 @@ pub fn parse_goto(fields: &[String; 4]) -> Result<Command, String> {
         Some(number(&fields[3], "yaw")?.to_radians())
     };
     Ok(Command::GoTo { pos_in_world_m: [x, y, z], yaw_rad })
+}
+
+/// The take-off command from the height field (metres above the ground, positive).
+pub fn parse_takeoff(field: &str) -> Result<Command, String> {
+    let h = number(field, "height")?;
+    if h <= 0.0 {
+        return Err(format!("height: {h} m must be positive"));
+    }
+    Ok(Command::TakeOff { height_m: h })
 }
 
 fn parse_prior(fields: &[String; 3]) -> Result<Command, String> {

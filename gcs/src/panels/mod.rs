@@ -6,6 +6,7 @@ pub mod camera;
 pub mod commands;
 pub mod landing;
 pub mod link;
+pub mod pilot;
 pub mod plots;
 pub mod telemetry;
 

@@ -1,0 +1,260 @@
+//! The safety pilot's transmitter in the station: sticks from the keyboard or a gamepad and the
+//! autonomous/manual switch, sent to the vehicle as `pilot` datagrams at their own rate
+//! (50 Hz) while the pilot link is on.
+//!
+//! Sticks are the stabiliser's inputs in [-1, 1] (body axes FLU): roll > 0 banks right, elevate
+//! > 0 pitches nose down (forward), collective 0 is hover thrust, yaw > 0 turns left. The keys
+//! spring back to centre when released, as RC sticks do (collective too: centre is hover).
+//!
+//! | stick | keyboard | gamepad (RC "mode 2") |
+//! |---|---|---|
+//! | elevate | W / S | right stick up / down |
+//! | roll | A / D | right stick left / right |
+//! | collective | arrow up / down | left stick up / down |
+//! | yaw | Q (left) / E (right) | left stick left / right |
+//! | switch manual <-> auto | M | South button (A / cross) |
+//!
+//! The vehicle uses only the commander's samples, drops reordered ones and centres the sticks
+//! when they stop coming (`[pilot] stale_after_s`), so the panel never needs to resend.
+//! Time is egui's input time; the panel reads no clock.
+
+use eframe::egui::{self, Key, RichText};
+use protocol::ControlWire;
+use tokio::sync::mpsc::UnboundedSender;
+
+use super::{BAD, OK, WARN};
+use crate::station::Station;
+
+/// One pilot sample for the link: `[roll, elevate, collective, yaw]` and the switch.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PilotOut {
+    pub sticks: [f64; 4],
+    pub manual: bool,
+}
+
+/// How far a held key deflects its stick.
+pub const KEY_DEFLECTION: f64 = 0.5;
+/// Samples per second while the pilot link is on.
+pub const PILOT_RATE_HZ: f64 = 50.0;
+/// Gamepad stick values below this are noise around centre.
+const GAMEPAD_DEADZONE: f32 = 0.05;
+
+/// A gamepad through gilrs, when the machine has one (and the input subsystem is there).
+struct Gamepad {
+    gilrs: gilrs::Gilrs,
+}
+
+impl std::fmt::Debug for Gamepad {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Gamepad").field("connected", &self.gilrs.gamepads().count()).finish()
+    }
+}
+
+/// What a gamepad gave this frame.
+#[derive(Debug, Clone, Copy, Default)]
+struct PadState {
+    sticks: Option<[f64; 4]>,
+    toggle: bool,
+}
+
+impl Gamepad {
+    /// None when gamepads cannot be read here (no input subsystem): the keyboard still works.
+    fn open() -> Option<Gamepad> {
+        gilrs::Gilrs::new().ok().map(|gilrs| Gamepad { gilrs })
+    }
+
+    fn poll(&mut self) -> PadState {
+        let mut toggle = false;
+        while let Some(ev) = self.gilrs.next_event() {
+            if let gilrs::EventType::ButtonPressed(gilrs::Button::South, _) = ev.event {
+                toggle = true;
+            }
+        }
+        let sticks = self.gilrs.gamepads().next().map(|(_, pad)| {
+            let axis = |a: gilrs::Axis| {
+                let v = pad.value(a);
+                if v.abs() < GAMEPAD_DEADZONE { 0.0 } else { f64::from(v).clamp(-1.0, 1.0) }
+            };
+            [
+                axis(gilrs::Axis::RightStickX),
+                axis(gilrs::Axis::RightStickY),
+                axis(gilrs::Axis::LeftStickY),
+                // Stick right turns right, which is negative yaw (counter-clockwise positive).
+                -axis(gilrs::Axis::LeftStickX),
+            ]
+        });
+        PadState { sticks, toggle }
+    }
+}
+
+/// The pilot panel.
+#[derive(Debug)]
+pub struct PilotPanel {
+    sender: UnboundedSender<PilotOut>,
+    gamepad: Option<Gamepad>,
+    /// Whether pilot samples are being sent (the panel flies the vehicle's receiver).
+    pub link_on: bool,
+    /// The switch: true asks for manual control.
+    pub manual: bool,
+    /// `[roll, elevate, collective, yaw]` now.
+    pub sticks: [f64; 4],
+    /// Samples handed to the link.
+    pub sent: u64,
+    last_sent_s: Option<f64>,
+    /// Whether the keys fly the sticks (off while the operator types into a field elsewhere).
+    pub keyboard: bool,
+}
+
+/// The sticks from the keys held now (centred when none).
+pub fn sticks_from_keys(i: &egui::InputState) -> [f64; 4] {
+    let axis = |plus: Key, minus: Key| {
+        let mut v = 0.0;
+        if i.key_down(plus) {
+            v += KEY_DEFLECTION;
+        }
+        if i.key_down(minus) {
+            v -= KEY_DEFLECTION;
+        }
+        v
+    };
+    [
+        axis(Key::D, Key::A),
+        axis(Key::W, Key::S),
+        axis(Key::ArrowUp, Key::ArrowDown),
+        axis(Key::Q, Key::E),
+    ]
+}
+
+impl PilotPanel {
+    /// A panel with the keyboard only (tests, machines without gamepads).
+    pub fn new(sender: UnboundedSender<PilotOut>) -> Self {
+        Self {
+            sender,
+            gamepad: None,
+            link_on: false,
+            manual: false,
+            sticks: [0.0; 4],
+            sent: 0,
+            last_sent_s: None,
+            keyboard: true,
+        }
+    }
+
+    /// Also reads the first gamepad, if gamepads can be read on this machine at all.
+    pub fn open_gamepad(&mut self) {
+        self.gamepad = Gamepad::open();
+    }
+
+    pub fn has_gamepad_support(&self) -> bool {
+        self.gamepad.is_some()
+    }
+
+    /// Flips the switch. Switching to manual turns the pilot link on (the vehicle must hear
+    /// it); the link stays on after a switch back so the vehicle hears "auto" too.
+    pub fn toggle_switch(&mut self) {
+        self.manual = !self.manual;
+        if self.manual {
+            self.link_on = true;
+        }
+    }
+
+    /// Reads the inputs, and sends a sample when one is due at [`PILOT_RATE_HZ`].
+    fn update(&mut self, ctx: &egui::Context) {
+        let keys_free = self.keyboard && !ctx.egui_wants_keyboard_input();
+        let (now_s, keys, toggle_key) = ctx.input(|i| {
+            (
+                i.time,
+                if keys_free { sticks_from_keys(i) } else { [0.0; 4] },
+                keys_free && i.key_pressed(Key::M),
+            )
+        });
+        let pad = self.gamepad.as_mut().map(Gamepad::poll).unwrap_or_default();
+        if toggle_key || pad.toggle {
+            self.toggle_switch();
+        }
+        // A key held wins over the gamepad's stick on the same axis.
+        let pad_sticks = pad.sticks.unwrap_or([0.0; 4]);
+        for (k, s) in self.sticks.iter_mut().enumerate() {
+            *s = if keys[k] != 0.0 { keys[k] } else { pad_sticks[k] };
+        }
+        if !self.link_on {
+            self.last_sent_s = None;
+            return;
+        }
+        let due = self.last_sent_s.is_none_or(|t| now_s - t >= 1.0 / PILOT_RATE_HZ - 1e-6);
+        if due {
+            self.last_sent_s = Some(now_s);
+            if self.sender.send(PilotOut { sticks: self.sticks, manual: self.manual }).is_ok() {
+                self.sent += 1;
+            }
+        }
+        // Keep frames coming at the pilot rate while the link is on.
+        ctx.request_repaint_after(std::time::Duration::from_secs_f64(1.0 / PILOT_RATE_HZ));
+    }
+
+    pub fn ui(&mut self, ui: &mut egui::Ui, station: &Station) {
+        self.update(ui.ctx());
+        ui.heading("Pilot");
+        let (who, color) = control_text(station);
+        ui.label(RichText::new(who).strong().color(color));
+        ui.horizontal(|ui| {
+            let label = if self.manual { "Switch: MANUAL" } else { "Switch: AUTO" };
+            let b =
+                egui::Button::new(RichText::new(label).strong()).min_size(egui::vec2(120.0, 0.0));
+            if ui.add(b).on_hover_text("M key, or the gamepad's South button").clicked() {
+                self.toggle_switch();
+            }
+            // Only in auto may the link go off: in manual the vehicle would fly on centred sticks.
+            ui.add_enabled_ui(!self.manual, |ui| ui.checkbox(&mut self.link_on, "pilot link on"));
+        });
+        let [r, e, c, y] = self.sticks;
+        ui.label(format!("roll {r:+.2}  elevate {e:+.2}  collective {c:+.2}  yaw {y:+.2}"));
+        ui.label(if self.link_on {
+            format!("sending at {PILOT_RATE_HZ:.0} Hz ({} sent)", self.sent)
+        } else {
+            "pilot link off".to_string()
+        });
+        ui.label(
+            RichText::new(if self.gamepad.is_some() {
+                "keys W/S A/D arrows Q/E, M switch; gamepad ready"
+            } else {
+                "keys W/S A/D arrows Q/E, M switch; no gamepad support"
+            })
+            .small(),
+        );
+        if self.manual && !station.holds_command() {
+            ui.label(
+                RichText::new("this station is not the commander: the vehicle ignores its sticks")
+                    .color(WARN),
+            );
+        }
+    }
+}
+
+/// Who flies, from the latest telemetry, for the banner and the panel.
+pub fn control_text(station: &Station) -> (String, egui::Color32) {
+    match &station.latest {
+        None => ("CONTROL: unknown (no telemetry)".into(), WARN),
+        Some(t) => match t.control {
+            ControlWire::Computer => (format!("CONTROL: COMPUTER ({})", mode_name(t.mode)), OK),
+            ControlWire::Pilot => {
+                let age = t.pilot_age_s.map_or(String::new(), |a| format!(", sticks {a:.2} s old"));
+                (format!("CONTROL: PILOT{age}"), BAD)
+            }
+            ControlWire::Other => ("CONTROL: unknown to this station".into(), WARN),
+        },
+    }
+}
+
+/// The mode as the operator reads it.
+pub fn mode_name(m: protocol::ModeWire) -> &'static str {
+    use protocol::ModeWire as M;
+    match m {
+        M::Assisted => "assisted",
+        M::Landing => "landing",
+        M::Idle => "idle",
+        M::TakingOff => "taking off",
+        M::Manual => "manual",
+        M::Other => "other",
+    }
+}
