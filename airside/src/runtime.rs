@@ -542,15 +542,16 @@ impl Vehicle {
 
     /// Autonomous take-off from the ground to `height_m` above it.
     pub fn take_off(&mut self, height_m: f64) -> Result<(), CommandError> {
-        self.autonomous()?;
-        if self.mode != Mode::Idle {
-            return Err(CommandError::Airborne);
-        }
+        // A bad height is refused as such whatever the mode.
         if !(height_m.is_finite() && height_m >= 0.5 && height_m <= self.takeoff_cfg.max_height_m) {
             return Err(CommandError::Invalid(format!(
                 "take-off height {height_m} m: must be within [0.5, {}] m",
                 self.takeoff_cfg.max_height_m
             )));
+        }
+        self.autonomous()?;
+        if self.mode != Mode::Idle {
+            return Err(CommandError::Airborne);
         }
         let nav = self.estimator.estimate();
         let now = self.time_s();

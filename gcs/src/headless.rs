@@ -1,4 +1,4 @@
-//! `gcs headless`: connect, take command, fly a sequence of goals (go-tos and a landing) through
+//! `gcs headless`: connect, take command, optionally take off, fly a sequence of goals (go-tos and a landing) through
 //! the protocol, print every telemetry sample, event and command result as one JSON line on
 //! stdout, and end when the goal is reached.
 //!
@@ -12,7 +12,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use protocol::client::{Client, ClientError, ClientOptions, Notice};
-use protocol::msg::{Command, Message, ModeRequest, Telemetry};
+use protocol::msg::{Command, Message, ModeRequest, ModeWire, Telemetry};
 
 /// One step of the plan.
 #[derive(Debug, Clone, PartialEq)]
@@ -41,6 +41,9 @@ pub struct HeadlessArgs {
     /// Sent before the goals: the approximate platform position (world ENU metres) and
     /// heading (radians) a landing starts from.
     pub platform_prior: Option<([f64; 3], f64)>,
+    /// Take off to this height (metres above the ground) before the goals; the vehicle must
+    /// stand on the ground, motor idle.
+    pub takeoff_m: Option<f64>,
     pub until: Until,
     /// Give up after this long (wall time).
     pub timeout: Duration,
@@ -79,6 +82,23 @@ impl HeadlessError {
             HeadlessError::Rejected { .. } => 5,
             HeadlessError::Io(_) => 1,
         }
+    }
+}
+
+/// The highest `--takeoff` accepted here: the vehicle's default `[takeoff] max_height_m` (a
+/// vehicle configured lower refuses with `invalid_argument`).
+pub const TAKEOFF_MAX_M: f64 = 100.0;
+/// The lowest take-off the vehicle flies.
+pub const TAKEOFF_MIN_M: f64 = 0.5;
+
+/// Checks a `--takeoff` height.
+pub fn check_takeoff(h: f64) -> Result<f64, String> {
+    if h.is_finite() && (TAKEOFF_MIN_M..=TAKEOFF_MAX_M).contains(&h) {
+        Ok(h)
+    } else {
+        Err(format!(
+            "--takeoff {h}: must be a height in metres within [{TAKEOFF_MIN_M}, {TAKEOFF_MAX_M}]"
+        ))
     }
 }
 
@@ -154,9 +174,12 @@ fn reached(t: &Telemetry, p: &[f64; 3], tol: f64) -> bool {
 
 /// Runs the plan; `Ok(())` when the goal is reached.
 pub async fn run<W: Write>(a: &HeadlessArgs, out: W) -> Result<(), HeadlessError> {
-    if a.goals.is_empty() && a.until == Until::Done {
+    if let Some(h) = a.takeoff_m {
+        check_takeoff(h).map_err(HeadlessError::BadArgs)?;
+    }
+    if a.goals.is_empty() && a.until == Until::Done && a.takeoff_m.is_none() {
         return Err(HeadlessError::BadArgs(
-            "nothing to do: give --goto, --land or --until landed".into(),
+            "nothing to do: give --takeoff, --goto, --land or --until landed".into(),
         ));
     }
     if !(a.tolerance_m.is_finite() && a.tolerance_m > 0.0) {
@@ -211,6 +234,33 @@ async fn drive<W: Write>(client: &Client, a: &HeadlessArgs, out: W) -> Result<()
         p.line(&Message::CommandResult(r))?;
     }
 
+    if let Some(height_m) = a.takeoff_m {
+        let r = send(Command::TakeOff { height_m }).await?;
+        p.line(&Message::CommandResult(r))?;
+        // The take-off ends in an assisted hold at the height: wait for it.
+        loop {
+            tokio::select! {
+                t = tel.recv() => match t {
+                    Ok(t) => {
+                        p.telemetry(&t)?;
+                        if t.mode == ModeWire::Assisted {
+                            break;
+                        }
+                    }
+                    Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
+                    Err(tokio::sync::broadcast::error::RecvError::Closed) => {
+                        return Err(HeadlessError::Unreachable("the client stopped".into()));
+                    }
+                },
+                n = notices.recv() => {
+                    if let Ok(Notice::Event(e)) = n {
+                        p.line(&Message::Event(e))?;
+                    }
+                }
+            }
+        }
+    }
+
     let mut goals = a.goals.iter().peekable();
     let mut current: Option<Goal> = None;
     loop {
@@ -227,6 +277,7 @@ async fn drive<W: Write>(client: &Client, a: &HeadlessArgs, out: W) -> Result<()
                 }
                 None => {
                     if a.until == Until::Done {
+                        // Only a take-off (or nothing): done once it is.
                         release(client, &mut p).await?;
                         return Ok(());
                     }

@@ -33,6 +33,9 @@ struct Headless {
     /// Directory holding operator.crt, operator.key and the pinned vehicle.crt.
     #[arg(long)]
     auth_dir: PathBuf,
+    /// Take off from the ground to H metres first (then the goals): take-off to landing.
+    #[arg(long = "takeoff", value_name = "H", allow_hyphen_values = true)]
+    takeoff: Option<f64>,
     /// Fly to x,y,z (world ENU metres); repeat, in order with --land.
     #[arg(long = "goto", value_parser = parse_point, action = clap::ArgAction::Append, allow_hyphen_values = true)]
     gotos: Vec<[f64; 3]>,
@@ -101,6 +104,12 @@ fn main() -> ExitCode {
     let Some(("headless", sub)) = matches.subcommand() else {
         return ExitCode::from(2);
     };
+    if let Some(t) = h.takeoff
+        && let Err(e) = gcs::headless::check_takeoff(t)
+    {
+        eprintln!("gcs: {e}");
+        return ExitCode::from(2);
+    }
     if !(h.timeout.is_finite() && h.timeout > 0.0) {
         eprintln!("gcs: --timeout {}: must be a positive number of seconds", h.timeout);
         return ExitCode::from(2);
@@ -110,6 +119,7 @@ fn main() -> ExitCode {
         auth_dir: h.auth_dir.clone(),
         goals: goals(sub, &h),
         platform_prior: h.platform_prior,
+        takeoff_m: h.takeoff,
         until: if h.until == "landed" { Until::Landed } else { Until::Done },
         timeout: Duration::from_secs_f64(h.timeout),
         tolerance_m: h.tolerance,

@@ -24,6 +24,19 @@ fn bad_arguments_exit_2() {
 }
 
 #[test]
+fn bad_takeoff_heights_exit_2_naming_the_flag() {
+    for h in ["-1", "NaN", "1000", "0", "five"] {
+        let out = gcs()
+            .args(["headless", "--connect", "127.0.0.1:1", "--auth-dir", "x", "--takeoff", h])
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "--takeoff {h}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("--takeoff"), "--takeoff {h}: {err}");
+    }
+}
+
+#[test]
 fn a_missing_identity_exits_4_with_the_path() {
     let out = gcs()
         .args([

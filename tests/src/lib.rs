@@ -53,6 +53,16 @@ pub mod link {
         serve_config(tag, speed, seed, VehicleHooks::default(), |_| {})
     }
 
+    /// [`serve`] with the configuration adjusted first (the default hooks).
+    pub fn serve_adjusted(
+        tag: &str,
+        speed: f64,
+        seed: u64,
+        adjust: impl FnOnce(&mut AirsideConfig),
+    ) -> anyhow::Result<(ServerHandle, PathBuf)> {
+        serve_config(tag, speed, seed, VehicleHooks::default(), adjust)
+    }
+
     fn serve_config<H: link::LandingHooks>(
         tag: &str,
         speed: f64,

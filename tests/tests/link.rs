@@ -406,6 +406,7 @@ async fn a_whole_landing_over_the_link() {
         auth_dir: dir.clone(),
         goals: vec![gcs::headless::Goal::Land],
         platform_prior: None,
+        takeoff_m: None,
         until: gcs::headless::Until::Landed,
         timeout: Duration::from_secs(120),
         tolerance_m: 0.5,

@@ -8,4 +8,4 @@ pub mod server;
 pub use adapter::{
     Adapter, AssistedFailsafe, FailsafePolicy, LandingFailsafe, LandingHooks, VehicleHooks,
 };
-pub use server::{ServeOptions, ServerHandle, start};
+pub use server::{ServeOptions, ServerHandle, Stats, start};

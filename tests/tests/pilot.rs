@@ -1,0 +1,194 @@
+//! The pilot path and take-off over the QUIC link on loopback: a whole mission (take-off, go-to,
+//! landing) with no hand on the sticks; stale pilot samples centre the sticks; reordered ones
+//! are dropped; only the commander flies; losing the pilot's link hands control back.
+
+// Helpers in this test file panic on failure like the tests they serve.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::time::Duration;
+
+use heliland_tests::link::{raw_connect, serve, serve_adjusted, station};
+use protocol::client::Client;
+use protocol::codec::{encode, encode_frame};
+use protocol::msg::{
+    Command, CommandRequest, ControlWire, Hello, Message, ModeWire, PilotSticks, RejectCode,
+    Telemetry,
+};
+
+const T: Duration = Duration::from_secs(20);
+
+async fn telemetry_until(
+    c: &Client,
+    within: Duration,
+    f: impl Fn(&Telemetry) -> bool,
+) -> Arc<Telemetry> {
+    let mut rx = c.subscribe_telemetry();
+    let found = tokio::time::timeout(within, async {
+        loop {
+            match rx.recv().await {
+                Ok(t) if f(&t) => return t,
+                Ok(_) | Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
+                Err(e) => panic!("telemetry ended: {e}"),
+            }
+        }
+    })
+    .await;
+    found.expect("telemetry condition not met in time")
+}
+
+/// Take-off from the ground, a go-to near the platform and a landing on it, all from
+/// `gcs headless --takeoff 5 --goto ... --land --until landed`: no manual input at all. The
+/// camera and vision are in the loop (each landing step needs the target in view).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn take_off_go_to_and_land_over_the_link_with_no_hand_on_the_sticks() {
+    let (server, dir) = serve_adjusted("mission", 10.0, 21, |c| {
+        // Standing on the ground 3 m from the platform (at 12, 6).
+        c.initial.position_m = [9.5, 4.5, 0.22];
+    })
+    .unwrap();
+    let watcher = station(server.local_addr(), &dir, "judge").unwrap();
+    watcher.wait_connected(T).await.unwrap();
+    let start = telemetry_until(&watcher, T, |_| true).await;
+    assert_eq!(start.mode, ModeWire::Idle, "standing on the ground, motor idle");
+    assert_eq!(start.control, ControlWire::Computer);
+    let mut samples = watcher.subscribe_telemetry();
+
+    let args = gcs::headless::HeadlessArgs {
+        connect: server.local_addr(),
+        auth_dir: dir.clone(),
+        goals: vec![gcs::headless::Goal::GoTo([11.5, 5.5, 5.2]), gcs::headless::Goal::Land],
+        platform_prior: Some(([12.5, 6.4, 0.0], 0.5)),
+        takeoff_m: Some(5.0),
+        until: gcs::headless::Until::Landed,
+        timeout: Duration::from_secs(150),
+        tolerance_m: 0.5,
+        print_every: 0,
+        station_name: "mission".into(),
+    };
+    gcs::headless::run(&args, std::io::sink()).await.unwrap();
+
+    let (mut took_off, mut max_z) = (false, 0.0f64);
+    while let Ok(t) = samples.try_recv() {
+        assert_eq!(t.control, ControlWire::Computer, "nobody touched the sticks");
+        took_off |= t.mode == ModeWire::TakingOff;
+        max_z = max_z.max(t.truth.as_ref().unwrap().pos_in_world_m[2]);
+    }
+    assert!(took_off, "telemetry showed the take-off");
+    assert!(max_z > 4.5, "climbed to {max_z:.2} m");
+    assert_eq!(server.stats.pilot_used.load(Ordering::Relaxed), 0);
+    let t = telemetry_until(&watcher, T, |t| t.landed).await;
+    let truth = t.truth.clone().unwrap();
+    assert!(truth.on_platform, "landed on the platform");
+    let e = ((truth.pos_in_world_m[0] - truth.platform_pos_in_world_m[0]).powi(2)
+        + (truth.pos_in_world_m[1] - truth.platform_pos_in_world_m[1]).powi(2))
+    .sqrt();
+    assert!(e < 0.3, "landing error {e:.3} m");
+    watcher.close().await;
+    server.shutdown().await;
+}
+
+/// A take-off is refused in the air (wrong mode) and for a bad height (invalid argument).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn take_off_is_refused_in_the_air_and_for_bad_heights() {
+    let (server, dir) = serve("takeoff-refused", 5.0, 3).unwrap();
+    let a = station(server.local_addr(), &dir, "a").unwrap();
+    a.wait_connected(T).await.unwrap();
+    assert!(a.command(Command::TakeCommand).await.unwrap().is_accepted());
+    let r = a.command(Command::TakeOff { height_m: 5.0 }).await.unwrap();
+    assert_eq!(r.code, Some(RejectCode::WrongMode), "hovering already: {r:?}");
+    for h in [-1.0, f64::NAN, 1e6] {
+        let r = a.command(Command::TakeOff { height_m: h }).await.unwrap();
+        assert_eq!(r.code, Some(RejectCode::InvalidArgument), "{h}: {r:?}");
+    }
+    a.close().await;
+    server.shutdown().await;
+}
+
+/// The commander flies by the sticks; when its samples stop, the sticks centre (the stabiliser
+/// levels the helicopter) although the switch stays in manual; when its link ends, the
+/// computer takes over and holds. Real time (x1): staleness is judged in vehicle time.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn stale_pilot_samples_centre_the_sticks() {
+    let (server, dir) = serve("pilot-stale", 1.0, 4).unwrap();
+    let pilot = station(server.local_addr(), &dir, "pilot").unwrap();
+    let watcher = station(server.local_addr(), &dir, "watcher").unwrap();
+    pilot.wait_connected(T).await.unwrap();
+    watcher.wait_connected(T).await.unwrap();
+    assert!(pilot.command(Command::TakeCommand).await.unwrap().is_accepted());
+    let roll = |t: &Telemetry| t.truth.as_ref().unwrap().euler_rad[0].to_degrees();
+
+    // 1 s of a right roll stick at 50 Hz.
+    for _ in 0..50 {
+        pilot.pilot([0.3, 0.0, 0.0, 0.0], true).unwrap();
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let t = telemetry_until(&watcher, T, |_| true).await;
+    assert_eq!(t.control, ControlWire::Pilot);
+    assert_eq!(t.mode, ModeWire::Manual);
+    assert!(t.pilot_age_s.is_some_and(|a| a < 0.2), "fresh sticks: {:?}", t.pilot_age_s);
+    assert!(roll(&t) > 3.0, "the roll stick banks right: {:.1} deg", roll(&t));
+
+    // Silence: the sticks centre and the stabiliser levels; the pilot keeps control.
+    tokio::time::sleep(Duration::from_millis(1500)).await;
+    let t = telemetry_until(&watcher, T, |_| true).await;
+    assert_eq!(t.control, ControlWire::Pilot, "the switch stays where it was");
+    assert!(t.pilot_age_s.is_some_and(|a| a > 1.0), "{:?}", t.pilot_age_s);
+    assert!(roll(&t).abs() < 1.0, "centred sticks level the helicopter: {:.2} deg", roll(&t));
+
+    // The pilot's link ends: nobody can fly the sticks, the computer holds.
+    pilot.close().await;
+    let t = telemetry_until(&watcher, T, |t| t.control == ControlWire::Computer).await;
+    assert_eq!(t.mode, ModeWire::Assisted);
+    watcher.close().await;
+    server.shutdown().await;
+}
+
+/// Reordered pilot datagrams are dropped (the switch does not flip back on an old sample), and
+/// an observer's samples are ignored.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn reordered_and_observer_pilot_samples_are_dropped() {
+    let (server, dir) = serve("pilot-order", 2.0, 5).unwrap();
+    let watcher = station(server.local_addr(), &dir, "watcher").unwrap();
+    watcher.wait_connected(T).await.unwrap();
+    let (ep, conn) = raw_connect(server.local_addr(), &dir).await.unwrap();
+    let (mut send, _recv) = conn.open_bi().await.unwrap();
+    let hello =
+        Hello { version: protocol::PROTOCOL_VERSION, station_id: 77, station_name: "raw".into() };
+    send.write_all(&encode_frame(&Message::Hello(hello)).unwrap()).await.unwrap();
+    let sample = |seq, manual| {
+        let p = PilotSticks { seq, sticks: [0.0, 0.0, 0.0, 0.0], manual, sent_ms: seq };
+        bytes::Bytes::from(encode(&Message::Pilot(p)).unwrap())
+    };
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    // Not the commander yet: ignored.
+    conn.send_datagram(sample(1, true)).unwrap();
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let take = CommandRequest { id: 1, command: Command::TakeCommand };
+    send.write_all(&encode_frame(&Message::Command(take)).unwrap()).await.unwrap();
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    conn.send_datagram(sample(10, true)).unwrap();
+    tokio::time::sleep(Duration::from_millis(50)).await;
+    // Older than the last used: an "auto" that must not count.
+    conn.send_datagram(sample(5, false)).unwrap();
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let s = &server.stats;
+    let counts = |s: &airside::link::Stats| {
+        [&s.pilot_used, &s.pilot_out_of_order, &s.pilot_not_commander]
+            .map(|c| c.load(Ordering::Relaxed))
+    };
+    eprintln!("pilot samples used, out of order, not from the commander: {:?}", counts(s));
+    assert_eq!(s.pilot_not_commander.load(Ordering::Relaxed), 1);
+    assert_eq!(s.pilot_used.load(Ordering::Relaxed), 1);
+    assert_eq!(s.pilot_out_of_order.load(Ordering::Relaxed), 1);
+    let t = telemetry_until(&watcher, T, |_| true).await;
+    assert_eq!(t.control, ControlWire::Pilot, "the reordered `auto` was dropped");
+    // A newer sample does count.
+    conn.send_datagram(sample(11, false)).unwrap();
+    let t = telemetry_until(&watcher, T, |t| t.control == ControlWire::Computer).await;
+    assert_eq!(t.mode, ModeWire::Assisted, "back to autonomous: a hold");
+    ep.close(quinn::VarInt::from_u32(0), b"");
+    watcher.close().await;
+    server.shutdown().await;
+}
