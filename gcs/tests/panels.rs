@@ -217,6 +217,7 @@ fn pilot_harness() -> (Harness<'static, gcs::panels::pilot::PilotPanel>, gcs::li
 }
 
 #[test]
+#[allow(clippy::float_cmp, reason = "key deflections are exact constants")]
 fn pilot_keys_fly_the_sticks_and_m_flips_the_switch() {
     use eframe::egui::Key;
     let (mut h, mut net) = pilot_harness();

@@ -2,9 +2,10 @@
 //! autonomous/manual switch, sent to the vehicle as `pilot` datagrams at their own rate
 //! (50 Hz) while the pilot link is on.
 //!
-//! Sticks are the stabiliser's inputs in [-1, 1] (body axes FLU): roll > 0 banks right, elevate
-//! > 0 pitches nose down (forward), collective 0 is hover thrust, yaw > 0 turns left. The keys
-//! spring back to centre when released, as RC sticks do (collective too: centre is hover).
+//! Sticks are the stabiliser's inputs in [-1, 1] (body axes FLU): positive roll banks right,
+//! positive elevate pitches nose down (forward), collective 0 is hover thrust, positive yaw
+//! turns left. The keys spring back to centre when released, as RC sticks do (collective too:
+//! centre is hover).
 //!
 //! | stick | keyboard | gamepad (RC "mode 2") |
 //! |---|---|---|
