@@ -133,7 +133,9 @@ fn stale_pilot_sticks_centre() {
 /// within one control tick, the pilot's sticks must reach the stabiliser, the roll stick must
 /// bank the helicopter, and the switch back to autonomous must hold where it is.
 fn switch_during_step(rh_m: f64, seed: u64) {
-    let mut v = Vehicle::new(&cfg(""), seed);
+    // Frames at 10 Hz instead of 30: still well inside the 1 s target-in-view window, and the
+    // seven landings stay affordable on two cores.
+    let mut v = Vehicle::new(&cfg("[camera]\nrate_hz = 10.0\n"), seed);
     v.run_for(1.0);
     v.land().unwrap();
     let t0 = v.time_s();
