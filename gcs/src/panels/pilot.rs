@@ -215,14 +215,12 @@ impl PilotPanel {
         } else {
             "pilot link off".to_string()
         });
-        ui.label(
-            RichText::new(if self.gamepad.is_some() {
-                "keys W/S A/D arrows Q/E, M switch; gamepad ready"
-            } else {
-                "keys W/S A/D arrows Q/E, M switch; no gamepad support"
-            })
-            .small(),
-        );
+        let pads = match &self.gamepad {
+            Some(g) if g.gilrs.gamepads().next().is_some() => "gamepad connected",
+            Some(_) => "no gamepad connected",
+            None => "no gamepad support here",
+        };
+        ui.label(RichText::new(format!("keys W/S A/D arrows Q/E, M switch; {pads}")).small());
         if self.manual && !station.holds_command() {
             ui.label(
                 RichText::new("this station is not the commander: the vehicle ignores its sticks")
