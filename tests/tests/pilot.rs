@@ -136,6 +136,10 @@ async fn stale_pilot_samples_centre_the_sticks() {
     assert_eq!(t.control, ControlWire::Pilot, "the switch stays where it was");
     assert!(t.pilot_age_s.is_some_and(|a| a > 1.0), "{:?}", t.pilot_age_s);
     assert!(roll(&t).abs() < 1.0, "centred sticks level the helicopter: {:.2} deg", roll(&t));
+    // The switch wins over commands: a landing is refused while the pilot has control.
+    let land = Command::SetMode { mode: protocol::msg::ModeRequest::Landing };
+    let r = pilot.command(land).await.unwrap();
+    assert_eq!(r.code, Some(RejectCode::WrongMode), "{r:?}");
 
     // The pilot's link ends: nobody can fly the sticks, the computer holds.
     pilot.close().await;

@@ -428,6 +428,15 @@ impl<H: LandingHooks> Adapter<H> {
     /// Applies one command (authority and dedupe are checked by the caller).
     pub fn apply(&mut self, v: &mut Vehicle, cmd: &Command) -> Result<(), (RejectCode, String)> {
         let unsupported = |e: String| (RejectCode::Unsupported, e);
+        // The switch wins over every command that would move the helicopter, whatever the
+        // hooks say (a landing hook's own refusal would read as `unsupported`).
+        let moves = !matches!(
+            cmd,
+            Command::SetPlatformPrior { .. } | Command::TakeCommand | Command::ReleaseCommand
+        );
+        if moves && v.authority() == Authority::Manual {
+            return Err((RejectCode::WrongMode, CommandError::ManualControl.to_string()));
+        }
         match cmd {
             Command::SetMode { mode: ModeRequest::Assisted } | Command::Hold => {
                 v.hold().map_err(|e| (RejectCode::WrongMode, e.to_string()))
