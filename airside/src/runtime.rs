@@ -43,6 +43,8 @@ pub enum Mode {
     Assisted,
     /// Algorithm 2: find the platform and land on it.
     Landing,
+    /// The safety pilot flies (switch in manual): no autonomous mode is active.
+    Manual,
 }
 
 /// Who flies: the computer, or the safety pilot through the switch.
@@ -553,15 +555,16 @@ impl Vehicle {
 
     /// Autonomous take-off from the ground to `height_m` above it.
     pub fn take_off(&mut self, height_m: f64) -> Result<(), CommandError> {
-        self.autonomous()?;
-        if self.mode != Mode::Idle {
-            return Err(CommandError::Airborne);
-        }
+        // A bad height is refused as such whatever the mode.
         if !(height_m.is_finite() && height_m >= 0.5 && height_m <= self.takeoff_cfg.max_height_m) {
             return Err(CommandError::Invalid(format!(
                 "take-off height {height_m} m: must be within [0.5, {}] m",
                 self.takeoff_cfg.max_height_m
             )));
+        }
+        self.autonomous()?;
+        if self.mode != Mode::Idle {
+            return Err(CommandError::Airborne);
         }
         let nav = self.estimator.estimate();
         let now = self.time_s();
@@ -595,6 +598,7 @@ impl Vehicle {
                 self.end_landing();
                 self.takeoff = None;
                 self.low.reset();
+                self.set_mode(Mode::Manual);
                 self.sticks = self.pilot_sticks(now);
             }
             Authority::Autonomous => {
@@ -611,6 +615,11 @@ impl Vehicle {
                 }
             }
         }
+    }
+
+    /// Vehicle seconds since the last pilot input (`None`: none yet).
+    pub fn pilot_age_s(&self) -> Option<f64> {
+        self.pilot.map(|(_, at)| self.time_s() - at)
     }
 
     /// The pilot's sticks if fresh, centred if stale.
@@ -671,6 +680,8 @@ impl Vehicle {
             }
             Mode::TakingOff => self.control_takeoff(nav, now),
             Mode::Landing => self.control_landing(nav, now),
+            // Only reached if the authority and the mode disagree: hold rather than fly blind.
+            Mode::Manual => self.hold_here(),
         }
     }
 

@@ -407,6 +407,7 @@ async fn a_whole_landing_over_the_link() {
         auth_dir: dir.clone(),
         goals: vec![gcs::headless::Goal::Land],
         platform_prior: Some(([13.0, 5.0, 0.0], 30f64.to_radians())),
+        takeoff_m: None,
         until: gcs::headless::Until::Landed,
         timeout: Duration::from_secs(120),
         tolerance_m: 0.5,

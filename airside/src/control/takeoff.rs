@@ -69,6 +69,7 @@ pub struct Takeoff {
     phase: TakeoffPhase,
     started_s: f64,
     target: Vector3<f64>,
+    height_m: f64,
     settled_for_s: f64,
     last_s: f64,
 }
@@ -82,6 +83,7 @@ impl Takeoff {
             phase: TakeoffPhase::SpoolUp,
             started_s: now_s,
             target: ground_pos + Vector3::new(0.0, 0.0, height_m),
+            height_m,
             settled_for_s: 0.0,
             last_s: now_s,
         }
@@ -103,6 +105,11 @@ impl Takeoff {
             TakeoffPhase::SpoolUp => {
                 let f = ((now_s - self.started_s) / c.spool_up_s).clamp(0.0, 1.0);
                 if f >= 1.0 {
+                    // The ground as the estimate has it after the spool-up, not at the command:
+                    // a GPS-only estimate is still settling on its first fixes then.
+                    if nav.pos_in_world_m.iter().all(|v| v.is_finite()) {
+                        self.target = nav.pos_in_world_m + Vector3::new(0.0, 0.0, self.height_m);
+                    }
                     self.phase = TakeoffPhase::Climb;
                     return TakeoffOutput::StartClimb { collective_preset: c.spool_collective };
                 }
