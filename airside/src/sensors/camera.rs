@@ -194,29 +194,116 @@ pub struct Renderer {
     /// row and column give the footprint's derivatives).
     ray_x: Vec<f32>,
     ray_y: Vec<f32>,
-    /// Standard normal quantiles: noise is drawn by indexing with random bits.
+    /// Pixel columns and rows of the block corners (multiples of `BLOCK`, then the image size).
+    corner_u: Vec<usize>,
+    corner_v: Vec<usize>,
+    /// Undistorted normalised rays of the block corners, row-major over `corner_u` x `corner_v`.
+    corner_ray: Vec<[f32; 2]>,
+    /// Per frame: the corners' board-plane points (platform x/y), ground points (world x/y), and
+    /// whether their ray points down steeply enough for the ground to be interpolated.
+    corner_board: Vec<[f32; 2]>,
+    corner_ground: Vec<[f32; 2]>,
+    corner_steep: Vec<bool>,
+    /// Per frame: what each block shows.
+    blocks: Vec<Block>,
+    /// Standard normal draws in a fixed shuffled order, plus a copy of the first row's worth at
+    /// the end: each image row adds `sigma` times a slice of it starting at a random offset.
     noise_table: Vec<f32>,
+    /// Squared column distance from the principal point, for the vignetting.
+    col_du2: Vec<f32>,
+    /// Per frame: `gain * vignetting * du²` per column.
+    col_vig: Vec<f32>,
     texture: Vec<u8>,
     /// Per grid cell, the rectangles (index into `rects`) near it.
     cells: Vec<Vec<u16>>,
     /// Rectangles as (cx, cy, half w, half h), f32.
     rects: Vec<[f32; 4]>,
-    row_lx: [Vec<f32>; 2],
-    row_ly: [Vec<f32>; 2],
-    row_gx: Vec<f32>,
-    row_gy: Vec<f32>,
-    row_ix: Vec<f32>,
-    row_iy: Vec<f32>,
-    row_cb: Vec<f32>,
     row_val: Vec<f32>,
-    /// Clutter of the frame as (cx, cy, cos, sin, half w, half h, grey).
-    patches: Vec<[f32; 7]>,
+    /// Clutter of the frame as (cx, cy, cos, sin, half w, half h, grey, bounding radius).
+    patches: Vec<[f32; 8]>,
     scratch: Vec<u8>,
 }
 
-const NOISE_BITS: u32 = 12;
+/// Side of the square pixel blocks that a frame is classified into: a block wholly on the dark
+/// board, wholly inside one white rectangle, or wholly on plain ground is drawn without the
+/// per-pixel coverage; only blocks near an edge pay for it.
+const BLOCK: usize = 8;
+const FLAT_DARK: u8 = 0;
+const FLAT_WHITE: u8 = 1;
+const GROUND: u8 = 2;
+/// Near an edge: each pixel's own ray, the block's footprint and candidate rectangles.
+const MIXED: u8 = 3;
+/// Near the horizon: each pixel on its own, footprints included.
+const EXACT: u8 = 4;
+const BOARD_NONE: u8 = 0;
+const BOARD_EDGE: u8 = 1;
+const BOARD_ALL: u8 = 2;
 
-/// A fast generator for the per-pixel noise, seeded per frame from the simulation's stream.
+/// What one block of a frame shows.
+#[derive(Debug, Clone, Copy, Default)]
+struct Block {
+    kind: u8,
+    /// Whether the board covers none, some or all of the block (`BOARD_*`).
+    board: u8,
+    /// The rectangles that can touch the block (`u8::MAX`: too many, use the grid).
+    nrects: u8,
+    rects: [u8; 6],
+    /// Whether a clutter patch can touch it.
+    clutter: bool,
+    /// Inverse footprint of a pixel on the board plane (platform x, y), and on the ground (the
+    /// larger of x and y, for the turned clutter patches).
+    inv_fp: [f32; 2],
+    inv_fp_ground: f32,
+}
+
+/// The footprint of a block's pixel on a plane along x and y (blur included), from the block's
+/// corner points `pts[ids]` (top-left, top-right, bottom-left, bottom-right).
+fn block_footprint(
+    pts: &[[f32; 2]],
+    ids: &[usize; 4],
+    bu: usize,
+    bv: usize,
+    blur: f32,
+) -> (f32, f32) {
+    let [a, b, c, d] = ids.map(|i| pts[i]);
+    let along_u = |k: usize| 0.5 * ((b[k] - a[k]).abs() + (d[k] - c[k]).abs()) / bu as f32;
+    let along_v = |k: usize| 0.5 * ((c[k] - a[k]).abs() + (d[k] - b[k]).abs()) / bv as f32;
+    (((along_u(0) + along_v(0)) * blur).max(1e-6), ((along_u(1) + along_v(1)) * blur).max(1e-6))
+}
+
+/// The bounding box `[x0, y0, x1, y1]` of the corner points `pts[ids]`, grown by 3/4 of the
+/// footprint (1/2 is the ramp's reach; the rest is slack for the footprint's change and the
+/// curvature of the mapping inside the block).
+fn bounding_box(pts: &[[f32; 2]], ids: &[usize; 4], fx: f32, fy: f32) -> [f32; 4] {
+    let (mut x0, mut y0, mut x1, mut y1) = (f32::MAX, f32::MAX, f32::MIN, f32::MIN);
+    for &i in ids {
+        let [x, y] = pts[i];
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    let (mx, my) = (0.75 * fx, 0.75 * fy);
+    [x0 - mx, y0 - my, x1 + mx, y1 + my]
+}
+
+/// The cell of the rectangle grid under board point `l`.
+#[inline]
+fn grid_cell(f: &Frame, l: &[f32; 2]) -> usize {
+    let gx = ((l[0] + f.hbw) * (GRID as f32 / (2.0 * f.hbw))).clamp(0.0, (GRID - 1) as f32);
+    let gy = ((l[1] + f.hbh) * (GRID as f32 / (2.0 * f.hbh))).clamp(0.0, (GRID - 1) as f32);
+    gy as usize * GRID + gx as usize
+}
+/// A block corner whose ray's downward component (camera-to-world z) is weaker than this is
+/// near the horizon, where ground points grow too fast to interpolate: its blocks are drawn
+/// pixel by pixel.
+const STEEP_RZ: f32 = 0.15;
+
+const NOISE_BITS: u32 = 12;
+const NOISE_LEN: usize = 1 << 16;
+
+/// A fast generator for the per-row noise offsets, seeded per frame from the simulation's
+/// stream.
 struct Wy(u64);
 
 impl Wy {
@@ -258,19 +345,93 @@ fn normal_quantiles(n: usize) -> Vec<f32> {
         .collect()
 }
 
+/// `NOISE_LEN` standard normal draws (quantiles picked by a fixed generator, so every renderer
+/// has the same table) followed by the first `pad` of them again, so that any offset below
+/// `NOISE_LEN` can be read for `pad` values without wrapping.
+fn noise_table(pad: usize) -> Vec<f32> {
+    let quantiles = normal_quantiles(1 << NOISE_BITS);
+    let mask = (1u64 << NOISE_BITS) - 1;
+    let mut g = Wy(0x6e6f_6973_6574_6162);
+    let mut t: Vec<f32> =
+        (0..NOISE_LEN).map(|_| quantiles[((g.next() >> 20) & mask) as usize]).collect();
+    let head: Vec<f32> = t.iter().copied().cycle().take(pad).collect();
+    t.extend(head);
+    t
+}
+
+/// The frame's geometry in f32: the board and ground planes seen from the camera.
+#[derive(Debug, Clone, Copy)]
+struct Frame {
+    /// Platform x and y axes, world x and y axes and world z in camera coordinates.
+    ex: [f32; 3],
+    ey: [f32; 3],
+    wx: [f32; 3],
+    wy: [f32; 3],
+    ez: [f32; 3],
+    /// The camera centre in platform x/y and world x/y; heights of the board and the ground
+    /// relative to the camera (negative below it).
+    ox: f32,
+    oy: f32,
+    cwx: f32,
+    cwy: f32,
+    board_dz: f32,
+    ground_dz: f32,
+    has_board: bool,
+    hbw: f32,
+    hbh: f32,
+    blur: f32,
+}
+
+impl Frame {
+    /// Where the ray through normalised (x, y) meets the board plane (platform x/y) and the
+    /// ground (world x/y), and the ray's world z (negative: downward).
+    #[inline]
+    fn hit(&self, x: f32, y: f32) -> ([f32; 2], [f32; 2], f32) {
+        let rz = self.ez[0] * x + self.ez[1] * y + self.ez[2];
+        let inv = 1.0 / rz.min(-1e-6);
+        let sb = self.board_dz * inv;
+        let sg = self.ground_dz * inv;
+        let d = |e: &[f32; 3]| e[0] * x + e[1] * y + e[2];
+        (
+            [self.ox + sb * d(&self.ex), self.oy + sb * d(&self.ey)],
+            [self.cwx + sg * d(&self.wx), self.cwy + sg * d(&self.wy)],
+            rz,
+        )
+    }
+}
+
 impl Renderer {
     /// A renderer; the ground texture is generated from `texture_seed` (world-fixed).
     pub fn new(camera: CameraModel, pattern: Pattern, look: ImageLook, texture_seed: u64) -> Self {
         let (w, h) = (camera.width_px as usize, camera.height_px as usize);
+        let ray = |x: f64, y: f64| {
+            let n = camera.pixel_to_normalised(&nalgebra::Point2::new(x, y));
+            [n.x as f32, n.y as f32]
+        };
         let mut ray_x = Vec::with_capacity((w + 1) * (h + 1));
         let mut ray_y = Vec::with_capacity((w + 1) * (h + 1));
         for y in -1..h as i64 {
             for x in 0..=w {
-                let n = camera.pixel_to_normalised(&nalgebra::Point2::new(x as f64, y as f64));
-                ray_x.push(n.x as f32);
-                ray_y.push(n.y as f32);
+                let [rx, ry] = ray(x as f64, y as f64);
+                ray_x.push(rx);
+                ray_y.push(ry);
             }
         }
+        let corners = |n: usize| -> Vec<usize> {
+            let mut c: Vec<usize> = (0..n).step_by(BLOCK).collect();
+            c.push(n);
+            c
+        };
+        let (corner_u, corner_v) = (corners(w), corners(h));
+        let corner_ray: Vec<[f32; 2]> = corner_v
+            .iter()
+            .flat_map(|&v| corner_u.iter().map(move |&u| (u, v)))
+            .map(|(u, v)| ray(u as f64, v as f64))
+            .collect();
+        let nc = corner_ray.len();
+        let nblocks = (corner_u.len() - 1) * (corner_v.len() - 1);
+        let cx = camera.cx_px as f32;
+        let col_du2 = (0..w).map(|u| (u as f32 - cx).powi(2)).collect();
         let texture = ground_texture(texture_seed);
         let [bw, bh] = pattern.board_size_m;
         let mut cells = vec![Vec::new(); GRID * GRID];
@@ -310,17 +471,19 @@ impl Renderer {
             look,
             ray_x,
             ray_y,
-            noise_table: normal_quantiles(1 << NOISE_BITS),
+            corner_u,
+            corner_v,
+            corner_ray,
+            corner_board: vec![[0.0; 2]; nc],
+            corner_ground: vec![[0.0; 2]; nc],
+            corner_steep: vec![false; nc],
+            blocks: vec![Block::default(); nblocks],
+            noise_table: noise_table(w),
+            col_du2,
+            col_vig: vec![0.0; w],
             texture,
             cells,
             rects,
-            row_lx: [vec![0.0; w + 1], vec![0.0; w + 1]],
-            row_ly: [vec![0.0; w + 1], vec![0.0; w + 1]],
-            row_gx: vec![0.0; w + 1],
-            row_gy: vec![0.0; w + 1],
-            row_ix: vec![0.0; w],
-            row_iy: vec![0.0; w],
-            row_cb: vec![0.0; w],
             row_val: vec![0.0; w],
             patches: Vec::new(),
             scratch: vec![0; w * h],
@@ -368,38 +531,7 @@ impl Renderer {
         let look = self.look;
         let gain = look.brightness * (1.0 + look.brightness_jitter * gauss64(rng)).max(0.0);
         let seed = rng.next_u64();
-        let r = world_from_camera.rotation.to_rotation_matrix().into_inner();
-        let c = world_from_camera.translation.vector;
-        // Platform axes in camera coordinates, and the camera centre in platform coordinates.
-        let (heading, ppos) = match platform {
-            Some(p) => (p.heading_rad, p.pos_in_world_m),
-            None => (0.0, Vector3::new(0.0, 0.0, -1e9)),
-        };
-        let (sh, ch) = heading.sin_cos();
-        let rt = r.transpose();
-        let f = |v: Vector3<f64>| [v.x as f32, v.y as f32, v.z as f32];
-        let ex = f(rt * Vector3::new(ch, sh, 0.0));
-        let ey = f(rt * Vector3::new(-sh, ch, 0.0));
-        let ez = f(rt * Vector3::z());
-        let wx = f(rt * Vector3::x());
-        let wy = f(rt * Vector3::y());
-        let d = c - ppos;
-        let (ox, oy) = ((d.x * ch + d.y * sh) as f32, (-d.x * sh + d.y * ch) as f32);
-        let board_dz = (ppos.z - c.z) as f32;
-        let ground_dz = (-c.z) as f32;
-        let (cwx, cwy) = (c.x as f32, c.y as f32);
-        let has_board = platform.is_some() && board_dz < 0.0;
-        let hbw = 0.5 * self.pattern.board_size_m[0] as f32;
-        let hbh = 0.5 * self.pattern.board_size_m[1] as f32;
-        let board_grey = look.board_grey as f32;
-        let white = (look.white_grey - look.board_grey) as f32;
-        let blur = 1.0 + 0.5 * look.blur_px as f32;
-        let (cx, cy) = (self.camera.cx_px as f32, self.camera.cy_px as f32);
-        let rmax2 = cx.max(w as f32 - cx).powi(2) + cy.max(h as f32 - cy).powi(2);
-        let vig = look.vignetting as f32 / rmax2;
-        let gain = gain as f32;
-        let grid_sx = GRID as f32 / (2.0 * hbw);
-        let grid_sy = GRID as f32 / (2.0 * hbh);
+        let frame = self.frame(world_from_camera, platform);
         self.patches.clear();
         for p in clutter {
             let (s, co) = p.angle_rad.sin_cos();
@@ -411,158 +543,349 @@ impl Renderer {
                 0.5 * p.size_m[0] as f32,
                 0.5 * p.size_m[1] as f32,
                 p.grey as f32,
+                0.5 * p.size_m[0].hypot(p.size_m[1]) as f32,
             ]);
         }
-        let stride = w + 1;
-        let [mut lx_prev, mut lx_cur] = std::mem::take(&mut self.row_lx);
-        let [mut ly_prev, mut ly_cur] = std::mem::take(&mut self.row_ly);
-        let (mut gxs, mut gys) =
-            (std::mem::take(&mut self.row_gx), std::mem::take(&mut self.row_gy));
-        // Board-plane (platform x/y) and ground-plane (world x/y) points of LUT row `lut_row`.
-        let plane_row = |rx: &[f32],
-                         ry: &[f32],
-                         lx: &mut [f32],
-                         ly: &mut [f32],
-                         gx: &mut [f32],
-                         gy: &mut [f32]| {
-            for u in 0..rx.len() {
-                let (x, y) = (rx[u], ry[u]);
-                let rz = (ez[0] * x + ez[1] * y + ez[2]).min(-1e-6);
-                let inv = 1.0 / rz;
-                let sb = board_dz * inv;
-                lx[u] = ox + sb * (ex[0] * x + ex[1] * y + ex[2]);
-                ly[u] = oy + sb * (ey[0] * x + ey[1] * y + ey[2]);
-                let sg = ground_dz * inv;
-                gx[u] = cwx + sg * (wx[0] * x + wx[1] * y + wx[2]);
-                gy[u] = cwy + sg * (wy[0] * x + wy[1] * y + wy[2]);
-            }
-        };
-        plane_row(
-            &self.ray_x[..stride],
-            &self.ray_y[..stride],
-            &mut lx_prev,
-            &mut ly_prev,
-            &mut gxs,
-            &mut gys,
-        );
+        self.classify_blocks(&frame);
+        let (cx, cy) = (self.camera.cx_px as f32, self.camera.cy_px as f32);
+        let rmax2 = cx.max(w as f32 - cx).powi(2) + cy.max(h as f32 - cy).powi(2);
+        let vig = look.vignetting as f32 / rmax2;
+        let gain = gain as f32;
+        for (cv, du2) in self.col_vig.iter_mut().zip(&self.col_du2) {
+            *cv = gain * vig * du2;
+        }
         let mut noise = Wy(seed);
-        let table = &self.noise_table[..];
-        let mask = (1u64 << NOISE_BITS) - 1;
         let sigma = look.noise_sigma as f32;
         let add_noise_now = !(look.motion_blur && motion.is_some());
-        let target: &mut [u8] = if add_noise_now { &mut *out } else { &mut self.scratch[..] };
-        for v in 0..h {
-            let lut = (v + 1) * stride..(v + 2) * stride;
-            plane_row(
-                &self.ray_x[lut.clone()],
-                &self.ray_y[lut],
-                &mut lx_cur,
-                &mut ly_cur,
-                &mut gxs,
-                &mut gys,
-            );
-            let row = &mut target[v * w..(v + 1) * w];
-            let dyv = v as f32 - cy;
-            let vrow = 1.0 - vig * dyv * dyv;
-            // Footprints and board coverage: plain arithmetic over the row (vectorised).
-            let (ixs, iys, cbs, vals) = (
-                &mut self.row_ix[..w],
-                &mut self.row_iy[..w],
-                &mut self.row_cb[..w],
-                &mut self.row_val[..w],
-            );
-            for u in 0..w {
-                let (lx, ly) = (lx_cur[u], ly_cur[u]);
-                let dxu = lx_cur[u + 1] - lx;
-                let dyu = ly_cur[u + 1] - ly;
-                let dxv = lx - lx_prev[u];
-                let dyv2 = ly - ly_prev[u];
-                // The pixel's footprint on the board along platform x and y, widened by the blur.
-                let fx_w = ((dxu.abs() + dxv.abs()) * blur).max(1e-6);
-                let fy_w = ((dyu.abs() + dyv2.abs()) * blur).max(1e-6);
-                let inv = 1.0 / (fx_w * fy_w);
-                let (ix, iy) = (fy_w * inv, fx_w * inv);
-                ixs[u] = ix;
-                iys[u] = iy;
-                cbs[u] = if has_board {
-                    ramp(hbw - lx.abs(), ix) * ramp(hbh - ly.abs(), iy)
-                } else {
-                    0.0
-                };
-            }
-            // Ground where the board does not cover the pixel.
-            for u in 0..w {
-                if cbs[u] >= 1.0 {
-                    continue;
-                }
-                let (gx, gy) = (gxs[u], gys[u]);
-                let mut g = texture_at(&self.texture, gx, gy);
-                let ig = ixs[u].min(iys[u]);
-                for p in &self.patches {
-                    let dx = gx - p[0];
-                    let dy = gy - p[1];
-                    let px = p[2] * dx + p[3] * dy;
-                    let py = -p[3] * dx + p[2] * dy;
-                    let a = ramp(p[4] - px.abs(), ig);
-                    if a > 0.0 {
-                        g += (p[6] - g) * a * ramp(p[5] - py.abs(), ig);
-                    }
-                }
-                vals[u] = g;
-            }
-            // The board and its rectangles.
-            for u in 0..w {
-                let cb = cbs[u];
-                if cb <= 0.0 {
-                    continue;
-                }
-                let (lx, ly, ix, iy) = (lx_cur[u], ly_cur[u], ixs[u], iys[u]);
-                let gx = ((lx + hbw) * grid_sx).clamp(0.0, (GRID - 1) as f32) as usize;
-                let gy = ((ly + hbh) * grid_sy).clamp(0.0, (GRID - 1) as f32) as usize;
-                let mut white_cov = 0.0;
-                for &i in &self.cells[gy * GRID + gx] {
-                    let [rcx, rcy, rhw, rhh] = self.rects[usize::from(i)];
-                    let a = ramp(rhw - (lx - rcx).abs(), ix);
-                    if a > 0.0 {
-                        white_cov += a * ramp(rhh - (ly - rcy).abs(), iy);
-                    }
-                }
-                let board = board_grey + white * white_cov;
-                vals[u] = if cb >= 1.0 { board } else { vals[u] + (board - vals[u]) * cb };
-            }
-            // Exposure, vignetting, noise, quantisation.
-            let mut bits = 0u64;
-            for u in 0..w {
-                let du = u as f32 - cx;
-                let mut value = vals[u] * gain * (vrow - vig * du * du);
+        let mut scratch = std::mem::take(&mut self.scratch);
+        let mut vals = std::mem::take(&mut self.row_val);
+        {
+            let target: &mut [u8] = if add_noise_now { &mut *out } else { &mut scratch };
+            for v in 0..h {
+                self.shade_row(&frame, v, &mut vals);
+                let dyv = v as f32 - cy;
+                let vrow = gain * (1.0 - vig * dyv * dyv);
+                let row = &mut target[v * w..(v + 1) * w];
+                // Exposure, vignetting, noise, quantisation (indexed over equal lengths so
+                // that it vectorises).
+                let (vals, cvig) = (&vals[..w], &self.col_vig[..w]);
                 if add_noise_now {
-                    if u % 5 == 0 {
-                        bits = noise.next();
+                    let off = (noise.next() % NOISE_LEN as u64) as usize;
+                    let nz = &self.noise_table[off..off + w];
+                    for u in 0..w {
+                        row[u] = quantise(vals[u] * (vrow - cvig[u]) + sigma * nz[u]);
                     }
-                    value += sigma * table[(bits & mask) as usize];
-                    bits >>= NOISE_BITS;
+                } else {
+                    for u in 0..w {
+                        row[u] = quantise(vals[u] * (vrow - cvig[u]));
+                    }
                 }
-                // `as u8` saturates at 0 and 255.
-                row[u] = (value + 0.5) as u8;
             }
-            std::mem::swap(&mut lx_prev, &mut lx_cur);
-            std::mem::swap(&mut ly_prev, &mut ly_cur);
         }
-        self.row_lx = [lx_prev, lx_cur];
-        self.row_ly = [ly_prev, ly_cur];
-        self.row_gx = gxs;
-        self.row_gy = gys;
+        self.row_val = vals;
+        self.scratch = scratch;
         if !add_noise_now {
             let m = motion.copied().unwrap_or_default();
             self.motion_blur_into(world_from_camera, platform, &m, out);
-            let mut bits = 0u64;
-            for (i, p) in out.iter_mut().enumerate() {
-                if i % 5 == 0 {
-                    bits = noise.next();
+            let dst: &mut [u8] = out;
+            for row in dst.chunks_exact_mut(w) {
+                let off = (noise.next() % NOISE_LEN as u64) as usize;
+                let nz = &self.noise_table[off..off + w];
+                for u in 0..w {
+                    row[u] = quantise(f32::from(row[u]) + sigma * nz[u]);
                 }
-                *p = (f32::from(*p) + sigma * table[(bits & mask) as usize] + 0.5) as u8;
-                bits >>= NOISE_BITS;
             }
+        }
+    }
+
+    /// The frame's geometry: board and ground planes in camera coordinates.
+    fn frame(&self, world_from_camera: &Isometry3<f64>, platform: Option<&PlatformTruth>) -> Frame {
+        let r = world_from_camera.rotation.to_rotation_matrix().into_inner();
+        let c = world_from_camera.translation.vector;
+        // Platform axes in camera coordinates, and the camera centre in platform coordinates.
+        let (heading, ppos) = match platform {
+            Some(p) => (p.heading_rad, p.pos_in_world_m),
+            None => (0.0, Vector3::new(0.0, 0.0, -1e9)),
+        };
+        let (sh, ch) = heading.sin_cos();
+        let rt = r.transpose();
+        let f = |v: Vector3<f64>| [v.x as f32, v.y as f32, v.z as f32];
+        let d = c - ppos;
+        let board_dz = (ppos.z - c.z) as f32;
+        Frame {
+            ex: f(rt * Vector3::new(ch, sh, 0.0)),
+            ey: f(rt * Vector3::new(-sh, ch, 0.0)),
+            wx: f(rt * Vector3::x()),
+            wy: f(rt * Vector3::y()),
+            ez: f(rt * Vector3::z()),
+            ox: (d.x * ch + d.y * sh) as f32,
+            oy: (-d.x * sh + d.y * ch) as f32,
+            cwx: c.x as f32,
+            cwy: c.y as f32,
+            board_dz,
+            ground_dz: (-c.z) as f32,
+            has_board: platform.is_some() && board_dz < 0.0,
+            hbw: 0.5 * self.pattern.board_size_m[0] as f32,
+            hbh: 0.5 * self.pattern.board_size_m[1] as f32,
+            blur: 1.0 + 0.5 * self.look.blur_px as f32,
+        }
+    }
+
+    /// Projects the block corners and decides per block what it shows. A block is flat (dark
+    /// board or white rectangle) or plain ground only when the bounding box of its corners'
+    /// points, grown by more than the largest half footprint a pixel in it can have, stays clear
+    /// of every edge: then the per-pixel coverage would be exactly 0 or 1 everywhere in it. Near
+    /// an edge the block keeps the few rectangles that can touch it.
+    fn classify_blocks(&mut self, f: &Frame) {
+        for (i, r) in self.corner_ray.iter().enumerate() {
+            let (b, g, rz) = f.hit(r[0], r[1]);
+            self.corner_board[i] = b;
+            self.corner_ground[i] = g;
+            self.corner_steep[i] = rz < -STEEP_RZ;
+        }
+        let nu = self.corner_u.len();
+        let (nbx, nby) = (nu - 1, self.corner_v.len() - 1);
+        for by in 0..nby {
+            let bv = self.corner_v[by + 1] - self.corner_v[by];
+            for bx in 0..nbx {
+                let bu = self.corner_u[bx + 1] - self.corner_u[bx];
+                let ids =
+                    [by * nu + bx, by * nu + bx + 1, (by + 1) * nu + bx, (by + 1) * nu + bx + 1];
+                let block = if ids.iter().all(|&i| self.corner_steep[i]) {
+                    self.classify(f, &ids, bu, bv)
+                } else {
+                    Block { kind: EXACT, ..Block::default() }
+                };
+                self.blocks[by * nbx + bx] = block;
+            }
+        }
+    }
+
+    fn classify(&self, f: &Frame, ids: &[usize; 4], bu: usize, bv: usize) -> Block {
+        let mut block = Block { kind: MIXED, board: BOARD_NONE, ..Block::default() };
+        if f.has_board {
+            let (fx, fy) = block_footprint(&self.corner_board, ids, bu, bv, f.blur);
+            block.inv_fp = [1.0 / fx, 1.0 / fy];
+            let [x0, y0, x1, y1] = bounding_box(&self.corner_board, ids, fx, fy);
+            let (hw, hh) = (f.hbw, f.hbh);
+            let off = x1 <= -hw || x0 >= hw || y1 <= -hh || y0 >= hh;
+            let inside = x0 >= -hw && x1 <= hw && y0 >= -hh && y1 <= hh;
+            block.board = if off {
+                BOARD_NONE
+            } else if inside {
+                BOARD_ALL
+            } else {
+                BOARD_EDGE
+            };
+            if !off {
+                let mut white = false;
+                let mut edge = false;
+                for (k, &[rcx, rcy, rhw, rhh]) in self.rects.iter().enumerate() {
+                    let (ax0, ax1, ay0, ay1) = (rcx - rhw, rcx + rhw, rcy - rhh, rcy + rhh);
+                    if x1 <= ax0 || x0 >= ax1 || y1 <= ay0 || y0 >= ay1 {
+                        continue;
+                    }
+                    if x0 >= ax0 && x1 <= ax1 && y0 >= ay0 && y1 <= ay1 {
+                        white = true;
+                    } else {
+                        edge = true;
+                    }
+                    if usize::from(block.nrects) < block.rects.len() {
+                        block.rects[usize::from(block.nrects)] = k as u8;
+                        block.nrects += 1;
+                    } else {
+                        block.nrects = u8::MAX;
+                    }
+                }
+                if inside && !edge {
+                    block.kind = if white { FLAT_WHITE } else { FLAT_DARK };
+                    return block;
+                }
+            }
+        }
+        if !self.patches.is_empty() && block.board != BOARD_ALL {
+            let (fx, fy) = block_footprint(&self.corner_ground, ids, bu, bv, f.blur);
+            block.inv_fp_ground = 1.0 / fx.max(fy);
+            let [x0, y0, x1, y1] = bounding_box(&self.corner_ground, ids, fx, fy);
+            let clear = self.patches.iter().all(|p| {
+                p[0] + p[7] <= x0 || p[0] - p[7] >= x1 || p[1] + p[7] <= y0 || p[1] - p[7] >= y1
+            });
+            block.clutter = !clear;
+        }
+        if block.board == BOARD_NONE && !block.clutter {
+            block.kind = GROUND;
+        }
+        block
+    }
+
+    /// The grey level (before exposure and noise) of every pixel of image row `v`, into `vals`.
+    fn shade_row(&self, f: &Frame, v: usize, vals: &mut [f32]) {
+        let nu = self.corner_u.len();
+        let nbx = nu - 1;
+        let by = v / BLOCK;
+        let (v0, v1) = (self.corner_v[by], self.corner_v[by + 1]);
+        let t = (v - v0) as f32 / (v1 - v0) as f32;
+        let board_grey = self.look.board_grey as f32;
+        let white = (self.look.white_grey - self.look.board_grey) as f32;
+        for bx in 0..nbx {
+            let (u0, u1) = (self.corner_u[bx], self.corner_u[bx + 1]);
+            let span = &mut vals[u0..u1];
+            let block = &self.blocks[by * nbx + bx];
+            match block.kind {
+                FLAT_DARK => span.fill(board_grey),
+                FLAT_WHITE => span.fill(board_grey + white),
+                GROUND => {
+                    // The ground points of the row, interpolated between the block's corners
+                    // (the mapping is nearly affine over a block).
+                    let g = &self.corner_ground;
+                    let (a, b) = (g[by * nu + bx], g[by * nu + bx + 1]);
+                    let (c, d) = (g[(by + 1) * nu + bx], g[(by + 1) * nu + bx + 1]);
+                    let lx = a[0] + (c[0] - a[0]) * t;
+                    let ly = a[1] + (c[1] - a[1]) * t;
+                    let n = (u1 - u0) as f32;
+                    let sx = (b[0] + (d[0] - b[0]) * t - lx) / n;
+                    let sy = (b[1] + (d[1] - b[1]) * t - ly) / n;
+                    let tex = &self.texture[..TEX_SIZE * TEX_SIZE];
+                    for (k, out) in span.iter_mut().enumerate() {
+                        let s = k as f32;
+                        *out = f32::from(tex[texel_index(lx + s * sx, ly + s * sy) as usize]);
+                    }
+                }
+                MIXED => {
+                    for (k, out) in span.iter_mut().enumerate() {
+                        *out = self.shade_edge_pixel(f, block, u0 + k, v, board_grey, white);
+                    }
+                }
+                _ => {
+                    for (k, out) in span.iter_mut().enumerate() {
+                        *out = self.shade_pixel(f, u0 + k, v, board_grey, white);
+                    }
+                }
+            }
+        }
+    }
+
+    /// A pixel of a block near an edge: its exact ray, the block's footprint and candidate
+    /// rectangles.
+    #[inline]
+    fn shade_edge_pixel(
+        &self,
+        f: &Frame,
+        block: &Block,
+        u: usize,
+        v: usize,
+        board_grey: f32,
+        white: f32,
+    ) -> f32 {
+        let stride = self.camera.width_px as usize + 1;
+        let i = (v + 1) * stride + u;
+        let (l, g, _) = f.hit(self.ray_x[i], self.ray_y[i]);
+        let [ix, iy] = block.inv_fp;
+        let mut cb = match block.board {
+            BOARD_NONE => 0.0,
+            BOARD_ALL => 1.0,
+            _ => ramp(f.hbw - l[0].abs(), ix) * ramp(f.hbh - l[1].abs(), iy),
+        };
+        let mut board = board_grey;
+        if cb > 0.0 {
+            let mut white_cov = 0.0;
+            let mut add = |k: usize| {
+                let [rcx, rcy, rhw, rhh] = self.rects[k];
+                let a = ramp(rhw - (l[0] - rcx).abs(), ix);
+                if a > 0.0 {
+                    white_cov += a * ramp(rhh - (l[1] - rcy).abs(), iy);
+                }
+            };
+            if block.nrects == u8::MAX {
+                for &k in &self.cells[grid_cell(f, &l)] {
+                    add(usize::from(k));
+                }
+            } else {
+                for &k in &block.rects[..usize::from(block.nrects)] {
+                    add(usize::from(k));
+                }
+            }
+            board += white * white_cov;
+            if cb >= 1.0 {
+                return board;
+            }
+        } else {
+            cb = 0.0;
+        }
+        let mut ground = texture_at(&self.texture, g[0], g[1]);
+        if block.clutter {
+            ground = self.clutter_over(ground, &g, block.inv_fp_ground);
+        }
+        ground + (board - ground) * cb
+    }
+
+    /// The clutter patches over ground grey `ground` at ground point `g`, with the inverse
+    /// footprint `ig`.
+    #[inline]
+    fn clutter_over(&self, mut ground: f32, g: &[f32; 2], ig: f32) -> f32 {
+        for p in &self.patches {
+            let dx = g[0] - p[0];
+            let dy = g[1] - p[1];
+            let px = p[2] * dx + p[3] * dy;
+            let py = -p[3] * dx + p[2] * dy;
+            let a = ramp(p[4] - px.abs(), ig);
+            if a > 0.0 {
+                ground += (p[6] - ground) * a * ramp(p[5] - py.abs(), ig);
+            }
+        }
+        ground
+    }
+
+    /// One pixel with its exact coverage: the board and its rectangles over the footprint of the
+    /// pixel on the board plane, the ground with its clutter over its footprint on the ground.
+    #[inline]
+    fn shade_pixel(&self, f: &Frame, u: usize, v: usize, board_grey: f32, white: f32) -> f32 {
+        let stride = self.camera.width_px as usize + 1;
+        let i = (v + 1) * stride + u;
+        let (rx, ry) = (&self.ray_x, &self.ray_y);
+        let (l, g, _) = f.hit(rx[i], ry[i]);
+        let (lu, gu, _) = f.hit(rx[i + 1], ry[i + 1]);
+        let (lv, gv, _) = f.hit(rx[i - stride], ry[i - stride]);
+        let blur = f.blur;
+        // The pixel's footprint on a plane along its x and y, widened by the blur.
+        let footprint = |p: &[f32; 2], pu: &[f32; 2], pv: &[f32; 2]| {
+            let fx = (((pu[0] - p[0]).abs() + (p[0] - pv[0]).abs()) * blur).max(1e-6);
+            let fy = (((pu[1] - p[1]).abs() + (p[1] - pv[1]).abs()) * blur).max(1e-6);
+            (fx, fy)
+        };
+        let cb = if f.has_board {
+            let (fx, fy) = footprint(&l, &lu, &lv);
+            let (ix, iy) = (1.0 / fx, 1.0 / fy);
+            let cb = ramp(f.hbw - l[0].abs(), ix) * ramp(f.hbh - l[1].abs(), iy);
+            if cb > 0.0 {
+                let mut white_cov = 0.0;
+                for &k in &self.cells[grid_cell(f, &l)] {
+                    let [rcx, rcy, rhw, rhh] = self.rects[usize::from(k)];
+                    let a = ramp(rhw - (l[0] - rcx).abs(), ix);
+                    if a > 0.0 {
+                        white_cov += a * ramp(rhh - (l[1] - rcy).abs(), iy);
+                    }
+                }
+                let board = board_grey + white * white_cov;
+                if cb >= 1.0 {
+                    return board;
+                }
+                Some((cb, board))
+            } else {
+                None
+            }
+        } else {
+            None
+        };
+        let mut ground = texture_at(&self.texture, g[0], g[1]);
+        if !self.patches.is_empty() {
+            let (fx, fy) = footprint(&g, &gu, &gv);
+            // Patches are turned on the ground: ramp over the larger footprint.
+            ground = self.clutter_over(ground, &g, 1.0 / fx.max(fy));
+        }
+        match cb {
+            Some((cb, board)) => ground + (board - ground) * cb,
+            None => ground,
         }
     }
 
@@ -594,17 +917,24 @@ impl Renderer {
             dst.copy_from_slice(&self.scratch);
             return;
         }
+        // The blur is the same shift-and-add everywhere: whole-pixel offsets per tap.
+        let offsets: Vec<(i64, i64)> = (0..taps)
+            .map(|k| {
+                let s = k as f64 / (taps - 1) as f64 - 0.5;
+                ((s * du).round() as i64, (s * dv).round() as i64)
+            })
+            .collect();
         let src = &self.scratch;
-        for v in 0..h {
-            for u in 0..w {
+        let (wi, hi) = (w as i64, h as i64);
+        for v in 0..hi {
+            for u in 0..wi {
                 let mut acc = 0u32;
-                for k in 0..taps {
-                    let s = k as f64 / (taps - 1) as f64 - 0.5;
-                    let x = (u as f64 + s * du).round().clamp(0.0, (w - 1) as f64) as usize;
-                    let y = (v as f64 + s * dv).round().clamp(0.0, (h - 1) as f64) as usize;
+                for &(ou, ov) in &offsets {
+                    let x = (u + ou).clamp(0, wi - 1) as usize;
+                    let y = (v + ov).clamp(0, hi - 1) as usize;
                     acc += u32::from(src[y * w + x]);
                 }
-                dst[v * w + u] = ((acc as f64) / taps as f64).round() as u8;
+                dst[v as usize * w + u as usize] = ((acc as f64) / taps as f64).round() as u8;
             }
         }
     }
@@ -617,20 +947,38 @@ fn ramp(inside: f32, inv_width: f32) -> f32 {
     (inside * inv_width + 0.5).clamp(0.0, 1.0)
 }
 
-/// `floor` to an integer without a libm call (baseline x86-64 has no rounding instruction).
+/// Adding this to an f32 of magnitude below 2^22 leaves its value rounded to the nearest integer
+/// in the low mantissa bits (offset by 2^22): a float-to-integer rounding that needs no
+/// conversion instruction, no libm call and no saturation checks, and that vectorises.
+const ROUND_MAGIC: f32 = 12_582_912.0;
+
+/// `x` rounded to the nearest integer (ties to even), modulo 2^22, for |x| < 2^22; something in
+/// 0..2^23 otherwise.
 #[inline]
-fn floor_i32(x: f32) -> i32 {
-    let t = x as i32;
-    t - i32::from(x < t as f32)
+fn round_bits(x: f32) -> u32 {
+    (x + ROUND_MAGIC).to_bits() & 0x7f_ffff
 }
 
 #[inline]
 fn texture_at(tex: &[u8], x: f32, y: f32) -> f32 {
-    const MASK: i32 = TEX_SIZE as i32 - 1;
+    f32::from(tex[texel_index(x, y) as usize])
+}
+
+/// The index into the tiled texture of the texel under world x/y (the texel size divides 2^22,
+/// so the rounding's offset does not move the tiling).
+#[inline]
+fn texel_index(x: f32, y: f32) -> u32 {
+    const MASK: u32 = TEX_SIZE as u32 - 1;
     let k = 1.0 / TEX_TEXEL_M as f32;
-    let i = (floor_i32(x * k) & MASK) as usize;
-    let j = (floor_i32(y * k) & MASK) as usize;
-    f32::from(tex[j * TEX_SIZE + i])
+    let i = round_bits(x * k - 0.5) & MASK;
+    let j = round_bits(y * k - 0.5) & MASK;
+    j * TEX_SIZE as u32 + i
+}
+
+/// A grey level quantised to 8 bits (rounded, clamped to 0..=255).
+#[inline]
+fn quantise(v: f32) -> u8 {
+    round_bits(v.clamp(0.0, 255.0)) as u8
 }
 
 fn gauss64(rng: &mut SimRng) -> f64 {
@@ -811,6 +1159,34 @@ mod tests {
         // Next to it, between rectangles: dark board.
         let dark = a.get_pixel(320, 240 + 25)[0];
         assert!(dark < 60, "{dark}");
+    }
+
+    #[test]
+    fn clutter_shows_without_a_platform_with_sharp_edges() {
+        // Clutter's anti-aliasing follows its footprint on the ground, also when no board is
+        // drawn (it once took the footprint from the board plane, which then lay 1e9 m down,
+        // and smeared every patch over the whole image).
+        let cam = CameraModel::default_camera().unwrap();
+        let pat = Pattern::default_pattern().unwrap();
+        let look = ImageLook { noise_sigma: 0.0, vignetting: 0.0, ..ImageLook::default() };
+        let mut r = Renderer::new(cam, pat, look, 5);
+        let patch = GroundPatch {
+            center_in_world_m: [0.0, 0.0],
+            size_m: [0.4, 0.4],
+            angle_rad: 0.0,
+            grey: 250.0,
+        };
+        let pose = Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, 2.0),
+            crate::vision::eval::look_down(0.0),
+        );
+        let mut img = r.blank_image();
+        r.render(&pose, None, &[patch], None, &mut crate::rng::from_seed(1), &mut img);
+        assert!(img.get_pixel(320, 240)[0] > 240);
+        // 0.2 m from the centre at 2 m is about 46 px: ground at 60 px, one blended pixel at most.
+        assert!(img.get_pixel(320 + 60, 240)[0] < 200);
+        let blended = (330..400u32).filter(|&x| (200..240).contains(&img.get_pixel(x, 240)[0]));
+        assert!(blended.count() <= 2);
     }
 
     #[test]
