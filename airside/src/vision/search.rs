@@ -35,6 +35,8 @@ pub struct Quad {
 #[derive(Debug, Default)]
 pub struct SearchBuffers {
     runs: Vec<Run>,
+    /// One row's pixels compared with the threshold (0 or 1), padded to a multiple of 64.
+    bright: Vec<u8>,
     parent: Vec<u32>,
     row_start: Vec<usize>,
     comps: Vec<Comp>,
@@ -56,8 +58,9 @@ struct Run {
 #[derive(Debug, Clone, Copy, Default)]
 struct Comp {
     area: u64,
-    sx: f64,
-    sy: f64,
+    /// Sums over the pixels of 2 x and of y (integers: exact and cheap).
+    sx2: u64,
+    sy: u64,
     x0: u32,
     y0: u32,
     x1: u32,
@@ -65,6 +68,8 @@ struct Comp {
     /// Runs filed so far (while gathering boundary points).
     first_run: u32,
     runs: u32,
+    /// Whether it can be a rectangle of the pattern (size, not touching the image border).
+    candidate: bool,
 }
 
 /// Diagnostics of one search.
@@ -120,27 +125,63 @@ fn image_threshold(img: &Img<'_>) -> Option<(f64, f64)> {
     otsu(&hist)
 }
 
+/// Appends the runs of pixels at or above `t` of image row `y` to `runs`. The row is compared
+/// into `bright` (0 or 1 per pixel, a loop the compiler vectorises) and packed into a bit mask
+/// eight pixels per multiply; the runs are then read off the mask's bit transitions, so the cost
+/// is per run rather than per pixel. `bright` is zero past the row, a multiple of 64 long.
+fn row_runs(row: &[u8], y: u32, t: u8, bright: &mut [u8], runs: &mut Vec<Run>) {
+    for (b, &p) in bright.iter_mut().zip(row) {
+        *b = u8::from(p >= t);
+    }
+    let w = row.len() as u32;
+    let mut open: Option<u32> = None;
+    for (k, block) in bright.chunks_exact(64).enumerate() {
+        let mut m = 0u64;
+        for (j, bytes) in block.chunks_exact(8).enumerate() {
+            let mut b = [0u8; 8];
+            b.copy_from_slice(bytes);
+            // Byte i's low bit lands on bit 56 + i (no two partial products meet below bit 56).
+            let packed = u64::from_le_bytes(b).wrapping_mul(0x0102_0408_1020_4080) >> 56;
+            m |= packed << (8 * j);
+        }
+        let base = 64 * k as u32;
+        let mut at = 0u32;
+        while at < 64 {
+            let rest = m >> at;
+            match open {
+                None => {
+                    if rest == 0 {
+                        break;
+                    }
+                    at += rest.trailing_zeros();
+                    open = Some(base + at);
+                }
+                Some(x0) => {
+                    at += (!rest).trailing_zeros().min(64 - at);
+                    if at < 64 {
+                        runs.push(Run { y, x0, x1: (base + at).min(w) });
+                        open = None;
+                    }
+                }
+            }
+        }
+    }
+    if let Some(x0) = open {
+        runs.push(Run { y, x0, x1: w });
+    }
+}
+
 /// Bright quadrilaterals at `threshold`, into `buf.quads`. Returns the number of components.
 fn find_quads(img: &Img<'_>, cam: &CameraModel, threshold: f64, buf: &mut SearchBuffers) -> usize {
     let t = threshold.ceil().clamp(0.0, 255.0) as u8;
     let (w, h) = (img.width, img.height);
     buf.runs.clear();
     buf.row_start.clear();
+    buf.bright.clear();
+    buf.bright.resize(w.div_ceil(64) * 64, 0);
     for y in 0..h {
         buf.row_start.push(buf.runs.len());
-        let row = &img.data[y * w..(y + 1) * w];
-        let mut x = 0;
-        while x < w {
-            if row[x] >= t {
-                let x0 = x;
-                while x < w && row[x] >= t {
-                    x += 1;
-                }
-                buf.runs.push(Run { y: y as u32, x0: x0 as u32, x1: x as u32 });
-            } else {
-                x += 1;
-            }
-        }
+        row_runs(&img.data[y * w..(y + 1) * w], y as u32, t, &mut buf.bright, &mut buf.runs);
     }
     buf.row_start.push(buf.runs.len());
     let n = buf.runs.len();
@@ -166,25 +207,27 @@ fn find_quads(img: &Img<'_>, cam: &CameraModel, threshold: f64, buf: &mut Search
             }
         }
     }
-    // Components: statistics per root in one pass, then boundary points only for the
-    // components that can be quadrilaterals.
+    // Components: statistics per root in one pass. A set's root is its smallest run and path
+    // halving only moves parents further back, so every run's parent comes before it and is
+    // labelled already: one forward pass labels all, without finding roots.
     buf.comps.clear();
     buf.comp_of.clear();
-    buf.comp_of.resize(n, u32::MAX);
+    buf.comp_of.resize(n, 0);
     for i in 0..n {
-        let root = find(&mut buf.parent, i as u32) as usize;
-        if buf.comp_of[root] == u32::MAX {
-            buf.comp_of[root] = buf.comps.len() as u32;
+        let p = buf.parent[i] as usize;
+        let ci = if p == i {
             buf.comps.push(Comp { x0: u32::MAX, y0: u32::MAX, ..Comp::default() });
-        }
-        let ci = buf.comp_of[root] as usize;
+            buf.comps.len() - 1
+        } else {
+            buf.comp_of[p] as usize
+        };
         buf.comp_of[i] = ci as u32;
         let r = buf.runs[i];
         let c = &mut buf.comps[ci];
         let len = u64::from(r.x1 - r.x0);
         c.area += len;
-        c.sx += (f64::from(r.x0) + f64::from(r.x1 - 1)) * 0.5 * len as f64;
-        c.sy += f64::from(r.y) * len as f64;
+        c.sx2 += u64::from(r.x0 + r.x1 - 1) * len;
+        c.sy += u64::from(r.y) * len;
         c.x0 = c.x0.min(r.x0);
         c.x1 = c.x1.max(r.x1 - 1);
         c.y0 = c.y0.min(r.y);
@@ -194,22 +237,20 @@ fn find_quads(img: &Img<'_>, cam: &CameraModel, threshold: f64, buf: &mut Search
     let ncomp = buf.comps.len();
     buf.quads.clear();
     let max_area = (w * h / 3) as u64;
-    let candidate = |c: &Comp| {
-        c.area >= 12
+    // Boundary points (run ends) of the candidates, grouped by component.
+    buf.first_point.clear();
+    let mut total = 0u32;
+    for c in &mut buf.comps {
+        c.candidate = c.area >= 12
             && c.area <= max_area
             && c.x0 > 0
             && c.y0 > 0
             && (c.x1 as usize) < w - 1
             && (c.y1 as usize) < h - 1
             && c.x1 - c.x0 >= 3
-            && c.y1 - c.y0 >= 3
-    };
-    // Boundary points (run ends) of the candidates, grouped by component.
-    buf.first_point.clear();
-    let mut total = 0u32;
-    for c in &mut buf.comps {
+            && c.y1 - c.y0 >= 3;
         buf.first_point.push(total);
-        if candidate(c) {
+        if c.candidate {
             total += 2 * c.runs;
         }
         c.first_run = 0;
@@ -219,7 +260,7 @@ fn find_quads(img: &Img<'_>, cam: &CameraModel, threshold: f64, buf: &mut Search
     for i in 0..n {
         let ci = buf.comp_of[i] as usize;
         let c = &mut buf.comps[ci];
-        if !candidate(c) {
+        if !c.candidate {
             continue;
         }
         let r = buf.runs[i];
@@ -230,12 +271,12 @@ fn find_quads(img: &Img<'_>, cam: &CameraModel, threshold: f64, buf: &mut Search
     }
     for ci in 0..ncomp {
         let c = buf.comps[ci];
-        if !candidate(&c) {
+        if !c.candidate {
             continue;
         }
         let start = buf.first_point[ci] as usize;
         let points = &buf.points[start..start + 2 * c.runs as usize];
-        let centroid = Point2::new(c.sx / c.area as f64, c.sy / c.area as f64);
+        let centroid = Point2::new(0.5 * c.sx2 as f64 / c.area as f64, c.sy as f64 / c.area as f64);
         let Some(q) = quad_corners(points, &centroid) else {
             continue;
         };
@@ -269,11 +310,17 @@ fn find_quads(img: &Img<'_>, cam: &CameraModel, threshold: f64, buf: &mut Search
 
 /// The four extreme points of a blob's boundary points, ordered with a negative shoelace area.
 fn quad_corners(points: &[Point2<f64>], centroid: &Point2<f64>) -> Option<[Point2<f64>; 4]> {
+    // Plain loops, ties resolved as `max_by` (last) and `min_by` (first) would: this runs over
+    // every candidate blob's boundary.
     let far = |from: &Point2<f64>| {
-        points
-            .iter()
-            .copied()
-            .max_by(|a, b| (a - from).norm_squared().total_cmp(&(b - from).norm_squared()))
+        let mut best: Option<(f64, Point2<f64>)> = None;
+        for p in points {
+            let d = (p - from).norm_squared();
+            if best.is_none_or(|(b, _)| d >= b) {
+                best = Some((d, *p));
+            }
+        }
+        best.map(|(_, p)| p)
     };
     let a = far(centroid)?;
     let c = far(&a)?;
@@ -283,9 +330,18 @@ fn quad_corners(points: &[Point2<f64>], centroid: &Point2<f64>) -> Option<[Point
         return None;
     }
     let side = |p: &Point2<f64>| (ac.x * (p.y - a.y) - ac.y * (p.x - a.x)) / len;
-    let b = points.iter().copied().max_by(|p, q| side(p).total_cmp(&side(q)))?;
-    let d = points.iter().copied().min_by(|p, q| side(p).total_cmp(&side(q)))?;
-    if side(&b) < 1.5 || side(&d) > -1.5 {
+    let (mut b, mut sb) = (points[0], f64::MIN);
+    let (mut d, mut sd) = (points[0], f64::MAX);
+    for p in points {
+        let sp = side(p);
+        if sp >= sb {
+            (b, sb) = (*p, sp);
+        }
+        if sp < sd {
+            (d, sd) = (*p, sp);
+        }
+    }
+    if sb < 1.5 || sd > -1.5 {
         return None;
     }
     let mut q = [a, b, c, d];
