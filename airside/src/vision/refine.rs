@@ -30,8 +30,10 @@ impl<'a> Img<'a> {
 
     /// The pixel nearest `p`, or `None` outside the image.
     pub fn nearest(&self, p: &Point2<f64>) -> Option<u8> {
-        let x = p.x.round();
-        let y = p.y.round();
+        // floor(p + 0.5) by truncation (non-negative here): `f64::round` is a libm call on
+        // baseline x86-64, and this runs at every step of the corner walk.
+        let x = p.x + 0.5;
+        let y = p.y + 0.5;
         if !(x >= 0.0 && y >= 0.0 && x < self.width as f64 && y < self.height as f64) {
             return None;
         }
@@ -40,17 +42,22 @@ impl<'a> Img<'a> {
 
     /// Bilinear interpolation at `p`, or `None` outside the image.
     pub fn bilinear(&self, p: &Point2<f64>) -> Option<f64> {
-        if !(p.x >= 0.0 && p.y >= 0.0) {
+        if !(p.x >= 0.0 && p.y >= 0.0 && p.x < (self.width - 1) as f64)
+            || p.y >= (self.height - 1) as f64
+        {
             return None;
         }
-        let x0 = p.x.floor();
-        let y0 = p.y.floor();
-        let (xi, yi) = (x0 as usize, y0 as usize);
+        // The cell's corner without `f64::floor` (a libm call on baseline x86-64) or a
+        // saturating cast: adding 1.5 * 2^52 leaves round(x - 0.5) in the low mantissa bits. At
+        // a tie it may give the cell to the left, with weight 1 on its right column: the same
+        // value.
+        let cell = |v: f64| ((v - 0.5 + 6_755_399_441_055_744.0).to_bits() & 0xffff_ffff) as usize;
+        let (xi, yi) = (cell(p.x), cell(p.y));
         if xi + 1 >= self.width || yi + 1 >= self.height {
             return None;
         }
-        let fx = p.x - x0;
-        let fy = p.y - y0;
+        let fx = p.x - xi as f64;
+        let fy = p.y - yi as f64;
         let i = yi * self.width + xi;
         let a = f64::from(self.data[i]);
         let b = f64::from(self.data[i + 1]);
@@ -255,8 +262,8 @@ const PROFILE_STEP_PX: f64 = 0.5;
 const MIN_CONTRAST: f64 = 12.0;
 
 fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+    let mid = v.len() / 2;
+    *v.select_nth_unstable_by(mid, f64::total_cmp).1
 }
 
 /// Appends the `count` samples of the profile through `base` along `n` (from white inside to dark

@@ -34,16 +34,12 @@ pub struct Quad {
 /// Working memory of the search, reused frame to frame.
 #[derive(Debug, Default)]
 pub struct SearchBuffers {
-    runs: Vec<Run>,
-    /// One row's pixels compared with the threshold (0 or 1), padded to a multiple of 64.
-    bright: Vec<u8>,
-    parent: Vec<u32>,
-    row_start: Vec<usize>,
-    comps: Vec<Comp>,
-    /// Per run, its component; per component, where its boundary points start.
-    comp_of: Vec<u32>,
-    first_point: Vec<u32>,
-    points: Vec<Point2<f64>>,
+    /// The image averaged over 2 x 2 pixels.
+    half: Vec<u8>,
+    coarse: Labels,
+    fine: Labels,
+    /// Full-resolution windows (x0, y0, x1, y1) and the coarse blob's box (half resolution).
+    windows: Vec<[usize; 8]>,
     pub quads: Vec<Quad>,
 }
 
@@ -171,139 +167,254 @@ fn row_runs(row: &[u8], y: u32, t: u8, bright: &mut [u8], runs: &mut Vec<Run>) {
     }
 }
 
-/// Bright quadrilaterals at `threshold`, into `buf.quads`. Returns the number of components.
+/// Connected components of the bright pixels of a window of an image, with the boundary points
+/// (run ends) of those that can be rectangles. Working memory reused frame to frame.
+#[derive(Debug, Default)]
+struct Labels {
+    runs: Vec<Run>,
+    /// One row's pixels compared with the threshold (0 or 1), padded to a multiple of 64.
+    bright: Vec<u8>,
+    parent: Vec<u32>,
+    row_start: Vec<usize>,
+    comps: Vec<Comp>,
+    /// Per run, its component; per component, where its boundary points start.
+    comp_of: Vec<u32>,
+    first_point: Vec<u32>,
+    points: Vec<Point2<f64>>,
+}
+
+impl Labels {
+    /// Labels the pixels at or above `t` in the window `[x0, x1) x [y0, y1)` of `img` (image
+    /// coordinates throughout). A component is a candidate when it has at least `min_area`
+    /// pixels, spans at least `min_extent` + 1 pixels each way, is at most a third of the image
+    /// and does not touch the window's border. Returns the number of components.
+    fn label(&mut self, img: &Img<'_>, win: [usize; 4], t: u8, min_area: u64, min_extent: u32) {
+        let [x0, y0, x1, y1] = win;
+        let w = img.width;
+        self.runs.clear();
+        self.row_start.clear();
+        self.bright.clear();
+        self.bright.resize((x1 - x0).div_ceil(64) * 64, 0);
+        for y in y0..y1 {
+            self.row_start.push(self.runs.len());
+            let start = self.runs.len();
+            row_runs(
+                &img.data[y * w + x0..y * w + x1],
+                y as u32,
+                t,
+                &mut self.bright,
+                &mut self.runs,
+            );
+            for r in &mut self.runs[start..] {
+                r.x0 += x0 as u32;
+                r.x1 += x0 as u32;
+            }
+        }
+        self.row_start.push(self.runs.len());
+        let n = self.runs.len();
+        self.parent.clear();
+        self.parent.extend(0..n as u32);
+        for k in 1..y1 - y0 {
+            let (mut i, i_end) = (self.row_start[k], self.row_start[k + 1]);
+            let (mut j, j_end) = (self.row_start[k - 1], self.row_start[k]);
+            while i < i_end && j < j_end {
+                let (a, b) = (self.runs[i], self.runs[j]);
+                if a.x0 < b.x1 && b.x0 < a.x1 {
+                    let ra = find(&mut self.parent, i as u32);
+                    let rb = find(&mut self.parent, j as u32);
+                    if ra != rb {
+                        let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
+                        self.parent[hi as usize] = lo;
+                    }
+                }
+                if a.x1 < b.x1 {
+                    i += 1;
+                } else {
+                    j += 1;
+                }
+            }
+        }
+        // Statistics per component in one pass. A set's root is its smallest run and path
+        // halving only moves parents further back, so every run's parent comes before it and
+        // is labelled already: one forward pass labels all, without finding roots.
+        self.comps.clear();
+        self.comp_of.clear();
+        self.comp_of.resize(n, 0);
+        for i in 0..n {
+            let p = self.parent[i] as usize;
+            let ci = if p == i {
+                self.comps.push(Comp { x0: u32::MAX, y0: u32::MAX, ..Comp::default() });
+                self.comps.len() - 1
+            } else {
+                self.comp_of[p] as usize
+            };
+            self.comp_of[i] = ci as u32;
+            let r = self.runs[i];
+            let c = &mut self.comps[ci];
+            let len = u64::from(r.x1 - r.x0);
+            c.area += len;
+            c.sx2 += u64::from(r.x0 + r.x1 - 1) * len;
+            c.sy += u64::from(r.y) * len;
+            c.x0 = c.x0.min(r.x0);
+            c.x1 = c.x1.max(r.x1 - 1);
+            c.y0 = c.y0.min(r.y);
+            c.y1 = c.y1.max(r.y);
+            c.runs += 1;
+        }
+        let max_area = (img.width * img.height / 3) as u64;
+        // Boundary points (run ends) of the candidates, grouped by component.
+        self.first_point.clear();
+        let mut total = 0u32;
+        for c in &mut self.comps {
+            c.candidate = c.area >= min_area
+                && c.area <= max_area
+                && c.x0 as usize > x0
+                && c.y0 as usize > y0
+                && (c.x1 as usize) < x1 - 1
+                && (c.y1 as usize) < y1 - 1
+                && c.x1 - c.x0 >= min_extent
+                && c.y1 - c.y0 >= min_extent;
+            self.first_point.push(total);
+            if c.candidate {
+                total += 2 * c.runs;
+            }
+            c.first_run = 0;
+        }
+        self.points.clear();
+        self.points.resize(total as usize, Point2::origin());
+        for i in 0..n {
+            let ci = self.comp_of[i] as usize;
+            let c = &mut self.comps[ci];
+            if !c.candidate {
+                continue;
+            }
+            let r = self.runs[i];
+            let at = (self.first_point[ci] + 2 * c.first_run) as usize;
+            self.points[at] = Point2::new(f64::from(r.x0), f64::from(r.y));
+            self.points[at + 1] = Point2::new(f64::from(r.x1 - 1), f64::from(r.y));
+            c.first_run += 1;
+        }
+    }
+
+    /// The candidates' statistics, boundary points and centroids.
+    fn candidates(&self) -> impl Iterator<Item = (&Comp, &[Point2<f64>], Point2<f64>)> {
+        self.comps.iter().enumerate().filter(|(_, c)| c.candidate).map(|(ci, c)| {
+            let start = self.first_point[ci] as usize;
+            let centroid =
+                Point2::new(0.5 * c.sx2 as f64 / c.area as f64, c.sy as f64 / c.area as f64);
+            (c, &self.points[start..start + 2 * c.runs as usize], centroid)
+        })
+    }
+}
+
+/// The blob's four extreme points if it is about a filled quadrilateral: it covers about the
+/// area of the quad through its extreme pixels (grown by half a pixel all round), within `tol`.
+fn blob_quad(
+    c: &Comp,
+    points: &[Point2<f64>],
+    centroid: &Point2<f64>,
+    tol: f64,
+) -> Option<[Point2<f64>; 4]> {
+    let q = quad_corners(points, centroid)?;
+    let quad_area = -signed_area(&q);
+    let perimeter: f64 = (0..4).map(|k| (q[(k + 1) % 4] - q[k]).norm()).sum();
+    let ratio = c.area as f64 / (quad_area + 0.5 * perimeter + 1.0);
+    ((1.0 - tol..=1.0 + tol).contains(&ratio)).then_some(q)
+}
+
+/// Bright quadrilaterals at `threshold`, into `buf.quads`. Returns the number of components of
+/// the half-resolution image.
+///
+/// Two levels: the components of a 2 x 2 averaged image (a quarter of the pixels, and the noise
+/// halved, so far fewer specks to label) say where rectangle-like blobs are; each such blob is
+/// then labelled again at full resolution in a window around it, and the full-resolution blobs
+/// are what the quadrilaterals are made of.
 fn find_quads(img: &Img<'_>, cam: &CameraModel, threshold: f64, buf: &mut SearchBuffers) -> usize {
     let t = threshold.ceil().clamp(0.0, 255.0) as u8;
     let (w, h) = (img.width, img.height);
-    buf.runs.clear();
-    buf.row_start.clear();
-    buf.bright.clear();
-    buf.bright.resize(w.div_ceil(64) * 64, 0);
-    for y in 0..h {
-        buf.row_start.push(buf.runs.len());
-        row_runs(&img.data[y * w..(y + 1) * w], y as u32, t, &mut buf.bright, &mut buf.runs);
-    }
-    buf.row_start.push(buf.runs.len());
-    let n = buf.runs.len();
-    buf.parent.clear();
-    buf.parent.extend(0..n as u32);
-    for y in 1..h {
-        let (mut i, i_end) = (buf.row_start[y], buf.row_start[y + 1]);
-        let (mut j, j_end) = (buf.row_start[y - 1], buf.row_start[y]);
-        while i < i_end && j < j_end {
-            let (a, b) = (buf.runs[i], buf.runs[j]);
-            if a.x0 < b.x1 && b.x0 < a.x1 {
-                let ra = find(&mut buf.parent, i as u32);
-                let rb = find(&mut buf.parent, j as u32);
-                if ra != rb {
-                    let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
-                    buf.parent[hi as usize] = lo;
-                }
-            }
-            if a.x1 < b.x1 {
-                i += 1;
-            } else {
-                j += 1;
-            }
+    let (hw, hh) = (w / 2, h / 2);
+    buf.half.clear();
+    buf.half.resize(hw * hh, 0);
+    for y in 0..hh {
+        let (r0, r1) = (&img.data[2 * y * w..][..2 * hw], &img.data[(2 * y + 1) * w..][..2 * hw]);
+        for (x, out) in buf.half[y * hw..(y + 1) * hw].iter_mut().enumerate() {
+            let sum = u16::from(r0[2 * x])
+                + u16::from(r0[2 * x + 1])
+                + u16::from(r1[2 * x])
+                + u16::from(r1[2 * x + 1]);
+            *out = ((sum + 2) / 4) as u8;
         }
     }
-    // Components: statistics per root in one pass. A set's root is its smallest run and path
-    // halving only moves parents further back, so every run's parent comes before it and is
-    // labelled already: one forward pass labels all, without finding roots.
-    buf.comps.clear();
-    buf.comp_of.clear();
-    buf.comp_of.resize(n, 0);
-    for i in 0..n {
-        let p = buf.parent[i] as usize;
-        let ci = if p == i {
-            buf.comps.push(Comp { x0: u32::MAX, y0: u32::MAX, ..Comp::default() });
-            buf.comps.len() - 1
-        } else {
-            buf.comp_of[p] as usize
-        };
-        buf.comp_of[i] = ci as u32;
-        let r = buf.runs[i];
-        let c = &mut buf.comps[ci];
-        let len = u64::from(r.x1 - r.x0);
-        c.area += len;
-        c.sx2 += u64::from(r.x0 + r.x1 - 1) * len;
-        c.sy += u64::from(r.y) * len;
-        c.x0 = c.x0.min(r.x0);
-        c.x1 = c.x1.max(r.x1 - 1);
-        c.y0 = c.y0.min(r.y);
-        c.y1 = c.y1.max(r.y);
-        c.runs += 1;
+    let half = Img { width: hw, height: hh, data: &buf.half };
+    buf.coarse.label(&half, [0, 0, hw, hh], t, 2, 0);
+    let ncomp = buf.coarse.comps.len();
+    buf.windows.clear();
+    for (c, points, centroid) in buf.coarse.candidates() {
+        // Small blobs are too coarse at half resolution to judge their shape: look at them all.
+        let small = c.x1 - c.x0 < 6 || c.y1 - c.y0 < 6;
+        if !small && blob_quad(c, points, &centroid, 0.35).is_none() {
+            continue;
+        }
+        // The blob's full-resolution window, with a margin for pixels whose 2 x 2 mean fell
+        // below the threshold.
+        let m = 3;
+        buf.windows.push([
+            (2 * c.x0 as usize).saturating_sub(m),
+            (2 * c.y0 as usize).saturating_sub(m),
+            (2 * c.x1 as usize + 2 + m).min(w),
+            (2 * c.y1 as usize + 2 + m).min(h),
+            c.x0 as usize,
+            c.y0 as usize,
+            c.x1 as usize,
+            c.y1 as usize,
+        ]);
     }
-    let ncomp = buf.comps.len();
     buf.quads.clear();
-    let max_area = (w * h / 3) as u64;
-    // Boundary points (run ends) of the candidates, grouped by component.
-    buf.first_point.clear();
-    let mut total = 0u32;
-    for c in &mut buf.comps {
-        c.candidate = c.area >= 12
-            && c.area <= max_area
-            && c.x0 > 0
-            && c.y0 > 0
-            && (c.x1 as usize) < w - 1
-            && (c.y1 as usize) < h - 1
-            && c.x1 - c.x0 >= 3
-            && c.y1 - c.y0 >= 3;
-        buf.first_point.push(total);
-        if c.candidate {
-            total += 2 * c.runs;
+    let windows = std::mem::take(&mut buf.windows);
+    for win in &windows {
+        buf.fine.label(img, [win[0], win[1], win[2], win[3]], t, 12, 3);
+        for (c, points, centroid) in buf.fine.candidates() {
+            // The window may hold parts of neighbours: keep the blob whose centre is in the
+            // coarse blob's box (each full-resolution blob belongs to one coarse blob).
+            let (hx, hy) = (0.5 * centroid.x, 0.5 * centroid.y);
+            if hx < win[4] as f64 - 1.0
+                || hy < win[5] as f64 - 1.0
+                || hx > win[6] as f64 + 1.0
+                || hy > win[7] as f64 + 1.0
+                || c.x0 == 0
+                || c.y0 == 0
+                || c.x1 as usize >= w - 1
+                || c.y1 as usize >= h - 1
+            {
+                continue;
+            }
+            let Some(q) = blob_quad(c, points, &centroid, 0.18) else {
+                continue;
+            };
+            let Some(corners_px) = refine_quad(img, cam, &q) else {
+                continue;
+            };
+            let centre = Point2::from(
+                (corners_px[0].coords
+                    + corners_px[1].coords
+                    + corners_px[2].coords
+                    + corners_px[3].coords)
+                    / 4.0,
+            );
+            // Windows of neighbouring coarse blobs can overlap: one quad per place.
+            if buf.quads.iter().any(|q| (q.centre_px - centre).norm() < 1.0) {
+                continue;
+            }
+            let corners_n = corners_px.map(|p| cam.pixel_to_normalised(&p));
+            buf.quads.push(Quad {
+                corners_px,
+                corners_n,
+                centre_px: centre,
+                area_px: -signed_area(&corners_px),
+            });
         }
-        c.first_run = 0;
     }
-    buf.points.clear();
-    buf.points.resize(total as usize, Point2::origin());
-    for i in 0..n {
-        let ci = buf.comp_of[i] as usize;
-        let c = &mut buf.comps[ci];
-        if !c.candidate {
-            continue;
-        }
-        let r = buf.runs[i];
-        let at = (buf.first_point[ci] + 2 * c.first_run) as usize;
-        buf.points[at] = Point2::new(f64::from(r.x0), f64::from(r.y));
-        buf.points[at + 1] = Point2::new(f64::from(r.x1 - 1), f64::from(r.y));
-        c.first_run += 1;
-    }
-    for ci in 0..ncomp {
-        let c = buf.comps[ci];
-        if !c.candidate {
-            continue;
-        }
-        let start = buf.first_point[ci] as usize;
-        let points = &buf.points[start..start + 2 * c.runs as usize];
-        let centroid = Point2::new(0.5 * c.sx2 as f64 / c.area as f64, c.sy as f64 / c.area as f64);
-        let Some(q) = quad_corners(points, &centroid) else {
-            continue;
-        };
-        // A filled quadrilateral covers about the area of the quad through its extreme pixels
-        // (grown by half a pixel all round).
-        let quad_area = -signed_area(&q);
-        let perimeter: f64 = (0..4).map(|k| (q[(k + 1) % 4] - q[k]).norm()).sum();
-        let ratio = c.area as f64 / (quad_area + 0.5 * perimeter + 1.0);
-        if !(0.82..=1.18).contains(&ratio) {
-            continue;
-        }
-        let Some(corners_px) = refine_quad(img, cam, &q) else {
-            continue;
-        };
-        let corners_n = corners_px.map(|p| cam.pixel_to_normalised(&p));
-        let centre = (corners_px[0].coords
-            + corners_px[1].coords
-            + corners_px[2].coords
-            + corners_px[3].coords)
-            / 4.0;
-        buf.quads.push(Quad {
-            corners_px,
-            corners_n,
-            centre_px: Point2::from(centre),
-            area_px: -signed_area(&corners_px),
-        });
-    }
+    buf.windows = windows;
     buf.quads.sort_by(|a, b| b.area_px.total_cmp(&a.area_px));
     ncomp
 }
