@@ -40,30 +40,35 @@ impl<'a> Img<'a> {
         Some(self.data[y as usize * self.width + x as usize])
     }
 
+    /// Whether bilinear interpolation can read at `p` (it needs the pixel to the right and
+    /// below).
+    #[inline]
+    fn can_interpolate(&self, x: f64, y: f64) -> bool {
+        x >= 0.0 && y >= 0.0 && x < (self.width - 1) as f64 && y < (self.height - 1) as f64
+    }
+
     /// Bilinear interpolation at `p`, or `None` outside the image.
     pub fn bilinear(&self, p: &Point2<f64>) -> Option<f64> {
-        if !(p.x >= 0.0 && p.y >= 0.0 && p.x < (self.width - 1) as f64)
-            || p.y >= (self.height - 1) as f64
-        {
-            return None;
-        }
+        self.can_interpolate(p.x, p.y).then(|| self.bilinear_inside(p.x, p.y))
+    }
+
+    /// Bilinear interpolation at (x, y), which `can_interpolate`.
+    #[inline]
+    fn bilinear_inside(&self, x: f64, y: f64) -> f64 {
         // The cell's corner without `f64::floor` (a libm call on baseline x86-64) or a
-        // saturating cast: adding 1.5 * 2^52 leaves round(x - 0.5) in the low mantissa bits. At
+        // saturating cast: adding 1.5 * 2^52 leaves round(v - 0.5) in the low mantissa bits. At
         // a tie it may give the cell to the left, with weight 1 on its right column: the same
         // value.
         let cell = |v: f64| ((v - 0.5 + 6_755_399_441_055_744.0).to_bits() & 0xffff_ffff) as usize;
-        let (xi, yi) = (cell(p.x), cell(p.y));
-        if xi + 1 >= self.width || yi + 1 >= self.height {
-            return None;
-        }
-        let fx = p.x - xi as f64;
-        let fy = p.y - yi as f64;
+        let (xi, yi) = (cell(x), cell(y));
+        let fx = x - xi as f64;
+        let fy = y - yi as f64;
         let i = yi * self.width + xi;
         let a = f64::from(self.data[i]);
         let b = f64::from(self.data[i + 1]);
         let c = f64::from(self.data[i + self.width]);
         let d = f64::from(self.data[i + self.width + 1]);
-        Some((a * (1.0 - fx) + b * fx) * (1.0 - fy) + (c * (1.0 - fx) + d * fx) * fy)
+        (a * (1.0 - fx) + b * fx) * (1.0 - fy) + (c * (1.0 - fx) + d * fx) * fy
     }
 }
 
@@ -276,17 +281,16 @@ fn sample_profile(
     count: usize,
     out: &mut Vec<f64>,
 ) -> bool {
-    let start = out.len();
+    // The profile is a segment and the readable area a rectangle: both ends inside means every
+    // sample is.
+    let first = base - n * reach;
+    let last = base + n * (-reach + PROFILE_STEP_PX * (count - 1) as f64);
+    if !(img.can_interpolate(first.x, first.y) && img.can_interpolate(last.x, last.y)) {
+        return false;
+    }
     for i in 0..count {
         let d = -reach + PROFILE_STEP_PX * i as f64;
-        let p = base + n * d;
-        match img.bilinear(&Point2::new(p.x, p.y)) {
-            Some(v) => out.push(v),
-            None => {
-                out.truncate(start);
-                return false;
-            }
-        }
+        out.push(img.bilinear_inside(base.x + n.x * d, base.y + n.y * d));
     }
     true
 }

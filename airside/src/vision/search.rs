@@ -346,7 +346,7 @@ fn find_quads(img: &Img<'_>, cam: &CameraModel, threshold: f64, buf: &mut Search
         }
     }
     let half = Img { width: hw, height: hh, data: &buf.half };
-    buf.coarse.label(&half, [0, 0, hw, hh], t, 2, 0);
+    buf.coarse.label(&half, [0, 0, hw, hh], t, 3, 1);
     let ncomp = buf.coarse.comps.len();
     buf.windows.clear();
     for (c, points, centroid) in buf.coarse.candidates() {
