@@ -745,10 +745,16 @@ impl Renderer {
                     let n = (u1 - u0) as f32;
                     let sx = (b[0] + (d[0] - b[0]) * t - lx) / n;
                     let sy = (b[1] + (d[1] - b[1]) * t - ly) / n;
-                    let tex = &self.texture[..TEX_SIZE * TEX_SIZE];
-                    for (k, out) in span.iter_mut().enumerate() {
+                    // Texel indices for a whole block first (a fixed-length loop that
+                    // vectorises), then the lookups.
+                    let mut idx = [0u32; BLOCK];
+                    for (k, i) in idx.iter_mut().enumerate() {
                         let s = k as f32;
-                        *out = f32::from(tex[texel_index(lx + s * sx, ly + s * sy) as usize]);
+                        *i = texel_index(lx + s * sx, ly + s * sy);
+                    }
+                    let tex = &self.texture[..TEX_SIZE * TEX_SIZE];
+                    for (out, &i) in span.iter_mut().zip(&idx) {
+                        *out = f32::from(tex[i as usize & (TEX_SIZE * TEX_SIZE - 1)]);
                     }
                 }
                 MIXED => {
