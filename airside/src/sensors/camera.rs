@@ -9,13 +9,20 @@
 //! (right), camera y = body -x (backward), camera z = body -z (down). `mount_rpy_deg` is a small
 //! rotation from that, roll/pitch/yaw about the camera's own x/y/z axes (ZYX order).
 //!
-//! Rendering, row by row: every pixel's ray (undistorted once, at construction) meets the board's
-//! plane and the ground plane; the board and its rectangles are drawn with analytic area coverage
-//! over the pixel's footprint (anti-aliased edges, plus a little optical blur), the ground with a
-//! procedural texture fixed to the world (tiled, generated once from the seed) and optional
-//! clutter patches. Then brightness, vignetting, optional motion blur along the image motion over
-//! the exposure, and Gaussian-like sensor noise. Randomness comes only from the generator passed
-//! in. The per-frame path does not allocate.
+//! Rendering: every pixel's ray (undistorted once, at construction) meets the board's plane and
+//! the ground plane. The board and its rectangles are drawn with analytic area coverage over the
+//! pixel's footprint on the board plane (anti-aliased edges, plus a little optical blur), the
+//! ground with a procedural texture fixed to the world (tiled, generated once from the seed) and
+//! optional clutter patches, anti-aliased over the footprint on the ground. To keep a frame
+//! under a millisecond, the image is first split into 8 x 8 pixel blocks whose corners are
+//! projected: a block whose grown footprint lies wholly on the dark board or inside one white
+//! rectangle is filled with that grey level, one wholly on plain ground reads the texture at
+//! ground points interpolated between its corners, and only blocks near an edge (or near the
+//! horizon) compute each pixel's own ray and coverage. Then brightness, vignetting, optional
+//! motion blur along the image motion over the exposure, and sensor noise: each row adds a
+//! slice, at a random offset, of a fixed shuffled table of standard normal draws. Randomness
+//! comes only from the generator passed in (one brightness draw and one seed per frame), so the
+//! same seed gives the same image bit for bit. The per-frame path does not allocate.
 
 use std::sync::Arc;
 

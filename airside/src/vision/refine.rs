@@ -192,7 +192,9 @@ fn refine_once(
         if (0.5 * (a + b) - centre).dot(&n) < 0.0 {
             n = -n;
         }
-        let samples = (len.round() as usize).clamp(3, 48);
+        // The wide pass only has to bring the edges within the narrow pass's reach: half the
+        // profiles do.
+        let samples = (len.round() as usize).clamp(3, if wide { 24 } else { 48 });
         pts.clear();
         // Every profile across the edge first, then one white and one dark level for the edge
         // (medians over its profiles), then each profile's crossing of their midpoint.

@@ -3,6 +3,11 @@
 //! components that are filled quadrilaterals, their corners refined to sub-pixel, and a match to
 //! the pattern's layout.
 //!
+//! The components are found on two levels: first on the image averaged over 2 x 2 pixels (a
+//! quarter of the pixels and half the noise, so far fewer specks of textured ground to label),
+//! then again at full resolution only in a window around each coarse blob that may be a
+//! rectangle; the quadrilaterals come from the full-resolution blobs.
+//!
 //! Matching: every quadrilateral (largest first) is tried as every rectangle of the pattern in each
 //! of its four corner rotations; the homography of that one correspondence must be a plausible
 //! rigid view (equal column norms, orthogonal columns, camera above the board), and it predicts
@@ -187,7 +192,7 @@ impl Labels {
     /// Labels the pixels at or above `t` in the window `[x0, x1) x [y0, y1)` of `img` (image
     /// coordinates throughout). A component is a candidate when it has at least `min_area`
     /// pixels, spans at least `min_extent` + 1 pixels each way, is at most a third of the image
-    /// and does not touch the window's border. Returns the number of components.
+    /// and does not touch the window's border.
     fn label(&mut self, img: &Img<'_>, win: [usize; 4], t: u8, min_area: u64, min_extent: u32) {
         let [x0, y0, x1, y1] = win;
         let w = img.width;
