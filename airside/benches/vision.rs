@@ -1,6 +1,7 @@
 //! The camera and the vision system: rendering a 640 x 480 frame, tracking (Algorithm 1 from a
-//! prior, refinement and pose), the whole-image search (no prior), and the pose solve alone. The
-//! views are the default camera at 1.5 m and 5 m over the board, tilted, noise σ 8.
+//! prior, refinement and pose), the whole-image search (no prior), the pose solve alone, and a
+//! closed-loop frame (render, then track). The views are the default camera at 1.5 m and 5 m
+//! over the board, tilted, noise σ 8.
 
 #![allow(clippy::expect_used)] // a benchmark without its fixtures cannot run
 
@@ -38,12 +39,21 @@ fn bench_vision(c: &mut Criterion) {
         c.bench_function(&format!("render_640x480_{name}"), |b| {
             b.iter(|| renderer.render(&pose, Some(&platform), &[], None, &mut r, &mut img))
         });
+        // Rendered once here too, so that a filtered run (no render benchmark) has an image.
+        renderer.render(&pose, Some(&platform), &[], None, &mut r, &mut img);
         let fix = vision.process(&img, Some(&pose)).expect("image").fix.expect("fix");
         c.bench_function(&format!("track_{name}"), |b| {
             b.iter(|| vision.process(&img, Some(&pose)).expect("image"))
         });
         c.bench_function(&format!("search_{name}"), |b| {
             b.iter(|| vision.process(&img, None).expect("image"))
+        });
+        // One closed-loop camera frame: render, then track from the true pose as the prior.
+        c.bench_function(&format!("render_track_{name}"), |b| {
+            b.iter(|| {
+                renderer.render(&pose, Some(&platform), &[], None, &mut r, &mut img);
+                vision.process(&img, Some(&pose)).expect("image")
+            })
         });
         // The pose solve alone, from the corners tracking found.
         let out = vision.process(&img, Some(&pose)).expect("image");
@@ -74,6 +84,7 @@ fn bench_vision(c: &mut Criterion) {
         });
     }
     let mut img = renderer.blank_image();
+    renderer.render(&views()[1].1, None, &[], None, &mut r, &mut img);
     c.bench_function("render_640x480_no_platform", |b| {
         b.iter(|| renderer.render(&views()[1].1, None, &[], None, &mut r, &mut img))
     });
