@@ -30,33 +30,45 @@ impl<'a> Img<'a> {
 
     /// The pixel nearest `p`, or `None` outside the image.
     pub fn nearest(&self, p: &Point2<f64>) -> Option<u8> {
-        let x = p.x.round();
-        let y = p.y.round();
+        // floor(p + 0.5) by truncation (non-negative here): `f64::round` is a libm call on
+        // baseline x86-64, and this runs at every step of the corner walk.
+        let x = p.x + 0.5;
+        let y = p.y + 0.5;
         if !(x >= 0.0 && y >= 0.0 && x < self.width as f64 && y < self.height as f64) {
             return None;
         }
         Some(self.data[y as usize * self.width + x as usize])
     }
 
+    /// Whether bilinear interpolation can read at `p` (it needs the pixel to the right and
+    /// below).
+    #[inline]
+    fn can_interpolate(&self, x: f64, y: f64) -> bool {
+        x >= 0.0 && y >= 0.0 && x < (self.width - 1) as f64 && y < (self.height - 1) as f64
+    }
+
     /// Bilinear interpolation at `p`, or `None` outside the image.
     pub fn bilinear(&self, p: &Point2<f64>) -> Option<f64> {
-        if !(p.x >= 0.0 && p.y >= 0.0) {
-            return None;
-        }
-        let x0 = p.x.floor();
-        let y0 = p.y.floor();
-        let (xi, yi) = (x0 as usize, y0 as usize);
-        if xi + 1 >= self.width || yi + 1 >= self.height {
-            return None;
-        }
-        let fx = p.x - x0;
-        let fy = p.y - y0;
+        self.can_interpolate(p.x, p.y).then(|| self.bilinear_inside(p.x, p.y))
+    }
+
+    /// Bilinear interpolation at (x, y), which `can_interpolate`.
+    #[inline]
+    fn bilinear_inside(&self, x: f64, y: f64) -> f64 {
+        // The cell's corner without `f64::floor` (a libm call on baseline x86-64) or a
+        // saturating cast: adding 1.5 * 2^52 leaves round(v - 0.5) in the low mantissa bits. At
+        // a tie it may give the cell to the left, with weight 1 on its right column: the same
+        // value.
+        let cell = |v: f64| ((v - 0.5 + 6_755_399_441_055_744.0).to_bits() & 0xffff_ffff) as usize;
+        let (xi, yi) = (cell(x), cell(y));
+        let fx = x - xi as f64;
+        let fy = y - yi as f64;
         let i = yi * self.width + xi;
         let a = f64::from(self.data[i]);
         let b = f64::from(self.data[i + 1]);
         let c = f64::from(self.data[i + self.width]);
         let d = f64::from(self.data[i + self.width + 1]);
-        Some((a * (1.0 - fx) + b * fx) * (1.0 - fy) + (c * (1.0 - fx) + d * fx) * fy)
+        (a * (1.0 - fx) + b * fx) * (1.0 - fy) + (c * (1.0 - fx) + d * fx) * fy
     }
 }
 
@@ -180,7 +192,9 @@ fn refine_once(
         if (0.5 * (a + b) - centre).dot(&n) < 0.0 {
             n = -n;
         }
-        let samples = (len.round() as usize).clamp(3, 48);
+        // The wide pass only has to bring the edges within the narrow pass's reach: half the
+        // profiles do.
+        let samples = (len.round() as usize).clamp(3, if wide { 24 } else { 48 });
         pts.clear();
         // Every profile across the edge first, then one white and one dark level for the edge
         // (medians over its profiles), then each profile's crossing of their midpoint.
@@ -255,8 +269,8 @@ const PROFILE_STEP_PX: f64 = 0.5;
 const MIN_CONTRAST: f64 = 12.0;
 
 fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+    let mid = v.len() / 2;
+    *v.select_nth_unstable_by(mid, f64::total_cmp).1
 }
 
 /// Appends the `count` samples of the profile through `base` along `n` (from white inside to dark
@@ -269,17 +283,16 @@ fn sample_profile(
     count: usize,
     out: &mut Vec<f64>,
 ) -> bool {
-    let start = out.len();
+    // The profile is a segment and the readable area a rectangle: both ends inside means every
+    // sample is.
+    let first = base - n * reach;
+    let last = base + n * (-reach + PROFILE_STEP_PX * (count - 1) as f64);
+    if !(img.can_interpolate(first.x, first.y) && img.can_interpolate(last.x, last.y)) {
+        return false;
+    }
     for i in 0..count {
         let d = -reach + PROFILE_STEP_PX * i as f64;
-        let p = base + n * d;
-        match img.bilinear(&Point2::new(p.x, p.y)) {
-            Some(v) => out.push(v),
-            None => {
-                out.truncate(start);
-                return false;
-            }
-        }
+        out.push(img.bilinear_inside(base.x + n.x * d, base.y + n.y * d));
     }
     true
 }
