@@ -409,7 +409,9 @@ impl Landing {
             }
         }
 
-        st.flare = st.phase == LandingPhase::Final && h < cfg.flare_height_m;
+        // The flare latches: once the camera is too close to see, the height estimate runs on
+        // GPS and may wander back above the flare height; the collective must not come back up.
+        st.flare = st.phase == LandingPhase::Final && (st.flare || h < cfg.flare_height_m);
         if !st.flare {
             self.flare_collective = None;
         } else if self.flare_collective.is_none() {
@@ -421,9 +423,11 @@ impl Landing {
                 (Some(start), Some(now)) => start - now >= cfg.landed_collective_drop,
                 _ => false,
             };
-            let down = h < cfg.landed_height_m
-                && v.z.abs() < cfg.landed_speed_mps
-                && (v.xy().norm() < cfg.landed_horizontal_speed_mps || thrust_off);
+            // Thrust short of the weight without a descent is ground contact wherever the
+            // (GPS-only) height estimate has wandered to.
+            let resting =
+                h < cfg.landed_height_m && v.xy().norm() < cfg.landed_horizontal_speed_mps;
+            let down = v.z.abs() < cfg.landed_speed_mps && (resting || thrust_off);
             self.landed_for_s = if down { self.landed_for_s + dt } else { 0.0 };
             if self.landed_for_s >= cfg.landed_hold_s {
                 st.phase = LandingPhase::Landed;
@@ -558,6 +562,59 @@ mod tests {
         }
         assert_eq!(out, LandingOutput::Idle);
         assert_eq!(l.status().phase, LandingPhase::Landed);
+    }
+
+    /// Reaches the final push and enters the flare with the collective at `start`.
+    fn into_flare(start: f64) -> (Landing, f64) {
+        let mut l = Landing::new(&cfg(), 0.0);
+        let mut t = 0.0;
+        while l.status().phase != LandingPhase::Final {
+            settle_at(&mut l, &mut t, 0.0, 0.0, 0.0);
+            assert!(t < 10.0);
+        }
+        l.set_collective(start);
+        t += 0.01;
+        l.update(&nav(0.0, 0.5, 0.0), None, t);
+        assert!(l.status().flare, "below the flare height in the final push");
+        (l, t)
+    }
+
+    #[test]
+    fn thrust_short_of_the_weight_without_a_descent_is_ground_contact() {
+        // The height estimate has wandered to 0.7 m (above the landed height, above the flare
+        // height even): the flare stays latched, and a collective 0.3 below where the flare
+        // began with no vertical speed is the ground carrying the helicopter.
+        let (mut l, mut t) = into_flare(0.0);
+        let mut nav_up = nav(0.0, 0.7, 0.25);
+        nav_up.vel_in_world_mps = Vector3::new(0.25, 0.0, 0.02);
+        l.set_collective(-0.3);
+        let mut out = LandingOutput::GiveUp;
+        for _ in 0..100 {
+            t += 0.01;
+            out = l.update(&nav_up, None, t);
+            assert!(l.status().flare);
+        }
+        assert_eq!(out, LandingOutput::Idle);
+    }
+
+    #[test]
+    fn thrust_cut_while_still_descending_is_not_landed() {
+        let (mut l, mut t) = into_flare(0.0);
+        let mut falling = nav(0.0, 0.4, 0.0);
+        falling.vel_in_world_mps = Vector3::new(0.0, 0.0, -0.5);
+        l.set_collective(-0.3);
+        for _ in 0..200 {
+            t += 0.01;
+            assert!(matches!(l.update(&falling, None, t), LandingOutput::Fly { .. }));
+        }
+        // A collective only slightly below the flare's start is not enough either.
+        let (mut l, mut t) = into_flare(0.0);
+        l.set_collective(-0.1);
+        let still = nav(0.0, 0.6, 0.4);
+        for _ in 0..200 {
+            t += 0.01;
+            assert!(matches!(l.update(&still, None, t), LandingOutput::Fly { .. }));
+        }
     }
 
     #[test]
