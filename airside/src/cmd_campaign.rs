@@ -1,5 +1,6 @@
-//! `airside campaign`: a Monte Carlo set of landings. Results are written as runs finish (a row
-//! of `runs.csv` each, `summary.json` rewritten), so an interrupted campaign keeps what it did.
+//! `airside campaign`: a Monte Carlo set of landings; `--rrd DIR` records each run into
+//! `DIR/seed-<SEED>.rrd`. Results are written as runs finish (a row of `runs.csv` each,
+//! `summary.json` rewritten), so an interrupted campaign keeps what it did.
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -31,6 +32,18 @@ pub struct CampaignArgs {
     /// Folder for runs.csv, summary.json and scatter.png.
     #[arg(long, default_value = "campaign-out")]
     out: PathBuf,
+    /// Record every run for the Rerun viewer: one file per run, DIR/seed-<SEED>.rrd (the folder
+    /// is created).
+    #[arg(long, value_name = "DIR")]
+    rrd: Option<PathBuf>,
+    /// With --rrd: log one camera frame in N (at full resolution).
+    #[arg(long, default_value_t = 3, requires = "rrd")]
+    rrd_camera_every: u64,
+}
+
+/// The recording of run `seed` in the folder `dir` (`--rrd DIR`).
+pub fn rrd_path(dir: &std::path::Path, seed: u64) -> PathBuf {
+    dir.join(format!("seed-{seed}.rrd"))
 }
 
 const CSV_HEADER: &str = "seed,outcome,error_m,offset_east_m,offset_north_m,time_s,touchdown_speed_mps,max_tilt_deg,steps,wind_mps,wind_from_deg,gust_sigma_mps,gps_noise_m,gps_bias_sigma_m,gps_jump_m,gps_jump_at_s,compass_noise_deg,prior_error_m,start_distance_m,brightness,image_noise,wall_ms";
@@ -78,6 +91,12 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
     anyhow::ensure!((1..=256).contains(&jobs), "--jobs {jobs}: must be between 1 and 256");
     let base = AirsideConfig::load(a.config.as_deref()).context("loading the configuration")?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    if let Some(dir) = &a.rrd {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("--rrd {}: cannot create the folder", dir.display()))?;
+        // Fail before flying when the folder cannot take files.
+        airside::record::Sink::Save(rrd_path(dir, a.seed_base)).check()?;
+    }
     let csv_path = a.out.join("runs.csv");
     let mut csv = std::fs::File::create(&csv_path)
         .with_context(|| format!("creating {}", csv_path.display()))?;
@@ -92,7 +111,7 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
     );
     let started = std::time::Instant::now();
     let next = AtomicU64::new(0);
-    let (tx, rx) = mpsc::channel::<(LandingReport, Conditions, f64)>();
+    let (tx, rx) = mpsc::channel::<anyhow::Result<(LandingReport, Conditions, f64)>>();
     let mut reports = Vec::new();
     std::thread::scope(|scope| -> anyhow::Result<()> {
         for _ in 0..jobs {
@@ -107,15 +126,24 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
                     }
                     let t0 = std::time::Instant::now();
                     let (run, cond) = draw_run(base, a.profile, a.seed_base + k);
-                    let report = run_landing(&run, |_| {});
-                    if tx.send((report, cond, t0.elapsed().as_secs_f64() * 1e3)).is_err() {
+                    let report = match &a.rrd {
+                        None => Ok(run_landing(&run, |_| {})),
+                        Some(dir) => crate::cmd_land::record_landing(
+                            &run,
+                            &rrd_path(dir, run.seed),
+                            a.rrd_camera_every,
+                        ),
+                    };
+                    let item = report.map(|r| (r, cond, t0.elapsed().as_secs_f64() * 1e3));
+                    if tx.send(item).is_err() {
                         break;
                     }
                 }
             });
         }
         drop(tx);
-        for (report, cond, wall_ms) in rx {
+        for item in rx {
+            let (report, cond, wall_ms) = item?;
             writeln!(csv, "{}", csv_row(&report, &cond, wall_ms))?;
             csv.flush()?;
             reports.push(report);
@@ -168,6 +196,12 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
         a.out.join("summary.json").display(),
         png.display()
     );
+    if let Some(dir) = &a.rrd {
+        println!(
+            "  recordings: {}",
+            rrd_path(dir, a.seed_base).with_file_name("seed-*.rrd").display()
+        );
+    }
     Ok(())
 }
 

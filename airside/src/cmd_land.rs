@@ -1,10 +1,12 @@
-//! `airside land`: one whole landing, headless, with everything in the loop.
+//! `airside land`: one whole landing, headless, with everything in the loop; `--rrd F` records it
+//! for the Rerun viewer (see `airside::record`).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use airside::campaign::{Profile, draw_run};
 use airside::config::AirsideConfig;
-use airside::mission::{LandingReport, run_landing};
+use airside::mission::{LandingReport, LandingRun, run_landing};
+use airside::record::{self, Recorder, Scene, Sink, feed::VehicleFeed};
 use anyhow::Context;
 use clap::Args;
 
@@ -22,18 +24,63 @@ pub struct LandArgs {
     /// Print one JSON object instead of the text report.
     #[arg(long)]
     json: bool,
+    /// Record the landing for the Rerun viewer into this .rrd file (written as the run goes;
+    /// finished on exit and on Ctrl-C).
+    #[arg(long)]
+    rrd: Option<PathBuf>,
+    /// With --rrd: log one camera frame in N (at full resolution).
+    #[arg(long, default_value_t = 3, requires = "rrd")]
+    rrd_camera_every: u64,
 }
 
 pub fn run(a: &LandArgs) -> anyhow::Result<()> {
     let base = AirsideConfig::load(a.config.as_deref()).context("loading the configuration")?;
     let (run, _conditions) = draw_run(&base, a.profile, a.seed);
-    let report = run_landing(&run, |_| {});
+    let report = match &a.rrd {
+        None => run_landing(&run, |_| {}),
+        Some(path) => record_landing(&run, path, a.rrd_camera_every)?,
+    };
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
         print_report(&report);
     }
     Ok(())
+}
+
+/// Flies the landing while recording it into `path`.
+pub fn record_landing(
+    run: &LandingRun,
+    path: &Path,
+    camera_every: u64,
+) -> anyhow::Result<LandingReport> {
+    anyhow::ensure!(
+        (1..=1000).contains(&camera_every),
+        "--rrd-camera-every {camera_every}: must be between 1 and 1000"
+    );
+    let sink = Sink::Save(path.to_path_buf());
+    sink.check()?;
+    record::sink::finish_on_interrupt()?;
+    let scene = Scene::from_config(&run.cfg).context("setting up the recording")?;
+    let name = format!("landing seed {}", run.seed);
+    let recorder = Recorder::open(&sink, &name, scene)?;
+    let mut feed = VehicleFeed::new(recorder, 1, camera_every);
+    let report = run_landing(run, |v| feed.observe(v, wall_clock_us()));
+    let note = format!(
+        "seed {}: {:?}, error {:.3} m, {:.1} s",
+        report.seed, report.outcome, report.error_m, report.time_s
+    );
+    let mut recorder = feed.into_recorder();
+    recorder.log_note(report.sim_time_s, &note);
+    recorder.finish().with_context(|| format!("finishing {}", path.display()))?;
+    Ok(report)
+}
+
+/// Microseconds since the Unix epoch (the recording's wall-time timeline).
+pub fn wall_clock_us() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros() as u64)
 }
 
 fn print_report(r: &LandingReport) {

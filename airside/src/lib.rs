@@ -3,7 +3,8 @@
 //! The simulated world (`sim`), the sensors that sample it (`sensors`), the vision system that
 //! reads the camera's images (`vision`), the EKF that fuses the measurements (`fusion`), the
 //! low- and high-level controllers (`control`) and the vehicle loop that ties them together
-//! (`runtime`). On a real helicopter only `sim` and the sensor drivers would change.
+//! (`runtime`); `record` writes Rerun recordings of what crosses the link. On a real helicopter
+//! only `sim` and the sensor drivers would change.
 //!
 //! Frames (see ARCHITECTURE.md): world = ENU metres (x east, y north, z up); body = FLU (x
 //! forward, y left, z up); Euler angles ZYX (yaw ψ, pitch θ, roll φ) in radians; camera =
@@ -18,6 +19,7 @@ pub mod frames;
 pub mod fusion;
 pub mod link;
 pub mod mission;
+pub mod record;
 pub mod rng;
 pub mod runtime;
 pub mod sensors;

@@ -1,6 +1,7 @@
 //! The windowed station: an eframe app that lays the panels out around the 3D view, drains the
 //! link's inbox each frame (never waiting on it), and can render itself to a PNG and exit
-//! (`--screenshot F.png --after S`).
+//! (`--screenshot F.png --after S`), and streams what it receives to Rerun (`--rerun`, through
+//! `airside::record`, the same recorder the headless commands use).
 //!
 //! Layout: link summary on top; commands, link and landing step on the left; telemetry and the
 //! camera image on the right; Fig. 5 plots and the Fig. 8 touchdowns at the bottom; the 3D
@@ -11,6 +12,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU8, Ordering};
 use std::time::{Duration, Instant};
 
+use airside::config::AirsideConfig;
+use airside::record::{RecordError, Recorder, Scene, Sink};
 use eframe::egui::{self, RichText};
 use protocol::{Command, ModeRequest};
 
@@ -63,6 +66,8 @@ pub struct StationApp {
     pub auto_take_command: bool,
     /// At start-up, once command is asked for: send this platform prior and press Land.
     pub land_on_connect: Option<([f64; 3], f64)>,
+    /// Streams what the station receives to Rerun (`--rerun`).
+    recorder: Option<Recorder>,
 }
 
 impl std::fmt::Debug for StationApp {
@@ -105,6 +110,32 @@ impl StationApp {
             seen_connections: 0,
             auto_take_command: true,
             land_on_connect: None,
+            recorder: None,
+        }
+    }
+
+    /// Streams everything the station receives (telemetry, events, camera frames) to Rerun.
+    pub fn with_recorder(mut self, recorder: Option<Recorder>) -> Self {
+        self.recorder = recorder;
+        self
+    }
+
+    /// Flushes and closes the Rerun recording, if any (the window is closing).
+    pub fn finish_recording(&mut self) {
+        if let Some(r) = self.recorder.take()
+            && let Err(e) = r.finish()
+        {
+            eprintln!("gcs: {e}");
+        }
+    }
+
+    fn record(&mut self, item: &Inbound, wall_us: u64) {
+        let Some(r) = &mut self.recorder else { return };
+        match item {
+            Inbound::Telemetry(t) => r.log_telemetry(t),
+            Inbound::Event(e) => r.log_event(e, Some(wall_us)),
+            Inbound::Camera(f) => r.log_camera(f, Some(wall_us)),
+            _ => {}
         }
     }
 
@@ -128,7 +159,10 @@ impl StationApp {
                         self.station.command_round_trip_s = Some(rtt.as_secs_f64());
                     }
                 }
-                Ok(item) => self.station.ingest(item, now, wall),
+                Ok(item) => {
+                    self.record(&item, wall);
+                    self.station.ingest(item, now, wall);
+                }
                 Err(_) => break,
             }
         }
@@ -252,6 +286,10 @@ impl eframe::App for StationApp {
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
         self.show(ui);
     }
+
+    fn on_exit(&mut self) {
+        self.finish_recording();
+    }
 }
 
 /// Writes an egui screenshot as an RGBA PNG.
@@ -272,6 +310,8 @@ pub struct RunOptions {
     pub window_size: [f32; 2],
     /// Once connected: send this platform prior (world ENU metres, heading radians) and land.
     pub land_on_connect: Option<([f64; 3], f64)>,
+    /// Stream to Rerun (`--rerun`).
+    pub rerun: Option<Sink>,
 }
 
 /// Errors of the windowed station.
@@ -283,10 +323,24 @@ pub enum RunError {
     Window(String),
     #[error("the screenshot could not be written")]
     Screenshot,
+    #[error(transparent)]
+    Record(#[from] RecordError),
 }
 
 /// Opens the window and runs until it is closed (or the screenshot is taken).
 pub fn run(opts: RunOptions) -> Result<(), RunError> {
+    // The recording opens before the window so a bad sink fails at once.
+    let recorder = match &opts.rerun {
+        None => None,
+        Some(sink) => {
+            let cfg = AirsideConfig::defaults()
+                .map_err(|e| RecordError::Open { what: "scene".into(), message: e.to_string() })?;
+            let scene = Scene::from_config(&cfg)
+                .map_err(|e| RecordError::Open { what: "scene".into(), message: e.to_string() })?;
+            airside::record::sink::finish_on_interrupt()?;
+            Some(Recorder::open(sink, "heliland station", scene)?)
+        }
+    };
     let (handle, ends) = link::channels();
     let ctx_slot: Arc<std::sync::OnceLock<egui::Context>> = Arc::new(std::sync::OnceLock::new());
     let slot = ctx_slot.clone();
@@ -322,8 +376,9 @@ pub fn run(opts: RunOptions) -> Result<(), RunError> {
                 }
                 None => false,
             };
-            let mut app =
-                StationApp::new(handle, load_pattern(), has_wgpu).with_screenshot(screenshot);
+            let mut app = StationApp::new(handle, load_pattern(), has_wgpu)
+                .with_screenshot(screenshot)
+                .with_recorder(recorder);
             app.shot_state = shot_for_app;
             app.land_on_connect = land_on_connect;
             Ok(Box::new(app))
@@ -369,6 +424,10 @@ pub struct StationArgs {
     /// Window size in logical pixels, WIDTHxHEIGHT.
     #[arg(long, default_value = "1600x1000", value_parser = parse_size)]
     pub size: [f32; 2],
+    /// Stream everything the station receives to Rerun: `spawn` (start a viewer), `connect
+    /// [URL]` (a running viewer, default rerun+http://127.0.0.1:9876/proxy) or `save F.rrd`.
+    #[arg(long, num_args = 1..=2, value_names = ["MODE", "ARG"])]
+    pub rerun: Option<Vec<String>>,
 }
 
 fn parse_size(s: &str) -> Result<[f32; 2], String> {
@@ -390,7 +449,25 @@ pub enum ArgsError {
     #[error("--speed {0}: must be a number in (0, 1000]")]
     Speed(f64),
     #[error(transparent)]
+    Rerun(RecordError),
+    #[error(transparent)]
     Run(#[from] RunError),
+}
+
+impl ArgsError {
+    /// The process exit status: 2 for bad input (arguments, an unwritable recording), 1 else.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            ArgsError::After(_) | ArgsError::Speed(_) | ArgsError::Rerun(_) => 2,
+            ArgsError::Run(RunError::Record(
+                RecordError::Unwritable { .. }
+                | RecordError::BadUrl { .. }
+                | RecordError::UnknownMode(_)
+                | RecordError::BadArgs(..),
+            )) => 2,
+            ArgsError::Run(_) => 1,
+        }
+    }
 }
 
 /// Runs the windowed station from its command-line options.
@@ -412,6 +489,14 @@ pub fn run_from_args(a: &StationArgs) -> Result<(), ArgsError> {
         _ => LinkSetup::Embedded { seed: a.seed, speed: a.speed },
     };
     let land_on_connect = a.land.then(|| (a.platform_prior.0, a.platform_prior.1.to_radians()));
-    run(RunOptions { setup, screenshot, window_size: a.size, land_on_connect })?;
+    let rerun = match &a.rerun {
+        None => None,
+        Some(values) => {
+            let sink = Sink::parse(values).map_err(ArgsError::Rerun)?;
+            sink.check().map_err(ArgsError::Rerun)?;
+            Some(sink)
+        }
+    };
+    run(RunOptions { setup, screenshot, window_size: a.size, land_on_connect, rerun })?;
     Ok(())
 }

@@ -94,7 +94,7 @@ fn main() -> ExitCode {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("gcs: {e}");
-                ExitCode::from(1)
+                ExitCode::from(e.exit_code())
             }
         };
     };

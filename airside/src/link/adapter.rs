@@ -65,15 +65,30 @@ pub trait LandingHooks: Send + 'static {
 }
 
 /// The hooks wired to the vehicle's landing mode, vision system and camera.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct Wired {
     /// Frames sent so far, and the time of the last one (a frame is sent once).
     frames_sent: u64,
     last_frame_s: Option<f64>,
+    /// Camera frames are reduced by this factor (1: full resolution).
+    downscale: u32,
+}
+
+impl Default for Wired {
+    fn default() -> Self {
+        Self::with_downscale(CAMERA_DOWNSCALE)
+    }
+}
+
+impl Wired {
+    /// Hooks whose camera frames are reduced by `downscale` (recordings use 1: full size).
+    pub fn with_downscale(downscale: u32) -> Self {
+        Self { frames_sent: 0, last_frame_s: None, downscale: downscale.max(1) }
+    }
 }
 
 /// Camera frames cross the link at this fraction of the full resolution.
-const CAMERA_DOWNSCALE: u32 = 2;
+pub const CAMERA_DOWNSCALE: u32 = 2;
 
 impl LandingHooks for Wired {
     fn land(&mut self, v: &mut Vehicle) -> Result<(), String> {
@@ -142,11 +157,14 @@ impl LandingHooks for Wired {
         self.last_frame_s = Some(cam.valid_at_s);
         self.frames_sent += 1;
         let img = &cam.value.image;
-        let k = CAMERA_DOWNSCALE;
+        let k = self.downscale;
         let (w, h) = (img.width() / k, img.height() / k);
         let mut gray8 = Vec::with_capacity((w * h) as usize);
+        if k == 1 {
+            gray8.extend_from_slice(img.as_raw());
+        }
         // Box filter: each sent pixel is the mean of a k x k block.
-        for y in 0..h {
+        for y in (0..h).filter(|_| k > 1) {
             for x in 0..w {
                 let mut sum = 0u32;
                 for dy in 0..k {
