@@ -1,27 +1,31 @@
 #!/usr/bin/env bash
-# The cost of recording a landing (BENCHMARKS.md, "Recording"): wall time of
-# `airside land --seed S` with and without `--rrd`, release build, alternating so machine load
-# hits both alike. Usage: bash scripts/bench-rrd.sh [SEEDS...] (default 1 2 3), REPS=N (default 2).
+# The cost of recording a landing (BENCHMARKS.md, "Recording"): `airside land --seed S` with and
+# without `--rrd`, alternating so machine load hits both alike. Reports wall time and CPU time
+# (user + sys, all threads: the recorder's batcher and file writer included); on a shared
+# machine the CPU time is the steadier figure.
+# Usage: bash scripts/bench-rrd.sh [SEEDS...] (default 1 2 3); REPS=N (default 2);
+# BIN=path/to/airside (default target/release/airside).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bin=target/release/airside
+bin=${BIN:-target/release/airside}
 [ -x "$bin" ] || cargo build --release -p airside --locked
 out=$(mktemp -d)
 reps=${REPS:-2}
-seeds=("${@:-1 2 3}")
-[ $# -gt 0 ] || seeds=(1 2 3)
-wall() { local t0 t1; t0=$(date +%s.%N); "$@" >/dev/null; t1=$(date +%s.%N); echo "$t1 - $t0" | bc; }
-total_plain=0; total_rrd=0
-printf '%-6s %-4s %10s %10s %8s %10s\n' seed rep plain_s rrd_s ratio rrd_MB
+if [ $# -gt 0 ]; then seeds=("$@"); else seeds=(1 2 3); fi
+measure() { /usr/bin/time -f "%e %U %S" -o "$out/t" "$@" >/dev/null; awk '{printf "%s %.2f", $1, $2 + $3}' "$out/t"; }
+sum() { echo "$1 + $2" | bc; }
+wp=0; cp=0; wr=0; cr=0
+printf '%-5s %-4s %9s %9s %9s %9s %7s\n' seed rep wall_s cpu_s wall_rrd cpu_rrd rrd_MB
 for s in "${seeds[@]}"; do
     for r in $(seq 1 "$reps"); do
-        p=$(wall "$bin" land --seed "$s" --json)
-        q=$(wall "$bin" land --seed "$s" --json --rrd "$out/s$s.rrd")
+        read -r w1 c1 <<<"$(measure "$bin" land --seed "$s" --json)"
+        read -r w2 c2 <<<"$(measure "$bin" land --seed "$s" --json --rrd "$out/s$s.rrd")"
         mb=$(du -m "$out/s$s.rrd" | cut -f1)
-        total_plain=$(echo "$total_plain + $p" | bc); total_rrd=$(echo "$total_rrd + $q" | bc)
-        printf '%-6s %-4s %10.2f %10.2f %8.3f %10s\n' "$s" "$r" "$p" "$q" "$(echo "$q / $p" | bc -l)" "$mb"
+        wp=$(sum "$wp" "$w1"); cp=$(sum "$cp" "$c1"); wr=$(sum "$wr" "$w2"); cr=$(sum "$cr" "$c2")
+        printf '%-5s %-4s %9.2f %9.2f %9.2f %9.2f %7s\n' "$s" "$r" "$w1" "$c1" "$w2" "$c2" "$mb"
     done
 done
-printf 'total  plain %.2f s  with --rrd %.2f s  overhead %+.1f %%\n' "$total_plain" "$total_rrd" \
-    "$(echo "($total_rrd / $total_plain - 1) * 100" | bc -l)"
+printf 'total: wall %.1f s -> %.1f s (%+.1f %%), cpu %.1f s -> %.1f s (%+.1f %%)\n' \
+    "$wp" "$wr" "$(echo "($wr / $wp - 1) * 100" | bc -l)" \
+    "$cp" "$cr" "$(echo "($cr / $cp - 1) * 100" | bc -l)"
 rm -rf "$out"

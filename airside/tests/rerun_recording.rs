@@ -36,8 +36,14 @@ fn temp_dir(name: &str) -> PathBuf {
     d
 }
 
-fn verify(path: &Path) -> std::process::Output {
-    rerun().args(["rrd", "verify"]).arg(path).output().expect("the rerun command (rerun-sdk)")
+/// `rerun rrd verify`; `footer: false` accepts a file whose writer never finished (killed).
+fn verify(path: &Path, footer: bool) -> std::process::Output {
+    let mut c = rerun();
+    c.args(["rrd", "verify"]);
+    if !footer {
+        c.args(["--check-footers", "false"]);
+    }
+    c.arg(path).output().expect("the rerun command (rerun-sdk)")
 }
 
 /// Rows per entity path, from `rerun rrd print`'s summary lines
@@ -75,7 +81,7 @@ fn a_recorded_landing_verifies_and_has_every_documented_entity() {
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(report["outcome"], "landed", "{report}");
 
-    let v = verify(&rrd);
+    let v = verify(&rrd, true);
     assert!(v.status.success(), "rrd verify: {}", String::from_utf8_lossy(&v.stderr));
 
     let rows = rows_per_entity(&rrd);
@@ -112,7 +118,8 @@ fn a_killed_landing_leaves_a_readable_prefix() {
     child.wait().unwrap();
     let size = std::fs::metadata(&rrd).map(|m| m.len()).unwrap_or(0);
     assert!(size > 10_000, "only {size} bytes written before the kill");
-    let v = verify(&rrd);
+    // No footer (nothing ran to write it), but every chunk before the kill is readable.
+    let v = verify(&rrd, false);
     assert!(v.status.success(), "rrd verify of the prefix: {}", String::from_utf8_lossy(&v.stderr));
     let rows = rows_per_entity(&rrd);
     assert!(rows.get(airside::record::paths::HELI).is_some_and(|n| *n > 0), "{rows:?}");
