@@ -290,7 +290,9 @@ impl SceneView {
             self.follow = !self.follow;
         }
         if let Some(t) = &station.latest {
-            if !self.framed {
+            // Frame once the estimate stands on a GPS fix: before it, a flight estimator's
+            // position is still its zero start.
+            if !self.framed && t.diagnostics.gps.fused > 0 {
                 self.camera.frame(t.state.pos_in_world_m, t.state.platform_pos_in_world_m);
                 self.framed = true;
             }
