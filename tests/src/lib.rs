@@ -85,6 +85,27 @@ pub mod link {
         Ok((server, dir))
     }
 
+    /// Waits up to `within` for a telemetry sample of `c` that satisfies `f`; `None` on timeout.
+    pub async fn telemetry_until(
+        c: &Client,
+        within: Duration,
+        f: impl Fn(&protocol::msg::Telemetry) -> bool,
+    ) -> Option<Arc<protocol::msg::Telemetry>> {
+        let mut rx = c.subscribe_telemetry();
+        tokio::time::timeout(within, async {
+            loop {
+                match rx.recv().await {
+                    Ok(t) if f(&t) => return Some(t),
+                    Ok(_) | Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
+                    Err(tokio::sync::broadcast::error::RecvError::Closed) => return None,
+                }
+            }
+        })
+        .await
+        .ok()
+        .flatten()
+    }
+
     /// A station with the operator identity of `dir`.
     pub fn station(addr: SocketAddr, dir: &std::path::Path, name: &str) -> anyhow::Result<Client> {
         let tls = protocol::tls::client_config_from_dir(dir)?;

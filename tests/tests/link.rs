@@ -24,18 +24,9 @@ async fn telemetry_until(
     within: Duration,
     f: impl Fn(&Telemetry) -> bool,
 ) -> Arc<Telemetry> {
-    let mut rx = c.subscribe_telemetry();
-    let found = tokio::time::timeout(within, async {
-        loop {
-            match rx.recv().await {
-                Ok(t) if f(&t) => return t,
-                Ok(_) | Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
-                Err(e) => panic!("telemetry ended: {e}"),
-            }
-        }
-    })
-    .await;
-    found.expect("telemetry condition not met in time")
+    heliland_tests::link::telemetry_until(c, within, f)
+        .await
+        .expect("telemetry condition not met in time (or telemetry ended)")
 }
 
 fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {

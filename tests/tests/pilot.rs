@@ -19,23 +19,15 @@ use protocol::msg::{
 
 const T: Duration = Duration::from_secs(20);
 
+/// Waits for a telemetry sample that satisfies `f`.
 async fn telemetry_until(
     c: &Client,
     within: Duration,
     f: impl Fn(&Telemetry) -> bool,
 ) -> Arc<Telemetry> {
-    let mut rx = c.subscribe_telemetry();
-    let found = tokio::time::timeout(within, async {
-        loop {
-            match rx.recv().await {
-                Ok(t) if f(&t) => return t,
-                Ok(_) | Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
-                Err(e) => panic!("telemetry ended: {e}"),
-            }
-        }
-    })
-    .await;
-    found.expect("telemetry condition not met in time")
+    heliland_tests::link::telemetry_until(c, within, f)
+        .await
+        .expect("telemetry condition not met in time (or telemetry ended)")
 }
 
 /// Take-off from the ground, a go-to near the platform and a landing on it, all from
