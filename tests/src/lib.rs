@@ -106,6 +106,13 @@ pub mod link {
         .flatten()
     }
 
+    /// The landing error as the paper measured it: horizontal distance from the helicopter's
+    /// centre to the platform's centre, from the simulated truth in telemetry.
+    pub fn landing_error_m(truth: &protocol::msg::TrueState) -> f64 {
+        let (p, q) = (truth.pos_in_world_m, truth.platform_pos_in_world_m);
+        (p[0] - q[0]).hypot(p[1] - q[1])
+    }
+
     /// A station with the operator identity of `dir`.
     pub fn station(addr: SocketAddr, dir: &std::path::Path, name: &str) -> anyhow::Result<Client> {
         let tls = protocol::tls::client_config_from_dir(dir)?;

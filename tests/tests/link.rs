@@ -410,9 +410,7 @@ async fn a_whole_landing_over_the_link() {
     watcher.wait_connected(T).await.unwrap();
     let t = telemetry_until(&watcher, T, |t| t.landed).await;
     let truth = t.truth.clone().unwrap();
-    let e = ((truth.pos_in_world_m[0] - truth.platform_pos_in_world_m[0]).powi(2)
-        + (truth.pos_in_world_m[1] - truth.platform_pos_in_world_m[1]).powi(2))
-    .sqrt();
+    let e = heliland_tests::link::landing_error_m(&truth);
     assert!(e < 0.3, "landing error {e:.3} m");
     watcher.close().await;
     server.shutdown().await;
