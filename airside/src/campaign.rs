@@ -160,7 +160,17 @@ pub fn draw_run(base: &AirsideConfig, profile: Profile, seed: u64) -> (LandingRu
         brightness,
         image_noise: r.image_noise,
     };
-    (LandingRun { cfg, seed, prior, hover_before_s, max_time_s: 240.0 }, conditions)
+    (
+        LandingRun {
+            cfg,
+            seed,
+            prior,
+            hover_before_s,
+            max_time_s: 240.0,
+            camera_complete_every: 0,
+        },
+        conditions,
+    )
 }
 
 /// The campaign's `summary.json`.

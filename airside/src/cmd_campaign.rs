@@ -113,6 +113,8 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
     let next = AtomicU64::new(0);
     let (tx, rx) = mpsc::channel::<anyhow::Result<(LandingReport, Conditions, f64)>>();
     let mut reports = Vec::new();
+    // Simulated and wall seconds summed over the runs: the speed of one job (one core).
+    let (mut sim_s, mut run_wall_s) = (0.0, 0.0);
     std::thread::scope(|scope| -> anyhow::Result<()> {
         for _ in 0..jobs {
             let tx = tx.clone();
@@ -146,9 +148,12 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
             let (report, cond, wall_ms) = item?;
             writeln!(csv, "{}", csv_row(&report, &cond, wall_ms))?;
             csv.flush()?;
+            sim_s += report.sim_time_s;
+            run_wall_s += wall_ms / 1e3;
             reports.push(report);
             let s = summarise(&reports);
-            write_summary(&a.out, &s, a, started.elapsed().as_secs_f64())?;
+            let speed = sim_s / run_wall_s;
+            write_summary(&a.out, &s, a, started.elapsed().as_secs_f64(), speed)?;
             bar.set_message(format!(
                 "landed {}/{}  mean {:.3} m  max {:.3} m",
                 s.landed, s.runs, s.mean_error_m, s.max_error_m
@@ -161,7 +166,8 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
     reports.sort_by_key(|r| r.seed);
     let s = summarise(&reports);
     let wall = started.elapsed().as_secs_f64();
-    write_summary(&a.out, &s, a, wall)?;
+    let speed = sim_s / run_wall_s;
+    write_summary(&a.out, &s, a, wall, speed)?;
     let png = a.out.join("scatter.png");
     scatter_png(&reports, 600).save(&png).with_context(|| format!("writing {}", png.display()))?;
 
@@ -189,6 +195,7 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
         s.mean_touchdown_speed_mps, s.max_touchdown_speed_mps
     );
     println!("  time to land mean {:.1} s", s.mean_time_s);
+    println!("  speed        {speed:.1}x real time per job (simulated s / wall s of its runs)");
     println!("  paper (Hermansson et al.): mean 0.34 m over 15 landings, 14 within 0.5 m");
     println!(
         "  written: {}, {}, {}",
@@ -210,12 +217,14 @@ fn write_summary(
     s: &airside::campaign::Summary,
     a: &CampaignArgs,
     wall_s: f64,
+    realtime_per_job: f64,
 ) -> anyhow::Result<()> {
     let mut v = serde_json::to_value(s)?;
     if let Some(m) = v.as_object_mut() {
         m.insert("profile".into(), serde_json::to_value(a.profile)?);
         m.insert("seed_base".into(), a.seed_base.into());
         m.insert("wall_s".into(), wall_s.into());
+        m.insert("realtime_per_job".into(), realtime_per_job.into());
     }
     // Write then rename, so a reader never sees half a file.
     let tmp = dir.join("summary.json.tmp");

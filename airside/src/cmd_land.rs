@@ -65,7 +65,9 @@ pub fn record_landing(
     let name = format!("landing seed {}", run.seed);
     let recorder = Recorder::open(&sink, &name, scene)?;
     let mut feed = VehicleFeed::new(recorder, 1, camera_every);
-    let report = run_landing(run, |v| feed.observe(v, wall_clock_us()));
+    // The recording logs whole frames; the rest need only what the vision reads.
+    let run = LandingRun { camera_complete_every: camera_every, ..run.clone() };
+    let report = run_landing(&run, |v| feed.observe(v, wall_clock_us()));
     let note = format!(
         "seed {}: {:?}, error {:.3} m, {:.1} s",
         report.seed, report.outcome, report.error_m, report.time_s

@@ -49,6 +49,7 @@ pub struct AirsideConfig {
     pub gps: GpsConfig,
     pub compass: CompassConfig,
     pub camera: CameraConfig,
+    pub vision: crate::vision::VisionLoopConfig,
     pub control: ControlConfig,
     pub landing: LandingConfig,
     pub takeoff: TakeoffConfig,
@@ -111,6 +112,7 @@ impl AirsideConfig {
         self.gps.validate("gps")?;
         self.compass.validate("compass")?;
         self.camera.validate("camera")?;
+        self.vision.validate("vision")?;
         self.control.validate("control")?;
         self.landing.validate("landing")?;
         self.takeoff.validate("takeoff")?;
@@ -291,6 +293,17 @@ mod tests {
         )))
         .unwrap_err();
         assert!(e.to_string().contains("ekf.vision_gate_probability"), "{e}");
+    }
+
+    #[test]
+    fn bad_vision_loop_value_is_named() {
+        let e =
+            AirsideConfig::from_overlay_str(Some(("t.toml", "[vision]\nlost_search_every = 0\n")))
+                .unwrap_err();
+        assert!(e.to_string().contains("vision.lost_search_every"), "{e}");
+        let e = AirsideConfig::from_overlay_str(Some(("t.toml", "[vision]\nlost_search = 2\n")))
+            .unwrap_err();
+        assert!(e.to_string().contains("lost_search"), "{e}");
     }
 
     #[test]

@@ -22,12 +22,12 @@ use crate::fusion::ekf::Ekf;
 use crate::fusion::{Estimator, NavState, TruthEstimator};
 use crate::rng::{self, SimRng};
 use crate::sensors::VisionFix;
-use crate::sensors::camera::CameraSensor;
+use crate::sensors::camera::{CameraFrame, CameraSensor, Developing};
 use crate::sensors::compass::Compass;
 use crate::sensors::gps::Gps;
 use crate::sensors::{CompassReading, DelayLine, GpsFix, Timestamped, step_sensor};
 use crate::sim::{EstimatorKind, World, WorldTruth, ground_effect_ratio};
-use crate::vision::{CameraModel, Pattern, Vision, VisionOutput, VisionParams};
+use crate::vision::{CameraModel, Method, Pattern, Vision, VisionOutput, VisionParams};
 use nalgebra::{Isometry3, Translation3};
 use std::sync::Arc;
 
@@ -119,7 +119,9 @@ pub struct Delivered {
 /// One camera frame through the vision system.
 #[derive(Debug, Clone)]
 pub struct CameraDelivery {
+    /// The frame's pixels; only the window the vision read unless `complete`.
     pub image: Arc<image::GrayImage>,
+    pub complete: bool,
     pub vision: VisionOutput,
     /// Whether the vision system had a prior (tracking) or searched the whole image.
     pub had_prior: bool,
@@ -128,10 +130,13 @@ pub struct CameraDelivery {
 /// The camera, its delay line and the vision system that reads its frames.
 struct CameraRig {
     sensor: CameraSensor,
-    line: DelayLine<Arc<image::GrayImage>>,
+    line: DelayLine<CameraFrame>,
     vision: Vision,
     body_from_camera: Isometry3<f64>,
     rng: SimRng,
+    /// Frames in a row without a fix, and frames since the last search.
+    failed: u32,
+    since_search: u32,
 }
 
 /// A landing in progress: the state machine, its reference shaping and the heading it holds.
@@ -166,6 +171,9 @@ pub struct Vehicle {
     camera: Option<CameraRig>,
     /// The last frame through the vision system, for the station's camera view.
     last_camera: Option<Timestamped<CameraDelivery>>,
+    /// Develop every n-th delivered frame whole (0: only what the vision reads), and the count.
+    camera_complete_every: u64,
+    frames_delivered: u64,
     /// Why the camera is not in the loop when it was asked for.
     camera_error: Option<String>,
     /// Until the estimator is ready the sticks stay centred; then the hold restarts from the
@@ -177,6 +185,7 @@ pub struct Vehicle {
     assisted: Assisted,
     assisted_cfg: AssistedConfig,
     landing_cfg: LandingConfig,
+    vision_cfg: crate::vision::VisionLoopConfig,
     takeoff_cfg: TakeoffConfig,
     pilot_cfg: PilotConfig,
     rotor: RotorGeometry,
@@ -240,6 +249,8 @@ impl Vehicle {
             vision: Vision::new(pattern, model, VisionParams::default()),
             body_from_camera: cfg.camera.body_from_camera(),
             rng: rng::stream(seed, "camera"),
+            failed: 0,
+            since_search: 0,
         });
         let world = World::new(cfg, rng::stream(seed, "world"));
         let mut sensor_rng = rng::stream(seed, "sensors");
@@ -270,6 +281,8 @@ impl Vehicle {
             estimator_kind: cfg.sim.estimator,
             camera,
             last_camera: None,
+            camera_complete_every: 1,
+            frames_delivered: 0,
             camera_error,
             awaiting_estimate: true,
             commanded: false,
@@ -277,6 +290,7 @@ impl Vehicle {
             assisted: Assisted::new(&cfg.control.assisted, hold),
             assisted_cfg: cfg.control.assisted.clone(),
             landing_cfg: cfg.landing.clone(),
+            vision_cfg: cfg.vision,
             takeoff_cfg: cfg.takeoff.clone(),
             pilot_cfg: cfg.pilot.clone(),
             rotor: RotorGeometry {
@@ -340,17 +354,33 @@ impl Vehicle {
     }
 
     /// The prior pose for the vision system (camera in the platform frame) from the estimate.
-    fn vision_prior(nav: &NavState, body_from_camera: &Isometry3<f64>) -> Isometry3<f64> {
+    /// The estimate is `age_s` newer than the frame: the prior is taken back along the estimated
+    /// motion to when the frame was exposed (at 2 m/s and 30 °/s the 40 ms of camera latency are
+    /// 10 px at 5 m, more than tracking's corner walk forgives).
+    fn vision_prior(
+        nav: &NavState,
+        body_from_camera: &Isometry3<f64>,
+        age_s: f64,
+    ) -> Isometry3<f64> {
         let world_from_platform = Isometry3::from_parts(
             Translation3::from(nav.platform.pos_in_world_m),
             nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, nav.platform.heading_rad),
         );
-        let e = nav.euler_rad;
+        let e = nav.euler_rad - nav.euler_rate_radps * age_s;
+        let pos = nav.pos_in_world_m - nav.vel_in_world_mps * age_s
+            + nav.acc_in_world_mps2 * (0.5 * age_s * age_s);
         let world_from_body = Isometry3::from_parts(
-            Translation3::from(nav.pos_in_world_m),
+            Translation3::from(pos),
             nalgebra::UnitQuaternion::from_euler_angles(e.x, e.y, e.z),
         );
         world_from_platform.inverse() * world_from_body * body_from_camera
+    }
+
+    /// Which delivered frames are developed whole, for those who look at the images: every
+    /// `n`-th from the first (1, the default: all), or with 0 only the pixels the vision system
+    /// reads (tracking reads a window around the pattern), which is what headless runs need.
+    pub fn set_camera_complete_every(&mut self, n: u64) {
+        self.camera_complete_every = n;
     }
 
     /// Camera frames delivered now go through the vision system; fixes go to the estimator.
@@ -358,19 +388,56 @@ impl Vehicle {
         self.delivered.camera = None;
         let Some(rig) = self.camera.as_mut() else { return };
         let truth = self.world.truth();
-        let Some(frame) = step_sensor(&mut rig.sensor, &mut rig.line, truth, now, &mut rig.rng)
+        let Some(mut frame) = step_sensor(&mut rig.sensor, &mut rig.line, truth, now, &mut rig.rng)
         else {
             return;
         };
+        // The last frame's buffer is drawn into again once nobody holds it.
+        if let Some(old) = self.last_camera.take()
+            && let Ok(img) = Arc::try_unwrap(old.value.image)
+        {
+            rig.sensor.recycle(img);
+        }
         // Track from the estimate while the target was seen lately; otherwise search the image.
         let nav = self.estimator.estimate();
         let recent = nav
             .diagnostics
             .last_vision_s
             .is_some_and(|t| frame.valid_at_s - t <= self.landing_cfg.target_timeout_s);
-        let prior = recent.then(|| Self::vision_prior(&nav, &rig.body_from_camera));
+        let age_s = (nav.time_s - frame.valid_at_s).max(0.0);
+        let prior = recent.then(|| Self::vision_prior(&nav, &rig.body_from_camera, age_s));
         // A frame the vision system cannot read is dropped; the vehicle flies on.
-        let output = rig.vision.process(&frame.value, prior.as_ref()).unwrap_or_default();
+        // Tracking is cheap and runs on every frame with a prior; the search is throttled while
+        // it keeps failing.
+        let search = self.vision_cfg.search_now(rig.failed, rig.since_search);
+        let output = if prior.is_some() || search {
+            let out = rig
+                .vision
+                .process_frame(
+                    &mut Developing {
+                        renderer: rig.sensor.renderer_mut(),
+                        frame: &mut frame.value,
+                    },
+                    prior.as_ref(),
+                    search,
+                )
+                .unwrap_or_default();
+            if out.diagnostics.method == Some(Method::Search) {
+                rig.since_search = 0;
+            } else {
+                rig.since_search += 1;
+            }
+            out
+        } else {
+            rig.since_search += 1;
+            VisionOutput::default()
+        };
+        rig.failed = if output.fix.is_some() { 0 } else { rig.failed.saturating_add(1) };
+        self.frames_delivered += 1;
+        let every = self.camera_complete_every;
+        if every > 0 && (self.frames_delivered - 1).is_multiple_of(every) {
+            rig.sensor.renderer_mut().develop(&mut frame.value, None);
+        }
         if let Some(fix) = output.fix {
             self.estimator.fuse_vision(&Timestamped::<VisionFix> {
                 valid_at_s: frame.valid_at_s,
@@ -380,7 +447,8 @@ impl Vehicle {
         let delivery = Timestamped {
             valid_at_s: frame.valid_at_s,
             value: CameraDelivery {
-                image: frame.value,
+                complete: frame.value.is_complete(),
+                image: Arc::new(frame.value.into_image()),
                 vision: output,
                 had_prior: prior.is_some(),
             },

@@ -10,12 +10,12 @@
 use airside::config::AirsideConfig;
 use airside::rng;
 use airside::sensors::Sensor;
-use airside::sensors::camera::{CameraSensor, ImageLook, Renderer};
+use airside::sensors::camera::{CameraSensor, Developing, ImageLook, Renderer};
 use airside::sim::{PlatformTruth, WorldTruth};
 use airside::vision::eval::{
     AccuracyReport, PriorMode, accuracy_campaign, false_detection_campaign, look_down,
 };
-use airside::vision::{CameraModel, Pattern, Vision, VisionParams};
+use airside::vision::{CameraModel, Method, Pattern, Vision, VisionParams};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector2, Vector3};
 use rand::Rng;
 
@@ -261,7 +261,8 @@ fn the_camera_sensor_renders_what_the_vision_reads() {
     truth.heli.pos_in_world_m = Vector3::new(12.3, 5.8, 3.0);
     truth.heli.world_from_body = UnitQuaternion::from_euler_angles(0.05, -0.08, 1.2);
     let mut r = rng::stream(7, "sensors");
-    let frame = sensor.sample(&truth, 0.0, &mut r);
+    let mut frame = sensor.sample(&truth, 0.0, &mut r);
+    assert!(!frame.is_complete(), "a frame is developed when read");
     assert!((sensor.rate_hz() - 30.0).abs() < 1e-12);
     let (world_from_camera, _) = sensor.camera_truth(&truth);
     let world_from_platform = Isometry3::from_parts(
@@ -270,8 +271,26 @@ fn the_camera_sensor_renders_what_the_vision_reads() {
     );
     let platform_from_camera = world_from_platform.inverse() * world_from_camera;
     let mut v = Vision::new(pat, cam, VisionParams::default());
-    for prior in [None, Some(platform_from_camera)] {
-        let fix = v.process(&frame, prior.as_ref()).unwrap().fix.expect("the platform is in view");
+    // Tracking reads windows around the rectangles: most of the frame is never rendered, and
+    // the fix is the one the whole frame gives.
+    let prior = Some(platform_from_camera);
+    let tracked = v
+        .process_frame(
+            &mut Developing { renderer: sensor.renderer_mut(), frame: &mut frame },
+            prior.as_ref(),
+            true,
+        )
+        .unwrap();
+    assert_eq!(tracked.diagnostics.method, Some(Method::Tracking));
+    assert!(!frame.is_complete());
+    let developed = frame.image().pixels().filter(|p| p[0] != 0).count();
+    assert!(developed < 640 * 480 / 4, "{developed} pixels developed for tracking at 3 m");
+    sensor.renderer_mut().develop(&mut frame, None);
+    let full = v.process(frame.image(), prior.as_ref()).unwrap();
+    assert_eq!(tracked.fix, full.fix);
+    for prior in [None, prior] {
+        let fix =
+            v.process(frame.image(), prior.as_ref()).unwrap().fix.expect("the platform is in view");
         let (dp, da) = errors(&platform_from_camera, &fix.platform_from_camera);
         assert!(dp < 0.02 && da < 0.3, "{dp} {da}");
         // The pose solve's covariance is positive definite.
@@ -280,8 +299,9 @@ fn the_camera_sensor_renders_what_the_vision_reads() {
     // The board centre projects near where the mount says it should.
     let p = world_from_camera.inverse_transform_point(&Point3::from(truth.platform.pos_in_world_m));
     assert!(p.z > 2.0);
-    // Frames are drawn into recycled buffers once the consumer lets go of them.
-    drop(frame);
+    // Frames are drawn into recycled buffers once the consumer hands them back.
+    sensor.recycle(frame.into_image());
     let again = sensor.sample(&truth, 1.0 / 30.0, &mut r);
-    assert_eq!(again.dimensions(), (640, 480));
+    assert_eq!(again.image().dimensions(), (640, 480));
+    assert!(again.image().pixels().all(|p| p[0] == 0), "a new frame starts undeveloped");
 }

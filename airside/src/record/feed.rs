@@ -70,7 +70,8 @@ impl VehicleFeed {
         {
             self.last_frame_s = Some(c.valid_at_s);
             self.frames_seen += 1;
-            if (self.frames_seen - 1).is_multiple_of(self.camera_every)
+            if c.value.complete
+                && (self.frames_seen - 1).is_multiple_of(self.camera_every)
                 && let Some(f) = self.adapter.hooks_mut().camera_frame(v)
             {
                 self.recorder.log_camera(&f, wall);

@@ -22,9 +22,14 @@
 //! motion blur along the image motion over the exposure, and sensor noise: each row adds a
 //! slice, at a random offset, of a fixed shuffled table of standard normal draws. Randomness
 //! comes only from the generator passed in (one brightness draw and one seed per frame), so the
-//! same seed gives the same image bit for bit. The per-frame path does not allocate.
-
-use std::sync::Arc;
+//! same seed gives the same image bit for bit.
+//!
+//! Development on demand: the camera as a sensor ([`CameraSensor`]) fixes a frame's
+//! [`Exposure`] when it samples and computes pixels only when they are read
+//! ([`Renderer::develop`], block by block), as a machine-vision sensor reads out a window. Each
+//! row's noise offset is drawn in row order from the frame's seed whatever is developed, so a
+//! developed pixel equals the whole-frame render's. Tracking then pays for the windows around
+//! the rectangles it expects, not for the frame.
 
 use image::GrayImage;
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
@@ -35,7 +40,7 @@ use super::Sensor;
 use crate::config::{ConfigError, check};
 use crate::rng::SimRng;
 use crate::sim::{PlatformTruth, WorldTruth};
-use crate::vision::{CameraModel, Pattern};
+use crate::vision::{CameraModel, FrameSource, Pattern, PixelRect};
 
 /// `[camera]`: the mount and the image's look.
 #[derive(Debug, Clone, Deserialize)]
@@ -168,6 +173,65 @@ impl Default for ImageLook {
     }
 }
 
+/// What a frame's pixels depend on, fixed at the moment of exposure: the camera's true pose, the
+/// scene, and the frame's own random draws.
+#[derive(Debug, Clone)]
+pub struct Exposure {
+    pub world_from_camera: Isometry3<f64>,
+    pub platform: Option<PlatformTruth>,
+    pub clutter: Vec<GroundPatch>,
+    pub motion: Option<CameraMotion>,
+    gain: f64,
+    seed: u64,
+}
+
+/// A camera frame whose pixels are computed when first read ([`Renderer::develop`]), like a
+/// sensor's windowed readout: tracking reads only the window around the expected pattern, the
+/// search and the station the whole frame. Developed pixels are exactly those of a whole-frame
+/// render of the same exposure.
+#[derive(Debug, Clone)]
+pub struct CameraFrame {
+    exposure: Exposure,
+    image: GrayImage,
+    /// Per 8 x 8 block, row-major: whether its pixels are computed.
+    developed: Vec<bool>,
+    pending: usize,
+}
+
+impl CameraFrame {
+    pub fn exposure(&self) -> &Exposure {
+        &self.exposure
+    }
+
+    /// The pixels so far (undeveloped blocks are black).
+    pub fn image(&self) -> &GrayImage {
+        &self.image
+    }
+
+    /// Whether every pixel is developed.
+    pub fn is_complete(&self) -> bool {
+        self.pending == 0
+    }
+
+    pub fn into_image(self) -> GrayImage {
+        self.image
+    }
+}
+
+/// A frame being read by the vision system: develops what it asks for.
+#[derive(Debug)]
+pub struct Developing<'a> {
+    pub renderer: &'a mut Renderer,
+    pub frame: &'a mut CameraFrame,
+}
+
+impl FrameSource for Developing<'_> {
+    fn pixels(&mut self, reads: Option<&[PixelRect]>) -> &GrayImage {
+        self.renderer.develop(self.frame, reads);
+        &self.frame.image
+    }
+}
+
 /// A flat patch lying on the ground (clutter for tests): a rotated rectangle of one grey level.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GroundPatch {
@@ -226,6 +290,8 @@ pub struct Renderer {
     /// Rectangles as (cx, cy, half w, half h), f32.
     rects: Vec<[f32; 4]>,
     row_val: Vec<f32>,
+    /// Per frame: each row's offset into the noise table.
+    row_noise: Vec<usize>,
     /// Clutter of the frame as (cx, cy, cos, sin, half w, half h, grey, bounding radius).
     patches: Vec<[f32; 8]>,
     scratch: Vec<u8>,
@@ -415,13 +481,41 @@ impl Renderer {
             let n = camera.pixel_to_normalised(&nalgebra::Point2::new(x, y));
             [n.x as f32, n.y as f32]
         };
+        // The undistortion only scales the distorted normalised point, by a factor that depends
+        // on its radius alone: solved once per radius² on a fine table and interpolated (to
+        // well below f32 precision), instead of Newton iterations for each of the 300 000 rays.
+        let xd = |x: f64| (x - camera.cx_px) / camera.fx_px;
+        let yd = |y: f64| (y - camera.cy_px) / camera.fy_px;
+        let rd2_max = [(0.0, -1.0), (w as f64, -1.0), (0.0, h as f64), (w as f64, h as f64)]
+            .iter()
+            .map(|&(x, y)| xd(x).powi(2) + yd(y).powi(2))
+            .fold(0.0, f64::max);
+        const SCALE_STEPS: usize = 1 << 14;
+        let scale: Vec<f64> = (0..=SCALE_STEPS + 1)
+            .map(|i| {
+                let rd = (rd2_max * i as f64 / SCALE_STEPS as f64).sqrt();
+                if rd < 1e-9 {
+                    return 1.0;
+                }
+                let n = camera.pixel_to_normalised(&nalgebra::Point2::new(
+                    camera.cx_px + rd * camera.fx_px,
+                    camera.cy_px,
+                ));
+                n.x / rd
+            })
+            .collect();
         let mut ray_x = Vec::with_capacity((w + 1) * (h + 1));
         let mut ray_y = Vec::with_capacity((w + 1) * (h + 1));
         for y in -1..h as i64 {
+            let dy = yd(y as f64);
             for x in 0..=w {
-                let [rx, ry] = ray(x as f64, y as f64);
-                ray_x.push(rx);
-                ray_y.push(ry);
+                let dx = xd(x as f64);
+                let t = (dx * dx + dy * dy) / rd2_max * SCALE_STEPS as f64;
+                let i = (t as usize).min(SCALE_STEPS);
+                let f = t - i as f64;
+                let k = scale[i] + (scale[i + 1] - scale[i]) * f;
+                ray_x.push((dx * k) as f32);
+                ray_y.push((dy * k) as f32);
             }
         }
         let corners = |n: usize| -> Vec<usize> {
@@ -492,6 +586,7 @@ impl Renderer {
             cells,
             rects,
             row_val: vec![0.0; w],
+            row_noise: vec![0; h],
             patches: Vec::new(),
             scratch: vec![0; w * h],
         }
@@ -531,16 +626,72 @@ impl Renderer {
         rng: &mut SimRng,
         out: &mut GrayImage,
     ) {
-        let (w, h) = (self.camera.width_px as usize, self.camera.height_px as usize);
-        if out.width() as usize != w || out.height() as usize != h {
-            *out = self.blank_image();
-        }
+        let exposure = self.expose(world_from_camera, platform, clutter, motion, rng);
+        let mut frame = self.start_frame(exposure, std::mem::take(out));
+        self.develop(&mut frame, None);
+        *out = frame.image;
+    }
+
+    /// Fixes what a frame will show: the pose, the scene and the frame's random draws (one
+    /// brightness draw and one noise seed, as [`Renderer::render`] takes them). No pixel is
+    /// computed yet.
+    pub fn expose(
+        &self,
+        world_from_camera: &Isometry3<f64>,
+        platform: Option<&PlatformTruth>,
+        clutter: &[GroundPatch],
+        motion: Option<&CameraMotion>,
+        rng: &mut SimRng,
+    ) -> Exposure {
         let look = self.look;
         let gain = look.brightness * (1.0 + look.brightness_jitter * gauss64(rng)).max(0.0);
         let seed = rng.next_u64();
-        let frame = self.frame(world_from_camera, platform);
+        Exposure {
+            world_from_camera: *world_from_camera,
+            platform: platform.copied(),
+            clutter: clutter.to_vec(),
+            motion: motion.copied(),
+            gain,
+            seed,
+        }
+    }
+
+    /// A frame of `exposure` with nothing developed, drawn into `buffer` (reused if it has the
+    /// camera's size). Undeveloped pixels are black.
+    pub fn start_frame(&self, exposure: Exposure, mut buffer: GrayImage) -> CameraFrame {
+        let (w, h) = (self.camera.width_px, self.camera.height_px);
+        if buffer.dimensions() == (w, h) {
+            let px: &mut [u8] = &mut buffer;
+            px.fill(0);
+        } else {
+            buffer = self.blank_image();
+        }
+        let nblocks = self.blocks.len();
+        CameraFrame { exposure, image: buffer, developed: vec![false; nblocks], pending: nblocks }
+    }
+
+    /// Computes the pixels of `frame` inside `rois` (`None`: all) that are not computed yet. A
+    /// pixel comes out the same whichever parts were developed before it: the noise of each row
+    /// starts at an offset drawn from the frame's seed in row order. With motion blur, which
+    /// mixes neighbouring pixels, the whole frame is developed at once.
+    pub fn develop(&mut self, frame: &mut CameraFrame, rois: Option<&[PixelRect]>) {
+        if frame.pending == 0 || rois.is_some_and(|r| r.is_empty()) {
+            return;
+        }
+        let (w, h) = (self.camera.width_px as usize, self.camera.height_px as usize);
+        let nbx = self.corner_u.len() - 1;
+        let nby = self.corner_v.len() - 1;
+        let e = &frame.exposure;
+        let look = self.look;
+        let blur = look.motion_blur && e.motion.is_some();
+        let whole = [PixelRect { u0: 0, v0: 0, u1: w as u32, v1: h as u32 }];
+        let rois = match rois {
+            Some(r) if !blur => r,
+            _ => &whole,
+        };
+        let f = self.frame(&e.world_from_camera, e.platform.as_ref());
         self.patches.clear();
-        for p in clutter {
+        for p in &e.clutter {
             let (s, co) = p.angle_rad.sin_cos();
             self.patches.push([
                 p.center_in_world_m[0] as f32,
@@ -553,56 +704,89 @@ impl Renderer {
                 0.5 * p.size_m[0].hypot(p.size_m[1]) as f32,
             ]);
         }
-        self.classify_blocks(&frame);
         let (cx, cy) = (self.camera.cx_px as f32, self.camera.cy_px as f32);
         let rmax2 = cx.max(w as f32 - cx).powi(2) + cy.max(h as f32 - cy).powi(2);
         let vig = look.vignetting as f32 / rmax2;
-        let gain = gain as f32;
+        let gain = e.gain as f32;
         for (cv, du2) in self.col_vig.iter_mut().zip(&self.col_du2) {
             *cv = gain * vig * du2;
         }
-        let mut noise = Wy(seed);
+        // Row v's noise starts at the v-th draw of the frame's generator.
+        let mut noise = Wy(e.seed);
+        for o in self.row_noise.iter_mut() {
+            *o = (noise.next() % NOISE_LEN as u64) as usize;
+        }
         let sigma = look.noise_sigma as f32;
-        let add_noise_now = !(look.motion_blur && motion.is_some());
-        let mut scratch = std::mem::take(&mut self.scratch);
         let mut vals = std::mem::take(&mut self.row_val);
-        {
-            let target: &mut [u8] = if add_noise_now { &mut *out } else { &mut scratch };
+        if blur {
+            self.classify_blocks(&f, 0..nbx, 0..nby);
+            let mut scratch = std::mem::take(&mut self.scratch);
             for v in 0..h {
-                self.shade_row(&frame, v, &mut vals);
+                self.shade_span(&f, v, 0, nbx, &mut vals);
                 let dyv = v as f32 - cy;
                 let vrow = gain * (1.0 - vig * dyv * dyv);
-                let row = &mut target[v * w..(v + 1) * w];
-                // Exposure, vignetting, noise, quantisation (indexed over equal lengths so
-                // that it vectorises).
+                let row = &mut scratch[v * w..(v + 1) * w];
                 let (vals, cvig) = (&vals[..w], &self.col_vig[..w]);
-                if add_noise_now {
-                    let off = (noise.next() % NOISE_LEN as u64) as usize;
-                    let nz = &self.noise_table[off..off + w];
-                    for u in 0..w {
-                        row[u] = quantise(vals[u] * (vrow - cvig[u]) + sigma * nz[u]);
-                    }
-                } else {
-                    for u in 0..w {
-                        row[u] = quantise(vals[u] * (vrow - cvig[u]));
-                    }
+                for u in 0..w {
+                    row[u] = quantise(vals[u] * (vrow - cvig[u]));
                 }
             }
-        }
-        self.row_val = vals;
-        self.scratch = scratch;
-        if !add_noise_now {
-            let m = motion.copied().unwrap_or_default();
-            self.motion_blur_into(world_from_camera, platform, &m, out);
-            let dst: &mut [u8] = out;
-            for row in dst.chunks_exact_mut(w) {
-                let off = (noise.next() % NOISE_LEN as u64) as usize;
+            self.scratch = scratch;
+            let m = e.motion.unwrap_or_default();
+            self.motion_blur_into(&e.world_from_camera, e.platform.as_ref(), &m, &mut frame.image);
+            let dst: &mut [u8] = &mut frame.image;
+            for (v, row) in dst.chunks_exact_mut(w).enumerate() {
+                let off = self.row_noise[v];
                 let nz = &self.noise_table[off..off + w];
                 for u in 0..w {
                     row[u] = quantise(f32::from(row[u]) + sigma * nz[u]);
                 }
             }
+            frame.developed.fill(true);
+            frame.pending = 0;
+            self.row_val = vals;
+            return;
         }
+        let dst: &mut [u8] = &mut frame.image;
+        for r in rois {
+            let bx0 = (r.u0 as usize / BLOCK).min(nbx);
+            let bx1 = (r.u1 as usize).div_ceil(BLOCK).min(nbx);
+            let by0 = (r.v0 as usize / BLOCK).min(nby);
+            let by1 = (r.v1 as usize).div_ceil(BLOCK).min(nby);
+            for by in by0..by1 {
+                let mut bx = bx0;
+                while bx < bx1 {
+                    // A run of blocks of this block row still to develop.
+                    if frame.developed[by * nbx + bx] {
+                        bx += 1;
+                        continue;
+                    }
+                    let start = bx;
+                    while bx < bx1 && !frame.developed[by * nbx + bx] {
+                        frame.developed[by * nbx + bx] = true;
+                        bx += 1;
+                    }
+                    frame.pending -= bx - start;
+                    self.classify_blocks(&f, start..bx, by..by + 1);
+                    let (u0, u1) = (self.corner_u[start], self.corner_u[bx]);
+                    for v in self.corner_v[by]..self.corner_v[by + 1] {
+                        self.shade_span(&f, v, start, bx, &mut vals);
+                        let dyv = v as f32 - cy;
+                        let vrow = gain * (1.0 - vig * dyv * dyv);
+                        let off = self.row_noise[v];
+                        // Exposure, vignetting, noise, quantisation (indexed over equal lengths so
+                        // that it vectorises).
+                        let row = &mut dst[v * w + u0..v * w + u1];
+                        let (vals, cvig) = (&vals[u0..u1], &self.col_vig[u0..u1]);
+                        let nz = &self.noise_table[off + u0..off + u1];
+                        for k in 0..row.len() {
+                            row[k] = quantise(vals[k] * (vrow - cvig[k]) + sigma * nz[k]);
+                        }
+                    }
+                }
+            }
+        }
+        self.row_val = vals;
     }
 
     /// The frame's geometry: board and ground planes in camera coordinates.
@@ -643,18 +827,27 @@ impl Renderer {
     /// points, grown by more than the largest half footprint a pixel in it can have, stays clear
     /// of every edge: then the per-pixel coverage would be exactly 0 or 1 everywhere in it. Near
     /// an edge the block keeps the few rectangles that can touch it.
-    fn classify_blocks(&mut self, f: &Frame) {
-        for (i, r) in self.corner_ray.iter().enumerate() {
-            let (b, g, rz) = f.hit(r[0], r[1]);
-            self.corner_board[i] = b;
-            self.corner_ground[i] = g;
-            self.corner_steep[i] = rz < -STEEP_RZ;
-        }
+    fn classify_blocks(
+        &mut self,
+        f: &Frame,
+        bxs: std::ops::Range<usize>,
+        bys: std::ops::Range<usize>,
+    ) {
         let nu = self.corner_u.len();
-        let (nbx, nby) = (nu - 1, self.corner_v.len() - 1);
-        for by in 0..nby {
+        let nbx = nu - 1;
+        for cy in bys.start..=bys.end {
+            for cx in bxs.start..=bxs.end {
+                let i = cy * nu + cx;
+                let r = self.corner_ray[i];
+                let (b, g, rz) = f.hit(r[0], r[1]);
+                self.corner_board[i] = b;
+                self.corner_ground[i] = g;
+                self.corner_steep[i] = rz < -STEEP_RZ;
+            }
+        }
+        for by in bys {
             let bv = self.corner_v[by + 1] - self.corner_v[by];
-            for bx in 0..nbx {
+            for bx in bxs.clone() {
                 let bu = self.corner_u[bx + 1] - self.corner_u[bx];
                 let ids =
                     [by * nu + bx, by * nu + bx + 1, (by + 1) * nu + bx, (by + 1) * nu + bx + 1];
@@ -725,8 +918,9 @@ impl Renderer {
         block
     }
 
-    /// The grey level (before exposure and noise) of every pixel of image row `v`, into `vals`.
-    fn shade_row(&self, f: &Frame, v: usize, vals: &mut [f32]) {
+    /// The grey level (before exposure and noise) of the pixels of image row `v` in blocks
+    /// `bx0..bx1`, into `vals` (indexed by column).
+    fn shade_span(&self, f: &Frame, v: usize, bx0: usize, bx1: usize, vals: &mut [f32]) {
         let nu = self.corner_u.len();
         let nbx = nu - 1;
         let by = v / BLOCK;
@@ -734,7 +928,7 @@ impl Renderer {
         let t = (v - v0) as f32 / (v1 - v0) as f32;
         let board_grey = self.look.board_grey as f32;
         let white = (self.look.white_grey - self.look.board_grey) as f32;
-        for bx in 0..nbx {
+        for bx in bx0..bx1 {
             let (u0, u1) = (self.corner_u[bx], self.corner_u[bx + 1]);
             let span = &mut vals[u0..u1];
             let block = &self.blocks[by * nbx + bx];
@@ -765,8 +959,14 @@ impl Renderer {
                     }
                 }
                 MIXED => {
-                    for (k, out) in span.iter_mut().enumerate() {
-                        *out = self.shade_edge_pixel(f, block, u0 + k, v, board_grey, white);
+                    if block.nrects != u8::MAX
+                        && let Ok(run) = <&mut [f32; BLOCK]>::try_from(&mut *span)
+                    {
+                        self.shade_edge_run(f, block, u0, v, board_grey, white, run);
+                    } else {
+                        for (k, out) in span.iter_mut().enumerate() {
+                            *out = self.shade_edge_pixel(f, block, u0 + k, v, board_grey, white);
+                        }
                     }
                 }
                 _ => {
@@ -830,6 +1030,73 @@ impl Renderer {
             ground = self.clutter_over(ground, &g, block.inv_fp_ground);
         }
         ground + (board - ground) * cb
+    }
+
+    /// [`Renderer::shade_edge_pixel`] for the 8 pixels of a block's row at once, stage by stage
+    /// over fixed-length arrays so that each stage vectorises (the same operations per pixel,
+    /// so the same values). For blocks with their own list of rectangles.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn shade_edge_run(
+        &self,
+        f: &Frame,
+        block: &Block,
+        u0: usize,
+        v: usize,
+        board_grey: f32,
+        white: f32,
+        out: &mut [f32; BLOCK],
+    ) {
+        let stride = self.camera.width_px as usize + 1;
+        let i = (v + 1) * stride + u0;
+        let (rx, ry) = (&self.ray_x[i..i + BLOCK], &self.ray_y[i..i + BLOCK]);
+        let (mut lx, mut ly, mut gx, mut gy) =
+            ([0f32; BLOCK], [0f32; BLOCK], [0f32; BLOCK], [0f32; BLOCK]);
+        for k in 0..BLOCK {
+            let (l, g, _) = f.hit(rx[k], ry[k]);
+            lx[k] = l[0];
+            ly[k] = l[1];
+            gx[k] = g[0];
+            gy[k] = g[1];
+        }
+        let [ix, iy] = block.inv_fp;
+        let mut cb = [0f32; BLOCK];
+        match block.board {
+            BOARD_NONE => {}
+            BOARD_ALL => cb = [1.0; BLOCK],
+            _ => {
+                for k in 0..BLOCK {
+                    cb[k] = ramp(f.hbw - lx[k].abs(), ix) * ramp(f.hbh - ly[k].abs(), iy);
+                }
+            }
+        }
+        let mut wc = [0f32; BLOCK];
+        for &r in &block.rects[..usize::from(block.nrects)] {
+            let [rcx, rcy, rhw, rhh] = self.rects[usize::from(r)];
+            for k in 0..BLOCK {
+                // A pixel the rectangle misses adds 0 * ramp = +0.
+                let a = ramp(rhw - (lx[k] - rcx).abs(), ix);
+                wc[k] += a * ramp(rhh - (ly[k] - rcy).abs(), iy);
+            }
+        }
+        for k in 0..BLOCK {
+            let board = board_grey + white * wc[k];
+            out[k] = if cb[k] >= 1.0 {
+                board
+            } else if cb[k] > 0.0 {
+                let ground = self.ground_at(block, gx[k], gy[k]);
+                ground + (board - ground) * cb[k]
+            } else {
+                self.ground_at(block, gx[k], gy[k])
+            };
+        }
+    }
+
+    /// The ground's grey level at world x/y, clutter included.
+    #[inline]
+    fn ground_at(&self, block: &Block, x: f32, y: f32) -> f32 {
+        let ground = texture_at(&self.texture, x, y);
+        if block.clutter { self.clutter_over(ground, &[x, y], block.inv_fp_ground) } else { ground }
     }
 
     /// The clutter patches over ground grey `ground` at ground point `g`, with the inverse
@@ -1022,7 +1289,8 @@ fn ground_texture(seed: u64) -> Vec<u8> {
                 let fx = x as f32 / period as f32;
                 let (x0, tx) = (fx.floor() as usize, fx.fract());
                 let sx = tx * tx * (3.0 - 2.0 * tx);
-                let at = |i: usize, j: usize| lattice[(j % n) * n + (i % n)];
+                // n is a power of two: the lattice wraps with a mask.
+                let at = |i: usize, j: usize| lattice[(j & (n - 1)) * n + (i & (n - 1))];
                 let a = at(x0, y0) + (at(x0 + 1, y0) - at(x0, y0)) * sx;
                 let b = at(x0, y0 + 1) + (at(x0 + 1, y0 + 1) - at(x0, y0 + 1)) * sx;
                 acc[y * TEX_SIZE + x] += amp * (a + (b - a) * sy);
@@ -1034,14 +1302,15 @@ fn ground_texture(seed: u64) -> Vec<u8> {
         .collect()
 }
 
-/// The camera as a sensor of the simulation: renders a frame at its rate from the truth.
+/// The camera as a sensor of the simulation: exposes a frame at its rate from the truth; the
+/// pixels are developed when read.
 #[derive(Debug, Clone)]
 pub struct CameraSensor {
     renderer: Renderer,
     body_from_camera: Isometry3<f64>,
     rate_hz: f64,
-    /// Frames handed out; one whose only owner is this pool is drawn into again.
-    pool: Vec<Arc<GrayImage>>,
+    /// Image buffers of frames no longer read, drawn into again.
+    pool: Vec<GrayImage>,
 }
 
 impl CameraSensor {
@@ -1071,6 +1340,13 @@ impl CameraSensor {
         &mut self.renderer
     }
 
+    /// Hands back the buffer of a frame nobody reads any more.
+    pub fn recycle(&mut self, image: GrayImage) {
+        if self.pool.len() < 4 {
+            self.pool.push(image);
+        }
+    }
+
     /// The true `world_from_camera` and the camera's motion (camera axes) of a truth.
     pub fn camera_truth(&self, truth: &WorldTruth) -> (Isometry3<f64>, CameraMotion) {
         let hs = &truth.heli;
@@ -1089,33 +1365,23 @@ impl CameraSensor {
 }
 
 impl Sensor for CameraSensor {
-    type Output = Arc<GrayImage>;
+    type Output = CameraFrame;
 
     fn rate_hz(&self) -> f64 {
         self.rate_hz
     }
 
-    fn sample(&mut self, truth: &WorldTruth, _now_s: f64, rng: &mut SimRng) -> Arc<GrayImage> {
+    fn sample(&mut self, truth: &WorldTruth, _now_s: f64, rng: &mut SimRng) -> CameraFrame {
         let (world_from_camera, motion) = self.camera_truth(truth);
-        let slot = self.pool.iter().position(|a| Arc::strong_count(a) == 1);
-        let mut frame = match slot {
-            Some(i) => self.pool.swap_remove(i),
-            None => Arc::new(self.renderer.blank_image()),
-        };
-        if let Some(img) = Arc::get_mut(&mut frame) {
-            self.renderer.render(
-                &world_from_camera,
-                Some(&truth.platform),
-                &[],
-                Some(&motion),
-                rng,
-                img,
-            );
-        }
-        if self.pool.len() < 8 {
-            self.pool.push(Arc::clone(&frame));
-        }
-        frame
+        let exposure = self.renderer.expose(
+            &world_from_camera,
+            Some(&truth.platform),
+            &[],
+            Some(&motion),
+            rng,
+        );
+        let buffer = self.pool.pop().unwrap_or_default();
+        self.renderer.start_frame(exposure, buffer)
     }
 }
 
@@ -1143,6 +1409,43 @@ mod tests {
         )))
         .unwrap_err();
         assert!(e.to_string().contains("camera.mount_rpy_deg"), "{e}");
+    }
+
+    #[test]
+    fn developing_in_windows_gives_the_pixels_of_a_whole_render() {
+        let cam = CameraModel::default_camera().unwrap();
+        let pat = Pattern::default_pattern().unwrap();
+        let look = ImageLook { noise_sigma: 8.0, brightness_jitter: 0.1, ..ImageLook::default() };
+        let mut r = Renderer::new(cam, pat, look, 5);
+        let platform = PlatformTruth {
+            pos_in_world_m: Vector3::new(0.3, -0.2, 0.0),
+            heading_rad: 0.7,
+            size_m: nalgebra::Vector2::new(1.2, 1.2),
+        };
+        let pose = Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, 1.8),
+            UnitQuaternion::from_euler_angles(std::f64::consts::PI + 0.1, 0.05, 0.3),
+        );
+        let mut whole = r.blank_image();
+        r.render(&pose, Some(&platform), &[], None, &mut crate::rng::from_seed(9), &mut whole);
+        let e = r.expose(&pose, Some(&platform), &[], None, &mut crate::rng::from_seed(9));
+        let mut frame = r.start_frame(e, r.blank_image());
+        // Odd, overlapping windows, not on block boundaries.
+        let a = PixelRect { u0: 13, v0: 7, u1: 200, v1: 101 };
+        let b = PixelRect { u0: 150, v0: 90, u1: 455, v1: 333 };
+        r.develop(&mut frame, Some(&[a, b]));
+        assert!(!frame.is_complete());
+        for (u, v, p) in frame.image().enumerate_pixels() {
+            let inside = |r: &PixelRect| u >= r.u0 && u < r.u1 && v >= r.v0 && v < r.v1;
+            if inside(&a) || inside(&b) {
+                assert_eq!(p[0], whole.get_pixel(u, v)[0], "pixel ({u}, {v})");
+            }
+        }
+        // Far from both windows nothing is computed yet.
+        assert_eq!(frame.image().get_pixel(600, 450)[0], 0);
+        r.develop(&mut frame, None);
+        assert!(frame.is_complete());
+        assert_eq!(frame.image(), &whole);
     }
 
     #[test]

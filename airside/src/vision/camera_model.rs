@@ -143,7 +143,8 @@ impl CameraModel {
         if !self.has_distortion() {
             return Point2::new(xd, yd);
         }
-        let rd = xd.hypot(yd);
+        // Not hypot: this runs for every pixel of the renderer's ray table.
+        let rd = (xd * xd + yd * yd).sqrt();
         if rd < 1e-12 {
             return Point2::new(xd, yd);
         }

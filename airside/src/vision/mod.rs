@@ -29,6 +29,55 @@ pub use track::FoundRectangle;
 
 use crate::sensors::VisionFix;
 
+/// `[vision]`: the vision system in the closed loop.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VisionLoopConfig {
+    /// While the pattern is lost (no prior), the whole-image search runs on every frame for
+    /// this many frames, then on one frame in `lost_search_every`; frames not searched are
+    /// not read (in simulation, not rendered). A search of a frame without the pattern costs
+    /// several tracking frames, and a lost pattern is rarely back within one frame: at 30 Hz
+    /// and 5 the search still runs six times a second.
+    pub lost_search_frames: u32,
+    pub lost_search_every: u32,
+}
+
+impl VisionLoopConfig {
+    pub fn validate(&self, s: &str) -> Result<(), crate::config::ConfigError> {
+        use crate::config::check;
+        check::in_range(s, "lost_search_frames", f64::from(self.lost_search_frames), 0.0, 1e6)?;
+        check::in_range(s, "lost_search_every", f64::from(self.lost_search_every), 1.0, 1000.0)
+    }
+
+    /// Whether a frame without a prior is searched, after `failed` frames in a row without a
+    /// fix of which the last search was `since_search` frames ago.
+    pub fn search_now(&self, failed: u32, since_search: u32) -> bool {
+        failed < self.lost_search_frames || since_search + 1 >= self.lost_search_every
+    }
+}
+
+/// A rectangle of image pixels: columns `u0..u1`, rows `v0..v1`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PixelRect {
+    pub u0: u32,
+    pub v0: u32,
+    pub u1: u32,
+    pub v1: u32,
+}
+
+/// Where the vision system reads a frame: an image in memory, or a camera frame whose pixels are
+/// computed on demand (the simulation's windowed readout, [`crate::sensors::camera::CameraFrame`]).
+pub trait FrameSource {
+    /// The frame, with at least the pixels inside `reads` (`None`: all of them) valid.
+    fn pixels(&mut self, reads: Option<&[PixelRect]>) -> &GrayImage;
+}
+
+impl FrameSource for &GrayImage {
+    fn pixels(&mut self, _reads: Option<&[PixelRect]>) -> &GrayImage {
+        self
+    }
+}
+
 /// What the vision refuses to look at.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum VisionError {
@@ -118,11 +167,20 @@ pub struct Vision {
     params: VisionParams,
     found: Vec<FoundRectangle>,
     search_buf: search::SearchBuffers,
+    /// The windows tracking reads in the current frame.
+    reads: Vec<PixelRect>,
 }
 
 impl Vision {
     pub fn new(pattern: Pattern, camera: CameraModel, params: VisionParams) -> Self {
-        Self { pattern, camera, params, found: Vec::new(), search_buf: Default::default() }
+        Self {
+            pattern,
+            camera,
+            params,
+            found: Vec::new(),
+            search_buf: Default::default(),
+            reads: Vec::new(),
+        }
     }
 
     pub fn pattern(&self) -> &Pattern {
@@ -141,7 +199,23 @@ impl Vision {
         image: &GrayImage,
         prior: Option<&Isometry3<f64>>,
     ) -> Result<VisionOutput, VisionError> {
-        let (w, h) = image.dimensions();
+        self.process_frame(&mut &*image, prior, true)
+    }
+
+    /// [`Vision::process`] on a frame read on demand: tracking reads only the window of
+    /// [`Vision::tracking_roi`]; the whole frame is read only if the search has to run.
+    ///
+    /// With `search` false the search does not run: a failed tracking gives no fix.
+    pub fn process_frame(
+        &mut self,
+        frame: &mut impl FrameSource,
+        prior: Option<&Isometry3<f64>>,
+        search: bool,
+    ) -> Result<VisionOutput, VisionError> {
+        let prior = prior.filter(|p| is_finite_pose(p));
+        let mut out = VisionOutput::default();
+        let mut tracked: Option<VisionOutput> = None;
+        let (w, h) = frame.pixels(Some(&[])).dimensions();
         if w != self.camera.width_px || h != self.camera.height_px {
             return Err(VisionError::ImageSize {
                 got_w: w,
@@ -150,42 +224,18 @@ impl Vision {
                 want_h: self.camera.height_px,
             });
         }
-        let img = refine::Img::new(image);
-        let mut out = VisionOutput::default();
-        let mut tracked: Option<VisionOutput> = None;
-        if let Some(prior) = prior.filter(|p| is_finite_pose(p)) {
-            let rep = track::track(
-                &img,
-                &self.camera,
-                &self.pattern,
-                prior,
-                self.params.min_side_px,
-                &mut self.found,
-            );
-            // A second pass from the pose of the first finds the rectangles that a poor prior
-            // missed.
-            if !self.found.is_empty()
-                && self.found.len() < rep.expected
-                && let Some(p) = self.pose_of_found()
-            {
-                let first = std::mem::take(&mut self.found);
-                track::track(
-                    &img,
-                    &self.camera,
-                    &self.pattern,
-                    &p,
-                    self.params.min_side_px,
-                    &mut self.found,
-                );
-                if self.found.len() < first.len() {
-                    self.found = first;
-                }
+        if let Some(prior) = prior {
+            let mut rep = self.track_passes(frame, prior, false);
+            if !self.found_within_reads() {
+                // A rectangle reached the edge of what was read (a prior far off, or a blob
+                // larger than expected): read the whole frame and track again.
+                rep = self.track_passes(frame, prior, true);
             }
             out.diagnostics.method = Some(Method::Tracking);
             out.diagnostics.threshold = rep.threshold;
             out.diagnostics.expected_rectangles = rep.expected;
             out.diagnostics.rectangles = self.found.len();
-            if self.solve_found(&img, Some(prior), &mut out) {
+            if self.solve_found(frame, Some(prior), &mut out) {
                 // Few rectangles cannot vouch for their own identities, and dropped corners hint
                 // at a mistracked one: let the search (which needs several) overrule such a fix
                 // when it finds more corners.
@@ -199,6 +249,10 @@ impl Vision {
                 out.diagnostics.tracking_lost = true;
             }
         }
+        if !search {
+            return Ok(tracked.unwrap_or(out));
+        }
+        let img = refine::Img::new(frame.pixels(None));
         let (result, rep) = search::search(
             &img,
             &self.camera,
@@ -228,10 +282,10 @@ impl Vision {
                 &mut self.found,
             );
             let solved =
-                self.found.len() >= search_found.len() && self.solve_found(&img, None, &mut out);
+                self.found.len() >= search_found.len() && self.solve_found(frame, None, &mut out);
             if !solved {
                 self.found = search_found;
-                self.solve_found(&img, None, &mut out);
+                self.solve_found(frame, None, &mut out);
             }
             out.diagnostics.rectangles = self.found.len();
         }
@@ -242,10 +296,106 @@ impl Vision {
         }
     }
 
-    /// The pose of `self.found` without any checks (for a second tracking pass).
-    fn pose_of_found(&self) -> Option<Isometry3<f64>> {
+    /// Algorithm 1 from `prior` into `self.found`, reading the windows of
+    /// [`Vision::add_tracking_reads`] (`whole`: the whole frame); a second pass from the pose of
+    /// the first looks for the rectangles that a poor prior missed.
+    fn track_passes(
+        &mut self,
+        frame: &mut impl FrameSource,
+        prior: &Isometry3<f64>,
+        whole: bool,
+    ) -> track::TrackReport {
+        let mut reads = std::mem::take(&mut self.reads);
+        reads.clear();
+        self.add_tracking_reads(prior, &mut reads);
+        let img = refine::Img::new(frame.pixels((!whole).then_some(&reads[..])));
+        let rep = track::track(
+            &img,
+            &self.camera,
+            &self.pattern,
+            prior,
+            self.params.min_side_px,
+            &mut self.found,
+        );
+        if !self.found.is_empty()
+            && self.found.len() < rep.expected
+            && let Some(p) = self.pose_of_found(prior)
+        {
+            let n = reads.len();
+            self.add_tracking_reads(&p, &mut reads);
+            let img = refine::Img::new(frame.pixels((!whole).then_some(&reads[n..])));
+            track::track_missing(
+                &img,
+                &self.camera,
+                &self.pattern,
+                &p,
+                self.params.min_side_px,
+                &mut self.found,
+            );
+        }
+        if whole {
+            reads.clear();
+            let (w, h) = (self.camera.width_px, self.camera.height_px);
+            reads.push(PixelRect { u0: 0, v0: 0, u1: w, v1: h });
+        }
+        self.reads = reads;
+        rep
+    }
+
+    /// The windows tracking from `pose` reads, appended to `reads`: around each rectangle
+    /// expected in view, its box grown by a quarter of its larger side and 12 pixels. That holds
+    /// every rectangle tracking accepts (its walked area at most twice the expected one, so at
+    /// most 1.41 times as wide) with the refinement's reach beyond its edges; a rectangle found
+    /// nearer the edge of the windows than that is tracked again on the whole frame.
+    pub fn add_tracking_reads(&self, pose: &Isometry3<f64>, reads: &mut Vec<PixelRect>) {
+        for b in track::expected_blobs(&self.camera, &self.pattern, pose, 2.0) {
+            if b.min_side_px < self.params.min_side_px {
+                continue;
+            }
+            reads.push(self.grown_box(&b.corners, 0.25, 12.0));
+        }
+    }
+
+    /// The box of `pts` grown by `frac` of its larger side plus `px`, clipped to the image.
+    fn grown_box(&self, pts: &[Point2<f64>], frac: f64, px: f64) -> PixelRect {
+        let (mut u0, mut v0, mut u1, mut v1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+        for p in pts {
+            u0 = u0.min(p.x);
+            v0 = v0.min(p.y);
+            u1 = u1.max(p.x);
+            v1 = v1.max(p.y);
+        }
+        let grow = px + frac * (u1 - u0).max(v1 - v0);
+        let (w, h) = (f64::from(self.camera.width_px), f64::from(self.camera.height_px));
+        let clip = |x: f64, hi: f64| x.clamp(0.0, hi) as u32;
+        PixelRect {
+            u0: clip((u0 - grow).floor(), w),
+            v0: clip((v0 - grow).floor(), h),
+            u1: clip((u1 + grow).ceil() + 1.0, w),
+            v1: clip((v1 + grow).ceil() + 1.0, h),
+        }
+    }
+
+    /// Whether every corner found lies well inside the windows read (the refinement's reach
+    /// and a pixel more).
+    fn found_within_reads(&self) -> bool {
+        const MARGIN: f64 = 10.0;
+        self.found.iter().flat_map(|f| f.corners_px.iter()).all(|c| {
+            self.reads.iter().any(|r| {
+                c.x >= f64::from(r.u0) + MARGIN
+                    && c.y >= f64::from(r.v0) + MARGIN
+                    && c.x <= f64::from(r.u1) - MARGIN
+                    && c.y <= f64::from(r.v1) - MARGIN
+            })
+        })
+    }
+
+    /// The pose of `self.found` without any checks (for a second tracking pass), solved from
+    /// `start`.
+    fn pose_of_found(&self, start: &Isometry3<f64>) -> Option<Isometry3<f64>> {
         let corr = self.correspondences();
-        pose::solve(&self.camera, &corr, None, 4, &self.params.pose).map(|s| s.platform_from_camera)
+        pose::solve(&self.camera, &corr, Some(start), 4, &self.params.pose)
+            .map(|s| s.platform_from_camera)
     }
 
     fn correspondences(&self) -> Vec<Correspondence> {
@@ -256,12 +406,14 @@ impl Vision {
     /// pattern's dark board where it predicts it, and (when tracking) stay near the prior.
     fn solve_found(
         &mut self,
-        img: &refine::Img<'_>,
+        frame: &mut impl FrameSource,
         prior: Option<&Isometry3<f64>>,
         out: &mut VisionOutput,
     ) -> bool {
         let corr = self.correspondences();
-        let Some(sol) = pose::solve(&self.camera, &corr, None, 4, &self.params.pose) else {
+        // Tracking starts the solve at the prior, which its rectangles were found from; the
+        // robust start (homography consensus) is for the search, whose matches may be wrong.
+        let Some(sol) = pose::solve(&self.camera, &corr, prior, 4, &self.params.pose) else {
             return false;
         };
         let dropped = sol.inliers.iter().filter(|a| !**a).count();
@@ -281,11 +433,24 @@ impl Vision {
                 return false;
             }
         }
-        let Some(limit) = search::dark_limit(img, &self.found) else {
+        // The dark check points of this pose, one small window each (their blocks when the
+        // frame is developed on demand).
+        let mut reads = std::mem::take(&mut self.reads);
+        let n = reads.len();
+        for p in &self.pattern.dark_points_m {
+            let q = pose.inverse_transform_point(&nalgebra::Point3::new(p.x, p.y, 0.0));
+            if let Some(uv) = self.camera.project(&q.coords) {
+                reads.push(self.grown_box(&[uv], 0.0, 1.0));
+            }
+        }
+        let img = refine::Img::new(frame.pixels(Some(&reads[n..])));
+        reads.truncate(n);
+        self.reads = reads;
+        let Some(limit) = search::dark_limit(&img, &self.found) else {
             return false;
         };
         let min_dark = self.params.search.min_dark_fraction;
-        if !search::board_is_dark(img, &self.camera, &self.pattern, &pose, limit, min_dark) {
+        if !search::board_is_dark(&img, &self.camera, &self.pattern, &pose, limit, min_dark) {
             return false;
         }
         out.corners_px.clear();
@@ -357,5 +522,24 @@ impl PoseJson {
         }
         let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(&m));
         Ok(Isometry3::from_parts(Translation3::from(t), rot))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_search_slows_down_while_it_keeps_failing() {
+        let cfg = VisionLoopConfig { lost_search_frames: 3, lost_search_every: 5 };
+        // The first three frames without a fix are all searched.
+        assert!((0..3).all(|failed| cfg.search_now(failed, 0)));
+        // Then one frame in five.
+        let searched: Vec<bool> = (0..10).map(|since| cfg.search_now(3, since)).collect();
+        assert_eq!(searched.iter().filter(|s| **s).count(), 6, "{searched:?}");
+        assert!(!cfg.search_now(3, 0) && !cfg.search_now(40, 3) && cfg.search_now(40, 4));
+        // Every frame when the slow-down is off.
+        let every = VisionLoopConfig { lost_search_frames: 0, lost_search_every: 1 };
+        assert!((0..10).all(|since| every.search_now(100, since)));
     }
 }

@@ -192,9 +192,10 @@ fn refine_once(
         if (0.5 * (a + b) - centre).dot(&n) < 0.0 {
             n = -n;
         }
-        // The wide pass only has to bring the edges within the narrow pass's reach: half the
-        // profiles do.
-        let samples = (len.round() as usize).clamp(3, if wide { 24 } else { 48 });
+        // The wide pass only has to bring the edges within the narrow pass's reach: a third of
+        // the profiles do. 32 profiles put an edge's line within a few hundredths of a pixel
+        // at noise sigma 8; more only cost time.
+        let samples = (len.round() as usize).clamp(3, if wide { 12 } else { 32 });
         pts.clear();
         // Every profile across the edge first, then one white and one dark level for the edge
         // (medians over its profiles), then each profile's crossing of their midpoint.

@@ -43,8 +43,9 @@ pub struct SearchBuffers {
     half: Vec<u8>,
     coarse: Labels,
     fine: Labels,
-    /// Full-resolution windows (x0, y0, x1, y1) and the coarse blob's box (half resolution).
-    windows: Vec<[usize; 8]>,
+    /// Per candidate blob: its area (half resolution), its full-resolution window (x0, y0, x1,
+    /// y1) and its box (half resolution).
+    windows: Vec<(u64, [usize; 8])>,
     pub quads: Vec<Quad>,
 }
 
@@ -92,6 +93,11 @@ pub struct SearchParams {
     pub min_dark_fraction: f64,
     /// Fraction of the rectangles predicted in view at twice `min_side_px` that must be found.
     pub min_found_fraction: f64,
+    /// The largest blobs of the half-resolution image looked at again at full resolution. A
+    /// textured ground gives about 200 candidates, the pattern 13; a threshold that falls in the
+    /// noise (the bare board filling the view just before touchdown) gives thousands of specks,
+    /// and looking at each would cost ten times a normal frame.
+    pub max_blobs: usize,
 }
 
 impl Default for SearchParams {
@@ -102,6 +108,7 @@ impl Default for SearchParams {
             max_rms_px: 1.0,
             min_dark_fraction: 0.85,
             min_found_fraction: 0.6,
+            max_blobs: 160,
         }
     }
 }
@@ -334,7 +341,13 @@ fn blob_quad(
 /// halved, so far fewer specks to label) say where rectangle-like blobs are; each such blob is
 /// then labelled again at full resolution in a window around it, and the full-resolution blobs
 /// are what the quadrilaterals are made of.
-fn find_quads(img: &Img<'_>, cam: &CameraModel, threshold: f64, buf: &mut SearchBuffers) -> usize {
+fn find_quads(
+    img: &Img<'_>,
+    cam: &CameraModel,
+    threshold: f64,
+    max_blobs: usize,
+    buf: &mut SearchBuffers,
+) -> usize {
     let t = threshold.ceil().clamp(0.0, 255.0) as u8;
     let (w, h) = (img.width, img.height);
     let (hw, hh) = (w / 2, h / 2);
@@ -363,20 +376,29 @@ fn find_quads(img: &Img<'_>, cam: &CameraModel, threshold: f64, buf: &mut Search
         // The blob's full-resolution window, with a margin for pixels whose 2 x 2 mean fell
         // below the threshold.
         let m = 3;
-        buf.windows.push([
-            (2 * c.x0 as usize).saturating_sub(m),
-            (2 * c.y0 as usize).saturating_sub(m),
-            (2 * c.x1 as usize + 2 + m).min(w),
-            (2 * c.y1 as usize + 2 + m).min(h),
-            c.x0 as usize,
-            c.y0 as usize,
-            c.x1 as usize,
-            c.y1 as usize,
-        ]);
+        buf.windows.push((
+            c.area,
+            [
+                (2 * c.x0 as usize).saturating_sub(m),
+                (2 * c.y0 as usize).saturating_sub(m),
+                (2 * c.x1 as usize + 2 + m).min(w),
+                (2 * c.y1 as usize + 2 + m).min(h),
+                c.x0 as usize,
+                c.y0 as usize,
+                c.x1 as usize,
+                c.y1 as usize,
+            ],
+        ));
+    }
+    if buf.windows.len() > max_blobs {
+        buf.windows.select_nth_unstable_by(max_blobs, |a, b| b.0.cmp(&a.0));
+        buf.windows.truncate(max_blobs);
+        // Back to image order, so that the result does not depend on the selection's order.
+        buf.windows.sort_unstable_by_key(|(_, win)| (win[1], win[0]));
     }
     buf.quads.clear();
     let windows = std::mem::take(&mut buf.windows);
-    for win in &windows {
+    for (_, win) in &windows {
         buf.fine.label(img, [win[0], win[1], win[2], win[3]], t, 12, 3);
         for (c, points, centroid) in buf.fine.candidates() {
             // The window may hold parts of neighbours: keep the blob whose centre is in the
@@ -567,7 +589,7 @@ pub fn search(
     // nearer the dark class too.
     for threshold in [t, 0.5 * (t + low_mean)] {
         report.threshold = Some(threshold);
-        report.components = find_quads(img, cam, threshold, buf);
+        report.components = find_quads(img, cam, threshold, params.max_blobs, buf);
         report.quads = buf.quads.len();
         if let Some(h) = match_pattern(
             img,

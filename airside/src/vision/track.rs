@@ -3,7 +3,7 @@
 //! From a prior pose (`platform_from_camera`), the expected corners and centres of the blobs (the
 //! white rectangles) are projected into the image; a threshold separating the dark board from the
 //! white rectangles is computed from the image (Otsu's method over the pixels of the board's
-//! expected area); then for every blob, from its expected middle `m`, each corner is found by
+//! expected blobs); then for every blob, from its expected middle `m`, each corner is found by
 //! walking one pixel at a time along `v` (the unit vector from `m` to the expected corner), or
 //! along `v` rotated 45° clockwise or counter-clockwise, while the image is at least the
 //! threshold there. The walked corners are then refined to sub-pixel precision
@@ -91,39 +91,41 @@ pub fn otsu(hist: &[u32; 256]) -> Option<(f64, f64)> {
     (best.0 > 0.0).then_some((best.1, best.2))
 }
 
-/// The threshold between the dark board and the white rectangles from the pixels inside the
-/// bounding box of the expected blobs (grown by a quarter).
+/// The threshold between the dark board and the white rectangles from the pixels around the
+/// expected blobs: each blob's box grown by a quarter of its size, which holds the blob and the
+/// dark board around it (and stays inside the windows tracking reads).
 fn board_threshold(img: &Img<'_>, blobs: &[Expected]) -> Option<f64> {
-    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
-    for b in blobs {
-        for c in &b.corners {
-            x0 = x0.min(c.x);
-            y0 = y0.min(c.y);
-            x1 = x1.max(c.x);
-            y1 = y1.max(c.y);
-        }
-    }
-    let gx = 0.25 * (x1 - x0);
-    let gy = 0.25 * (y1 - y0);
-    let xa = (x0 - gx).max(0.0) as usize;
-    let ya = (y0 - gy).max(0.0) as usize;
-    let xb = ((x1 + gx).max(0.0) as usize).min(img.width - 1);
-    let yb = ((y1 + gy).max(0.0) as usize).min(img.height - 1);
-    if xb <= xa || yb <= ya {
+    let boxes: Vec<[usize; 4]> = blobs
+        .iter()
+        .filter_map(|b| {
+            let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+            for c in &b.corners {
+                x0 = x0.min(c.x);
+                y0 = y0.min(c.y);
+                x1 = x1.max(c.x);
+                y1 = y1.max(c.y);
+            }
+            let (gx, gy) = (0.25 * (x1 - x0), 0.25 * (y1 - y0));
+            let xa = (x0 - gx).max(0.0) as usize;
+            let ya = (y0 - gy).max(0.0) as usize;
+            let xb = ((x1 + gx).max(0.0) as usize).min(img.width - 1);
+            let yb = ((y1 + gy).max(0.0) as usize).min(img.height - 1);
+            (xb > xa && yb > ya).then_some([xa, ya, xb, yb])
+        })
+        .collect();
+    let area: usize = boxes.iter().map(|b| (b[2] - b[0] + 1) * (b[3] - b[1] + 1)).sum();
+    if area == 0 {
         return None;
     }
-    let area = (xb - xa + 1) * (yb - ya + 1);
     let step = ((area as f64 / 8192.0).sqrt().floor() as usize).max(1);
     let mut hist = [0u32; 256];
-    let mut y = ya;
-    while y <= yb {
-        let row = &img.data[y * img.width..(y + 1) * img.width];
-        let mut x = xa;
-        while x <= xb {
-            hist[usize::from(row[x])] += 1;
-            x += step;
+    for &[xa, ya, xb, yb] in &boxes {
+        for y in (ya..=yb).step_by(step) {
+            let row = &img.data[y * img.width..(y + 1) * img.width];
+            for &v in row[xa..=xb].iter().step_by(step) {
+                hist[usize::from(v)] += 1;
+            }
         }
-        y += step;
     }
     otsu(&hist).map(|(t, _)| t)
 }
@@ -194,6 +196,19 @@ pub fn track(
     found: &mut Vec<FoundRectangle>,
 ) -> TrackReport {
     found.clear();
+    track_missing(img, cam, pattern, prior, min_side_px, found)
+}
+
+/// [`track`] for the rectangles not in `found` yet, appended to it (a second pass from a better
+/// pose: the rectangles found already are refined to sub-pixel corners and are kept).
+pub fn track_missing(
+    img: &Img<'_>,
+    cam: &CameraModel,
+    pattern: &Pattern,
+    prior: &Isometry3<f64>,
+    min_side_px: f64,
+    found: &mut Vec<FoundRectangle>,
+) -> TrackReport {
     let mut blobs = expected_blobs(cam, pattern, prior, 2.0);
     blobs.retain(|b| b.min_side_px >= min_side_px);
     let mut report = TrackReport { expected: blobs.len(), ..TrackReport::default() };
@@ -204,7 +219,11 @@ pub fn track(
         return report;
     };
     report.threshold = Some(threshold);
+    let known = found.len();
     for b in &blobs {
+        if found[..known].iter().any(|f| f.rectangle == b.rectangle) {
+            continue;
+        }
         let m = b.centre;
         match img.nearest(&m) {
             Some(i) if f64::from(i) >= threshold => {}
@@ -225,7 +244,7 @@ pub fn track(
             continue;
         }
         let ratio = signed_area(&walked) / signed_area(&b.corners);
-        if !(0.3..3.0).contains(&ratio) {
+        if !(0.5..2.0).contains(&ratio) {
             continue;
         }
         report.walked += 1;
