@@ -1,5 +1,6 @@
-//! EKF costs in release: one prediction (19 states, 10 ms), one vision update (6-DOF, Joseph
-//! form), one GPS update, and a late vision fix with rewind and replay over 50 ms.
+//! EKF costs in release: one prediction (10 ms), one vision update (6-DOF, Joseph form), one GPS
+//! update, and a late vision fix with rewind and replay over 50 ms; for the paper's 19 states
+//! (`ekf_*`) and with the GPS-bias states, 22 (`ekf22_*`).
 
 #![allow(clippy::expect_used)] // a benchmark's setup failing is a bug to see at once
 
@@ -7,24 +8,26 @@ use std::hint::black_box;
 
 use airside::config::AirsideConfig;
 use airside::fusion::Estimator;
-use airside::fusion::ekf::{Ekf, FilterState, ProcessModel, StateCov, StateVec, idx, predict};
+use airside::fusion::ekf::{
+    BIAS_N, Ekf, FilterState, PAPER_N, ProcessModel, StateCov, StateVec, idx, predict,
+};
 use airside::fusion::vision::{self, nominal_body_from_camera};
 use airside::sensors::{CompassReading, GpsFix, Timestamped, VisionFix};
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Isometry3, Matrix6, Translation3, UnitQuaternion, Vector3};
 
-fn state() -> FilterState {
-    let mut x = StateVec::zeros();
+fn state<const N: usize>() -> FilterState<N> {
+    let mut x = StateVec::<N>::zeros();
     x[idx::POS + 2] = 2.0;
     x[idx::YAW] = 0.8;
     x[idx::PLAT_YAW] = 0.5;
-    let mut p = StateCov::identity() * 0.01;
+    let mut p = StateCov::<N>::identity() * 0.01;
     p[(idx::POS, idx::PLAT)] = 0.005;
     p[(idx::PLAT, idx::POS)] = 0.005;
     FilterState::new(0.0, x, p)
 }
 
-fn fix_for(s: &FilterState) -> VisionFix {
+fn fix_for<const N: usize>(s: &FilterState<N>) -> VisionFix {
     let b = nominal_body_from_camera();
     let (t, r) = vision::predicted_pose(&s.x, &b);
     VisionFix {
@@ -41,26 +44,32 @@ fn fix_for(s: &FilterState) -> VisionFix {
 }
 
 fn bench_ekf(c: &mut Criterion) {
+    bench_dim::<PAPER_N>(c, "ekf");
+    bench_dim::<BIAS_N>(c, "ekf22");
+}
+
+fn bench_dim<const N: usize>(c: &mut Criterion, prefix: &str) {
+    let name = |what: &str| format!("{prefix}_{what}");
     let cfg = AirsideConfig::defaults().expect("defaults").ekf;
     let model = ProcessModel::new(&cfg);
     let b = nominal_body_from_camera();
-    c.bench_function("ekf_predict_10ms", |bch| {
-        let mut s = state();
+    c.bench_function(&name("predict_10ms"), |bch| {
+        let mut s = state::<N>();
         bch.iter(|| {
             predict(&mut s, &model, black_box(0.01));
-            s.p = state().p;
+            s.p = state::<N>().p;
         })
     });
-    let s0 = state();
+    let s0 = state::<N>();
     let fix = fix_for(&s0);
-    c.bench_function("ekf_vision_update", |bch| {
+    c.bench_function(&name("vision_update"), |bch| {
         bch.iter(|| {
             let mut s = s0.clone();
             vision::fuse(&mut s, black_box(&fix), &b, &cfg, 1e9).expect("update");
             s
         })
     });
-    c.bench_function("ekf_gps_update", |bch| {
+    c.bench_function(&name("gps_update"), |bch| {
         let g = GpsFix {
             pos_in_world_m: Vector3::new(0.1, 0.0, 2.0),
             vel_in_world_mps: Vector3::zeros(),
@@ -72,7 +81,7 @@ fn bench_ekf(c: &mut Criterion) {
         })
     });
     // The whole filter: 100 Hz predicts, vision arriving 50 ms late (rewind + replay).
-    let mut ekf = Ekf::new(&cfg, b);
+    let mut ekf = Ekf::<N>::new(&cfg, b);
     ekf.fuse_gps(&Timestamped {
         valid_at_s: 0.0,
         value: GpsFix {
@@ -88,7 +97,7 @@ fn bench_ekf(c: &mut Criterion) {
         ekf.predict_to(t);
     }
     let fix = fix_for(ekf.state());
-    c.bench_function("ekf_late_vision_fix_replay_50ms", |bch| {
+    c.bench_function(&name("late_vision_fix_replay_50ms"), |bch| {
         bch.iter(|| {
             let mut e = ekf.clone();
             e.fuse_vision(&Timestamped { valid_at_s: t - 0.05, value: fix });

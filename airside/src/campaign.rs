@@ -181,6 +181,9 @@ pub struct Summary {
     pub mean_touchdown_speed_mps: f64,
     pub max_touchdown_speed_mps: f64,
     pub mean_time_s: f64,
+    /// Horizontal error of the estimated platform in the world frame at the end of each run.
+    pub mean_platform_estimate_error_m: f64,
+    pub max_platform_estimate_error_m: f64,
 }
 
 /// Percentile by linear interpolation between order statistics (`q` in [0, 1]).
@@ -205,6 +208,8 @@ pub fn summarise(reports: &[LandingReport]) -> Summary {
         reports.iter().map(|r| r.touchdown_speed_mps).filter(|v| v.is_finite()).collect();
     let times: Vec<f64> =
         reports.iter().filter(|r| r.outcome == Outcome::Landed).map(|r| r.time_s).collect();
+    let plat: Vec<f64> =
+        reports.iter().map(|r| r.platform_estimate_error_m).filter(|v| v.is_finite()).collect();
     Summary {
         runs: reports.len(),
         landed: count(Outcome::Landed),
@@ -219,6 +224,8 @@ pub fn summarise(reports: &[LandingReport]) -> Summary {
         mean_touchdown_speed_mps: mean(&touch),
         max_touchdown_speed_mps: touch.iter().copied().fold(f64::NAN, f64::max),
         mean_time_s: mean(&times),
+        mean_platform_estimate_error_m: mean(&plat),
+        max_platform_estimate_error_m: plat.iter().copied().fold(f64::NAN, f64::max),
     }
 }
 

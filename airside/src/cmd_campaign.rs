@@ -46,7 +46,7 @@ pub fn rrd_path(dir: &std::path::Path, seed: u64) -> PathBuf {
     dir.join(format!("seed-{seed}.rrd"))
 }
 
-const CSV_HEADER: &str = "seed,outcome,error_m,offset_east_m,offset_north_m,time_s,touchdown_speed_mps,max_tilt_deg,steps,wind_mps,wind_from_deg,gust_sigma_mps,gps_noise_m,gps_bias_sigma_m,gps_jump_m,gps_jump_at_s,compass_noise_deg,prior_error_m,start_distance_m,brightness,image_noise,wall_ms";
+const CSV_HEADER: &str = "seed,outcome,error_m,offset_east_m,offset_north_m,time_s,touchdown_speed_mps,max_tilt_deg,steps,wind_mps,wind_from_deg,gust_sigma_mps,gps_noise_m,gps_bias_sigma_m,gps_jump_m,gps_jump_at_s,compass_noise_deg,prior_error_m,platform_estimate_error_m,start_distance_m,brightness,image_noise,wall_ms";
 
 fn csv_row(r: &LandingReport, c: &Conditions, wall_ms: f64) -> String {
     let outcome = serde_json::to_value(r.outcome)
@@ -54,7 +54,7 @@ fn csv_row(r: &LandingReport, c: &Conditions, wall_ms: f64) -> String {
         .and_then(|v| v.as_str().map(str::to_string))
         .unwrap_or_default();
     format!(
-        "{},{},{:.4},{:.4},{:.4},{:.2},{:.3},{:.2},{},{:.2},{:.1},{:.2},{:.2},{:.2},{:.2},{:.1},{:.2},{:.2},{:.2},{:.2},{:.1},{:.0}",
+        "{},{},{:.4},{:.4},{:.4},{:.2},{:.3},{:.2},{},{:.2},{:.1},{:.2},{:.2},{:.2},{:.2},{:.1},{:.2},{:.2},{:.3},{:.2},{:.2},{:.1},{:.0}",
         r.seed,
         outcome,
         r.error_m,
@@ -73,6 +73,7 @@ fn csv_row(r: &LandingReport, c: &Conditions, wall_ms: f64) -> String {
         c.gps_jump_at_s,
         c.compass_noise_deg,
         c.prior_error_m,
+        r.platform_estimate_error_m,
         c.start_distance_m,
         c.brightness,
         c.image_noise,
@@ -189,6 +190,10 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
         s.mean_touchdown_speed_mps, s.max_touchdown_speed_mps
     );
     println!("  time to land mean {:.1} s", s.mean_time_s);
+    println!(
+        "  platform estimate (world frame, at the end) mean {:.3} m  max {:.3} m",
+        s.mean_platform_estimate_error_m, s.max_platform_estimate_error_m
+    );
     println!("  paper (Hermansson et al.): mean 0.34 m over 15 landings, 14 within 0.5 m");
     println!(
         "  written: {}, {}, {}",

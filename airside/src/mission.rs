@@ -63,6 +63,9 @@ pub struct LandingReport {
     pub offset_m: [f64; 2],
     /// Distance of the prior from the true platform.
     pub prior_error_m: f64,
+    /// Horizontal distance of the estimated platform from the true one at the end, world frame:
+    /// the paper's filter keeps the platform in the GPS's biased frame, the bias states do not.
+    pub platform_estimate_error_m: f64,
     /// Simulated seconds flown.
     pub sim_time_s: f64,
 }
@@ -133,6 +136,10 @@ pub fn run_landing(run: &LandingRun, mut observe: impl FnMut(&mut Vehicle)) -> L
         steps,
         offset_m: [rel.x, rel.y],
         prior_error_m: (run.prior.pos_in_world_m - t.platform.pos_in_world_m).xy().norm(),
+        platform_estimate_error_m: (v.estimate().platform.pos_in_world_m
+            - t.platform.pos_in_world_m)
+            .xy()
+            .norm(),
         sim_time_s: v.time_s(),
     }
 }

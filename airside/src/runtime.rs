@@ -18,7 +18,7 @@ use crate::control::landing::{Landing, LandingConfig, LandingOutput, LandingStat
 use crate::control::low_level::LowLevel;
 use crate::control::takeoff::{Takeoff, TakeoffConfig, TakeoffOutput, TakeoffPhase};
 use crate::control::{Reference, Sticks};
-use crate::fusion::ekf::Ekf;
+use crate::fusion::ekf::{BiasEkf, PaperEkf};
 use crate::fusion::{Estimator, NavState, TruthEstimator};
 use crate::rng::{self, SimRng};
 use crate::sensors::VisionFix;
@@ -247,7 +247,11 @@ impl Vehicle {
         let compass = Compass::new(&cfg.compass, &mut sensor_rng);
         // The one switch between flying on the EKF and on the truth (`[sim] estimator`).
         let estimator: Box<dyn Estimator> = match cfg.sim.estimator {
-            EstimatorKind::Ekf => Box::new(Ekf::new(&cfg.ekf, cfg.camera.body_from_camera())),
+            // The state dimension is a type parameter: `[ekf] gps_bias_states` picks it here.
+            EstimatorKind::Ekf if cfg.ekf.gps_bias_states => {
+                Box::new(BiasEkf::new(&cfg.ekf, cfg.camera.body_from_camera()))
+            }
+            EstimatorKind::Ekf => Box::new(PaperEkf::new(&cfg.ekf, cfg.camera.body_from_camera())),
             EstimatorKind::Truth => Box::new(TruthEstimator::new()),
         };
         let start = world.truth().heli.pos_in_world_m;

@@ -6,7 +6,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use super::ekf::{EkfConfig, FilterState, FusionError, Innovation, N, gated_update, idx};
+use super::ekf::{EkfConfig, FilterState, FusionError, Innovation, gated_update, idx};
 use super::gps::reset_state;
 use crate::frames::wrap_pi;
 use crate::sensors::CompassReading;
@@ -18,13 +18,17 @@ pub fn check(m: &CompassReading) -> Result<(), FusionError> {
     if m.yaw_rad.is_finite() { Ok(()) } else { Err(FusionError::NotFinite(NAME)) }
 }
 
-pub fn jacobian() -> SMatrix<f64, DIM, N> {
+pub fn jacobian<const N: usize>() -> SMatrix<f64, DIM, N> {
     let mut h = SMatrix::<f64, DIM, N>::zeros();
     h[(0, idx::YAW)] = 1.0;
     h
 }
 
-pub fn innovation(s: &FilterState, m: &CompassReading, cfg: &EkfConfig) -> Innovation<DIM> {
+pub fn innovation<const N: usize>(
+    s: &FilterState<N>,
+    m: &CompassReading,
+    cfg: &EkfConfig,
+) -> Innovation<DIM, N> {
     let sigma = cfg.compass_noise_deg.to_radians();
     Innovation {
         y: SVector::<f64, 1>::new(wrap_pi(m.yaw_rad - s.x[idx::YAW])),
@@ -33,8 +37,8 @@ pub fn innovation(s: &FilterState, m: &CompassReading, cfg: &EkfConfig) -> Innov
     }
 }
 
-pub fn fuse(
-    s: &mut FilterState,
+pub fn fuse<const N: usize>(
+    s: &mut FilterState<N>,
     m: &CompassReading,
     cfg: &EkfConfig,
     gate: f64,
@@ -43,7 +47,7 @@ pub fn fuse(
 }
 
 /// The first reading sets the heading.
-pub fn initialise(s: &mut FilterState, m: &CompassReading, cfg: &EkfConfig) {
+pub fn initialise<const N: usize>(s: &mut FilterState<N>, m: &CompassReading, cfg: &EkfConfig) {
     let var =
         cfg.compass_noise_deg.to_radians().powi(2).max(cfg.init_yaw_sigma_deg.to_radians().powi(2));
     reset_state(s, idx::YAW, wrap_pi(m.yaw_rad), var);

@@ -1,6 +1,9 @@
-//! The extended Kalman filter of the paper's equation (1), with latency compensation.
+//! The extended Kalman filter of the paper's equation (1), with latency compensation, and as an
+//! option beyond the paper the same filter with explicit GPS-bias states.
 //!
-//! State (19, world frame ENU, metres, radians), in the paper's order:
+//! [`Ekf<N>`](Ekf) is generic over its state dimension with static nalgebra matrices: `N = 19`
+//! ([`PaperEkf`], the default) or `N = 22` ([`BiasEkf`], `[ekf] gps_bias_states = true`).
+//! State (world frame ENU, metres, radians), the first 19 in the paper's order:
 //!
 //! | index  | meaning                                                    |
 //! |--------|------------------------------------------------------------|
@@ -11,6 +14,7 @@
 //! | 12..15 | Euler angles `[roll, pitch, yaw]` (ZYX, `world_from_body`) |
 //! | 15..18 | platform position `P_X, P_Y, P_Z` (board centre), world    |
 //! | 18     | platform heading `P_θ` about world z                       |
+//! | 19..22 | GPS bias `[b_x, b_y, b_z]`, world axes (22-state filter)   |
 //!
 //! Process model: constant acceleration (white jerk) for the translation, constant Euler rate
 //! (white angular acceleration) for the attitude, the platform as a slow random walk. The
@@ -19,9 +23,19 @@
 //! platform's position is changed"), so the helicopter *relative to the platform* is what vision
 //! makes precise. The bias drift is a random walk of that frame: helicopter and platform
 //! positions get the same, fully correlated process noise (`gps_frame_walk_*`), which leaves the
-//! relative position untouched; the platform's own walk is small. Two additions keep an unobserved attitude bounded: the Euler rates and the roll
-//! and pitch angles decay towards zero with long time constants (a hovering helicopter is level
-//! on average); with vision at 30 Hz the decay is far below the measurement noise.
+//! relative position untouched; the platform's own walk is small. Two additions keep an
+//! unobserved attitude bounded: the Euler rates and the roll and pitch angles decay towards zero
+//! with long time constants (a hovering helicopter is level on average); with vision at 30 Hz the
+//! decay is far below the measurement noise.
+//!
+//! GPS-bias states (22): the bias is a first-order Gauss-Markov process per axis (stationary σ
+//! and correlation time `gps_bias_*`), the GPS measures `p + b`, and the helicopter's and the
+//! platform's positions are in the true world frame; the GPS-frame walk is not used, the platform
+//! is the same nearly static walk. GPS and vision together observe `b + P` (the platform in the
+//! GPS's frame) as the paper's filter does; how that splits into bias and platform comes from
+//! their priors and from the bias averaging to zero over its correlation time, so the world-frame
+//! platform gets better the longer the pattern is watched. Code that depends on the bias branches
+//! on [`has_bias`], a constant of the type, so the 19-state filter is the code it was.
 //!
 //! The process model is linear, so the prediction is exact and cheap: `F` is applied as row and
 //! column operations instead of a dense 19×19 product. The measurement models live in one module
@@ -35,7 +49,8 @@
 //!
 //! Recovery: a source gated out for longer than its reset time is believed over the filter. GPS
 //! resets the position with the platform (a satellite-set jump moves the GPS frame) and, if the
-//! velocity disagreed too, velocity and acceleration. The compass turns the heading with the
+//! velocity disagreed too, velocity and acceleration; with the bias states a position-only reset
+//! moves the bias instead (helicopter and platform stay where they are in the world). The compass turns the heading with the
 //! platform heading. Vision places the platform anew from the fix. GPS and compass resets are
 //! events in the replay log, so late measurements replay across them. Placing the platform (and
 //! a prior) clears the history instead, so older measurements then count as stale.
@@ -57,10 +72,22 @@ use crate::config::{ConfigError, check};
 use crate::frames::wrap_pi;
 use crate::sensors::{CompassReading, GpsFix, Timestamped, VisionFix};
 
-/// Number of states.
-pub const N: usize = 19;
-pub type StateVec = SVector<f64, N>;
-pub type StateCov = SMatrix<f64, N, N>;
+/// Number of states of the paper's filter (the default).
+pub const PAPER_N: usize = 19;
+/// Number of states with the explicit GPS bias (`[ekf] gps_bias_states = true`).
+pub const BIAS_N: usize = 22;
+pub type StateVec<const N: usize = PAPER_N> = SVector<f64, N>;
+pub type StateCov<const N: usize = PAPER_N> = SMatrix<f64, N, N>;
+/// The paper's filter: the platform absorbs the GPS bias.
+pub type PaperEkf = Ekf<PAPER_N>;
+/// The filter with explicit GPS-bias states.
+pub type BiasEkf = Ekf<BIAS_N>;
+
+/// Whether a filter of dimension `N` carries the GPS-bias states (a constant: the branches on
+/// it fold away, the paper's filter pays nothing for the option).
+pub const fn has_bias<const N: usize>() -> bool {
+    N > idx::BIAS
+}
 
 /// Indices of the state blocks (each names the first of its three entries).
 pub mod idx {
@@ -74,6 +101,8 @@ pub mod idx {
     pub const YAW: usize = 14;
     pub const PLAT: usize = 15;
     pub const PLAT_YAW: usize = 18;
+    /// GPS bias `[b_x, b_y, b_z]`, world axes (only in the 22-state filter).
+    pub const BIAS: usize = 19;
 }
 
 /// The `[ekf]` configuration. Noises are standard deviations; angles in degrees (`_deg`).
@@ -95,6 +124,15 @@ pub struct EkfConfig {
     /// With a bias of σ over a correlation time τ this is σ·√(2/τ).
     pub gps_frame_walk_horizontal_m: f64,
     pub gps_frame_walk_vertical_m: f64,
+    /// Explicit GPS-bias states (22-state filter) instead of the paper's model, where the platform
+    /// absorbs the bias. With them the positions are in the true world frame, the GPS measures
+    /// position plus bias, and `gps_frame_walk_*` are not used.
+    pub gps_bias_states: bool,
+    /// The bias as first-order Gauss-Markov: stationary σ, horizontal and vertical, and its
+    /// correlation time (used only with `gps_bias_states`).
+    pub gps_bias_sigma_horizontal_m: f64,
+    pub gps_bias_sigma_vertical_m: f64,
+    pub gps_bias_tau_s: f64,
     /// Random walk of the platform alone (absorbs what the frame walk does not, and the compass
     /// bias in its heading), per √s.
     pub platform_walk_horizontal_m: f64,
@@ -149,6 +187,9 @@ impl EkfConfig {
         check::in_range(s, "level_tau_s", self.level_tau_s, 0.0, 1e4)?;
         check::non_negative(s, "gps_frame_walk_horizontal_m", self.gps_frame_walk_horizontal_m)?;
         check::non_negative(s, "gps_frame_walk_vertical_m", self.gps_frame_walk_vertical_m)?;
+        check::positive(s, "gps_bias_sigma_horizontal_m", self.gps_bias_sigma_horizontal_m)?;
+        check::positive(s, "gps_bias_sigma_vertical_m", self.gps_bias_sigma_vertical_m)?;
+        check::in_range(s, "gps_bias_tau_s", self.gps_bias_tau_s, 1.0, 1e5)?;
         check::positive(s, "platform_walk_horizontal_m", self.platform_walk_horizontal_m)?;
         check::positive(s, "platform_walk_vertical_m", self.platform_walk_vertical_m)?;
         check::positive(s, "platform_walk_heading_deg", self.platform_walk_heading_deg)?;
@@ -210,16 +251,16 @@ pub enum FusionError {
 
 /// State and covariance at a time: the filter as a value.
 #[derive(Debug, Clone, PartialEq)]
-pub struct FilterState {
+pub struct FilterState<const N: usize = PAPER_N> {
     pub time_s: f64,
-    pub x: StateVec,
-    pub p: StateCov,
+    pub x: StateVec<N>,
+    pub p: StateCov<N>,
     /// The commanded sticks and what the stabiliser makes of them (deterministic, outside `x`).
     pub input: InputState,
 }
 
-impl FilterState {
-    pub fn new(time_s: f64, x: StateVec, p: StateCov) -> Self {
+impl<const N: usize> FilterState<N> {
+    pub fn new(time_s: f64, x: StateVec<N>, p: StateCov<N>) -> Self {
         Self { time_s, x, p, input: InputState::default() }
     }
 }
@@ -243,7 +284,7 @@ pub struct InputState {
 
 /// A linearised measurement: innovation `y = z - h(x)`, Jacobian `H = ∂h/∂x`, noise `R`.
 #[derive(Debug, Clone)]
-pub struct Innovation<const M: usize> {
+pub struct Innovation<const M: usize, const N: usize = PAPER_N> {
     pub y: SVector<f64, M>,
     pub h: SMatrix<f64, M, N>,
     pub r: SMatrix<f64, M, M>,
@@ -258,6 +299,10 @@ pub struct ProcessModel {
     level_tau_s: f64,
     plat_psd: [f64; 4],
     frame_psd: [f64; 3],
+    /// GPS bias as first-order Gauss-Markov (22-state filter only): stationary variance per axis
+    /// and correlation time.
+    bias_var: [f64; 3],
+    bias_tau_s: f64,
     stick_tilt_rad: f64,
     attitude_tau_s: f64,
     collective_accel_mps2: f64,
@@ -287,6 +332,12 @@ impl ProcessModel {
                 cfg.gps_frame_walk_horizontal_m.powi(2),
                 cfg.gps_frame_walk_vertical_m.powi(2),
             ],
+            bias_var: [
+                cfg.gps_bias_sigma_horizontal_m.powi(2),
+                cfg.gps_bias_sigma_horizontal_m.powi(2),
+                cfg.gps_bias_sigma_vertical_m.powi(2),
+            ],
+            bias_tau_s: cfg.gps_bias_tau_s,
             stick_tilt_rad: cfg.stick_tilt_deg.to_radians(),
             attitude_tau_s: cfg.attitude_tau_s,
             collective_accel_mps2: cfg.collective_accel_mps2,
@@ -310,7 +361,7 @@ impl ProcessModel {
     /// Advances the input model over `dt` with the sticks held, and feeds the change of the
     /// commanded attitude and acceleration into the state: `x` moves with what the computer
     /// asked for, the measurements correct what it got.
-    fn propagate_input(&self, s: &mut FilterState, dt: f64) {
+    fn propagate_input<const N: usize>(&self, s: &mut FilterState<N>, dt: f64) {
         let u = &mut s.input;
         let yaw = s.x[idx::YAW];
         let k_att = (-dt / self.attitude_tau_s).exp();
@@ -345,11 +396,16 @@ impl ProcessModel {
         (d(self.rate_tau_s), d(self.level_tau_s))
     }
 
+    /// The Gauss-Markov bias's decay over `dt`.
+    fn bias_decay(&self, dt: f64) -> f64 {
+        (-dt / self.bias_tau_s).exp()
+    }
+
     /// The transition matrix over `dt` (dense; for tests and documentation: [`predict`] applies
     /// it without forming it).
-    pub fn transition(&self, dt: f64) -> StateCov {
+    pub fn transition<const N: usize>(&self, dt: f64) -> StateCov<N> {
         let (dw, de) = self.decays(dt);
-        let mut f = StateCov::identity();
+        let mut f = StateCov::<N>::identity();
         for i in 0..3 {
             f[(idx::VEL + i, idx::ACC + i)] = dt;
             f[(idx::POS + i, idx::VEL + i)] = dt;
@@ -359,12 +415,24 @@ impl ProcessModel {
         }
         f[(idx::ROLL, idx::ROLL)] = de;
         f[(idx::PITCH, idx::PITCH)] = de;
+        if has_bias::<N>() {
+            let db = self.bias_decay(dt);
+            for k in 0..3 {
+                f[(idx::BIAS + k, idx::BIAS + k)] = db;
+            }
+        }
         f
     }
 
     /// `x' = F x`, with roll and pitch relaxing towards `level` (the commanded attitude) and
     /// the rates towards `level_rate` instead of towards zero.
-    fn propagate_state(&self, x: &mut StateVec, dt: f64, level: [f64; 2], level_rate: [f64; 2]) {
+    fn propagate_state<const N: usize>(
+        &self,
+        x: &mut StateVec<N>,
+        dt: f64,
+        level: [f64; 2],
+        level_rate: [f64; 2],
+    ) {
         let (dw, de) = self.decays(dt);
         for i in 0..3 {
             let (a, v, w) = (x[idx::ACC + i], x[idx::VEL + i], x[idx::RATE + i]);
@@ -378,10 +446,16 @@ impl ProcessModel {
             x[idx::RATE + i] = lw + dw * (w - lw);
         }
         x[idx::YAW] = wrap_pi(x[idx::YAW]);
+        if has_bias::<N>() {
+            let db = self.bias_decay(dt);
+            for k in 0..3 {
+                x[idx::BIAS + k] *= db;
+            }
+        }
     }
 
     /// `M ← M Fᵀ`: column operations, contiguous in nalgebra's column-major storage.
-    fn right_multiply_ft(&self, m: &mut StateCov, dt: f64) {
+    fn right_multiply_ft<const N: usize>(&self, m: &mut StateCov<N>, dt: f64) {
         let (dw, de) = self.decays(dt);
         let h = 0.5 * dt * dt;
         for i in 0..3 {
@@ -398,10 +472,16 @@ impl ProcessModel {
                 m[(r, cw)] = dw * w;
             }
         }
+        if has_bias::<N>() {
+            let db = self.bias_decay(dt);
+            for k in 0..3 {
+                m.column_mut(idx::BIAS + k).scale_mut(db);
+            }
+        }
     }
 
     /// The discrete process noise over `dt`, added in place (only its non-zero blocks).
-    fn add_process_noise(&self, p: &mut StateCov, dt: f64) {
+    fn add_process_noise<const N: usize>(&self, p: &mut StateCov<N>, dt: f64) {
         let (dt2, dt3) = (dt * dt, dt * dt * dt);
         let (dt4, dt5) = (dt3 * dt, dt3 * dt2);
         for i in 0..3 {
@@ -430,6 +510,15 @@ impl ProcessModel {
         for (k, q) in self.plat_psd.iter().enumerate() {
             p[(idx::PLAT + k, idx::PLAT + k)] += q * dt;
         }
+        if has_bias::<N>() {
+            // The bias is its own Gauss-Markov state: the positions are in the true world frame
+            // and the GPS frame does not walk them.
+            let db2 = self.bias_decay(dt).powi(2);
+            for (k, var) in self.bias_var.iter().enumerate() {
+                p[(idx::BIAS + k, idx::BIAS + k)] += var * (1.0 - db2);
+            }
+            return;
+        }
         // The GPS frame's walk: fully correlated between helicopter and platform positions, so
         // the helicopter-to-platform position gets none of it.
         for (k, q) in self.frame_psd.iter().enumerate() {
@@ -442,15 +531,15 @@ impl ProcessModel {
     }
 
     /// The dense process noise over `dt` (for tests).
-    pub fn noise(&self, dt: f64) -> StateCov {
-        let mut q = StateCov::zeros();
+    pub fn noise<const N: usize>(&self, dt: f64) -> StateCov<N> {
+        let mut q = StateCov::<N>::zeros();
         self.add_process_noise(&mut q, dt);
         q
     }
 }
 
 /// Predicts the filter forward by `dt` (no-op for `dt <= 0`): `x ← F x`, `P ← F P Fᵀ + Q`.
-pub fn predict(s: &mut FilterState, model: &ProcessModel, dt: f64) {
+pub fn predict<const N: usize>(s: &mut FilterState<N>, model: &ProcessModel, dt: f64) {
     if dt <= 0.0 {
         return;
     }
@@ -469,7 +558,7 @@ pub fn predict(s: &mut FilterState, model: &ProcessModel, dt: f64) {
 }
 
 /// Predicts the filter to the absolute time `t_s` (no-op if it is not later).
-pub fn predict_until(s: &mut FilterState, model: &ProcessModel, t_s: f64) {
+pub fn predict_until<const N: usize>(s: &mut FilterState<N>, model: &ProcessModel, t_s: f64) {
     if t_s > s.time_s {
         predict(s, model, t_s - s.time_s);
         // Exactly t_s, so replayed snapshots land on their original times.
@@ -479,7 +568,10 @@ pub fn predict_until(s: &mut FilterState, model: &ProcessModel, t_s: f64) {
 
 /// `M Hᵀ` visiting only the non-zero columns of `H`: a vision Jacobian touches 10 of the 19
 /// states, GPS and compass fewer, and the columns of `M` are contiguous.
-fn times_ht<const M: usize>(m: &StateCov, h: &SMatrix<f64, M, N>) -> SMatrix<f64, N, M> {
+fn times_ht<const M: usize, const N: usize>(
+    m: &StateCov<N>,
+    h: &SMatrix<f64, M, N>,
+) -> SMatrix<f64, N, M> {
     let mut out = SMatrix::<f64, N, M>::zeros();
     for k in 0..N {
         let mk = m.column(k);
@@ -494,9 +586,9 @@ fn times_ht<const M: usize>(m: &StateCov, h: &SMatrix<f64, M, N>) -> SMatrix<f64
 }
 
 /// Innovation covariance `S = H P Hᵀ + R` and the normalised innovation squared `yᵀ S⁻¹ y`.
-pub fn innovation_stats<const M: usize>(
-    s: &FilterState,
-    inn: &Innovation<M>,
+pub fn innovation_stats<const M: usize, const N: usize>(
+    s: &FilterState<N>,
+    inn: &Innovation<M, N>,
     source: &'static str,
 ) -> Result<(SMatrix<f64, M, M>, f64), FusionError> {
     let pht = times_ht(&s.p, &inn.h);
@@ -504,8 +596,8 @@ pub fn innovation_stats<const M: usize>(
     Ok((sm, nis))
 }
 
-fn stats_from<const M: usize>(
-    inn: &Innovation<M>,
+fn stats_from<const M: usize, const N: usize>(
+    inn: &Innovation<M, N>,
     pht: &SMatrix<f64, N, M>,
     source: &'static str,
 ) -> Result<(SMatrix<f64, M, M>, f64), FusionError> {
@@ -523,9 +615,9 @@ fn stats_from<const M: usize>(
 /// `I − K H` is never formed: `(I − K H) P = P − K (H P)` and
 /// `A (I − K H)ᵀ + K R Kᵀ = A + (K R − A Hᵀ) Kᵀ`, so the cost is two `19 × M × 19` products and
 /// two sparse `· Hᵀ`. The result is symmetrised.
-pub fn joseph_update<const M: usize>(
-    s: &mut FilterState,
-    inn: &Innovation<M>,
+pub fn joseph_update<const M: usize, const N: usize>(
+    s: &mut FilterState<N>,
+    inn: &Innovation<M, N>,
     sm: &SMatrix<f64, M, M>,
     source: &'static str,
 ) -> Result<(), FusionError> {
@@ -533,9 +625,9 @@ pub fn joseph_update<const M: usize>(
     joseph_with(s, inn, &pht, sm, source)
 }
 
-fn joseph_with<const M: usize>(
-    s: &mut FilterState,
-    inn: &Innovation<M>,
+fn joseph_with<const M: usize, const N: usize>(
+    s: &mut FilterState<N>,
+    inn: &Innovation<M, N>,
     pht: &SMatrix<f64, N, M>,
     sm: &SMatrix<f64, M, M>,
     source: &'static str,
@@ -547,7 +639,7 @@ fn joseph_with<const M: usize>(
     if !k.iter().all(|v| v.is_finite()) {
         return Err(FusionError::Singular(source));
     }
-    let a: StateCov = s.p - k * pht.transpose();
+    let a: StateCov<N> = s.p - k * pht.transpose();
     let aht = times_ht(&a, &inn.h);
     s.p = a + (k * inn.r - aht) * kt;
     symmetrise(&mut s.p);
@@ -558,7 +650,7 @@ fn joseph_with<const M: usize>(
     Ok(())
 }
 
-fn symmetrise(p: &mut StateCov) {
+fn symmetrise<const N: usize>(p: &mut StateCov<N>) {
     for c in 0..N {
         for r in (c + 1)..N {
             let m = 0.5 * (p[(r, c)] + p[(c, r)]);
@@ -570,7 +662,7 @@ fn symmetrise(p: &mut StateCov) {
 
 /// Symmetric with a positive, finite diagonal (the cheap necessary conditions of positive
 /// definiteness, checked in debug builds and by tests).
-pub fn covariance_ok(p: &StateCov) -> bool {
+pub fn covariance_ok<const N: usize>(p: &StateCov<N>) -> bool {
     (0..N).all(|i| p[(i, i)].is_finite() && p[(i, i)] > 0.0)
         && (0..N).all(|c| {
             (0..c).all(|r| (p[(r, c)] - p[(c, r)]).abs() <= 1e-9 * (1.0 + p[(r, c)].abs()))
@@ -578,9 +670,9 @@ pub fn covariance_ok(p: &StateCov) -> bool {
 }
 
 /// Runs the gate and the update: the shared tail of every source's fusion.
-pub fn gated_update<const M: usize>(
-    s: &mut FilterState,
-    inn: &Innovation<M>,
+pub fn gated_update<const M: usize, const N: usize>(
+    s: &mut FilterState<N>,
+    inn: &Innovation<M, N>,
     gate: f64,
     source: &'static str,
 ) -> Result<f64, FusionError> {
@@ -666,16 +758,17 @@ enum Source {
     Vision,
 }
 
-/// The flight estimator: the 19-state EKF with latency compensation.
+/// The flight estimator: the EKF with latency compensation, 19 states (the paper's model) or 22
+/// (with the GPS bias).
 #[derive(Debug, Clone)]
-pub struct Ekf {
+pub struct Ekf<const N: usize = PAPER_N> {
     cfg: EkfConfig,
     model: ProcessModel,
     body_from_camera: Isometry3<f64>,
     gates: Gates,
-    state: FilterState,
+    state: FilterState<N>,
     /// Snapshots after each `predict_to`, oldest first.
-    history: VecDeque<FilterState>,
+    history: VecDeque<FilterState<N>>,
     /// Fused measurements newer than the oldest snapshot, in time order.
     events: VecDeque<(f64, Event)>,
     pos_ready: bool,
@@ -698,7 +791,7 @@ pub struct Gates {
     pub vision: f64,
 }
 
-impl Ekf {
+impl<const N: usize> Ekf<N> {
     /// A filter waiting for its first GPS fix (position) and compass reading (heading).
     /// `body_from_camera` is the camera mounting: `p_body = body_from_camera * p_camera`.
     pub fn new(cfg: &EkfConfig, body_from_camera: Isometry3<f64>) -> Self {
@@ -707,8 +800,10 @@ impl Ekf {
             compass: chi2_quantile(compass::DIM, cfg.compass_gate_probability),
             vision: chi2_quantile(vision::DIM, cfg.vision_gate_probability),
         };
-        let mut p = StateCov::zeros();
-        let sig = |i: usize, n: usize, s: f64, p: &mut StateCov| {
+        // Only the two models exist: 19 states (paper) and 22 (with the GPS bias).
+        const { assert!(N == PAPER_N || N == BIAS_N, "the EKF has 19 or 22 states") };
+        let mut p = StateCov::<N>::zeros();
+        let sig = |i: usize, n: usize, s: f64, p: &mut StateCov<N>| {
             for k in i..i + n {
                 p[(k, k)] = s * s;
             }
@@ -722,6 +817,11 @@ impl Ekf {
         // An unknown platform: wide, until a prior or the first vision fix places it.
         sig(idx::PLAT, 3, 1e3, &mut p);
         sig(idx::PLAT_YAW, 1, std::f64::consts::PI, &mut p);
+        if has_bias::<N>() {
+            // The bias's stationary distribution: a receiver switched on long ago.
+            sig(idx::BIAS, 2, cfg.gps_bias_sigma_horizontal_m, &mut p);
+            sig(idx::BIAS + 2, 1, cfg.gps_bias_sigma_vertical_m, &mut p);
+        }
         Self {
             model: ProcessModel::new(cfg),
             cfg: cfg.clone(),
@@ -754,7 +854,7 @@ impl Ekf {
             return;
         }
         let hs = self.cfg.platform_prior_heading_sigma_deg.to_radians();
-        let apply = |s: &mut FilterState| {
+        let apply = |s: &mut FilterState<N>| {
             for k in 0..4 {
                 let i = idx::PLAT + k;
                 for j in 0..N {
@@ -772,7 +872,7 @@ impl Ekf {
         self.platform_known = true;
     }
 
-    pub fn state(&self) -> &FilterState {
+    pub fn state(&self) -> &FilterState<N> {
         &self.state
     }
 
@@ -811,7 +911,7 @@ impl Ekf {
 
     /// Fuses one event into `s` at its time (the *how*, with the gate).
     fn apply(
-        s: &mut FilterState,
+        s: &mut FilterState<N>,
         ev: &Event,
         gates: &Gates,
         cfg: &EkfConfig,
@@ -824,7 +924,18 @@ impl Ekf {
             Event::Vision(m) => vision::fuse(s, m, body_from_camera, cfg, gates.vision).map(|_| ()),
             Event::ResetToGps { fix, velocity_too } => {
                 let z = fix.pos_in_world_m;
-                let d = z - Vector3::new(s.x[idx::POS], s.x[idx::POS + 1], s.x[idx::POS + 2]);
+                let d = z - gps::predicted_pos(&s.x);
+                if has_bias::<N>() && !velocity_too {
+                    // A jump of the position alone is the satellite set changing: it is the
+                    // bias that moved, not the helicopter or the platform (the world frame).
+                    for k in 0..3 {
+                        s.x[idx::BIAS + k] += d[k];
+                    }
+                    return Ok(());
+                }
+                // Paper model: the GPS frame moved, helicopter and platform with it. With the bias
+                // states, a disagreeing velocity too means the filter lost the helicopter's motion:
+                // it moves to the GPS with the platform (keeping what vision measured).
                 for k in 0..3 {
                     s.x[idx::POS + k] += d[k];
                     s.x[idx::PLAT + k] += d[k];
@@ -882,7 +993,7 @@ impl Ekf {
         };
         let now_state = self.state.clone();
         let t_snap = self.history[i].time_s;
-        let later: Vec<FilterState> = self.history.drain(i + 1..).collect();
+        let later: Vec<FilterState<N>> = self.history.drain(i + 1..).collect();
         let mut s = self.history[i].clone();
         // Replay starts with the first event the snapshot does not include; the new event goes
         // in after every event at or before its time.
@@ -960,11 +1071,13 @@ impl Ekf {
         self.gps_gated_since_s = None;
         let velocity_too = std::mem::take(&mut self.gps_vel_gated);
         self.insert(t, Event::ResetToGps { fix: *fix, velocity_too }, gps::NAME)?;
-        self.diagnostics.last_rejection = Some(format!(
-            "gps: position and platform{} reset to the GPS after {:.1} s gated out",
-            if velocity_too { ", velocity" } else { "" },
-            t - since
-        ));
+        let what = match (has_bias::<N>(), velocity_too) {
+            (true, false) => "bias",
+            (_, true) => "position, platform, velocity",
+            (false, false) => "position and platform",
+        };
+        self.diagnostics.last_rejection =
+            Some(format!("gps: {what} reset to the GPS after {:.1} s gated out", t - since));
         Ok(())
     }
 
@@ -1032,7 +1145,7 @@ impl Ekf {
 }
 
 /// Covariance of `p − P` (helicopter relative to platform) from the full covariance.
-pub fn rel_pos_cov(p: &StateCov) -> Matrix3<f64> {
+pub fn rel_pos_cov<const N: usize>(p: &StateCov<N>) -> Matrix3<f64> {
     let a = p.fixed_view::<3, 3>(idx::POS, idx::POS);
     let b = p.fixed_view::<3, 3>(idx::POS, idx::PLAT);
     let c = p.fixed_view::<3, 3>(idx::PLAT, idx::PLAT);
@@ -1043,7 +1156,7 @@ fn finite_time(t: f64) -> bool {
     t.is_finite()
 }
 
-impl Estimator for Ekf {
+impl<const N: usize> Estimator for Ekf<N> {
     fn predict_to(&mut self, now_s: f64) {
         if !finite_time(now_s) || now_s <= self.state.time_s {
             return;
@@ -1117,6 +1230,7 @@ impl Estimator for Ekf {
                 rel[(1, 1)].max(0.0).sqrt(),
                 rel[(2, 2)].max(0.0).sqrt(),
             ),
+            gps_bias_m: has_bias::<N>().then(|| v3(idx::BIAS)),
             diagnostics: self.diagnostics.clone(),
         }
     }
@@ -1143,7 +1257,7 @@ impl Estimator for Ekf {
 }
 
 /// Columns of a Jacobian block: a helper for the measurement modules.
-pub(crate) fn set_block<const M: usize>(
+pub(crate) fn set_block<const M: usize, const N: usize>(
     h: &mut SMatrix<f64, M, N>,
     row: usize,
     col: usize,
@@ -1160,50 +1274,98 @@ mod tests {
         crate::config::AirsideConfig::defaults().unwrap().ekf
     }
 
-    fn random_cov(seed: u64) -> StateCov {
+    fn random_cov<const N: usize>(seed: u64) -> StateCov<N> {
         use rand::Rng;
         let mut rng = crate::rng::from_seed(seed);
-        let a = StateCov::from_fn(|_, _| rng.random_range(-1.0..1.0));
-        a * a.transpose() + StateCov::identity() * 0.1
+        let a = StateCov::<N>::from_fn(|_, _| rng.random_range(-1.0..1.0));
+        a * a.transpose() + StateCov::<N>::identity() * 0.1
     }
 
-    #[test]
-    fn structured_predict_matches_dense() {
+    fn structured_predict_matches<const N: usize>() {
         let cfg = test_cfg();
         let m = ProcessModel::new(&cfg);
-        let p0 = random_cov(3);
-        let x0 = StateVec::from_fn(|i, _| 0.1 * i as f64);
+        let p0 = random_cov::<N>(3);
+        let x0 = StateVec::<N>::from_fn(|i, _| 0.1 * i as f64);
         let mut s = FilterState::new(1.0, x0, p0);
         let dt = 0.013;
         predict(&mut s, &m, dt);
-        let f = m.transition(dt);
-        let p_dense = f * p0 * f.transpose() + m.noise(dt);
+        let f = m.transition::<N>(dt);
+        let p_dense = f * p0 * f.transpose() + m.noise::<N>(dt);
         let x_dense = f * x0;
-        assert!((s.p - p_dense).norm() < 1e-12 * p_dense.norm());
-        assert!((s.x - x_dense).norm() < 1e-12);
+        assert!((s.p - p_dense).norm() < 1e-12 * p_dense.norm(), "N {N}");
+        assert!((s.x - x_dense).norm() < 1e-12, "N {N}");
         assert!((s.time_s - 1.013).abs() < 1e-15);
     }
 
     #[test]
-    fn joseph_update_matches_textbook() {
-        let p0 = random_cov(5);
+    fn structured_predict_matches_dense() {
+        structured_predict_matches::<PAPER_N>();
+        structured_predict_matches::<BIAS_N>();
+    }
+
+    /// The bias is Gauss-Markov: over a long prediction its variance tends to the configured
+    /// stationary one, and the helicopter-to-platform covariance gets none of it.
+    #[test]
+    fn bias_states_are_gauss_markov() {
+        let cfg = test_cfg();
+        let m = ProcessModel::new(&cfg);
+        let mut s = FilterState::new(0.0, StateVec::<BIAS_N>::zeros(), StateCov::identity() * 1e-4);
+        s.x[idx::BIAS] = 1.0;
+        // 20 correlation times in 1 s steps.
+        for _ in 0..(20.0 * cfg.gps_bias_tau_s) as usize {
+            predict(&mut s, &m, 1.0);
+        }
+        let want = cfg.gps_bias_sigma_horizontal_m.powi(2);
+        assert!((s.p[(idx::BIAS, idx::BIAS)] - want).abs() < 1e-6 * want);
+        let wz = cfg.gps_bias_sigma_vertical_m.powi(2);
+        assert!((s.p[(idx::BIAS + 2, idx::BIAS + 2)] - wz).abs() < 1e-6 * wz);
+        assert!(s.x[idx::BIAS].abs() < 1e-6, "the bias decays to zero mean");
+        // Without the frame walk, helicopter and platform positions are not correlated by it.
+        assert!(s.p[(idx::POS, idx::PLAT)].abs() < 1e-12);
+        assert!(covariance_ok(&s.p));
+    }
+
+    fn joseph_update_matches<const N: usize>() {
+        let p0 = random_cov::<N>(5);
         let mut h = SMatrix::<f64, 3, N>::zeros();
         h[(0, 6)] = 1.0;
         h[(1, 7)] = 1.0;
         h[(2, 12)] = 0.5;
         h[(2, 16)] = -0.3;
+        if has_bias::<N>() {
+            h[(0, idx::BIAS)] = 1.0;
+            h[(2, idx::BIAS + 2)] = 0.7;
+        }
         let r = SMatrix::<f64, 3, 3>::from_diagonal(&Vector3::new(0.2, 0.3, 0.1));
         let y = Vector3::new(0.1, -0.2, 0.05);
         let inn = Innovation { y, h, r };
-        let mut s = FilterState::new(0.0, StateVec::zeros(), p0);
+        let mut s = FilterState::new(0.0, StateVec::<N>::zeros(), p0);
         let (sm, _) = innovation_stats(&s, &inn, "t").unwrap();
         joseph_update(&mut s, &inn, &sm, "t").unwrap();
         let k = p0 * h.transpose() * sm.try_inverse().unwrap();
-        let ikh = StateCov::identity() - k * h;
+        let ikh = StateCov::<N>::identity() - k * h;
         let p_ref = ikh * p0 * ikh.transpose() + k * r * k.transpose();
-        assert!((s.p - p_ref).norm() < 1e-10 * p_ref.norm());
-        assert!((s.x - k * y).norm() < 1e-12);
+        assert!((s.p - p_ref).norm() < 1e-10 * p_ref.norm(), "N {N}");
+        assert!((s.x - k * y).norm() < 1e-12, "N {N}");
         assert!(covariance_ok(&s.p));
+    }
+
+    #[test]
+    fn joseph_update_matches_textbook() {
+        joseph_update_matches::<PAPER_N>();
+        joseph_update_matches::<BIAS_N>();
+    }
+
+    #[test]
+    fn bias_config_is_validated() {
+        let mut cfg = test_cfg();
+        cfg.gps_bias_tau_s = 0.0;
+        let e = cfg.validate("ekf").unwrap_err().to_string();
+        assert!(e.contains("ekf.gps_bias_tau_s"), "{e}");
+        let mut cfg = test_cfg();
+        cfg.gps_bias_sigma_horizontal_m = -1.0;
+        let e = cfg.validate("ekf").unwrap_err().to_string();
+        assert!(e.contains("gps_bias_sigma_horizontal_m"), "{e}");
     }
 
     #[test]

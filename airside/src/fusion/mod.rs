@@ -8,7 +8,10 @@
 //!
 //! Frames: positions, velocities and accelerations in the world frame (ENU, metres); Euler angles
 //! ZYX `[roll, pitch, yaw]` and their rates in radians; the platform's position in the world frame
-//! and its heading about world z.
+//! and its heading about world z. The paper's EKF keeps both positions in the GPS's frame (offset
+//! from the world by the GPS bias, which the platform absorbs); with `[ekf] gps_bias_states` the
+//! filter estimates the bias and both positions are in the true world frame
+//! ([`NavState::gps_bias_m`]). The helicopter relative to the platform means the same in both.
 
 pub mod compass;
 pub mod ekf;
@@ -66,6 +69,10 @@ pub struct NavState {
     /// Standard deviations of position and of the helicopter relative to the platform.
     pub pos_std_m: Vector3<f64>,
     pub rel_pos_std_m: Vector3<f64>,
+    /// The estimated GPS bias (world axes), when the estimator models it (`[ekf]
+    /// gps_bias_states`); without it the positions above are in the GPS's biased frame.
+    #[serde(default)]
+    pub gps_bias_m: Option<Vector3<f64>>,
     pub diagnostics: Diagnostics,
 }
 
@@ -167,6 +174,7 @@ impl NavState {
             },
             pos_std_m: Vector3::zeros(),
             rel_pos_std_m: Vector3::zeros(),
+            gps_bias_m: None,
             diagnostics: Diagnostics::default(),
         }
     }

@@ -4,12 +4,18 @@
 //! 30 Hz, 50 ms latency, σ 1.5 cm and 0.3° at 2 m range growing linearly with range, the true
 //! noise matching the reported covariance. Scoring uses the truth; the filter never sees it.
 //!
-//! Frames as everywhere: world ENU, body FLU, camera OpenCV, platform rotated by its heading.
+//! Each scenario runs for both state models (the paper's 19 states, module `paper`, and the
+//! explicit GPS-bias states, module `bias_states`); a few look at the bias states alone.
+//!
+//! Frames as everywhere: world ENU, body FLU, camera OpenCV, platform rotated by its heading. The
+//! paper's filter keeps its positions in the GPS's frame; "GPS-frame" errors below compare the
+//! filter's GPS-frame position (its position plus its bias estimate, with the bias states) with
+//! the truth plus the simulated GPS bias.
 
 use nalgebra::{Isometry3, Matrix6, Translation3, UnitQuaternion, Vector3};
 use rand_distr::{Distribution, StandardNormal};
 
-use super::ekf::{Ekf, chi2_quantile, covariance_ok, idx};
+use super::ekf::{BIAS_N, Ekf, PAPER_N, chi2_quantile, covariance_ok, has_bias, idx};
 use super::vision::nominal_body_from_camera;
 use super::{Estimator, NavState};
 use crate::config::AirsideConfig;
@@ -45,12 +51,18 @@ struct Sample {
     /// Relative heading error (ψ − P_θ), and the absolute yaw error.
     rel_heading_err: f64,
     yaw_err: f64,
-    /// Estimated position minus (truth + GPS bias): how well the filter follows the GPS.
+    /// Estimated GPS-frame position minus (truth + GPS bias): how well the filter follows the GPS.
     gps_follow_err: Vector3<f64>,
+    /// Estimated minus true platform position, world frame.
+    plat_world_err: Vector3<f64>,
+    /// Estimated minus simulated GPS bias (bias states only).
+    bias_err: Option<Vector3<f64>>,
+    /// The simulated GPS bias.
+    true_bias: Vector3<f64>,
     true_speed: f64,
 }
 
-struct Harness {
+struct Harness<const N: usize = PAPER_N> {
     world: World,
     gps: Gps,
     gps_line: DelayLine<GpsFix>,
@@ -59,7 +71,7 @@ struct Harness {
     vision_line: DelayLine<Option<VisionFix>>,
     sensor_rng: SimRng,
     vision_rng: SimRng,
-    ekf: Ekf,
+    ekf: Ekf<N>,
     low: LowLevel,
     body_from_camera: Isometry3<f64>,
     sticks: Sticks,
@@ -75,7 +87,7 @@ struct Harness {
     samples: Vec<Sample>,
 }
 
-impl Harness {
+impl<const N: usize> Harness<N> {
     fn new(cfg: &AirsideConfig, seed: u64, vision_on: Box<dyn Fn(f64) -> bool>) -> Self {
         let world = World::new(cfg, rng::stream(seed, "world"));
         let mut sensor_rng = rng::stream(seed, "sensors");
@@ -83,7 +95,7 @@ impl Harness {
         let compass = Compass::new(&cfg.compass, &mut sensor_rng);
         let mut vision_rng = rng::stream(seed, "vision-synth");
         let body_from_camera = nominal_body_from_camera();
-        let mut ekf = Ekf::new(&cfg.ekf, body_from_camera);
+        let mut ekf = Ekf::<N>::new(&cfg.ekf, body_from_camera);
         // The landing mode's prior: the platform as surveyed, metres off (2 m σ), in the world.
         let truth_plat = world.truth().platform;
         let off = Vector3::new(
@@ -239,7 +251,11 @@ impl Harness {
                 (x[idx::YAW] - x[idx::PLAT_YAW]) - (yaw_true - truth.platform.heading_rad),
             ),
             yaw_err: wrap_pi(x[idx::YAW] - yaw_true),
-            gps_follow_err: nav.pos_in_world_m - (truth.heli.pos_in_world_m + self.gps.bias_m()),
+            gps_follow_err: nav.pos_in_world_m + nav.gps_bias_m.unwrap_or_default()
+                - (truth.heli.pos_in_world_m + self.gps.bias_m()),
+            plat_world_err: nav.platform.pos_in_world_m - truth.platform.pos_in_world_m,
+            bias_err: nav.gps_bias_m.map(|b| b - self.gps.bias_m()),
+            true_bias: self.gps.bias_m(),
             true_speed: truth.heli.vel_in_world_mps.norm(),
         });
     }
@@ -255,6 +271,11 @@ impl Harness {
     }
 }
 
+/// The model's name in printed figures.
+fn model<const N: usize>() -> &'static str {
+    if has_bias::<N>() { "bias states (22)" } else { "paper (19)" }
+}
+
 fn gauss(rng: &mut SimRng) -> f64 {
     StandardNormal.sample(rng)
 }
@@ -264,10 +285,9 @@ fn rms(v: impl Iterator<Item = f64>) -> f64 {
     (s / n.max(1) as f64).sqrt()
 }
 
-#[test]
-fn vision_aided_hover_is_precise() {
+fn vision_aided_hover_is_precise<const N: usize>() {
     let cfg = scenario_cfg("");
-    let mut h = Harness::new(&cfg, 11, Box::new(|_| true));
+    let mut h = Harness::<N>::new(&cfg, 11, Box::new(|_| true));
     h.run_until(40.0);
     let rel_rms = rms(h.window(10.0, 40.0).map(|s| s.rel_err.norm()));
     let head_max = h.window(10.0, 40.0).map(|s| s.rel_heading_err.abs()).fold(0.0, f64::max);
@@ -282,9 +302,20 @@ fn vision_aided_hover_is_precise() {
     );
     let yaw_rms = rms(h.window(10.0, 40.0).map(|s| s.yaw_err));
     let d = h.ekf.estimate().diagnostics;
+    let last = h.samples.last().map(|s| (s.plat_world_err, s.true_bias));
+    if let Some((pe, b)) = last {
+        println!(
+            "{}: vision hover: platform estimate off the true platform (world) by {:.3} m at \
+             40 s (GPS bias {:.3} m)",
+            model::<N>(),
+            pe.xy().norm(),
+            b.xy().norm()
+        );
+    }
     println!(
-        "vision hover: relative RMS {:.4} m, relative heading max {:.3} deg, absolute yaw RMS \
-         {:.3} deg (compass bias {:.3} deg); {:?}",
+        "{}: vision hover: relative RMS {:.4} m, relative heading max {:.3} deg, absolute yaw \
+         RMS {:.3} deg (compass bias {:.3} deg); {:?}",
+        model::<N>(),
         rel_rms,
         head_max.to_degrees(),
         yaw_rms.to_degrees(),
@@ -303,33 +334,57 @@ fn vision_aided_hover_is_precise() {
     assert!(d.vision.fused > 900, "{d:?}");
 }
 
-#[test]
-fn vision_lost_for_five_seconds_drifts_little() {
+fn vision_lost_for_five_seconds_drifts_little<const N: usize>() {
     let cfg = scenario_cfg("");
-    let mut h = Harness::new(&cfg, 12, Box::new(|t| !(20.0..25.0).contains(&t)));
+    let mut h = Harness::<N>::new(&cfg, 12, Box::new(|t| !(20.0..25.0).contains(&t)));
     h.run_until(30.0);
     let drift = h.window(20.0, 25.2).map(|s| s.rel_err.norm()).fold(0.0, f64::max);
     let after = rms(h.window(27.0, 30.0).map(|s| s.rel_err.norm()));
     println!(
-        "vision lost 5 s: max relative error {drift:.3} m; after reacquiring {after:.4} m RMS"
+        "{}: vision lost 5 s: max relative error {drift:.3} m; after reacquiring {after:.4} m RMS",
+        model::<N>()
     );
     assert!(drift < 0.5, "relative drift {drift} m");
     assert!(after < 0.03, "after reacquiring {after} m");
 }
 
-#[test]
-fn gps_jump_with_pattern_in_view_leaves_relative_position() {
+fn gps_jump_with_pattern_in_view_leaves_relative_position<const N: usize>() {
     let cfg = scenario_cfg("[gps]\nscheduled_jumps = [[20.0, 2.0, 0.0, 0.0]]\n");
     // The relative estimate is smoothed over 0.2 s (20 control ticks) so the jump's effect is
     // measured, not the vision noise; the same measure over the 10 s before is the baseline.
-    let smoothed = |h: &Harness, t0: f64, t1: f64| -> Vec<Vector3<f64>> {
+    let smoothed = |h: &Harness<N>, t0: f64, t1: f64| -> Vec<Vector3<f64>> {
         let v: Vec<Vector3<f64>> = h.window(t0, t1).map(|s| s.rel_err).collect();
         v.windows(20).map(|w| w.iter().sum::<Vector3<f64>>() / 20.0).collect()
     };
     let (mut worst, mut worst_base, mut worst_follow) = (0.0f64, 0.0f64, 0.0f64);
+    let mut worst_plat = 0.0f64;
     for seed in 13..18 {
-        let mut h = Harness::new(&cfg, seed, Box::new(|_| true));
+        let mut h = Harness::<N>::new(&cfg, seed, Box::new(|_| true));
         h.run_until(30.0);
+        let mean = |h: &Harness<N>, t0: f64, t1: f64, f: &dyn Fn(&Sample) -> Vector3<f64>| {
+            h.window(t0, t1).map(f).sum::<Vector3<f64>>() / h.window(t0, t1).count() as f64
+        };
+        // The platform in the world against the simulated bias's change over the jump (the jump
+        // and 5-10 s of drift): the paper's platform moves with it, the bias states' should not.
+        let plat_moved = mean(&h, 25.0, 30.0, &|s| s.plat_world_err)
+            - mean(&h, 15.0, 20.0, &|s| s.plat_world_err);
+        let bias_moved =
+            mean(&h, 25.0, 30.0, &|s| s.true_bias) - mean(&h, 15.0, 20.0, &|s| s.true_bias);
+        let be = |s: &Sample| s.bias_err.unwrap_or_default();
+        let bias_err_change = (mean(&h, 25.0, 30.0, &be) - mean(&h, 15.0, 20.0, &be)).xy().norm();
+        let d = h.ekf.estimate().diagnostics;
+        println!(
+            "{}: GPS jump 2 m with vision, seed {seed}: GPS bias moved {:.3} m, platform \
+             estimate {:.3} m in the world, bias-estimate error changed by {bias_err_change:.3} m; \
+             gps {:?}, last {:?}",
+            model::<N>(),
+            bias_moved.xy().norm(),
+            plat_moved.xy().norm(),
+            d.gps,
+            d.last_rejection
+        );
+        let off = if has_bias::<N>() { plat_moved } else { plat_moved - bias_moved };
+        worst_plat = worst_plat.max(off.xy().norm() / bias_moved.xy().norm());
         let before: Vector3<f64> = h.window(19.0, 20.0).map(|s| s.rel_err).sum::<Vector3<f64>>()
             / h.window(19.0, 20.0).count() as f64;
         let moved =
@@ -338,24 +393,38 @@ fn gps_jump_with_pattern_in_view_leaves_relative_position() {
         let follow = rms(h.window(24.0, 30.0).map(|s| s.gps_follow_err.xy().norm()));
         let d = h.ekf.estimate().diagnostics;
         println!(
-            "GPS jump 2 m with vision, seed {seed}: relative estimate moved at most {moved:.4} m \
-             (same measure before the jump {base:.4} m); GPS-frame error RMS 4-10 s after \
+            "{}: GPS jump 2 m with vision, seed {seed}: relative estimate moved at most {moved:.4} \
+             m (same measure before the jump {base:.4} m); GPS-frame error RMS 4-10 s after \
              {follow:.3} m; gps {:?}",
+            model::<N>(),
             d.gps
         );
         worst = worst.max(moved);
         worst_base = worst_base.max(base);
         worst_follow = worst_follow.max(follow);
     }
-    println!("GPS jump 2 m with vision: worst {worst:.4} m (baseline {worst_base:.4} m)");
+    println!(
+        "{}: GPS jump 2 m with vision: worst {worst:.4} m (baseline {worst_base:.4} m)",
+        model::<N>()
+    );
+    println!(
+        "{}: GPS jump 2 m with vision: platform estimate in the world moved, worst, by {:.0} % \
+         of the GPS bias's move{}",
+        model::<N>(),
+        100.0 * worst_plat,
+        if has_bias::<N>() { "" } else { " (minus that move: it moves with the GPS frame)" }
+    );
     assert!(worst < 0.05, "relative estimate moved {worst} m");
+    // Measured: paper 23 % (it follows the GPS frame), bias states 49 % (a jump the gate catches
+    // is reset into the bias, 8 % here; one it does not is split by the Kalman gain between
+    // bias and platform, whose prior is metres wide). Guards against regressions, not goals.
+    assert!(worst_plat < 0.6, "platform moved by {:.0} % of the bias's move", 100.0 * worst_plat);
     assert!(worst_follow < 0.6, "does not follow the GPS frame: {worst_follow} m");
 }
 
-#[test]
-fn without_vision_the_filter_follows_a_gps_jump() {
+fn without_vision_the_filter_follows_a_gps_jump<const N: usize>() {
     let cfg = scenario_cfg("[gps]\nscheduled_jumps = [[20.0, 2.0, 0.0, 0.0]]\n");
-    let mut h = Harness::new(&cfg, 14, Box::new(|_| false));
+    let mut h = Harness::<N>::new(&cfg, 14, Box::new(|_| false));
     h.over_platform = false;
     h.run_until(30.0);
     let before = rms(h.window(10.0, 20.0).map(|s| s.gps_follow_err.xy().norm()));
@@ -370,8 +439,9 @@ fn without_vision_the_filter_follows_a_gps_jump() {
         .map_or(f64::INFINITY, |s| s.t - 20.0);
     let d = h.ekf.estimate().diagnostics;
     println!(
-        "GPS jump 2 m without vision: follows within {settled:.2} s (GPS-frame error RMS before \
-         {before:.3} m); gps {:?}",
+        "{}: GPS jump 2 m without vision: follows within {settled:.2} s (GPS-frame error RMS \
+         before {before:.3} m); gps {:?}",
+        model::<N>(),
         d.gps
     );
     assert!(settled < 4.0, "followed only after {settled} s");
@@ -380,14 +450,13 @@ fn without_vision_the_filter_follows_a_gps_jump() {
 
 /// Average NEES of the relative position over a seeded Monte Carlo set, at each sample time,
 /// against the two-sided 95 % chi-square bounds for 3·runs degrees of freedom.
-#[test]
-fn relative_position_nees_is_consistent() {
+fn relative_position_nees_is_consistent<const N: usize>() {
     let runs = 20u64;
     let (t0, t1) = (8.0, 30.0);
     let mut sums: Vec<f64> = Vec::new();
     for seed in 0..runs {
         let cfg = scenario_cfg("");
-        let mut h = Harness::new(&cfg, 100 + seed, Box::new(|_| true));
+        let mut h = Harness::<N>::new(&cfg, 100 + seed, Box::new(|_| true));
         h.run_until(t1);
         // One sample every 0.5 s: vision NEES decorrelates within a few fixes.
         let v: Vec<f64> = h.window(t0, t1).step_by(50).map(|s| s.rel_nees).collect();
@@ -412,9 +481,10 @@ fn relative_position_nees_is_consistent() {
     let m = avg.len() as f64 * n;
     let (glo, ghi) = (chi2_quantile(all_dof, 0.025) / m, chi2_quantile(all_dof, 0.975) / m);
     println!(
-        "relative-position NEES over {runs} seeds, {} times: mean {mean:.2} (95 % bounds for the \
+        "{}: relative-position NEES over {runs} seeds, {} times: mean {mean:.2} (95 % bounds for the \
          grand mean [{glo:.2}, {ghi:.2}]); per-time average inside [{lo:.2}, {hi:.2}] at {:.0} % \
          of times",
+        model::<N>(),
         avg.len(),
         inside * 100.0
     );
@@ -428,10 +498,9 @@ fn relative_position_nees_is_consistent() {
     assert!(mean > lo && mean < hi, "mean NEES {mean}");
 }
 
-#[test]
-fn bad_and_stale_measurements_are_counted_not_fused() {
+fn bad_and_stale_measurements_are_counted_not_fused<const N: usize>() {
     let cfg = scenario_cfg("");
-    let mut h = Harness::new(&cfg, 15, Box::new(|_| true));
+    let mut h = Harness::<N>::new(&cfg, 15, Box::new(|_| true));
     h.run_until(5.0);
     let before = h.ekf.estimate();
     let t = h.world.time_s();
@@ -474,10 +543,9 @@ fn bad_and_stale_measurements_are_counted_not_fused() {
 
 /// Latency compensation is exact: a filter fed late (rewind and replay) ends where a filter fed
 /// every measurement on time ends.
-#[test]
-fn replay_matches_on_time_fusion() {
+fn replay_matches_on_time_fusion<const N: usize>() {
     let cfg = scenario_cfg("");
-    let mut h = Harness::new(&cfg, 16, Box::new(|_| true));
+    let mut h = Harness::<N>::new(&cfg, 16, Box::new(|_| true));
     // Record what the sensors deliver for 6 s, with the valid times.
     let mut gps_rec = Vec::new();
     let mut compass_rec = Vec::new();
@@ -506,7 +574,7 @@ fn replay_matches_on_time_fusion() {
     }
     let plat = h.world.truth().platform;
     let make = || {
-        let mut e = Ekf::new(&cfg.ekf, nominal_body_from_camera());
+        let mut e = Ekf::<N>::new(&cfg.ekf, nominal_body_from_camera());
         e.set_platform_prior(plat.pos_in_world_m, plat.heading_rad, 1.0);
         e
     };
@@ -524,7 +592,7 @@ fn replay_matches_on_time_fusion() {
     by_arrival.extend(gps_rec.into_iter().map(|(a, m)| (a, m.valid_at_s, M::G(m))));
     by_arrival.extend(compass_rec.into_iter().map(|(a, m)| (a, m.valid_at_s, M::C(m))));
     by_arrival.extend(vision_rec.into_iter().map(|(a, m)| (a, m.valid_at_s, M::V(m))));
-    let fuse = |e: &mut Ekf, m: &M| match m {
+    let fuse = |e: &mut Ekf<N>, m: &M| match m {
         M::G(m) => e.fuse_gps(m),
         M::C(m) => e.fuse_compass(m),
         M::V(m) => e.fuse_vision(m),
@@ -568,23 +636,23 @@ fn replay_matches_on_time_fusion() {
     assert!((a.time_s - b.time_s).abs() < 1e-12);
     let dx = (a.x - b.x).abs().max();
     let dp = (a.p - b.p).abs().max();
-    println!("replay vs on-time: max |dx| {dx:.2e}, max |dP| {dp:.2e}");
+    println!("{}: replay vs on-time: max |dx| {dx:.2e}, max |dP| {dp:.2e}", model::<N>());
     assert!(dx < 1e-9 && dp < 1e-9, "dx {dx} dP {dp}");
 }
 
 /// Without a prior the first vision fix places the platform, and the hover is as precise.
-#[test]
-fn first_fix_places_an_unknown_platform() {
+fn first_fix_places_an_unknown_platform<const N: usize>() {
     let cfg = scenario_cfg("");
-    let mut h = Harness::new(&cfg, 17, Box::new(|t| t > 2.0));
-    h.ekf = Ekf::new(&cfg.ekf, nominal_body_from_camera());
+    let mut h = Harness::<N>::new(&cfg, 17, Box::new(|t| t > 2.0));
+    h.ekf = Ekf::<N>::new(&cfg.ekf, nominal_body_from_camera());
     h.run_until(2.0);
     assert!(h.ekf.estimate().rel_pos_std_m.x > 10.0, "no platform yet");
     h.run_until(20.0);
     let rel_rms = rms(h.window(8.0, 20.0).map(|s| s.rel_err.norm()));
     let head = rms(h.window(8.0, 20.0).map(|s| s.rel_heading_err));
     println!(
-        "unknown platform: relative RMS {rel_rms:.4} m, heading RMS {:.3} deg",
+        "{}: unknown platform: relative RMS {rel_rms:.4} m, heading RMS {:.3} deg",
+        model::<N>(),
         head.to_degrees()
     );
     assert!(rel_rms < 0.03 && head < 1f64.to_radians());
@@ -592,10 +660,9 @@ fn first_fix_places_an_unknown_platform() {
 
 /// A prior 10 m off with a 0.3 m sigma gates vision out; after a second the platform is placed
 /// anew from the fixes and the hover is precise again.
-#[test]
-fn a_wrong_prior_is_recovered_from() {
+fn a_wrong_prior_is_recovered_from<const N: usize>() {
     let cfg = scenario_cfg("");
-    let mut h = Harness::new(&cfg, 18, Box::new(|_| true));
+    let mut h = Harness::<N>::new(&cfg, 18, Box::new(|_| true));
     let plat = h.world.truth().platform;
     h.ekf.set_platform_prior(
         plat.pos_in_world_m + Vector3::new(10.0, 0.0, 0.0),
@@ -605,8 +672,29 @@ fn a_wrong_prior_is_recovered_from() {
     h.run_until(20.0);
     let rel_rms = rms(h.window(8.0, 20.0).map(|s| s.rel_err.norm()));
     let d = h.ekf.estimate().diagnostics;
-    println!("wrong prior: relative RMS {rel_rms:.4} m after recovery; vision {:?}", d.vision);
-    assert!(d.vision.rejected_gate > 0);
+    println!(
+        "{}: wrong prior: relative RMS {rel_rms:.4} m after recovery; vision {:?}",
+        model::<N>(),
+        d.vision
+    );
+    if has_bias::<N>() {
+        // With the bias states the helicopter's world position is only as certain as the GPS
+        // bias (σ 1.5 m), so a platform 10 m off its 0.3 m prior is a large but not a gated
+        // disagreement: the first fixes pull the helicopter's world position and the bias
+        // estimate with it, the relative estimate is right at once, and the bias's mean
+        // reversion moves the platform towards the truth over its correlation time.
+        let nav = h.ekf.estimate();
+        let plat_err = (nav.platform.pos_in_world_m - plat.pos_in_world_m).xy().norm();
+        println!(
+            "{}: wrong prior: platform still {plat_err:.2} m off in the world after 20 s, \
+             bias estimate {:.2?} m (simulated {:.2?} m)",
+            model::<N>(),
+            nav.gps_bias_m.unwrap_or_default().as_slice(),
+            h.gps.bias_m().as_slice()
+        );
+    } else {
+        assert!(d.vision.rejected_gate > 0);
+    }
     assert!(rel_rms < 0.03, "relative RMS {rel_rms} m");
 }
 
@@ -619,7 +707,7 @@ fn report_flying_on_the_ekf() {
     for (tuning, extra) in [("default [ekf]", ""), ("jerk PSD 10", loud)] {
         for (name, vision) in [("with vision", true), ("GPS + compass only", false)] {
             let cfg = scenario_cfg(extra);
-            let mut h = Harness::new(&cfg, 21, Box::new(move |_| vision));
+            let mut h = Harness::<PAPER_N>::new(&cfg, 21, Box::new(move |_| vision));
             h.fly_on_truth = false;
             h.over_platform = vision;
             h.run_until(30.0);
@@ -633,4 +721,72 @@ fn report_flying_on_the_ekf() {
             );
         }
     }
+}
+
+/// Each scenario above as a test, once per state model.
+macro_rules! for_both_models {
+    ($($name:ident),* $(,)?) => {
+        /// The paper's filter: 19 states, the platform absorbs the GPS bias.
+        mod paper {
+            $(#[test]
+            fn $name() {
+                super::$name::<{ super::PAPER_N }>();
+            })*
+        }
+        /// Explicit GPS-bias states: 22 states, positions in the true world frame.
+        mod bias_states {
+            $(#[test]
+            fn $name() {
+                super::$name::<{ super::BIAS_N }>();
+            })*
+        }
+    };
+}
+
+for_both_models!(
+    vision_aided_hover_is_precise,
+    vision_lost_for_five_seconds_drifts_little,
+    gps_jump_with_pattern_in_view_leaves_relative_position,
+    without_vision_the_filter_follows_a_gps_jump,
+    relative_position_nees_is_consistent,
+    bad_and_stale_measurements_are_counted_not_fused,
+    replay_matches_on_time_fusion,
+    first_fix_places_an_unknown_platform,
+    a_wrong_prior_is_recovered_from,
+);
+
+/// Bias states with a surveyed platform (prior 5 cm): with the pattern in view the bias estimate
+/// converges to the simulated GPS bias and the platform estimate stays on the true platform in the
+/// world frame, where the paper's platform sits off by the bias.
+#[test]
+fn bias_states_estimate_the_gps_bias() {
+    let cfg = scenario_cfg("");
+    let mut h = Harness::<BIAS_N>::new(&cfg, 19, Box::new(|_| true));
+    let plat = h.world.truth().platform;
+    h.ekf.set_platform_prior(plat.pos_in_world_m, plat.heading_rad, 0.05);
+    h.run_until(60.0);
+    let first =
+        h.window(0.0, 1.0).filter_map(|s| s.bias_err).map(|e| e.xy().norm()).fold(0.0, f64::max);
+    let bias_h = rms(h.window(30.0, 60.0).filter_map(|s| s.bias_err).map(|e| e.xy().norm()));
+    let bias_v = rms(h.window(30.0, 60.0).filter_map(|s| s.bias_err).map(|e| e.z));
+    let plat_max = h.window(10.0, 60.0).map(|s| s.plat_world_err.norm()).fold(0.0, f64::max);
+    let true_bias = h.samples.last().map(|s| s.true_bias).unwrap_or_default();
+    println!(
+        "bias states, surveyed platform: GPS bias (true {:.2?} m) estimated to {bias_h:.3} m \
+         horizontal / {bias_v:.3} m vertical RMS over 30-60 s (off by up to {first:.2} m in the first second); \
+         platform estimate within {plat_max:.3} m of the true platform (world) over 10-60 s",
+        true_bias.as_slice()
+    );
+    assert!(true_bias.xy().norm() > 1.0, "the seed should have a bias worth estimating");
+    assert!(bias_h < 0.4, "horizontal bias error {bias_h} m");
+    assert!(bias_v < 0.6, "vertical bias error {bias_v} m");
+    assert!(plat_max < 0.1, "platform estimate {plat_max} m off in the world");
+    // The same run in the paper's model puts the platform in the GPS's frame: off by the bias.
+    let mut p = Harness::<PAPER_N>::new(&cfg, 19, Box::new(|_| true));
+    p.ekf.set_platform_prior(plat.pos_in_world_m, plat.heading_rad, 0.05);
+    p.run_until(60.0);
+    let paper_plat = rms(p.window(30.0, 60.0).map(|s| s.plat_world_err.xy().norm()));
+    println!(
+        "paper (19), same run: platform estimate off by {paper_plat:.3} m RMS (world, 30-60 s)"
+    );
 }

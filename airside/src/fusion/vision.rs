@@ -20,7 +20,7 @@ use nalgebra::{
 };
 
 use super::ekf::{
-    EkfConfig, FilterState, FusionError, Innovation, N, gated_update, idx, innovation_stats,
+    EkfConfig, FilterState, FusionError, Innovation, gated_update, idx, innovation_stats,
     joseph_update, set_block,
 };
 use crate::frames::{rot_z, wrap_pi};
@@ -87,7 +87,7 @@ pub fn inverse_left_jacobian(phi: &Vector3<f64>) -> Matrix3<f64> {
 }
 
 /// The predicted camera pose in the platform frame: `(t, R_pc)`.
-pub fn predicted_pose(
+pub fn predicted_pose<const N: usize>(
     x: &SVector<f64, N>,
     body_from_camera: &Isometry3<f64>,
 ) -> (Vector3<f64>, Rotation3<f64>) {
@@ -102,7 +102,7 @@ pub fn predicted_pose(
 }
 
 /// `h(x) = [t(x); e(x)]` with `e = log(R_pc(x) R_measᵀ)`, and its analytic Jacobian.
-pub fn model(
+pub fn model<const N: usize>(
     x: &SVector<f64, N>,
     r_meas: &Rotation3<f64>,
     body_from_camera: &Isometry3<f64>,
@@ -146,12 +146,12 @@ pub fn noise(fix: &VisionFix, cfg: &EkfConfig) -> SMatrix<f64, DIM, DIM> {
     r
 }
 
-pub fn innovation(
-    s: &FilterState,
+pub fn innovation<const N: usize>(
+    s: &FilterState<N>,
     fix: &VisionFix,
     body_from_camera: &Isometry3<f64>,
     cfg: &EkfConfig,
-) -> Innovation<DIM> {
+) -> Innovation<DIM, N> {
     let r_meas = fix.platform_from_camera.rotation.to_rotation_matrix();
     let (hx, h) = model(&s.x, &r_meas, body_from_camera);
     let t_meas = fix.platform_from_camera.translation.vector;
@@ -161,8 +161,8 @@ pub fn innovation(
     Innovation { y, h, r: noise(fix, cfg) }
 }
 
-pub fn fuse(
-    s: &mut FilterState,
+pub fn fuse<const N: usize>(
+    s: &mut FilterState<N>,
     fix: &VisionFix,
     body_from_camera: &Isometry3<f64>,
     cfg: &EkfConfig,
@@ -174,8 +174,8 @@ pub fn fuse(
 /// Without a prior, the first fix places the platform: its mean by inverting the model at the
 /// current helicopter estimate, a wide covariance around it, then an ungated update with the
 /// fix so roll, pitch and the platform come out jointly consistent.
-pub fn initialise_platform(
-    s: &mut FilterState,
+pub fn initialise_platform<const N: usize>(
+    s: &mut FilterState<N>,
     fix: &VisionFix,
     body_from_camera: &Isometry3<f64>,
     cfg: &EkfConfig,
@@ -202,8 +202,9 @@ pub fn initialise_platform(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fusion::ekf::{BIAS_N, PAPER_N, has_bias};
 
-    fn state() -> SVector<f64, N> {
+    fn state<const N: usize>() -> SVector<f64, N> {
         let mut x = SVector::<f64, N>::zeros();
         x[idx::POS] = 12.3;
         x[idx::POS + 1] = 5.4;
@@ -215,6 +216,11 @@ mod tests {
         x[idx::PLAT + 1] = 6.0;
         x[idx::PLAT + 2] = 0.1;
         x[idx::PLAT_YAW] = 0.5;
+        if has_bias::<N>() {
+            x[idx::BIAS] = 1.2;
+            x[idx::BIAS + 1] = -0.7;
+            x[idx::BIAS + 2] = 0.4;
+        }
         x
     }
 
@@ -228,7 +234,7 @@ mod tests {
 
     #[test]
     fn model_matches_isometry_composition() {
-        let x = state();
+        let x = state::<PAPER_N>();
         let b = nominal_body_from_camera();
         let (t, r) = predicted_pose(&x, &b);
         let wp = Isometry3::from_parts(
@@ -244,9 +250,10 @@ mod tests {
         assert!((pc.rotation.to_rotation_matrix().matrix() - r.matrix()).norm() < 1e-12);
     }
 
-    #[test]
-    fn jacobian_matches_finite_differences() {
-        let x = state();
+    /// The analytic `H` against central differences, for both state dimensions (vision does not
+    /// see the GPS bias: its columns are zero).
+    fn jacobian_matches<const N: usize>() {
+        let x = state::<N>();
         let b = nominal_body_from_camera();
         // A measured rotation some way off the prediction, so J_l⁻¹ matters.
         let (_, r_pc) = predicted_pose(&x, &b);
@@ -268,6 +275,12 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        jacobian_matches::<PAPER_N>();
+        jacobian_matches::<BIAS_N>();
     }
 
     #[test]
