@@ -739,7 +739,8 @@ enum Event {
     Compass(CompassReading),
     Vision(Box<VisionFix>),
     /// The GPS frame jumped: helicopter and platform positions move together onto this GPS
-    /// position (the shift is taken at the event's own time, so a replay reproduces it).
+    /// position, or with the bias states the bias takes the shift (unless the velocity disagreed
+    /// too); the shift is taken at the event's own time, so a replay reproduces it.
     ResetToGps {
         fix: GpsFix,
         velocity_too: bool,
