@@ -3,7 +3,8 @@
 # without `--rrd`, alternating so machine load hits both alike. Reports wall time and CPU time
 # (user + sys, all threads: the recorder's batcher and file writer included); on a shared
 # machine the CPU time is the steadier figure.
-# Usage: bash scripts/bench-rrd.sh [SEEDS...] (default 1 2 3); REPS=N (default 2);
+# Usage: bash scripts/bench-rrd.sh [SEEDS...] (default 1 2 3); REPS=N (default 2); RRD_ARGS="..."
+# (extra arguments of the recorded run, e.g. --rrd-camera-every 10);
 # BIN=path/to/airside (default target/release/airside).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -19,7 +20,7 @@ printf '%-5s %-4s %9s %9s %9s %9s %7s\n' seed rep wall_s cpu_s wall_rrd cpu_rrd 
 for s in "${seeds[@]}"; do
     for r in $(seq 1 "$reps"); do
         read -r w1 c1 <<<"$(measure "$bin" land --seed "$s" --json)"
-        read -r w2 c2 <<<"$(measure "$bin" land --seed "$s" --json --rrd "$out/s$s.rrd")"
+        read -r w2 c2 <<<"$(measure "$bin" land --seed "$s" --json --rrd "$out/s$s.rrd" ${RRD_ARGS:-})"
         mb=$(du -m "$out/s$s.rrd" | cut -f1)
         wp=$(sum "$wp" "$w1"); cp=$(sum "$cp" "$c1"); wr=$(sum "$wr" "$w2"); cr=$(sum "$cr" "$c2")
         printf '%-5s %-4s %9.2f %9.2f %9.2f %9.2f %7s\n' "$s" "$r" "$w1" "$c1" "$w2" "$c2" "$mb"

@@ -37,7 +37,7 @@ pub struct CampaignArgs {
     #[arg(long, value_name = "DIR")]
     rrd: Option<PathBuf>,
     /// With --rrd: log one camera frame in N (at full resolution).
-    #[arg(long, default_value_t = 3, requires = "rrd")]
+    #[arg(long, default_value_t = 6, requires = "rrd")]
     rrd_camera_every: u64,
 }
 

@@ -411,9 +411,10 @@ impl Vehicle {
         let age_s = (nav.time_s - frame.valid_at_s).max(0.0);
         let prior = recent.then(|| Self::vision_prior(&nav, &rig.body_from_camera, age_s));
         // A frame the vision system cannot read is dropped; the vehicle flies on.
-        // Tracking is cheap and runs on every frame with a prior; the search is throttled while
-        // it keeps failing.
-        let search = self.vision_cfg.search_now(rig.failed, rig.since_search);
+        // With a prior (a fix within the target timeout) every frame is read and searched if
+        // tracking fails: that is how the estimate converges after the first sight. Without one
+        // the pattern is lost, and the search is throttled while it keeps failing.
+        let search = prior.is_some() || self.vision_cfg.search_now(rig.failed, rig.since_search);
         let output = if prior.is_some() || search {
             let out = rig
                 .vision

@@ -303,5 +303,5 @@ fn the_camera_sensor_renders_what_the_vision_reads() {
     sensor.recycle(frame.into_image());
     let again = sensor.sample(&truth, 1.0 / 30.0, &mut r);
     assert_eq!(again.image().dimensions(), (640, 480));
-    assert!(again.image().pixels().all(|p| p[0] == 0), "a new frame starts undeveloped");
+    assert!(!again.is_complete(), "a new frame starts undeveloped");
 }

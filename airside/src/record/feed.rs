@@ -3,8 +3,17 @@
 //! 50 Hz of vehicle time, events, camera frames), and the recorder logs them. Also the viewer
 //! layout (blueprint) every recording is opened with.
 //!
+//! The logging itself (conversion to Rerun's components, about twenty calls per telemetry) runs
+//! on a thread of its own: the simulation only builds the messages and hands them over, so on
+//! more than one core a recorded landing takes little longer than one without. The hand-over is
+//! a bounded queue: a recorder that falls behind slows the simulation rather than lose data.
+//!
 //! Frames: as in [`super`]; times are vehicle seconds.
 
+use std::sync::mpsc;
+use std::thread::JoinHandle;
+
+use protocol::{CameraFrame, Event, Telemetry};
 use re_sdk::blueprint::{
     Blueprint, Horizontal, Spatial2DView, Spatial3DView, Tabs, TextLogView, TimeSeriesView,
     Vertical,
@@ -14,23 +23,49 @@ use super::{Recorder, paths};
 use crate::link::adapter::{Adapter, LandingHooks, Wired};
 use crate::runtime::Vehicle;
 
-/// Logs a vehicle's telemetry, events and camera frames into a recorder.
+/// What the simulation hands to the recording thread, with the wall clock (µs since the epoch).
+#[derive(Debug)]
+enum Msg {
+    Telemetry(Box<Telemetry>),
+    Event(Event, Option<u64>),
+    Camera(Box<CameraFrame>, Option<u64>),
+}
+
+/// Logs a vehicle's telemetry, events and camera frames into a recorder (on its own thread).
 #[derive(Debug)]
 pub struct VehicleFeed {
     adapter: Adapter<Wired>,
-    recorder: Recorder,
+    tx: mpsc::SyncSender<Msg>,
+    worker: JoinHandle<Recorder>,
     next_telemetry_s: Option<f64>,
     camera_every: u64,
     frames_seen: u64,
     last_frame_s: Option<f64>,
 }
 
+/// Messages the simulation may be ahead of the recording thread (about two seconds of vehicle
+/// time with camera frames).
+const QUEUE: usize = 256;
+
 impl VehicleFeed {
     /// Logs camera frames reduced by `downscale` (1: full resolution), one in `camera_every`.
     pub fn new(recorder: Recorder, downscale: u32, camera_every: u64) -> Self {
+        let (tx, rx) = mpsc::sync_channel::<Msg>(QUEUE);
+        let worker = std::thread::spawn(move || {
+            let mut recorder = recorder;
+            for m in rx {
+                match m {
+                    Msg::Telemetry(t) => recorder.log_telemetry(&t),
+                    Msg::Event(e, wall) => recorder.log_event(&e, wall),
+                    Msg::Camera(f, wall) => recorder.log_camera(&f, wall),
+                }
+            }
+            recorder
+        });
         Self {
             adapter: Adapter::new(Wired::with_downscale(downscale)),
-            recorder,
+            tx,
+            worker,
             next_telemetry_s: None,
             camera_every: camera_every.max(1),
             frames_seen: 0,
@@ -38,16 +73,19 @@ impl VehicleFeed {
         }
     }
 
-    pub fn recorder(&self) -> &Recorder {
-        &self.recorder
-    }
-
-    pub fn recorder_mut(&mut self) -> &mut Recorder {
-        &mut self.recorder
-    }
-
+    /// Waits until everything handed over is logged and gives the recorder back.
     pub fn into_recorder(self) -> Recorder {
-        self.recorder
+        drop(self.tx);
+        match self.worker.join() {
+            Ok(r) => r,
+            Err(panic) => std::panic::resume_unwind(panic),
+        }
+    }
+
+    fn send(&self, m: Msg) {
+        // The thread ends only when the feed is done with it, or by a panic that
+        // `into_recorder` passes on: a failed send has nothing left to tell.
+        let _ = self.tx.send(m);
     }
 
     /// Call after every vehicle step; `wall_us` is the wall clock, microseconds since the epoch.
@@ -60,10 +98,10 @@ impl VehicleFeed {
             self.next_telemetry_s =
                 Some(self.next_telemetry_s.map_or(t, |n| n.max(t - period)) + period);
             for e in self.adapter.events(v) {
-                self.recorder.log_event(&e, wall);
+                self.send(Msg::Event(e, wall));
             }
             let tel = self.adapter.telemetry(v, None, 0, wall_us);
-            self.recorder.log_telemetry(&tel);
+            self.send(Msg::Telemetry(Box::new(tel)));
         }
         if let Some(c) = v.last_camera()
             && self.last_frame_s != Some(c.valid_at_s)
@@ -74,7 +112,7 @@ impl VehicleFeed {
                 && (self.frames_seen - 1).is_multiple_of(self.camera_every)
                 && let Some(f) = self.adapter.hooks_mut().camera_frame(v)
             {
-                self.recorder.log_camera(&f, wall);
+                self.send(Msg::Camera(Box::new(f), wall));
             }
         }
     }

@@ -428,7 +428,7 @@ mod tests {
             v.step();
             feed.observe(&v, 0);
         }
-        feed.recorder().flush().expect("flush");
+        feed.into_recorder().flush().expect("flush");
         assert!(!storage.take().is_empty());
     }
 }

@@ -188,7 +188,8 @@ pub struct Exposure {
 /// A camera frame whose pixels are computed when first read ([`Renderer::develop`]), like a
 /// sensor's windowed readout: tracking reads only the window around the expected pattern, the
 /// search and the station the whole frame. Developed pixels are exactly those of a whole-frame
-/// render of the same exposure.
+/// render of the same exposure; the others are not part of the frame (a delivery says whether
+/// it is complete).
 #[derive(Debug, Clone)]
 pub struct CameraFrame {
     exposure: Exposure,
@@ -203,7 +204,7 @@ impl CameraFrame {
         &self.exposure
     }
 
-    /// The pixels so far (undeveloped blocks are black).
+    /// The pixels so far (undeveloped blocks hold stale values: see [`Renderer::start_frame`]).
     pub fn image(&self) -> &GrayImage {
         &self.image
     }
@@ -657,13 +658,11 @@ impl Renderer {
     }
 
     /// A frame of `exposure` with nothing developed, drawn into `buffer` (reused if it has the
-    /// camera's size). Undeveloped pixels are black.
+    /// camera's size). Undeveloped pixels hold whatever the buffer held (black when new): only
+    /// developed pixels are the frame's.
     pub fn start_frame(&self, exposure: Exposure, mut buffer: GrayImage) -> CameraFrame {
         let (w, h) = (self.camera.width_px, self.camera.height_px);
-        if buffer.dimensions() == (w, h) {
-            let px: &mut [u8] = &mut buffer;
-            px.fill(0);
-        } else {
+        if buffer.dimensions() != (w, h) {
             buffer = self.blank_image();
         }
         let nblocks = self.blocks.len();

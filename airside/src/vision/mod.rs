@@ -33,9 +33,10 @@ use crate::sensors::VisionFix;
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct VisionLoopConfig {
-    /// While the pattern is lost (no prior), the whole-image search runs on every frame for
-    /// this many frames, then on one frame in `lost_search_every`; frames not searched are
-    /// not read (in simulation, not rendered). A search of a frame without the pattern costs
+    /// While the pattern is lost (no prior: no fix within the landing's target timeout), the
+    /// whole-image search runs on every frame for this many frames, then on one frame in
+    /// `lost_search_every`; frames not searched are not read (in simulation, not rendered).
+    /// With a prior every frame is read, and searched when tracking fails. A search of a frame without the pattern costs
     /// several tracking frames, and a lost pattern is rarely back within one frame: at 30 Hz
     /// and 5 the search still runs six times a second.
     pub lost_search_frames: u32,
@@ -319,7 +320,7 @@ impl Vision {
         );
         if !self.found.is_empty()
             && self.found.len() < rep.expected
-            && let Some(p) = self.pose_of_found(prior)
+            && let Some(p) = self.pose_of_found()
         {
             let n = reads.len();
             self.add_tracking_reads(&p, &mut reads);
@@ -343,16 +344,17 @@ impl Vision {
     }
 
     /// The windows tracking from `pose` reads, appended to `reads`: around each rectangle
-    /// expected in view, its box grown by a quarter of its larger side and 12 pixels. That holds
+    /// expected in view, its box grown by a quarter of its larger side and 9 pixels. That holds
     /// every rectangle tracking accepts (its walked area at most twice the expected one, so at
-    /// most 1.41 times as wide) with the refinement's reach beyond its edges; a rectangle found
-    /// nearer the edge of the windows than that is tracked again on the whole frame.
+    /// most 1.41 times as wide) with the refinement's reach beyond its edges (at most 8 pixels,
+    /// less for small rectangles); a rectangle found within 9 pixels of a window's inner side
+    /// is tracked again on the whole frame.
     pub fn add_tracking_reads(&self, pose: &Isometry3<f64>, reads: &mut Vec<PixelRect>) {
         for b in track::expected_blobs(&self.camera, &self.pattern, pose, 2.0) {
             if b.min_side_px < self.params.min_side_px {
                 continue;
             }
-            reads.push(self.grown_box(&b.corners, 0.25, 12.0));
+            reads.push(self.grown_box(&b.corners, 0.25, 9.0));
         }
     }
 
@@ -379,23 +381,21 @@ impl Vision {
     /// Whether every corner found lies well inside the windows read (the refinement's reach
     /// and a pixel more).
     fn found_within_reads(&self) -> bool {
-        const MARGIN: f64 = 10.0;
+        const MARGIN: f64 = 9.0;
+        let (w, h) = (self.camera.width_px, self.camera.height_px);
+        // The image's own border limits tracking anyway: only a window's inner sides count.
+        let clear = |x: f64, lo: u32, hi: u32, end: u32| {
+            (lo == 0 || x >= f64::from(lo) + MARGIN) && (hi == end || x <= f64::from(hi) - MARGIN)
+        };
         self.found.iter().flat_map(|f| f.corners_px.iter()).all(|c| {
-            self.reads.iter().any(|r| {
-                c.x >= f64::from(r.u0) + MARGIN
-                    && c.y >= f64::from(r.v0) + MARGIN
-                    && c.x <= f64::from(r.u1) - MARGIN
-                    && c.y <= f64::from(r.v1) - MARGIN
-            })
+            self.reads.iter().any(|r| clear(c.x, r.u0, r.u1, w) && clear(c.y, r.v0, r.v1, h))
         })
     }
 
-    /// The pose of `self.found` without any checks (for a second tracking pass), solved from
-    /// `start`.
-    fn pose_of_found(&self, start: &Isometry3<f64>) -> Option<Isometry3<f64>> {
+    /// The pose of `self.found` without any checks (for a second tracking pass).
+    fn pose_of_found(&self) -> Option<Isometry3<f64>> {
         let corr = self.correspondences();
-        pose::solve(&self.camera, &corr, Some(start), 4, &self.params.pose)
-            .map(|s| s.platform_from_camera)
+        pose::solve(&self.camera, &corr, None, 4, &self.params.pose).map(|s| s.platform_from_camera)
     }
 
     fn correspondences(&self) -> Vec<Correspondence> {
@@ -411,9 +411,10 @@ impl Vision {
         out: &mut VisionOutput,
     ) -> bool {
         let corr = self.correspondences();
-        // Tracking starts the solve at the prior, which its rectangles were found from; the
-        // robust start (homography consensus) is for the search, whose matches may be wrong.
-        let Some(sol) = pose::solve(&self.camera, &corr, prior, 4, &self.params.pose) else {
+        // Always the robust start (homography consensus), never the prior: a planar target seen
+        // tilted has a second, mirrored minimum, and a solve started at a wrong prior can settle
+        // in it and confirm the wrong estimate.
+        let Some(sol) = pose::solve(&self.camera, &corr, None, 4, &self.params.pose) else {
             return false;
         };
         let dropped = sol.inliers.iter().filter(|a| !**a).count();
