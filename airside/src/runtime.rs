@@ -414,8 +414,8 @@ impl Vehicle {
         // With a prior (a fix within the target timeout) every frame is read and searched if
         // tracking fails: that is how the estimate converges after the first sight. Without one
         // the pattern is lost, and the search is throttled while it keeps failing.
-        let search = prior.is_some() || self.vision_cfg.search_now(rig.failed, rig.since_search);
-        let output = if prior.is_some() || search {
+        let read = prior.is_some() || self.vision_cfg.search_now(rig.failed, rig.since_search);
+        let output = if read {
             let out = rig
                 .vision
                 .process_frame(
@@ -424,7 +424,6 @@ impl Vehicle {
                         frame: &mut frame.value,
                     },
                     prior.as_ref(),
-                    search,
                 )
                 .unwrap_or_default();
             if out.diagnostics.method == Some(Method::Search) {

@@ -278,7 +278,6 @@ fn the_camera_sensor_renders_what_the_vision_reads() {
         .process_frame(
             &mut Developing { renderer: sensor.renderer_mut(), frame: &mut frame },
             prior.as_ref(),
-            true,
         )
         .unwrap();
     assert_eq!(tracked.diagnostics.method, Some(Method::Tracking));

@@ -1024,10 +1024,7 @@ impl Renderer {
         } else {
             cb = 0.0;
         }
-        let mut ground = texture_at(&self.texture, g[0], g[1]);
-        if block.clutter {
-            ground = self.clutter_over(ground, &g, block.inv_fp_ground);
-        }
+        let ground = self.ground_at(block, g[0], g[1]);
         ground + (board - ground) * cb
     }
 

@@ -36,9 +36,9 @@ pub struct VisionLoopConfig {
     /// While the pattern is lost (no prior: no fix within the landing's target timeout), the
     /// whole-image search runs on every frame for this many frames, then on one frame in
     /// `lost_search_every`; frames not searched are not read (in simulation, not rendered).
-    /// With a prior every frame is read, and searched when tracking fails. A search of a frame without the pattern costs
-    /// several tracking frames, and a lost pattern is rarely back within one frame: at 30 Hz
-    /// and 5 the search still runs six times a second.
+    /// With a prior every frame is read, and searched when tracking fails. A search of a frame
+    /// without the pattern costs several tracking frames, and a lost pattern is rarely back
+    /// within one frame: at 30 Hz and 5 the search still runs six times a second.
     pub lost_search_frames: u32,
     pub lost_search_every: u32,
 }
@@ -200,18 +200,15 @@ impl Vision {
         image: &GrayImage,
         prior: Option<&Isometry3<f64>>,
     ) -> Result<VisionOutput, VisionError> {
-        self.process_frame(&mut &*image, prior, true)
+        self.process_frame(&mut &*image, prior)
     }
 
-    /// [`Vision::process`] on a frame read on demand: tracking reads only the window of
-    /// [`Vision::tracking_roi`]; the whole frame is read only if the search has to run.
-    ///
-    /// With `search` false the search does not run: a failed tracking gives no fix.
+    /// [`Vision::process`] on a frame read on demand: tracking reads only the windows of
+    /// [`Vision::add_tracking_reads`]; the whole frame is read only if the search has to run.
     pub fn process_frame(
         &mut self,
         frame: &mut impl FrameSource,
         prior: Option<&Isometry3<f64>>,
-        search: bool,
     ) -> Result<VisionOutput, VisionError> {
         let prior = prior.filter(|p| is_finite_pose(p));
         let mut out = VisionOutput::default();
@@ -249,9 +246,6 @@ impl Vision {
             } else {
                 out.diagnostics.tracking_lost = true;
             }
-        }
-        if !search {
-            return Ok(tracked.unwrap_or(out));
         }
         let img = refine::Img::new(frame.pixels(None));
         let (result, rep) = search::search(
