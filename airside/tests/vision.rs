@@ -304,3 +304,98 @@ fn the_camera_sensor_renders_what_the_vision_reads() {
     assert_eq!(again.image().dimensions(), (640, 480));
     assert!(!again.is_complete(), "a new frame starts undeveloped");
 }
+
+/// The camera and frame of `truth`, and the true `platform_from_camera`.
+fn sense(
+    sensor: &mut CameraSensor,
+    truth: &WorldTruth,
+) -> (airside::sensors::camera::CameraFrame, Isometry3<f64>) {
+    let frame = sensor.sample(truth, 0.0, &mut rng::stream(11, "sensors"));
+    let (world_from_camera, _) = sensor.camera_truth(truth);
+    let world_from_platform = Isometry3::from_parts(
+        Translation3::from(truth.platform.pos_in_world_m),
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), truth.platform.heading_rad),
+    );
+    (frame, world_from_platform.inverse() * world_from_camera)
+}
+
+#[test]
+fn a_prior_a_few_degrees_off_is_recovered_by_searching_around_the_board() {
+    let cfg = AirsideConfig::defaults().unwrap();
+    let (cam, pat) = setup();
+    let mut sensor = CameraSensor::new(&cfg.camera, cam, pat.clone(), 7);
+    let mut truth = WorldTruth { platform: platform_at_origin(&pat), ..WorldTruth::default() };
+    truth.heli.pos_in_world_m = Vector3::new(0.2, -0.1, 5.0);
+    truth.heli.world_from_body = UnitQuaternion::from_euler_angles(0.03, -0.02, 0.7);
+    let (mut frame, platform_from_camera) = sense(&mut sensor, &truth);
+    // The estimate's attitude 5° off (as in gusts): the rectangles, 7-20 pixels across at 5 m,
+    // are expected some 40 pixels from where they are, and the walks start off them.
+    let prior =
+        platform_from_camera * UnitQuaternion::from_euler_angles(5f64.to_radians(), 0.0, 0.0);
+    let mut v = Vision::new(pat, cam, VisionParams::default());
+    let out = v
+        .process_frame(
+            &mut Developing { renderer: sensor.renderer_mut(), frame: &mut frame },
+            Some(&prior),
+        )
+        .unwrap();
+    assert_eq!(out.diagnostics.method, Some(Method::LocalSearch), "{:?}", out.diagnostics);
+    assert!(out.diagnostics.tracking_lost);
+    let fix = out.fix.expect("the search around the board finds it");
+    let (dp, da) = errors(&platform_from_camera, &fix.platform_from_camera);
+    assert!(dp < 0.03 && da < 0.3, "{dp} m {da} deg");
+    // Only the board's surroundings were read, not the whole frame.
+    assert!(!frame.is_complete());
+    let developed = frame.image().pixels().filter(|p| p[0] != 0).count();
+    assert!(developed < 640 * 480 / 2, "{developed} pixels developed");
+}
+
+#[test]
+fn the_search_is_not_run_closer_than_it_can_see() {
+    let (cam, pat) = setup();
+    let min = airside::vision::search_min_range_m(&pat, &cam, 3);
+    assert!(min > 0.04 && min < 0.2, "{min}");
+    // A bound: from that height looking straight down, wherever over the board and whatever the
+    // heading, no view holds three whole rectangles.
+    let mut most = 0;
+    for i in 0..=24 {
+        for j in 0..=24 {
+            for k in 0..8 {
+                let (x, y) = (-0.6 + 0.05 * f64::from(i), -0.6 + 0.05 * f64::from(j));
+                let pose = Isometry3::from_parts(
+                    Translation3::new(x, y, min),
+                    look_down(f64::from(k) * 0.4),
+                );
+                let whole = pat
+                    .rectangles
+                    .iter()
+                    .filter(|r| {
+                        r.corners_3d().iter().all(|c| {
+                            let q = pose.inverse_transform_point(c);
+                            cam.project(&q.coords).is_some_and(|uv| cam.in_image(&uv, 0.0))
+                        })
+                    })
+                    .count();
+                most = most.max(whole);
+            }
+        }
+    }
+    assert!(most < 3, "{most} whole rectangles in view from {min} m");
+    // Resting on the board (the camera 4 cm over it) a failed track is not followed by a search.
+    let cfg = AirsideConfig::defaults().unwrap();
+    let mut sensor = CameraSensor::new(&cfg.camera, cam, pat.clone(), 7);
+    let mut truth = WorldTruth { platform: platform_at_origin(&pat), ..WorldTruth::default() };
+    truth.heli.pos_in_world_m = Vector3::new(0.0, 0.0, 0.22);
+    let (mut frame, platform_from_camera) = sense(&mut sensor, &truth);
+    assert!((platform_from_camera.translation.vector.z - 0.04).abs() < 1e-9);
+    let mut v = Vision::new(pat, cam, VisionParams::default());
+    let out = v
+        .process_frame(
+            &mut Developing { renderer: sensor.renderer_mut(), frame: &mut frame },
+            Some(&platform_from_camera),
+        )
+        .unwrap();
+    assert_eq!(out.diagnostics.method, Some(Method::Tracking));
+    assert!(out.fix.is_none());
+    assert!(!frame.is_complete(), "nothing but tracking's windows read");
+}

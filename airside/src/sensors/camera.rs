@@ -1277,19 +1277,26 @@ fn ground_texture(seed: u64) -> Vec<u8> {
     ] {
         let n = TEX_SIZE / period;
         let lattice: Vec<f32> = (0..n * n).map(|_| rng.random::<f32>() * 2.0 - 1.0).collect();
-        for y in 0..TEX_SIZE {
-            let fy = y as f32 / period as f32;
-            let (y0, ty) = (fy.floor() as usize, fy.fract());
-            let sy = ty * ty * (3.0 - 2.0 * ty);
-            for x in 0..TEX_SIZE {
-                let fx = x as f32 / period as f32;
-                let (x0, tx) = (fx.floor() as usize, fx.fract());
-                let sx = tx * tx * (3.0 - 2.0 * tx);
-                // n is a power of two: the lattice wraps with a mask.
-                let at = |i: usize, j: usize| lattice[(j & (n - 1)) * n + (i & (n - 1))];
-                let a = at(x0, y0) + (at(x0 + 1, y0) - at(x0, y0)) * sx;
-                let b = at(x0, y0 + 1) + (at(x0 + 1, y0 + 1) - at(x0, y0 + 1)) * sx;
-                acc[y * TEX_SIZE + x] += amp * (a + (b - a) * sy);
+        // The smoothstep weight of each position within a lattice cell. Positions and periods
+        // are integers and powers of two, so integer division and remainder give exactly the
+        // cell and fraction that `floor` and `fract` would (without their libm calls).
+        let smooth: Vec<f32> = (0..period)
+            .map(|k| {
+                let t = k as f32 / period as f32;
+                t * t * (3.0 - 2.0 * t)
+            })
+            .collect();
+        for (y, row) in acc.chunks_exact_mut(TEX_SIZE).enumerate() {
+            let (y0, sy) = (y / period, smooth[y % period]);
+            // n is a power of two: the lattice wraps with a mask.
+            let r0 = &lattice[(y0 & (n - 1)) * n..][..n];
+            let r1 = &lattice[((y0 + 1) & (n - 1)) * n..][..n];
+            for (x, out) in row.iter_mut().enumerate() {
+                let (x0, sx) = (x / period, smooth[x % period]);
+                let x1 = (x0 + 1) & (n - 1);
+                let a = r0[x0] + (r0[x1] - r0[x0]) * sx;
+                let b = r1[x0] + (r1[x1] - r1[x0]) * sx;
+                *out += amp * (a + (b - a) * sy);
             }
         }
     }
@@ -1384,6 +1391,7 @@ impl Sensor for CameraSensor {
 #[cfg(test)]
 mod tests {
     use super::*;
+
     use crate::config::AirsideConfig;
 
     #[test]

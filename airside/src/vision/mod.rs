@@ -1,8 +1,9 @@
 //! The vision system (paper, Section II.B): finds the platform's pattern in the camera image and
 //! turns corner correspondences into the camera's pose in the platform frame, with a covariance.
 //!
-//! With a prior pose it tracks (Algorithm 1, [`track`]); without one, or when tracking loses the
-//! pattern, it searches the whole image ([`search`]). The corners then give the pose ([`pose`]).
+//! With a prior pose it tracks (Algorithm 1, [`track`]); when tracking loses the pattern it
+//! searches ([`search`]) around where the prior puts the board, and without a prior the whole
+//! image. The corners then give the pose ([`pose`]).
 //!
 //! Frames: image pixels (u right, v down, integer values at pixel centres); camera = OpenCV axes
 //! (x right, y down, z optical axis); platform frame (board centre, x/y on the board, z up). The
@@ -92,7 +93,9 @@ pub enum VisionError {
 pub enum Method {
     /// Algorithm 1 from the prior.
     Tracking,
-    /// The whole-image search (no prior, or tracking failed).
+    /// The search in a window around where the prior puts the board (tracking failed).
+    LocalSearch,
+    /// The whole-image search (no prior, or tracking and the local search failed).
     Search,
 }
 
@@ -113,6 +116,22 @@ pub struct VisionDiagnostics {
     pub hypotheses: usize,
     /// Corners the pose solve dropped as not fitting.
     pub corners_dropped: usize,
+    /// Why the last pose checked was refused, if it was.
+    pub rejection: Option<Rejection>,
+}
+
+/// Why a set of found rectangles gave no fix.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Rejection {
+    /// No pose fits the corners.
+    NoPose,
+    /// The pose fits the corners too loosely, or only after dropping too many.
+    PoorFit,
+    /// The pose is too far from the prior, or turned too far from it.
+    PriorJump,
+    PriorTurn,
+    /// The pattern's dark board is not where the pose puts it.
+    BoardNotDark,
 }
 
 /// The result of one frame.
@@ -170,17 +189,52 @@ pub struct Vision {
     search_buf: search::SearchBuffers,
     /// The windows tracking reads in the current frame.
     reads: Vec<PixelRect>,
+    /// The pixels of the local search's window.
+    crop: Vec<u8>,
+    /// Height over the board below which the search cannot succeed ([`search_min_range_m`]).
+    search_min_range_m: f64,
+}
+
+/// A lower bound on the camera's height over the board (along the board's normal) from which
+/// a view can hold `k` whole rectangles, as the search needs. The rectangles must fit in the
+/// view's footprint; at height `r` straight down its diagonal is `r` times the image diagonal in
+/// normalised units, and a set of `k` rectangles spans at least, from any of them, the farthest
+/// corner of its `k - 1` nearest others. A tilted view's footprint is larger (its diagonal by a
+/// quarter at 20-25° of tilt for a 70° lens): the bound is taken at three quarters.
+pub fn search_min_range_m(pattern: &Pattern, camera: &CameraModel, k: usize) -> f64 {
+    let rects = &pattern.rectangles;
+    if k < 2 || rects.len() < k {
+        return 0.0;
+    }
+    let span = |a: &Rectangle, b: &Rectangle| {
+        let (ca, cb) = (a.corners_3d(), b.corners_3d());
+        ca.iter().flat_map(|p| cb.iter().map(move |q| (p - q).norm())).fold(0.0, f64::max)
+    };
+    let diameter = rects
+        .iter()
+        .map(|a| {
+            let mut d: Vec<f64> =
+                rects.iter().filter(|b| !std::ptr::eq(a, *b)).map(|b| span(a, b)).collect();
+            d.sort_by(f64::total_cmp);
+            d[k - 2]
+        })
+        .fold(f64::MAX, f64::min);
+    let diag = (f64::from(camera.width_px) / camera.fx_px)
+        .hypot(f64::from(camera.height_px) / camera.fy_px);
+    0.75 * diameter / diag
 }
 
 impl Vision {
     pub fn new(pattern: Pattern, camera: CameraModel, params: VisionParams) -> Self {
         Self {
+            search_min_range_m: search_min_range_m(&pattern, &camera, params.search.min_rectangles),
             pattern,
             camera,
             params,
             found: Vec::new(),
             search_buf: Default::default(),
             reads: Vec::new(),
+            crop: Vec::new(),
         }
     }
 
@@ -193,8 +247,10 @@ impl Vision {
     }
 
     /// Finds the pattern in `image` and solves the pose. With `prior` (the expected
-    /// `platform_from_camera`) it tracks and falls back to the search if tracking fails; without,
-    /// it searches. Never panics; the only error is an image of the wrong size.
+    /// `platform_from_camera`) it tracks, and if tracking fails searches around the board where
+    /// the prior puts it (or the whole image when the board would fill most of it; not at all
+    /// when the camera is too close to the board for the search); without, it searches the whole
+    /// image. Never panics; the only error is an image of the wrong size.
     pub fn process(
         &mut self,
         image: &GrayImage,
@@ -204,7 +260,8 @@ impl Vision {
     }
 
     /// [`Vision::process`] on a frame read on demand: tracking reads only the windows of
-    /// [`Vision::add_tracking_reads`]; the whole frame is read only if the search has to run.
+    /// [`Vision::add_tracking_reads`], the local search the board's surroundings; the whole frame
+    /// is read only if the whole-image search has to run.
     pub fn process_frame(
         &mut self,
         frame: &mut impl FrameSource,
@@ -245,6 +302,24 @@ impl Vision {
                 tracked = Some(out.clone());
             } else {
                 out.diagnostics.tracking_lost = true;
+            }
+            // Closer than this no view holds enough whole rectangles for the search (sitting on
+            // the platform): it would only cost time.
+            if prior.translation.vector.z < self.search_min_range_m {
+                return Ok(tracked.unwrap_or(out));
+            }
+            // A prior good enough to place the board but not its rectangles (the estimate's
+            // attitude off by a few degrees): search only around the board. When that finds
+            // nothing the pattern has left the view (in landings a whole-image search then
+            // found it once in 200 tries); the search without a prior takes over once the
+            // prior lapses.
+            let mut local = out.clone();
+            if let Some(found) = self.search_near(frame, prior, &mut local) {
+                let weak = tracked.as_ref().and_then(|t| t.fix.as_ref()).map_or(0, |f| f.corners);
+                return Ok(match tracked {
+                    Some(t) if !found || local.fix.as_ref().is_none_or(|f| f.corners < weak) => t,
+                    _ => local,
+                });
             }
         }
         let img = refine::Img::new(frame.pixels(None));
@@ -289,6 +364,87 @@ impl Vision {
             Some(t) if corners(&t) >= corners(&out) => Ok(t),
             _ => Ok(out),
         }
+    }
+
+    /// The search in the window around the board as `prior` places it, then tracking from the
+    /// search's pose; into `out`, whether a fix came of it. Not tried when the window would be
+    /// more than 60 % of the frame.
+    fn search_near(
+        &mut self,
+        frame: &mut impl FrameSource,
+        prior: &Isometry3<f64>,
+        out: &mut VisionOutput,
+    ) -> Option<bool> {
+        let [hx, hy] = self.pattern.board_size_m.map(|s| 0.5 * s);
+        let mut corners = [Point2::origin(); 4];
+        for (c, (x, y)) in corners.iter_mut().zip([(hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy)]) {
+            let q = prior.inverse_transform_point(&nalgebra::Point3::new(x, y, 0.0));
+            match self.camera.project(&q.coords) {
+                Some(uv) => *c = uv,
+                None => return None,
+            }
+        }
+        // An attitude error moves the whole view by the same angle: a margin in pixels (64 is
+        // 8° here), and a quarter of the board for an error in position.
+        let win = self.grown_box(&corners, 0.25, 64.0);
+        let (w, h) = (self.camera.width_px, self.camera.height_px);
+        let (cw, ch) = (win.u1.saturating_sub(win.u0), win.v1.saturating_sub(win.v0));
+        if cw < 16 || ch < 16 || 5 * u64::from(cw) * u64::from(ch) > 3 * u64::from(w) * u64::from(h)
+        {
+            return None;
+        }
+        // The window as an image of its own, seen by the same camera with its principal point
+        // moved by the window's offset: the same rays, so the same pose.
+        let image = frame.pixels(Some(&[win]));
+        let mut crop = std::mem::take(&mut self.crop);
+        crop.clear();
+        for v in win.v0..win.v1 {
+            let row = v as usize * w as usize;
+            crop.extend_from_slice(&image.as_raw()[row + win.u0 as usize..row + win.u1 as usize]);
+        }
+        let cam = CameraModel {
+            width_px: cw,
+            height_px: ch,
+            cx_px: self.camera.cx_px - f64::from(win.u0),
+            cy_px: self.camera.cy_px - f64::from(win.v0),
+            ..self.camera
+        };
+        let img = refine::Img { width: cw as usize, height: ch as usize, data: &crop };
+        let (result, rep) = search::search(
+            &img,
+            &cam,
+            &self.pattern,
+            &self.params.search,
+            &self.params.pose,
+            &mut self.search_buf,
+        );
+        self.crop = crop;
+        out.diagnostics.method = Some(Method::LocalSearch);
+        out.diagnostics.components = rep.components;
+        out.diagnostics.quads = rep.quads;
+        out.diagnostics.hypotheses = rep.hypotheses;
+        out.fix = None;
+        let Some((mut found, pose)) = result else {
+            return Some(false);
+        };
+        let shift = nalgebra::Vector2::new(f64::from(win.u0), f64::from(win.v0));
+        for f in &mut found {
+            for c in &mut f.corners_px {
+                *c += shift;
+            }
+        }
+        // As after the whole-image search: tracking from its pose picks up what it missed.
+        self.track_passes(frame, &pose, false);
+        if !self.found_within_reads() {
+            self.track_passes(frame, &pose, true);
+        }
+        if self.found.len() >= found.len() && self.solve_found(frame, None, out) {
+            out.diagnostics.rectangles = self.found.len();
+            return Some(true);
+        }
+        self.found = found;
+        out.diagnostics.rectangles = self.found.len();
+        Some(self.solve_found(frame, None, out))
     }
 
     /// Algorithm 1 from `prior` into `self.found`, reading the windows of
@@ -409,12 +565,14 @@ impl Vision {
         // tilted has a second, mirrored minimum, and a solve started at a wrong prior can settle
         // in it and confirm the wrong estimate.
         let Some(sol) = pose::solve(&self.camera, &corr, None, 4, &self.params.pose) else {
+            out.diagnostics.rejection = Some(Rejection::NoPose);
             return false;
         };
         let dropped = sol.inliers.iter().filter(|a| !**a).count();
         if sol.rms_px > self.params.max_rms_px
             || dropped as f64 > self.params.max_dropped_fraction * corr.len() as f64
         {
+            out.diagnostics.rejection = Some(Rejection::PoorFit);
             return false;
         }
         let pose = sol.platform_from_camera;
@@ -422,9 +580,12 @@ impl Vision {
             let jump = (pose.translation.vector - p.translation.vector).norm();
             let range = p.translation.vector.norm();
             let turn = (p.rotation.inverse() * pose.rotation).angle();
-            if jump > self.params.prior_gate_m.max(self.params.prior_gate_frac * range)
-                || turn > self.params.prior_gate_rad
-            {
+            if jump > self.params.prior_gate_m.max(self.params.prior_gate_frac * range) {
+                out.diagnostics.rejection = Some(Rejection::PriorJump);
+                return false;
+            }
+            if turn > self.params.prior_gate_rad {
+                out.diagnostics.rejection = Some(Rejection::PriorTurn);
                 return false;
             }
         }
@@ -441,11 +602,12 @@ impl Vision {
         let img = refine::Img::new(frame.pixels(Some(&reads[n..])));
         reads.truncate(n);
         self.reads = reads;
-        let Some(limit) = search::dark_limit(&img, &self.found) else {
-            return false;
-        };
         let min_dark = self.params.search.min_dark_fraction;
-        if !search::board_is_dark(&img, &self.camera, &self.pattern, &pose, limit, min_dark) {
+        let dark = search::dark_limit(&img, &self.found).is_some_and(|limit| {
+            search::board_is_dark(&img, &self.camera, &self.pattern, &pose, limit, min_dark)
+        });
+        if !dark {
+            out.diagnostics.rejection = Some(Rejection::BoardNotDark);
             return false;
         }
         out.corners_px.clear();

@@ -201,11 +201,14 @@ fn refine_once(
         // (medians over its profiles), then each profile's crossing of their midpoint.
         profile.clear();
         bases.clear();
-        let count = (2.0 * reach / PROFILE_STEP_PX).round() as usize + 1;
+        // The wide pass samples every pixel: it only has to land within the narrow pass's
+        // reach, and its profiles are the longer ones.
+        let step = if wide { 1.0 } else { PROFILE_STEP_PX };
+        let count = (2.0 * reach / step).round() as usize + 1;
         for i in 0..samples {
             let s = 0.12 + 0.76 * (i as f64 + 0.5) / samples as f64;
             let base = a + (b - a) * s;
-            if sample_profile(img, &base, &n, reach, count, profile) {
+            if sample_profile(img, &base, &n, reach, step, count, profile) {
                 bases.push(base);
             }
         }
@@ -230,7 +233,7 @@ fn refine_once(
         let lo = median(los);
         let level = 0.5 * (hi + lo);
         for (prof, base) in profile.chunks_exact(count).zip(bases.iter()) {
-            if let Some(d) = crossing(prof, level, reach) {
+            if let Some(d) = crossing(prof, level, reach, step) {
                 let e = base + n * d;
                 let q = cam.pixel_to_normalised(&Point2::new(e.x, e.y));
                 pts.push(q.coords);
@@ -274,32 +277,37 @@ fn median(v: &mut [f64]) -> f64 {
     *v.select_nth_unstable_by(mid, f64::total_cmp).1
 }
 
-/// Appends the `count` samples of the profile through `base` along `n` (from white inside to dark
-/// outside), from `-reach` to `+reach`; false (and nothing appended) if it leaves the image.
+/// Appends the `count` samples `step` pixels apart of the profile through `base` along `n` (from
+/// white inside to dark outside), from `-reach`; false (and nothing appended) if it leaves the
+/// image.
 fn sample_profile(
     img: &Img<'_>,
     base: &Vector2<f64>,
     n: &Vector2<f64>,
     reach: f64,
+    step: f64,
     count: usize,
     out: &mut Vec<f64>,
 ) -> bool {
     // The profile is a segment and the readable area a rectangle: both ends inside means every
     // sample is.
     let first = base - n * reach;
-    let last = base + n * (-reach + PROFILE_STEP_PX * (count - 1) as f64);
+    let last = base + n * (-reach + step * (count - 1) as f64);
     if !(img.can_interpolate(first.x, first.y) && img.can_interpolate(last.x, last.y)) {
         return false;
     }
-    for i in 0..count {
-        let d = -reach + PROFILE_STEP_PX * i as f64;
-        out.push(img.bilinear_inside(base.x + n.x * d, base.y + n.y * d));
+    let start = out.len();
+    out.resize(start + count, 0.0);
+    for (i, o) in out[start..].iter_mut().enumerate() {
+        let d = -reach + step * i as f64;
+        *o = img.bilinear_inside(base.x + n.x * d, base.y + n.y * d);
     }
     true
 }
 
-/// Offset of the profile's downward crossing of `level` nearest its middle.
-fn crossing(profile: &[f64], level: f64, reach: f64) -> Option<f64> {
+/// Offset of the profile's downward crossing of `level` nearest its middle (samples `step`
+/// pixels apart from `-reach`).
+fn crossing(profile: &[f64], level: f64, reach: f64, step: f64) -> Option<f64> {
     let count = profile.len();
     let mid = (count - 1) as f64 / 2.0;
     let mut best: Option<(f64, f64)> = None;
@@ -309,7 +317,7 @@ fn crossing(profile: &[f64], level: f64, reach: f64) -> Option<f64> {
             let idx = i as f64 + (f0 - level) / (f0 - f1);
             let dist = (idx - mid).abs();
             if best.is_none_or(|(_, bd)| dist < bd) {
-                best = Some((-reach + PROFILE_STEP_PX * idx, dist));
+                best = Some((-reach + step * idx, dist));
             }
         }
     }
