@@ -161,14 +161,7 @@ pub fn draw_run(base: &AirsideConfig, profile: Profile, seed: u64) -> (LandingRu
         image_noise: r.image_noise,
     };
     (
-        LandingRun {
-            cfg,
-            seed,
-            prior,
-            hover_before_s,
-            max_time_s: 240.0,
-            camera_complete_every: 0,
-        },
+        LandingRun { cfg, seed, prior, hover_before_s, max_time_s: 240.0, camera_tap_every: 0 },
         conditions,
     )
 }

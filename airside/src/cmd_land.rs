@@ -64,9 +64,9 @@ pub fn record_landing(
     let scene = Scene::from_config(&run.cfg).context("setting up the recording")?;
     let name = format!("landing seed {}", run.seed);
     let recorder = Recorder::open(&sink, &name, scene)?;
-    let mut feed = VehicleFeed::new(recorder, 1, camera_every);
-    // The recording logs whole frames; the rest need only what the vision reads.
-    let run = LandingRun { camera_complete_every: camera_every, ..run.clone() };
+    let mut feed = VehicleFeed::new(recorder, 1);
+    // The recording develops and logs one frame in `camera_every` on its own thread.
+    let run = LandingRun { camera_tap_every: camera_every, ..run.clone() };
     let report = run_landing(&run, |v| feed.observe(v, wall_clock_us()));
     let note = format!(
         "seed {}: {:?}, error {:.3} m, {:.1} s",

@@ -44,9 +44,10 @@ pub struct LandingRun {
     pub hover_before_s: f64,
     /// Give up scoring after this long in landing mode.
     pub max_time_s: f64,
-    /// Develop every n-th camera frame whole, for a recording; 0: only the pixels the vision
-    /// system reads (see [`Vehicle::set_camera_complete_every`]).
-    pub camera_complete_every: u64,
+    /// Hand a copy of every n-th camera frame to the observer, for a recording to develop whole
+    /// on its own thread (see [`Vehicle::set_camera_tap_every`]); 0: none. The vehicle itself
+    /// develops only the pixels its vision system reads.
+    pub camera_tap_every: u64,
 }
 
 /// The report of one landing (`airside land --json` prints it).
@@ -81,7 +82,8 @@ const CRASH_TOUCHDOWN_MPS: f64 = 2.5;
 /// Flies the landing; `observe` sees the vehicle after every physics tick (recordings).
 pub fn run_landing(run: &LandingRun, mut observe: impl FnMut(&mut Vehicle)) -> LandingReport {
     let mut v = Vehicle::new(&run.cfg, run.seed);
-    v.set_camera_complete_every(run.camera_complete_every);
+    v.set_camera_complete_every(0);
+    v.set_camera_tap_every(run.camera_tap_every);
     let prior_ok = v.set_platform_prior(run.prior.pos_in_world_m, run.prior.heading_rad).is_ok();
     let mut max_tilt: f64 = 0.0;
     let steps_hover = (run.hover_before_s / v.world().dt_s()).round() as u64;

@@ -22,7 +22,7 @@ use crate::fusion::ekf::{BiasEkf, PaperEkf};
 use crate::fusion::{Estimator, NavState, TruthEstimator};
 use crate::rng::{self, SimRng};
 use crate::sensors::VisionFix;
-use crate::sensors::camera::{CameraFrame, CameraSensor, Developing};
+use crate::sensors::camera::{CameraFrame, CameraSensor, Developing, Renderer};
 use crate::sensors::compass::Compass;
 use crate::sensors::gps::Gps;
 use crate::sensors::{CompassReading, DelayLine, GpsFix, Timestamped, step_sensor};
@@ -174,6 +174,10 @@ pub struct Vehicle {
     /// Develop every n-th delivered frame whole (0: only what the vision reads), and the count.
     camera_complete_every: u64,
     frames_delivered: u64,
+    /// Keep a copy of every n-th delivered frame as the vision left it (0: none), for an observer
+    /// that develops it elsewhere (a recording), and the latest such copy not yet taken.
+    camera_tap_every: u64,
+    tapped_frame: Option<Timestamped<CameraFrame>>,
     /// Why the camera is not in the loop when it was asked for.
     camera_error: Option<String>,
     /// Until the estimator is ready the sticks stay centred; then the hold restarts from the
@@ -287,6 +291,8 @@ impl Vehicle {
             last_camera: None,
             camera_complete_every: 1,
             frames_delivered: 0,
+            camera_tap_every: 0,
+            tapped_frame: None,
             camera_error,
             awaiting_estimate: true,
             commanded: false,
@@ -387,6 +393,29 @@ impl Vehicle {
         self.camera_complete_every = n;
     }
 
+    /// Keeps a copy of every `n`-th delivered frame from the first (0, the default: none) as the
+    /// vision system left it: its exposure and the windows it developed. [`Self::take_tapped_frame`]
+    /// hands it out, and a clone of [`Self::camera_renderer`] develops the rest of it on another
+    /// thread into exactly the pixels of a whole-frame develop here (a recording), so the
+    /// simulation's thread pays only for the copy.
+    pub fn set_camera_tap_every(&mut self, n: u64) {
+        self.camera_tap_every = n;
+        if n == 0 {
+            self.tapped_frame = None;
+        }
+    }
+
+    /// The latest tapped frame (see [`Self::set_camera_tap_every`]) not taken yet; an untaken one
+    /// is replaced by the next.
+    pub fn take_tapped_frame(&mut self) -> Option<Timestamped<CameraFrame>> {
+        self.tapped_frame.take()
+    }
+
+    /// The camera's renderer (`None` without a camera in the loop): what develops its frames.
+    pub fn camera_renderer(&self) -> Option<&Renderer> {
+        self.camera.as_ref().map(|rig| rig.sensor.renderer())
+    }
+
     /// Camera frames delivered now go through the vision system; fixes go to the estimator.
     fn step_camera(&mut self, now: f64) {
         self.delivered.camera = None;
@@ -441,6 +470,11 @@ impl Vehicle {
         let every = self.camera_complete_every;
         if every > 0 && (self.frames_delivered - 1).is_multiple_of(every) {
             rig.sensor.renderer_mut().develop(&mut frame.value, None);
+        }
+        let tap = self.camera_tap_every;
+        if tap > 0 && (self.frames_delivered - 1).is_multiple_of(tap) {
+            self.tapped_frame =
+                Some(Timestamped { valid_at_s: frame.valid_at_s, value: frame.value.clone() });
         }
         if let Some(fix) = output.fix {
             self.estimator.fuse_vision(&Timestamped::<VisionFix> {

@@ -157,35 +157,62 @@ impl LandingHooks for Wired {
         }
         self.last_frame_s = Some(cam.valid_at_s);
         self.frames_sent += 1;
-        let img = &cam.value.image;
-        let k = self.downscale;
-        let (w, h) = (img.width() / k, img.height() / k);
-        let mut gray8 = Vec::with_capacity((w * h) as usize);
-        if k == 1 {
-            gray8.extend_from_slice(img.as_raw());
-        }
-        // Box filter: each sent pixel is the mean of a k x k block.
-        for y in (0..h).filter(|_| k > 1) {
-            for x in 0..w {
-                let mut sum = 0u32;
-                for dy in 0..k {
-                    for dx in 0..k {
-                        sum += u32::from(img.get_pixel(x * k + dx, y * k + dy)[0]);
-                    }
+        let corners: Vec<[f64; 2]> =
+            cam.value.vision.corners_px.iter().map(|p| [p.x, p.y]).collect();
+        let (w, h, gray8) = downscaled(&cam.value.image, self.downscale);
+        Some(frame_message(
+            self.frames_sent,
+            cam.valid_at_s,
+            (w, h, gray8),
+            &corners,
+            self.downscale,
+        ))
+    }
+}
+
+/// An image reduced by `k` (1: as it is) with a box filter (each pixel the mean of a k x k
+/// block): width, height, pixels.
+pub fn downscaled(img: &image::GrayImage, k: u32) -> (u32, u32, Vec<u8>) {
+    let k = k.max(1);
+    let (w, h) = (img.width() / k, img.height() / k);
+    let mut gray8 = Vec::with_capacity((w * h) as usize);
+    if k == 1 {
+        gray8.extend_from_slice(img.as_raw());
+    }
+    for y in (0..h).filter(|_| k > 1) {
+        for x in 0..w {
+            let mut sum = 0u32;
+            for dy in 0..k {
+                for dx in 0..k {
+                    sum += u32::from(img.get_pixel(x * k + dx, y * k + dy)[0]);
                 }
-                gray8.push((sum / (k * k)) as u8);
             }
+            gray8.push((sum / (k * k)) as u8);
         }
-        let s = f64::from(k);
-        Some(CameraFrame {
-            seq: self.frames_sent,
-            time_s: cam.valid_at_s,
-            width_px: w,
-            height_px: h,
-            gray8,
-            downscale: k,
-            corners_px: cam.value.vision.corners_px.iter().map(|p| [p.x / s, p.y / s]).collect(),
-        })
+    }
+    (w, h, gray8)
+}
+
+/// The wire message of a camera image (`pixels`: width, height and pixels, already reduced by
+/// `downscale`), with the detected corners in full-resolution OpenCV pixels.
+pub fn frame_message(
+    seq: u64,
+    time_s: f64,
+    pixels: (u32, u32, Vec<u8>),
+    corners_px: &[[f64; 2]],
+    downscale: u32,
+) -> CameraFrame {
+    let (width_px, height_px, gray8) = pixels;
+    let k = downscale.max(1);
+    let s = f64::from(k);
+    CameraFrame {
+        seq,
+        time_s,
+        width_px,
+        height_px,
+        gray8,
+        downscale: k,
+        corners_px: corners_px.iter().map(|p| [p[0] / s, p[1] / s]).collect(),
     }
 }
 

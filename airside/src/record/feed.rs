@@ -5,30 +5,75 @@
 //!
 //! The logging itself (conversion to Rerun's components, about twenty calls per telemetry) runs
 //! on a thread of its own: the simulation only builds the messages and hands them over, so on
-//! more than one core a recorded landing takes little longer than one without. The hand-over is
-//! a bounded queue: a recorder that falls behind slows the simulation rather than lose data.
+//! more than one core a recorded landing takes little longer than one without. The camera images
+//! are developed there too: the vehicle hands over a copy of each recorded frame as its vision
+//! system left it (`Vehicle::set_camera_tap_every`: the exposure and the windows tracking
+//! developed), and the recording thread's clone of the camera's renderer develops the rest, the
+//! same pixels a whole-frame develop on the simulation's thread gives. The hand-over is a bounded
+//! queue: a recorder that falls behind slows the simulation rather than lose data.
 //!
 //! Frames: as in [`super`]; times are vehicle seconds.
 
 use std::sync::mpsc;
 use std::thread::JoinHandle;
 
-use protocol::{CameraFrame, Event, Telemetry};
+use protocol::{Event, Telemetry};
 use re_sdk::blueprint::{
     Blueprint, Horizontal, Spatial2DView, Spatial3DView, Tabs, TextLogView, TimeSeriesView,
     Vertical,
 };
 
 use super::{Recorder, paths};
-use crate::link::adapter::{Adapter, LandingHooks, Wired};
+use crate::link::adapter::{self, Adapter, Wired};
 use crate::runtime::Vehicle;
+use crate::sensors::camera::{CameraFrame, Renderer};
 
 /// What the simulation hands to the recording thread, with the wall clock (µs since the epoch).
 #[derive(Debug)]
 enum Msg {
     Telemetry(Box<Telemetry>),
     Event(Event, Option<u64>),
-    Camera(Box<CameraFrame>, Option<u64>),
+    /// The camera's renderer, once before the first frame: the recording thread's own copy.
+    Renderer(Box<Renderer>),
+    /// A tapped frame to develop whole and log, with its number, time and detected corners.
+    Frame {
+        frame: Box<CameraFrame>,
+        seq: u64,
+        time_s: f64,
+        corners_px: Vec<[f64; 2]>,
+        wall: Option<u64>,
+    },
+}
+
+/// The recording thread's side: the recorder, and the renderer that develops the frames.
+struct Worker {
+    recorder: Recorder,
+    renderer: Option<Box<Renderer>>,
+    downscale: u32,
+}
+
+impl Worker {
+    fn handle(&mut self, m: Msg) {
+        match m {
+            Msg::Telemetry(t) => self.recorder.log_telemetry(&t),
+            Msg::Event(e, wall) => self.recorder.log_event(&e, wall),
+            Msg::Renderer(r) => self.renderer = Some(r),
+            Msg::Frame { mut frame, seq, time_s, corners_px, wall } => {
+                // The feed sends the renderer before the first frame.
+                let Some(r) = self.renderer.as_mut() else { return };
+                r.develop(&mut frame, None);
+                let image = frame.into_image();
+                let k = self.downscale;
+                let pixels = if k == 1 {
+                    (image.width(), image.height(), image.into_raw())
+                } else {
+                    adapter::downscaled(&image, k)
+                };
+                let f = adapter::frame_message(seq, time_s, pixels, &corners_px, k);
+                self.recorder.log_camera(&f, wall);
+            }
+        }
+    }
 }
 
 /// Logs a vehicle's telemetry, events and camera frames into a recorder (on its own thread).
@@ -38,9 +83,8 @@ pub struct VehicleFeed {
     tx: mpsc::SyncSender<Msg>,
     worker: JoinHandle<Recorder>,
     next_telemetry_s: Option<f64>,
-    camera_every: u64,
-    frames_seen: u64,
-    last_frame_s: Option<f64>,
+    renderer_sent: bool,
+    frames_sent: u64,
 }
 
 /// Messages the simulation may be ahead of the recording thread (about two seconds of vehicle
@@ -48,28 +92,25 @@ pub struct VehicleFeed {
 const QUEUE: usize = 256;
 
 impl VehicleFeed {
-    /// Logs camera frames reduced by `downscale` (1: full resolution), one in `camera_every`.
-    pub fn new(recorder: Recorder, downscale: u32, camera_every: u64) -> Self {
+    /// Logs the camera frames the vehicle taps (`Vehicle::set_camera_tap_every`: the caller
+    /// decides which), reduced by `downscale` (1: full resolution).
+    pub fn new(recorder: Recorder, downscale: u32) -> Self {
         let (tx, rx) = mpsc::sync_channel::<Msg>(QUEUE);
+        let downscale = downscale.max(1);
         let worker = std::thread::spawn(move || {
-            let mut recorder = recorder;
+            let mut w = Worker { recorder, renderer: None, downscale };
             for m in rx {
-                match m {
-                    Msg::Telemetry(t) => recorder.log_telemetry(&t),
-                    Msg::Event(e, wall) => recorder.log_event(&e, wall),
-                    Msg::Camera(f, wall) => recorder.log_camera(&f, wall),
-                }
+                w.handle(m);
             }
-            recorder
+            w.recorder
         });
         Self {
             adapter: Adapter::new(Wired::with_downscale(downscale)),
             tx,
             worker,
             next_telemetry_s: None,
-            camera_every: camera_every.max(1),
-            frames_seen: 0,
-            last_frame_s: None,
+            renderer_sent: false,
+            frames_sent: 0,
         }
     }
 
@@ -89,7 +130,8 @@ impl VehicleFeed {
     }
 
     /// Call after every vehicle step; `wall_us` is the wall clock, microseconds since the epoch.
-    pub fn observe(&mut self, v: &Vehicle, wall_us: u64) {
+    /// Takes the vehicle's tapped camera frame, if there is one.
+    pub fn observe(&mut self, v: &mut Vehicle, wall_us: u64) {
         self.adapter.after_step(v);
         let t = v.time_s();
         let wall = (wall_us > 0).then_some(wall_us);
@@ -103,17 +145,26 @@ impl VehicleFeed {
             let tel = self.adapter.telemetry(v, None, 0, wall_us);
             self.send(Msg::Telemetry(Box::new(tel)));
         }
-        if let Some(c) = v.last_camera()
-            && self.last_frame_s != Some(c.valid_at_s)
-        {
-            self.last_frame_s = Some(c.valid_at_s);
-            self.frames_seen += 1;
-            if c.value.complete
-                && (self.frames_seen - 1).is_multiple_of(self.camera_every)
-                && let Some(f) = self.adapter.hooks_mut().camera_frame(v)
-            {
-                self.send(Msg::Camera(Box::new(f), wall));
+        if let Some(tapped) = v.take_tapped_frame() {
+            if !self.renderer_sent {
+                let Some(r) = v.camera_renderer() else { return };
+                self.send(Msg::Renderer(Box::new(r.clone())));
+                self.renderer_sent = true;
             }
+            // The tap is of the frame just delivered: its vision output is the last camera's.
+            let corners_px = v
+                .last_camera()
+                .filter(|c| c.valid_at_s.to_bits() == tapped.valid_at_s.to_bits())
+                .map(|c| c.value.vision.corners_px.iter().map(|p| [p.x, p.y]).collect())
+                .unwrap_or_default();
+            self.frames_sent += 1;
+            self.send(Msg::Frame {
+                frame: Box::new(tapped.value),
+                seq: self.frames_sent,
+                time_s: tapped.valid_at_s,
+                corners_px,
+                wall,
+            });
         }
     }
 }

@@ -416,17 +416,47 @@ mod tests {
         }
     }
 
+    /// A tapped frame developed on another renderer (the recording thread's clone) has the
+    /// pixels the vehicle's own whole-frame develop gives, and tapping changes nothing else.
+    #[test]
+    fn a_tapped_frame_develops_into_the_whole_frame() {
+        let cfg = crate::config::AirsideConfig::defaults().expect("defaults");
+        let mut whole = crate::runtime::Vehicle::new(&cfg, 2);
+        whole.set_camera_complete_every(1);
+        let mut tapped = crate::runtime::Vehicle::new(&cfg, 2);
+        tapped.set_camera_complete_every(0);
+        tapped.set_camera_tap_every(1);
+        let mut renderer = tapped.camera_renderer().expect("a camera").clone();
+        let mut frames = 0;
+        for _ in 0..600 {
+            whole.step();
+            tapped.step();
+            assert_eq!(whole.truth().heli.pos_in_world_m, tapped.truth().heli.pos_in_world_m);
+            if let Some(mut f) = tapped.take_tapped_frame() {
+                let w = whole.last_camera().expect("the same frame, developed whole");
+                assert_eq!(w.valid_at_s.to_bits(), f.valid_at_s.to_bits());
+                assert!(w.value.complete);
+                renderer.develop(&mut f.value, None);
+                assert!(f.value.is_complete());
+                assert!(f.value.image().as_raw() == w.value.image.as_raw(), "pixels differ");
+                frames += 1;
+            }
+        }
+        assert!(frames >= 10, "{frames} frames");
+    }
+
     #[test]
     fn a_landing_logs_to_memory_without_errors() {
         let rec = re_sdk::RecordingStreamBuilder::new(APP_ID).memory();
         let (rec, storage) = rec.expect("a memory stream");
         let cfg = crate::config::AirsideConfig::defaults().expect("defaults");
         let scene = Scene::from_config(&cfg).expect("scene");
-        let mut feed = feed::VehicleFeed::new(Recorder::new(rec, scene), 1, 1);
+        let mut feed = feed::VehicleFeed::new(Recorder::new(rec, scene), 1);
         let mut v = crate::runtime::Vehicle::new(&cfg, 2);
+        v.set_camera_tap_every(1);
         for _ in 0..600 {
             v.step();
-            feed.observe(&v, 0);
+            feed.observe(&mut v, 0);
         }
         feed.into_recorder().flush().expect("flush");
         assert!(!storage.take().is_empty());
