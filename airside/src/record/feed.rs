@@ -87,6 +87,10 @@ pub struct VehicleFeed {
     frames_sent: u64,
 }
 
+/// Telemetry samples per chunk: one second of vehicle time (the station's live view keeps
+/// fewer, for latency; a file has no one waiting).
+const TELEMETRY_BATCH: usize = 50;
+
 /// Messages the simulation may be ahead of the recording thread (about two seconds of vehicle
 /// time with camera frames).
 const QUEUE: usize = 256;
@@ -94,7 +98,8 @@ const QUEUE: usize = 256;
 impl VehicleFeed {
     /// Logs the camera frames the vehicle taps (`Vehicle::set_camera_tap_every`: the caller
     /// decides which), reduced by `downscale` (1: full resolution).
-    pub fn new(recorder: Recorder, downscale: u32) -> Self {
+    pub fn new(mut recorder: Recorder, downscale: u32) -> Self {
+        recorder.set_telemetry_batch(TELEMETRY_BATCH);
         let (tx, rx) = mpsc::sync_channel::<Msg>(QUEUE);
         let downscale = downscale.max(1);
         let worker = std::thread::spawn(move || {

@@ -26,9 +26,11 @@ use std::collections::VecDeque;
 
 use protocol::msg::{CameraFrame, Event, Telemetry};
 use re_sdk::RecordingStream;
+use re_sdk::log::TimeColumn;
 use re_sdk_types::archetypes::{
-    LineStrips3D, Pinhole, Points2D, Points3D, Scalars, TextLog, ViewCoordinates,
+    LineStrips3D, Pinhole, Points2D, Points3D, Scalars, TextLog, Transform3D, ViewCoordinates,
 };
+use re_sdk_types::datatypes::Quaternion;
 
 pub use scene::Scene;
 pub use sink::{RecordError, Sink};
@@ -135,6 +137,144 @@ const TRACK_SPACING_S: f64 = 0.1;
 /// Tracks are re-logged whole at most this often (vehicle time): each log replaces the strip.
 const TRACK_LOG_PERIOD_S: f64 = 0.5;
 
+/// Telemetry samples kept before they are sent as columns, by default (the station's live view:
+/// a tenth of a second at the link's 50 Hz); see [`Recorder::set_telemetry_batch`].
+pub const TELEMETRY_BATCH: usize = 5;
+
+/// What one telemetry entity holds per sample.
+#[derive(Debug, Clone, Copy)]
+enum Kind {
+    /// A Transform3D: translation and rotation quaternion (x, y, z, w).
+    Pose,
+    /// Scalars, this many per sample.
+    Scalars(usize),
+}
+
+/// The samples of one telemetry entity not sent yet: its times and values, sent as one chunk
+/// (`send_columns`) instead of a `log` call each.
+#[derive(Debug)]
+struct Series {
+    path: &'static str,
+    kind: Kind,
+    sim_s: Vec<f64>,
+    /// The wall time of every sample, or of none.
+    wall_s: Vec<f64>,
+    values: Vec<f64>,
+}
+
+impl Series {
+    fn new(path: &'static str, kind: Kind) -> Self {
+        Self { path, kind, sim_s: Vec::new(), wall_s: Vec::new(), values: Vec::new() }
+    }
+
+    fn push(&mut self, rec: &RecordingStream, sim_s: f64, wall_s: Option<f64>, values: &[f64]) {
+        // One chunk has a wall time for every row or for none.
+        if !self.sim_s.is_empty() && wall_s.is_some() != (self.wall_s.len() == self.sim_s.len()) {
+            self.send(rec);
+        }
+        self.sim_s.push(sim_s);
+        self.wall_s.extend(wall_s);
+        self.values.extend_from_slice(values);
+    }
+
+    fn push_pose(
+        &mut self,
+        rec: &RecordingStream,
+        sim_s: f64,
+        wall_s: Option<f64>,
+        (t, q): ([f32; 3], Quaternion),
+    ) {
+        let [x, y, z, w] = q.0;
+        let v = [t[0], t[1], t[2], x, y, z, w].map(f64::from);
+        self.push(rec, sim_s, wall_s, &v);
+    }
+
+    fn send(&mut self, rec: &RecordingStream) {
+        let n = self.sim_s.len();
+        if n == 0 {
+            return;
+        }
+        let mut times = vec![TimeColumn::new_duration_secs(SIM_TIME, self.sim_s.drain(..))];
+        if self.wall_s.len() == n {
+            times
+                .push(TimeColumn::new_timestamp_secs_since_epoch(WALL_TIME, self.wall_s.drain(..)));
+        }
+        self.wall_s.clear();
+        let values = std::mem::take(&mut self.values);
+        let r = match self.kind {
+            Kind::Pose => {
+                let t = values.chunks_exact(7).map(|v| [v[0] as f32, v[1] as f32, v[2] as f32]);
+                let q = values.chunks_exact(7).map(|v| {
+                    Quaternion::from_xyzw([v[3] as f32, v[4] as f32, v[5] as f32, v[6] as f32])
+                });
+                Transform3D::update_fields()
+                    .with_many_translation(t)
+                    .with_many_quaternion(q)
+                    .columns_of_unit_batches()
+                    .map_err(re_sdk::RecordingStreamError::from)
+                    .and_then(|c| rec.send_columns(self.path, times, c))
+            }
+            Kind::Scalars(k) => Scalars::update_fields()
+                .with_scalars(values)
+                .columns(std::iter::repeat_n(k, n))
+                .map_err(re_sdk::RecordingStreamError::from)
+                .and_then(|c| rec.send_columns(self.path, times, c)),
+        };
+        ok(r);
+    }
+}
+
+/// The telemetry entities, sent as columns.
+#[derive(Debug)]
+struct TelemetryColumns {
+    heli: Series,
+    platform: Series,
+    true_heli: Series,
+    true_platform: Series,
+    landing: [Series; 4],
+    innovation_gps: Series,
+    innovation_vision: Series,
+    gating: [Series; 3],
+    /// Samples since the last send.
+    pending: usize,
+}
+
+impl TelemetryColumns {
+    fn new() -> Self {
+        Self {
+            heli: Series::new(paths::HELI, Kind::Pose),
+            platform: Series::new(paths::PLATFORM, Kind::Pose),
+            true_heli: Series::new(paths::TRUE_HELI, Kind::Pose),
+            true_platform: Series::new(paths::TRUE_PLATFORM, Kind::Pose),
+            landing: [paths::LANDING_RH, paths::LANDING_D, paths::LANDING_S, paths::LANDING_A]
+                .map(|p| Series::new(p, Kind::Scalars(1))),
+            innovation_gps: Series::new(paths::INNOVATION_GPS, Kind::Scalars(3)),
+            innovation_vision: Series::new(paths::INNOVATION_VISION, Kind::Scalars(3)),
+            gating: [paths::GATING_GPS, paths::GATING_COMPASS, paths::GATING_VISION]
+                .map(|p| Series::new(p, Kind::Scalars(3))),
+            pending: 0,
+        }
+    }
+
+    fn send(&mut self, rec: &RecordingStream) {
+        self.pending = 0;
+        for s in [
+            &mut self.heli,
+            &mut self.platform,
+            &mut self.true_heli,
+            &mut self.true_platform,
+            &mut self.innovation_gps,
+            &mut self.innovation_vision,
+        ]
+        .into_iter()
+        .chain(&mut self.landing)
+        .chain(&mut self.gating)
+        {
+            s.send(rec);
+        }
+    }
+}
+
 /// A bounded, decimated track of world positions.
 #[derive(Debug, Clone, Default)]
 struct Track {
@@ -175,6 +315,9 @@ pub struct Recorder {
     pinhole_downscale: Option<u32>,
     /// Wall time of the latest telemetry, for messages that carry none.
     last_wall_us: Option<u64>,
+    /// Telemetry not sent yet, and how many samples to keep before sending.
+    columns: TelemetryColumns,
+    telemetry_batch: usize,
 }
 
 impl Recorder {
@@ -197,6 +340,8 @@ impl Recorder {
             last_track_log_s: None,
             pinhole_downscale: None,
             last_wall_us: None,
+            columns: TelemetryColumns::new(),
+            telemetry_batch: TELEMETRY_BATCH,
         };
         r.log_static();
         r
@@ -224,35 +369,53 @@ impl Recorder {
         }
     }
 
-    /// One telemetry sample: poses, tracks, landing step, innovations and gating.
+    /// Sends telemetry in chunks of `n` samples (at least 1): fewer, larger chunks cost less to
+    /// log and write; a viewer sees each sample up to `n - 1` samples late. A flush or finish
+    /// sends what is kept.
+    pub fn set_telemetry_batch(&mut self, n: usize) {
+        self.telemetry_batch = n.max(1);
+    }
+
+    /// One telemetry sample: poses, tracks, landing step, innovations and gating. The poses,
+    /// landing step, innovations and gating are kept and sent as columns, a chunk per entity
+    /// every [`Self::set_telemetry_batch`] samples.
     pub fn log_telemetry(&mut self, t: &Telemetry) {
         let wall = (t.wall_time_us > 0).then_some(t.wall_time_us);
         self.last_wall_us = wall.or(self.last_wall_us);
         self.set_time(t.time_s, wall);
-        let rec = &self.rec;
+        let wall_s = self.last_wall_us.map(|w| w as f64 * 1e-6);
+        let (rec, c, ts) = (&self.rec, &mut self.columns, t.time_s);
         let s = &t.state;
-        ok(rec.log(paths::HELI, &scene::pose(s.pos_in_world_m, s.euler_rad)));
-        ok(rec.log(
-            paths::PLATFORM,
-            &scene::platform_pose(s.platform_pos_in_world_m, s.platform_heading_rad),
-        ));
+        c.heli.push_pose(rec, ts, wall_s, scene::pose_parts(s.pos_in_world_m, s.euler_rad));
+        c.platform.push_pose(
+            rec,
+            ts,
+            wall_s,
+            scene::platform_pose_parts(s.platform_pos_in_world_m, s.platform_heading_rad),
+        );
         if let Some(tr) = &t.truth {
-            ok(rec.log(paths::TRUE_HELI, &scene::pose(tr.pos_in_world_m, tr.euler_rad)));
-            ok(rec.log(
-                paths::TRUE_PLATFORM,
-                &scene::platform_pose(tr.platform_pos_in_world_m, tr.platform_heading_rad),
-            ));
+            c.true_heli.push_pose(
+                rec,
+                ts,
+                wall_s,
+                scene::pose_parts(tr.pos_in_world_m, tr.euler_rad),
+            );
+            c.true_platform.push_pose(
+                rec,
+                ts,
+                wall_s,
+                scene::platform_pose_parts(tr.platform_pos_in_world_m, tr.platform_heading_rad),
+            );
             self.truth.push(t.time_s, tr.pos_in_world_m);
         }
         if let Some(l) = &t.landing {
-            ok(rec.log(paths::LANDING_RH, &Scalars::single(l.rh_m)));
-            ok(rec.log(paths::LANDING_D, &Scalars::single(l.d_m)));
-            ok(rec.log(paths::LANDING_S, &Scalars::single(l.s_mps)));
-            ok(rec.log(paths::LANDING_A, &Scalars::single(l.a_m)));
+            for (series, v) in c.landing.iter_mut().zip([l.rh_m, l.d_m, l.s_mps, l.a_m]) {
+                series.push(rec, ts, wall_s, &[v]);
+            }
         }
         if let Some(g) = t.gps.last() {
             let r = scene::minus(g.pos_in_world_m, s.pos_in_world_m);
-            ok(rec.log(paths::INNOVATION_GPS, &Scalars::new(r)));
+            c.innovation_gps.push(rec, ts, wall_s, &r);
         }
         let vision_world: Vec<[f64; 3]> = t
             .vision
@@ -268,13 +431,16 @@ impl Recorder {
             })
             .collect();
         if let Some(v) = vision_world.last() {
-            ok(rec
-                .log(paths::INNOVATION_VISION, &Scalars::new(scene::minus(*v, s.pos_in_world_m))));
+            c.innovation_vision.push(rec, ts, wall_s, &scene::minus(*v, s.pos_in_world_m));
         }
         let d = &t.diagnostics;
-        ok(rec.log(paths::GATING_GPS, &Scalars::new(scene::rejections(&d.gps))));
-        ok(rec.log(paths::GATING_COMPASS, &Scalars::new(scene::rejections(&d.compass))));
-        ok(rec.log(paths::GATING_VISION, &Scalars::new(scene::rejections(&d.vision))));
+        for (series, counts) in c.gating.iter_mut().zip([&d.gps, &d.compass, &d.vision]) {
+            series.push(rec, ts, wall_s, &scene::rejections(counts));
+        }
+        c.pending += 1;
+        if c.pending >= self.telemetry_batch || t.landed {
+            c.send(rec);
+        }
 
         for g in &t.gps {
             self.gps.push(g.valid_at_s, g.pos_in_world_m);
@@ -354,13 +520,15 @@ impl Recorder {
         ok(self.rec.log(paths::EVENTS, &TextLog::new(text).with_level("INFO")));
     }
 
-    /// Waits (at most [`FLUSH_TIMEOUT`]) until everything logged so far has reached the sink.
-    pub fn flush(&self) -> Result<(), RecordError> {
+    /// Sends the telemetry kept and waits (at most [`FLUSH_TIMEOUT`]) until everything logged
+    /// so far has reached the sink.
+    pub fn flush(&mut self) -> Result<(), RecordError> {
+        self.columns.send(&self.rec);
         self.rec.flush_with_timeout(FLUSH_TIMEOUT).map_err(|e| RecordError::Flush(e.to_string()))
     }
 
     /// Flushes and closes the recording: a file gets its footer and is complete.
-    pub fn finish(self) -> Result<(), RecordError> {
+    pub fn finish(mut self) -> Result<(), RecordError> {
         let r = self.flush();
         self.rec.finalize_deferred_sinks();
         r
@@ -458,7 +626,8 @@ mod tests {
             v.step();
             feed.observe(&mut v, 0);
         }
-        feed.into_recorder().flush().expect("flush");
+        let mut recorder = feed.into_recorder();
+        recorder.flush().expect("flush");
         assert!(!storage.take().is_empty());
     }
 }

@@ -83,14 +83,26 @@ fn quat(q: &UnitQuaternion<f64>) -> Quaternion {
 
 /// `world_from_body` from a position and ZYX Euler angles `[roll, pitch, yaw]`.
 pub fn pose(pos_in_world_m: Vec3, euler_rad: Vec3) -> Transform3D {
+    let (t, q) = pose_parts(pos_in_world_m, euler_rad);
+    Transform3D::from_translation_rotation(t, q)
+}
+
+/// [`pose`] as translation and rotation, for columns of poses.
+pub fn pose_parts(pos_in_world_m: Vec3, euler_rad: Vec3) -> ([f32; 3], Quaternion) {
     let q = world_from_body_euler(euler_rad[0], euler_rad[1], euler_rad[2]);
-    Transform3D::from_translation_rotation(f3(pos_in_world_m), quat(&q))
+    (f3(pos_in_world_m), quat(&q))
 }
 
 /// `world_from_platform`: the board centre, rotated by the heading about world z.
 pub fn platform_pose(pos_in_world_m: Vec3, heading_rad: f64) -> Transform3D {
+    let (t, q) = platform_pose_parts(pos_in_world_m, heading_rad);
+    Transform3D::from_translation_rotation(t, q)
+}
+
+/// [`platform_pose`] as translation and rotation, for columns of poses.
+pub fn platform_pose_parts(pos_in_world_m: Vec3, heading_rad: f64) -> ([f32; 3], Quaternion) {
     let q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), heading_rad);
-    Transform3D::from_translation_rotation(f3(pos_in_world_m), quat(&q))
+    (f3(pos_in_world_m), quat(&q))
 }
 
 /// An isometry as a transform (the camera mount).
