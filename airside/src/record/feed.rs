@@ -70,7 +70,7 @@ impl Worker {
                     adapter::downscaled(&image, k)
                 };
                 let f = adapter::frame_message(seq, time_s, pixels, &corners_px, k);
-                self.recorder.log_camera(&f, wall);
+                self.recorder.log_camera_owned(f, wall);
             }
         }
     }

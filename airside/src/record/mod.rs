@@ -28,7 +28,8 @@ use protocol::msg::{CameraFrame, Event, Telemetry};
 use re_sdk::RecordingStream;
 use re_sdk::log::TimeColumn;
 use re_sdk_types::archetypes::{
-    LineStrips3D, Pinhole, Points2D, Points3D, Scalars, TextLog, Transform3D, ViewCoordinates,
+    Image, LineStrips3D, Pinhole, Points2D, Points3D, Scalars, TextLog, Transform3D,
+    ViewCoordinates,
 };
 use re_sdk_types::datatypes::Quaternion;
 
@@ -493,13 +494,32 @@ impl Recorder {
     /// One camera frame (any downscale) with its detected corners.
     pub fn log_camera(&mut self, f: &CameraFrame, wall_us: Option<u64>) {
         let Some(image) = scene::image(f) else { return };
+        self.log_image(f, image, wall_us);
+    }
+
+    /// [`Self::log_camera`] of a frame given away: its pixels are not copied.
+    pub fn log_camera_owned(&mut self, mut f: CameraFrame, wall_us: Option<u64>) {
+        let gray8 = std::mem::take(&mut f.gray8);
+        let Some(image) = scene::image_of(gray8, f.width_px, f.height_px) else { return };
+        self.log_image(&f, image, wall_us);
+    }
+
+    fn log_image(&mut self, f: &CameraFrame, image: Image, wall_us: Option<u64>) {
         self.set_time(f.time_s, wall_us);
         if self.pinhole_downscale != Some(f.downscale) {
             self.pinhole_downscale = Some(f.downscale);
             let pinhole: Pinhole = scene::pinhole(&self.scene.camera, f.downscale);
             ok(self.rec.log(paths::CAMERA_IMAGE, &pinhole));
         }
-        ok(self.rec.log(paths::CAMERA_IMAGE, &image));
+        // An image is a chunk of its own: the batcher would only copy it into a bigger one.
+        let mut times = vec![TimeColumn::new_duration_secs(SIM_TIME, [f.time_s])];
+        if let Some(w) = wall_us.or(self.last_wall_us) {
+            times.push(TimeColumn::new_timestamp_secs_since_epoch(WALL_TIME, [w as f64 * 1e-6]));
+        }
+        ok(image
+            .columns_of_unit_batches()
+            .map_err(re_sdk::RecordingStreamError::from)
+            .and_then(|c| self.rec.send_columns(paths::CAMERA_IMAGE, times, c)));
         let corners = scene::corners(f);
         ok(self.rec.log(
             paths::CAMERA_CORNERS,

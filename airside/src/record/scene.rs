@@ -180,9 +180,13 @@ pub fn pinhole(c: &CameraModel, downscale: u32) -> Pinhole {
 
 /// The frame's image, or `None` when its buffer does not match its size.
 pub fn image(f: &CameraFrame) -> Option<Image> {
-    let n = (f.width_px as usize).checked_mul(f.height_px as usize)?;
-    (n > 0 && f.gray8.len() == n)
-        .then(|| Image::from_l8(f.gray8.clone(), [f.width_px, f.height_px]))
+    image_of(f.gray8.clone(), f.width_px, f.height_px)
+}
+
+/// [`image`] of pixels taken over (no copy).
+pub fn image_of(gray8: Vec<u8>, width_px: u32, height_px: u32) -> Option<Image> {
+    let n = (width_px as usize).checked_mul(height_px as usize)?;
+    (n > 0 && gray8.len() == n).then(|| Image::from_l8(gray8, [width_px, height_px]))
 }
 
 /// The frame's corners in Rerun image coordinates. The wire carries full-resolution OpenCV
