@@ -36,9 +36,12 @@ pub struct CampaignArgs {
     /// is created).
     #[arg(long, value_name = "DIR")]
     rrd: Option<PathBuf>,
-    /// With --rrd: log one camera frame in N (at full resolution).
+    /// With --rrd: log one camera frame in N.
     #[arg(long, default_value_t = 6, requires = "rrd")]
     rrd_camera_every: u64,
+    /// With --rrd: log the camera frames reduced by K (1: full resolution).
+    #[arg(long, default_value_t = 1, requires = "rrd")]
+    rrd_camera_downscale: u32,
 }
 
 /// The recording of run `seed` in the folder `dir` (`--rrd DIR`).
@@ -135,6 +138,7 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
                             &run,
                             &rrd_path(dir, run.seed),
                             a.rrd_camera_every,
+                            a.rrd_camera_downscale,
                         ),
                     };
                     let item = report.map(|r| (r, cond, t0.elapsed().as_secs_f64() * 1e3));

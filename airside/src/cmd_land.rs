@@ -28,9 +28,13 @@ pub struct LandArgs {
     /// finished on exit and on Ctrl-C).
     #[arg(long)]
     rrd: Option<PathBuf>,
-    /// With --rrd: log one camera frame in N (at full resolution).
+    /// With --rrd: log one camera frame in N.
     #[arg(long, default_value_t = 6, requires = "rrd")]
     rrd_camera_every: u64,
+    /// With --rrd: log the camera frames reduced by K (1: full resolution; 2: the station's
+    /// 320 x 240, a quarter of the bytes).
+    #[arg(long, default_value_t = 1, requires = "rrd")]
+    rrd_camera_downscale: u32,
 }
 
 pub fn run(a: &LandArgs) -> anyhow::Result<()> {
@@ -38,7 +42,7 @@ pub fn run(a: &LandArgs) -> anyhow::Result<()> {
     let (run, _conditions) = draw_run(&base, a.profile, a.seed);
     let report = match &a.rrd {
         None => run_landing(&run, |_| {}),
-        Some(path) => record_landing(&run, path, a.rrd_camera_every)?,
+        Some(path) => record_landing(&run, path, a.rrd_camera_every, a.rrd_camera_downscale)?,
     };
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
@@ -48,15 +52,21 @@ pub fn run(a: &LandArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Flies the landing while recording it into `path`.
+/// Flies the landing while recording it into `path`: one camera frame in `camera_every`,
+/// reduced by `downscale`.
 pub fn record_landing(
     run: &LandingRun,
     path: &Path,
     camera_every: u64,
+    downscale: u32,
 ) -> anyhow::Result<LandingReport> {
     anyhow::ensure!(
         (1..=1000).contains(&camera_every),
         "--rrd-camera-every {camera_every}: must be between 1 and 1000"
+    );
+    anyhow::ensure!(
+        (1..=8).contains(&downscale),
+        "--rrd-camera-downscale {downscale}: must be between 1 and 8"
     );
     let sink = Sink::Save(path.to_path_buf());
     sink.check()?;
@@ -64,7 +74,7 @@ pub fn record_landing(
     let scene = Scene::from_config(&run.cfg).context("setting up the recording")?;
     let name = format!("landing seed {}", run.seed);
     let recorder = Recorder::open(&sink, &name, scene)?;
-    let mut feed = VehicleFeed::new(recorder, 1);
+    let mut feed = VehicleFeed::new(recorder, downscale);
     // The recording develops and logs one frame in `camera_every` on its own thread.
     let run = LandingRun { camera_tap_every: camera_every, ..run.clone() };
     let report = run_landing(&run, |v| feed.observe(v, wall_clock_us()));
