@@ -87,9 +87,9 @@ pub struct VehicleFeed {
     frames_sent: u64,
 }
 
-/// Telemetry samples per chunk: one second of vehicle time (the station's live view keeps
+/// Telemetry samples per chunk: five seconds of vehicle time (the station's live view keeps
 /// fewer, for latency; a file has no one waiting).
-const TELEMETRY_BATCH: usize = 50;
+const TELEMETRY_BATCH: usize = 250;
 
 /// Messages the simulation may be ahead of the recording thread (about two seconds of vehicle
 /// time with camera frames).

@@ -439,7 +439,7 @@ impl Recorder {
             series.push(rec, ts, wall_s, &scene::rejections(counts));
         }
         c.pending += 1;
-        if c.pending >= self.telemetry_batch || t.landed {
+        if c.pending >= self.telemetry_batch {
             c.send(rec);
         }
 
