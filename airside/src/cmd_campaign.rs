@@ -36,8 +36,9 @@ pub struct CampaignArgs {
     /// is created).
     #[arg(long, value_name = "DIR")]
     rrd: Option<PathBuf>,
-    /// With --rrd: log one camera frame in N.
-    #[arg(long, default_value_t = 6, requires = "rrd")]
+    /// With --rrd: log one camera frame in N (10: 3 Hz, enough to review a landing by, and what
+    /// keeps recording within 20 % of the landing's own time).
+    #[arg(long, default_value_t = 10, requires = "rrd")]
     rrd_camera_every: u64,
     /// With --rrd: log the camera frames reduced by K (1: full resolution).
     #[arg(long, default_value_t = 1, requires = "rrd")]

@@ -69,21 +69,48 @@ pub fn homography(src: &[Point2<f64>], dst: &[Point2<f64>]) -> Option<Matrix3<f6
             SVector::<f64, 9>::from_column_slice(&[0.0, 0.0, 0.0, -x, -y, -1.0, v * x, v * y, v]);
         ata += r1 * r1.transpose() + r2 * r2.transpose();
     }
-    let eig = ata.symmetric_eigen();
-    let (mut imin, mut vmin) = (0, f64::INFINITY);
-    for (i, v) in eig.eigenvalues.iter().enumerate() {
-        if *v < vmin {
-            vmin = *v;
-            imin = i;
-        }
-    }
-    let h = eig.eigenvectors.column(imin);
+    let h = smallest_eigenvector(&ata)?;
     let hn = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8]);
     let h = td.try_inverse()? * hn * ts;
     if !h.iter().all(|v| v.is_finite()) || h.norm() < 1e-12 {
         return None;
     }
     Some(h / h.norm())
+}
+
+/// The unit eigenvector of the smallest eigenvalue of a positive semi-definite matrix, by inverse
+/// iteration: the homography's normal matrix has one eigenvalue far below the others (zero for
+/// exact correspondences), so a few solves converge to machine precision, at a fraction of a
+/// full eigen-decomposition's cost (this runs for every hypothesis of the search). Falls back to
+/// the decomposition if the shifted matrix cannot be factored.
+fn smallest_eigenvector(m: &SMatrix<f64, 9, 9>) -> Option<SVector<f64, 9>> {
+    // A shift far below the working eigenvalues keeps the factorisation regular when the
+    // smallest one is zero, and changes no eigenvector.
+    let shift = 1e-12 * m.trace().max(f64::MIN_POSITIVE);
+    let lu = (m + SMatrix::<f64, 9, 9>::identity() * shift).lu();
+    let mut v = SVector::<f64, 9>::repeat(1.0 / 3.0);
+    let mut converged = false;
+    for _ in 0..6 {
+        let Some(next) = lu.solve(&v) else { break };
+        let norm = next.norm();
+        if !(norm.is_finite() && norm > 0.0) {
+            break;
+        }
+        let next = next / norm;
+        // The sign is free: compare up to it.
+        let change = (next - v).norm().min((next + v).norm());
+        v = next;
+        if change < 1e-14 {
+            converged = true;
+            break;
+        }
+    }
+    if converged {
+        return Some(v);
+    }
+    let eig = m.symmetric_eigen();
+    let imin = (0..9).min_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]))?;
+    Some(eig.eigenvectors.column(imin).into_owned())
 }
 
 /// Hartley's normalisation: centroid to the origin, mean distance √2.
@@ -417,6 +444,24 @@ mod tests {
         assert!(s.rms_px < 1e-6);
         // Covariance at the floor σ is symmetric positive definite.
         assert!(s.covariance.cholesky().is_some());
+    }
+
+    #[test]
+    fn inverse_iteration_finds_the_decomposition_s_smallest_eigenvector() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(9);
+        // Homography-like normal matrices: well separated smallest eigenvalue, exactly zero, and
+        // a near-degenerate pair (where the iteration hands over to the decomposition).
+        for smallest in [1e-3, 0.0, 0.9] {
+            let q = SMatrix::<f64, 9, 9>::from_fn(|_, _| rng.random::<f64>() - 0.5).qr().q();
+            let mut d = SVector::<f64, 9>::from_fn(|i, _| 1.0 + i as f64);
+            d[4] = smallest;
+            let m = q * SMatrix::from_diagonal(&d) * q.transpose();
+            let v = smallest_eigenvector(&m).unwrap();
+            let want = q.column(4);
+            let err = (v - want).norm().min((v + want).norm());
+            assert!(err < 1e-9, "smallest {smallest}: {err}");
+        }
     }
 
     #[test]
