@@ -48,6 +48,12 @@ struct Sample {
     rel_nees: f64,
     /// Per-axis normalised squared errors of the relative position.
     rel_nees_axes: Vector3<f64>,
+    /// The filter's variances of the relative position, per axis.
+    rel_var: Vector3<f64>,
+    /// Per-axis normalised squared errors of the helicopter's velocity.
+    vel_nees_axes: Vector3<f64>,
+    /// The true acceleration (for the motion's jerk).
+    true_acc: Vector3<f64>,
     /// Relative heading error (ψ − P_θ), and the absolute yaw error.
     rel_heading_err: f64,
     yaw_err: f64,
@@ -247,6 +253,12 @@ impl<const N: usize> Harness<N> {
                 rel_err.y * rel_err.y / cov[(1, 1)],
                 rel_err.z * rel_err.z / cov[(2, 2)],
             ),
+            rel_var: Vector3::new(cov[(0, 0)], cov[(1, 1)], cov[(2, 2)]),
+            vel_nees_axes: {
+                let ve = nav.vel_in_world_mps - truth.heli.vel_in_world_mps;
+                Vector3::from_fn(|i, _| ve[i] * ve[i] / p[(idx::VEL + i, idx::VEL + i)])
+            },
+            true_acc: truth.heli.acc_in_world_mps2,
             rel_heading_err: wrap_pi(
                 (x[idx::YAW] - x[idx::PLAT_YAW]) - (yaw_true - truth.platform.heading_rad),
             ),
@@ -450,18 +462,35 @@ fn without_vision_the_filter_follows_a_gps_jump<const N: usize>() {
 
 /// Average NEES of the relative position over a seeded Monte Carlo set, at each sample time,
 /// against the two-sided 95 % chi-square bounds for 3·runs degrees of freedom.
+///
+/// Also printed, to tell *why* it sits where it does: per axis the error RMS against the
+/// filter's σ, the velocity's normalised squared error, and the true motion's jerk PSD (the
+/// variance of the true acceleration's change over 0.1 s, divided by 0.1 s) beside the filter's
+/// `[ekf] jerk_psd_*`.
 fn relative_position_nees_is_consistent<const N: usize>() {
     let runs = 20u64;
     let (t0, t1) = (8.0, 30.0);
     let mut sums: Vec<f64> = Vec::new();
+    let (mut e2, mut var, mut vel, mut jerk) =
+        (Vector3::zeros(), Vector3::zeros(), Vector3::zeros(), Vector3::zeros());
+    let cfg = scenario_cfg("");
     for seed in 0..runs {
-        let cfg = scenario_cfg("");
         let mut h = Harness::<N>::new(&cfg, 100 + seed, Box::new(|_| true));
         h.run_until(t1);
         // One sample every 0.5 s: vision NEES decorrelates within a few fixes.
         let v: Vec<f64> = h.window(t0, t1).step_by(50).map(|s| s.rel_nees).collect();
-        let ax: Vector3<f64> = h.window(t0, t1).map(|s| s.rel_nees_axes).sum::<Vector3<f64>>()
-            / h.window(t0, t1).count() as f64;
+        let count = h.window(t0, t1).count() as f64;
+        let mean_of = |f: &dyn Fn(&Sample) -> Vector3<f64>| {
+            h.window(t0, t1).map(f).sum::<Vector3<f64>>() / count
+        };
+        let ax = mean_of(&|s| s.rel_nees_axes);
+        e2 += mean_of(&|s| s.rel_err.component_mul(&s.rel_err)) / runs as f64;
+        var += mean_of(&|s| s.rel_var) / runs as f64;
+        vel += mean_of(&|s| s.vel_nees_axes) / runs as f64;
+        let acc: Vec<Vector3<f64>> = h.window(t0, t1).map(|s| s.true_acc).collect();
+        let da: Vec<Vector3<f64>> = acc.windows(11).map(|w| w[10] - w[0]).collect();
+        jerk += da.iter().map(|d| d.component_mul(d)).sum::<Vector3<f64>>()
+            / (da.len() as f64 * 0.1 * runs as f64);
         println!("seed {seed}: per-axis normalised squared error {:.2?}", ax.as_slice());
         if sums.is_empty() {
             sums = vec![0.0; v.len()];
@@ -488,14 +517,43 @@ fn relative_position_nees_is_consistent<const N: usize>() {
         avg.len(),
         inside * 100.0
     );
-    // Measured with 20 seeds: mean 2.4 (slightly conservative: the filter's relative covariance
-    // is about 25 % larger than the errors), about 80 % of the per-time averages in the band.
+    let mm = |v: Vector3<f64>| v.map(|x| x.sqrt() * 1e3);
+    println!(
+        "{}: relative position per axis: error RMS {:.1?} mm, filter σ {:.1?} mm; velocity \
+         normalised squared error {:.2?}; true jerk PSD [{:.1e}, {:.1e}, {:.1e}] (m/s³)²/Hz \
+         against the filter's [{}, {}]",
+        model::<N>(),
+        mm(e2).as_slice(),
+        mm(var).as_slice(),
+        vel.as_slice(),
+        jerk.x,
+        jerk.y,
+        jerk.z,
+        cfg.ekf.jerk_psd_horizontal,
+        cfg.ekf.jerk_psd_vertical
+    );
+    // Measured with 20 seeds (both models): mean 2.34, the per-time average inside the band at
+    // 73 % of the 44 times, never above it. Conservative, and not because of the vision noise:
+    // the synthetic fixes' noise is exactly the covariance they report, which the filter uses as
+    // R. The cause is the motion model. The jerk PSD, 2.0 (m/s³)²/Hz, is what landings need (the
+    // true jerk of closed-loop landings in the campaign's wind, 1-6 m up: 0.2-1.3 horizontal and
+    // 1-4 vertical, `examples/nees_probe.rs`); this hover flown on the truth has 2.5e-3 and 4e-7.
+    // The filter expects the helicopter to move between fixes far more than it does, and its
+    // covariance keeps a process-noise share that the errors do not have (per axis: error RMS
+    // 12.2-12.6 mm against σ 14.6 mm; velocity 0.42-0.45). The ratio hardly depends on the PSD's
+    // size: at 0.02 the mean is 2.45; only a PSD near the hover's own reaches 3 (2e-4: 3.23,
+    // 95 % inside), and at 2e-3 the landings fail (20-run campaign: 16 landed, 4 crashed, mean
+    // error 0.29 m). So the band holds 73 % of the time; what is asserted is that the filter is
+    // never overconfident (no per-time average above the band, the mean below the grand mean's
+    // upper bound) and not more than a third too cautious (the mean above the per-time lower
+    // bound).
     assert!(
         inside >= 0.7,
         "per-time NEES inside the 95 % bounds only {:.0} % of the time",
         inside * 100.0
     );
-    assert!(mean > lo && mean < hi, "mean NEES {mean}");
+    assert!(mean > lo && mean < ghi, "mean NEES {mean}: outside [{lo:.2}, {ghi:.2}]");
+    assert!(avg.iter().all(|a| *a <= hi), "a per-time average NEES above {hi:.2}: overconfident");
 }
 
 fn bad_and_stale_measurements_are_counted_not_fused<const N: usize>() {
