@@ -9,7 +9,7 @@
 //! units: this is a report).
 
 use nalgebra::{
-    Isometry3, Matrix3, Rotation3, Translation3, Unit, UnitQuaternion, Vector2, Vector3,
+    Isometry3, Matrix3, Rotation3, Translation3, Unit, UnitQuaternion, Vector2, Vector3, Vector6,
 };
 use rand::Rng;
 use serde::Serialize;
@@ -42,6 +42,13 @@ pub struct AccuracyReport {
     pub attitude_error_deg_max: f64,
     /// Worst position error, percent of range.
     pub position_error_pct_max: f64,
+    /// How well the fixes' covariance describes their errors: the normalised squared error of
+    /// the 6-DOF pose `[δt; δθ]` against the fix's covariance, median and mean (for a covariance
+    /// that matches: 5.35 and 6), and the translation's 3-DOF part (2.37 and 3).
+    pub pose_nees_median: f64,
+    pub pose_nees_mean: f64,
+    pub translation_nees_median: f64,
+    pub translation_nees_mean: f64,
 }
 
 /// The figures of a false-detection campaign.
@@ -171,6 +178,9 @@ pub struct AccuracyRecord {
     pub position_error_pct: f64,
     pub attitude_error_deg: f64,
     pub reprojection_rms_px: f64,
+    /// Normalised squared errors against the fix's covariance: 6-DOF pose, translation alone.
+    pub pose_nees: f64,
+    pub translation_nees: f64,
 }
 
 /// Renders `images` random views and measures the vision's errors.
@@ -187,6 +197,10 @@ pub fn accuracy_campaign(
         .filter(|r| r.detected)
         .map(|r| (r.position_error_pct, r.attitude_error_deg))
         .unzip();
+    let mut nees: Vec<f64> = records.iter().filter(|r| r.detected).map(|r| r.pose_nees).collect();
+    let mut nees_t: Vec<f64> =
+        records.iter().filter(|r| r.detected).map(|r| r.translation_nees).collect();
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
     AccuracyReport {
         mode,
         images,
@@ -197,6 +211,10 @@ pub fn accuracy_campaign(
         attitude_error_deg_median: percentile(&mut att, 0.5),
         attitude_error_deg_p95: percentile(&mut att, 0.95),
         attitude_error_deg_max: percentile(&mut att, 1.0),
+        pose_nees_mean: mean(&nees),
+        pose_nees_median: percentile(&mut nees, 0.5),
+        translation_nees_mean: mean(&nees_t),
+        translation_nees_median: percentile(&mut nees_t, 0.5),
     }
 }
 
@@ -226,6 +244,8 @@ pub fn accuracy_records(
             position_error_pct: f64::NAN,
             attitude_error_deg: f64::NAN,
             reprojection_rms_px: f64::NAN,
+            pose_nees: f64::NAN,
+            translation_nees: f64::NAN,
         };
         if let Some(f) = fix {
             let e = (f.platform_from_camera.translation.vector - truth.translation.vector).norm();
@@ -234,6 +254,17 @@ pub fn accuracy_records(
             rec.attitude_error_deg =
                 (truth.rotation.inverse() * f.platform_from_camera.rotation).angle().to_degrees();
             rec.reprojection_rms_px = f.reprojection_rms_px;
+            // The VisionFix convention: t_true = t + δt, R_true = exp([δθ]×) R.
+            let dt = truth.translation.vector - f.platform_from_camera.translation.vector;
+            let dth = (truth.rotation * f.platform_from_camera.rotation.inverse()).scaled_axis();
+            let e = Vector6::new(dt.x, dt.y, dt.z, dth.x, dth.y, dth.z);
+            rec.pose_nees = f.covariance.try_inverse().map_or(f64::NAN, |ci| e.dot(&(ci * e)));
+            rec.translation_nees = f
+                .covariance
+                .fixed_view::<3, 3>(0, 0)
+                .into_owned()
+                .try_inverse()
+                .map_or(f64::NAN, |ci| dt.dot(&(ci * dt)));
         }
         records.push(rec);
     }
