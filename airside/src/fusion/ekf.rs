@@ -18,6 +18,11 @@
 //!
 //! Process model: constant acceleration (white jerk) for the translation, constant Euler rate
 //! (white angular acceleration) for the attitude, the platform as a slow random walk. The
+//! commanded sticks are a known input ([`InputState`]); the white jerk's PSD follows them
+//! (`[ekf] input_jerk_noise`): a floor for the motion nobody commanded, plus a share of the
+//! commanded jerk the input model misses, bounded by `jerk_psd_*`. A hover is then modelled as
+//! the small motion it is, a landing's manoeuvres get the noise they need, and the PSD rises with
+//! the command, before the motion it causes. The
 //! helicopter's position is kept in the GPS's frame, biased as the GPS is; the platform's position
 //! absorbs the GPS bias (the paper: "instead of modelling the GPS bias in the EKF the landing
 //! platform's position is changed"), so the helicopter *relative to the platform* is what vision
@@ -109,9 +114,22 @@ pub mod idx {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EkfConfig {
-    /// Power spectral density of the white jerk, horizontal and vertical, (m/s³)²/Hz.
+    /// Power spectral density of the white jerk, horizontal and vertical, (m/s³)²/Hz: constant
+    /// with `input_jerk_noise = false`, else the upper bound of the input-driven PSD.
     pub jerk_psd_horizontal: f64,
     pub jerk_psd_vertical: f64,
+    /// Input-driven jerk noise: the PSD follows the commanded motion, `floor + 2 ε² τ j̄²` (at
+    /// most `jerk_psd_*`), where `j̄²` is the input model's commanded jerk squared, averaged over
+    /// `τ = input_jerk_corr_s`, and `ε` the fraction of it the model misses (a miss of RMS
+    /// `ε j̄` correlated over `τ` has the white-equivalent PSD `2 ε² τ j̄²`; `ε` above 1 stands for
+    /// a miss correlated longer than `τ`, see `assets/airside.toml`). The floor is the
+    /// jerk nobody commanded (gusts). Without sticks (`command` never called) only the floor.
+    pub input_jerk_noise: bool,
+    pub jerk_psd_floor_horizontal: f64,
+    pub jerk_psd_floor_vertical: f64,
+    pub input_jerk_fraction_horizontal: f64,
+    pub input_jerk_fraction_vertical: f64,
+    pub input_jerk_corr_s: f64,
     /// Power spectral density of the white Euler-angle acceleration, roll/pitch and yaw,
     /// (rad/s²)²/Hz.
     pub angular_accel_psd_roll_pitch: f64,
@@ -181,6 +199,29 @@ impl EkfConfig {
     pub fn validate(&self, s: &str) -> Result<(), ConfigError> {
         check::positive(s, "jerk_psd_horizontal", self.jerk_psd_horizontal)?;
         check::positive(s, "jerk_psd_vertical", self.jerk_psd_vertical)?;
+        check::positive(s, "jerk_psd_floor_horizontal", self.jerk_psd_floor_horizontal)?;
+        check::positive(s, "jerk_psd_floor_vertical", self.jerk_psd_floor_vertical)?;
+        for (k, floor, max) in [
+            ("jerk_psd_floor_horizontal", self.jerk_psd_floor_horizontal, self.jerk_psd_horizontal),
+            ("jerk_psd_floor_vertical", self.jerk_psd_floor_vertical, self.jerk_psd_vertical),
+        ] {
+            check::rule(floor <= max, s, k, floor, "must not exceed jerk_psd_* (the upper bound)")?;
+        }
+        check::in_range(
+            s,
+            "input_jerk_fraction_horizontal",
+            self.input_jerk_fraction_horizontal,
+            0.0,
+            10.0,
+        )?;
+        check::in_range(
+            s,
+            "input_jerk_fraction_vertical",
+            self.input_jerk_fraction_vertical,
+            0.0,
+            10.0,
+        )?;
+        check::in_range(s, "input_jerk_corr_s", self.input_jerk_corr_s, 1e-3, 100.0)?;
         check::positive(s, "angular_accel_psd_roll_pitch", self.angular_accel_psd_roll_pitch)?;
         check::positive(s, "angular_accel_psd_yaw", self.angular_accel_psd_yaw)?;
         check::in_range(s, "rate_tau_s", self.rate_tau_s, 0.0, 1e4)?;
@@ -280,6 +321,9 @@ pub struct InputState {
     pub attitude_rad: [f64; 2],
     /// Vertical acceleration the collective asks for (after the rotor's lag), m/s².
     pub climb_mps2: f64,
+    /// The commanded acceleration's rate of change squared, per world axis, averaged over
+    /// `input_jerk_corr_s`, (m/s³)²: what drives the input-driven jerk noise.
+    pub jerk2_mean: [f64; 3],
 }
 
 /// A linearised measurement: innovation `y = z - h(x)`, Jacobian `H = ∂h/∂x`, noise `R`.
@@ -293,7 +337,13 @@ pub struct Innovation<const M: usize, const N: usize = PAPER_N> {
 /// Process-noise and decay coefficients, derived once from the configuration.
 #[derive(Debug, Clone)]
 pub struct ProcessModel {
+    /// Upper bound of the jerk PSD (the constant PSD without the input-driven noise).
     jerk_psd: [f64; 3],
+    input_jerk: bool,
+    jerk_floor: [f64; 3],
+    /// `2 ε² τ` per axis, seconds: PSD per (m/s³)² of averaged commanded jerk.
+    input_jerk_gain_s: [f64; 3],
+    input_jerk_corr_s: f64,
     ang_psd: [f64; 3],
     rate_tau_s: f64,
     level_tau_s: f64,
@@ -314,6 +364,19 @@ impl ProcessModel {
         let h = cfg.platform_walk_horizontal_m.powi(2);
         Self {
             jerk_psd: [cfg.jerk_psd_horizontal, cfg.jerk_psd_horizontal, cfg.jerk_psd_vertical],
+            input_jerk: cfg.input_jerk_noise,
+            jerk_floor: [
+                cfg.jerk_psd_floor_horizontal,
+                cfg.jerk_psd_floor_horizontal,
+                cfg.jerk_psd_floor_vertical,
+            ],
+            input_jerk_gain_s: [
+                cfg.input_jerk_fraction_horizontal,
+                cfg.input_jerk_fraction_horizontal,
+                cfg.input_jerk_fraction_vertical,
+            ]
+            .map(|e| 2.0 * e * e * cfg.input_jerk_corr_s),
+            input_jerk_corr_s: cfg.input_jerk_corr_s,
             ang_psd: [
                 cfg.angular_accel_psd_roll_pitch,
                 cfg.angular_accel_psd_roll_pitch,
@@ -388,6 +451,37 @@ impl ProcessModel {
             s.x[idx::RATE + k] += rate_after - rate_before[k];
         }
         s.x[idx::ACC + 2] += u.climb_mps2 - climb_before;
+        let d_acc = [
+            acc_after[0] - acc_before[0],
+            acc_after[1] - acc_before[1],
+            u.climb_mps2 - climb_before,
+        ];
+        self.average_jerk(u, d_acc, dt);
+    }
+
+    /// Folds the commanded acceleration's change over `dt` into the averaged commanded jerk
+    /// squared (first-order, time constant `input_jerk_corr_s`; while the jerk is constant the
+    /// result does not depend on how `dt` is split into steps).
+    pub fn average_jerk(&self, u: &mut InputState, d_acc: [f64; 3], dt: f64) {
+        if dt <= 0.0 {
+            return;
+        }
+        let k = (-dt / self.input_jerk_corr_s).exp();
+        for (m, d) in u.jerk2_mean.iter_mut().zip(d_acc) {
+            let j2 = (d / dt).powi(2);
+            *m = j2 + (*m - j2) * k;
+        }
+    }
+
+    /// The white-jerk PSD per world axis for the current input: constant `jerk_psd_*`, or with
+    /// the input-driven noise `floor + 2 ε² τ j̄²`, bounded by `jerk_psd_*`.
+    pub fn jerk_psd(&self, u: &InputState) -> [f64; 3] {
+        if !self.input_jerk {
+            return self.jerk_psd;
+        }
+        [0, 1, 2].map(|i| {
+            (self.jerk_floor[i] + self.input_jerk_gain_s[i] * u.jerk2_mean[i]).min(self.jerk_psd[i])
+        })
     }
 
     /// Decay factors over `dt`: Euler rates, and roll/pitch angles.
@@ -480,13 +574,13 @@ impl ProcessModel {
         }
     }
 
-    /// The discrete process noise over `dt`, added in place (only its non-zero blocks).
-    fn add_process_noise<const N: usize>(&self, p: &mut StateCov<N>, dt: f64) {
+    /// The discrete process noise over `dt` for the white-jerk PSD `jerk_psd` (per world axis),
+    /// added in place (only its non-zero blocks).
+    fn add_process_noise<const N: usize>(&self, p: &mut StateCov<N>, dt: f64, jerk_psd: [f64; 3]) {
         let (dt2, dt3) = (dt * dt, dt * dt * dt);
         let (dt4, dt5) = (dt3 * dt, dt3 * dt2);
-        for i in 0..3 {
+        for (i, q) in jerk_psd.into_iter().enumerate() {
             // White jerk through [a, v, p].
-            let q = self.jerk_psd[i];
             let (a, v, x) = (idx::ACC + i, idx::VEL + i, idx::POS + i);
             let blk = [
                 [dt, dt2 / 2.0, dt3 / 6.0],
@@ -530,10 +624,10 @@ impl ProcessModel {
         }
     }
 
-    /// The dense process noise over `dt` (for tests).
+    /// The dense process noise over `dt` at rest (no commanded motion; for tests).
     pub fn noise<const N: usize>(&self, dt: f64) -> StateCov<N> {
         let mut q = StateCov::<N>::zeros();
-        self.add_process_noise(&mut q, dt);
+        self.add_process_noise(&mut q, dt, self.jerk_psd(&InputState::default()));
         q
     }
 }
@@ -552,7 +646,7 @@ pub fn predict<const N: usize>(s: &mut FilterState<N>, model: &ProcessModel, dt:
     model.right_multiply_ft(&mut s.p, dt);
     s.p.transpose_mut();
     model.right_multiply_ft(&mut s.p, dt);
-    model.add_process_noise(&mut s.p, dt);
+    model.add_process_noise(&mut s.p, dt, model.jerk_psd(&s.input));
     symmetrise(&mut s.p);
     s.time_s += dt;
 }
@@ -884,6 +978,11 @@ impl<const N: usize> Ekf<N> {
     /// Whether position and heading have been initialised.
     pub fn is_ready(&self) -> bool {
         self.pos_ready && self.yaw_ready
+    }
+
+    /// The white-jerk PSD the prediction uses now, per world axis (see `input_jerk_noise`).
+    pub fn jerk_psd(&self) -> [f64; 3] {
+        self.model.jerk_psd(&self.state.input)
     }
 
     /// Covariance of the helicopter relative to the platform (world axes).
@@ -1273,6 +1372,112 @@ mod tests {
 
     pub(crate) fn test_cfg() -> EkfConfig {
         crate::config::AirsideConfig::defaults().unwrap().ekf
+    }
+
+    fn jerk_cfg() -> EkfConfig {
+        EkfConfig {
+            input_jerk_noise: true,
+            jerk_psd_horizontal: 2.0,
+            jerk_psd_vertical: 2.0,
+            jerk_psd_floor_horizontal: 3e-4,
+            jerk_psd_floor_vertical: 1e-6,
+            input_jerk_fraction_horizontal: 0.6,
+            input_jerk_fraction_vertical: 1.0,
+            input_jerk_corr_s: 0.3,
+            ..test_cfg()
+        }
+    }
+
+    #[test]
+    #[allow(clippy::float_cmp)] // exact: the floor and the bound are returned as they are
+    fn input_driven_jerk_psd_is_the_floor_at_rest_and_follows_the_commanded_jerk() {
+        let cfg = jerk_cfg();
+        let m = ProcessModel::new(&cfg);
+        let mut u = InputState::default();
+        assert_eq!(m.jerk_psd(&u), [3e-4, 3e-4, 1e-6]);
+        // A steady commanded jerk of 0.5 m/s³ east, 0.1 north, 0.2 up, for 3 s (10 τ).
+        let dt = 0.01;
+        for _ in 0..300 {
+            m.average_jerk(&mut u, [0.5 * dt, 0.1 * dt, 0.2 * dt], dt);
+        }
+        let want = [0.25, 0.01, 0.04];
+        for (k, w) in want.iter().enumerate() {
+            assert!((u.jerk2_mean[k] - w).abs() < 1e-4 * w, "{k}: {:?}", u.jerk2_mean);
+        }
+        let q = m.jerk_psd(&u);
+        // floor + 2 ε² τ j̄²
+        let expect = [3e-4 + 0.216 * 0.25, 3e-4 + 0.216 * 0.01, 1e-6 + 0.6 * 0.04];
+        for k in 0..3 {
+            assert!((q[k] - expect[k]).abs() < 1e-4 * expect[k], "{q:?} {expect:?}");
+        }
+        // Bounded by jerk_psd_*.
+        for _ in 0..300 {
+            m.average_jerk(&mut u, [10.0 * dt, 0.0, 10.0 * dt], dt);
+        }
+        let q = m.jerk_psd(&u);
+        assert_eq!([q[0], q[2]], [2.0, 2.0]);
+        // And released over τ once the sticks hold still: e^-10 of the peak after 3 s.
+        let peak = u.jerk2_mean[0];
+        for _ in 0..300 {
+            m.average_jerk(&mut u, [0.0; 3], dt);
+        }
+        assert!((u.jerk2_mean[0] / peak - (-10.0f64).exp()).abs() < 1e-9);
+        assert_eq!(m.jerk_psd(&InputState::default()), [3e-4, 3e-4, 1e-6]);
+        // Off: the constant PSD whatever the input.
+        let off = ProcessModel::new(&EkfConfig { input_jerk_noise: false, ..cfg });
+        assert_eq!(off.jerk_psd(&u), [2.0, 2.0, 2.0]);
+    }
+
+    #[test]
+    #[allow(clippy::float_cmp)] // exact: the floor and the bound are returned as they are
+    fn the_commanded_jerk_average_does_not_depend_on_how_the_step_is_split() {
+        let m = ProcessModel::new(&jerk_cfg());
+        let (mut a, mut b) = (InputState::default(), InputState::default());
+        a.jerk2_mean = [0.3, 0.0, 1.0];
+        b.jerk2_mean = a.jerk2_mean;
+        let j = [0.7, -0.2, 1.5];
+        m.average_jerk(&mut a, j.map(|v| v * 0.03), 0.03);
+        for dt in [0.004, 0.011, 0.015] {
+            m.average_jerk(&mut b, j.map(|v| v * dt), dt);
+        }
+        for k in 0..3 {
+            assert!((a.jerk2_mean[k] - b.jerk2_mean[k]).abs() < 1e-12, "{a:?} {b:?}");
+        }
+        // dt <= 0 changes nothing.
+        let before = b;
+        m.average_jerk(&mut b, [1.0; 3], 0.0);
+        assert_eq!(b, before);
+    }
+
+    #[test]
+    #[allow(clippy::float_cmp)] // exact: the floor and the bound are returned as they are
+    fn a_stick_step_raises_the_acceleration_uncertainty_and_rest_does_not() {
+        let cfg = jerk_cfg();
+        let m = ProcessModel::new(&cfg);
+        let p0 = StateCov::<PAPER_N>::identity() * 1e-4;
+        let mut rest = FilterState::new(0.0, StateVec::zeros(), p0);
+        let mut step = rest.clone();
+        // Elevate (pitch: world x at zero yaw) and collective.
+        step.input.sticks = [0.0, 0.3, 0.2];
+        for _ in 0..20 {
+            predict(&mut rest, &m, 0.01);
+            predict(&mut step, &m, 0.01);
+        }
+        for k in [0, 2] {
+            let (r, s) =
+                (rest.p[(idx::ACC + k, idx::ACC + k)], step.p[(idx::ACC + k, idx::ACC + k)]);
+            assert!(s > r + 1e-3, "axis {k}: {s} vs {r}");
+        }
+        assert!(step.input.jerk2_mean[0] > 1.0 && rest.input.jerk2_mean == [0.0; 3]);
+    }
+
+    #[test]
+    fn jerk_floor_above_the_bound_is_rejected() {
+        let cfg = EkfConfig { jerk_psd_floor_vertical: 3.0, ..jerk_cfg() };
+        assert!(cfg.validate("ekf").is_err());
+        let cfg = EkfConfig { input_jerk_corr_s: 0.0, ..jerk_cfg() };
+        assert!(cfg.validate("ekf").is_err());
+        assert!(jerk_cfg().validate("ekf").is_ok());
     }
 
     fn random_cov<const N: usize>(seed: u64) -> StateCov<N> {

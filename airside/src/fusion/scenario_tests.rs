@@ -43,6 +43,9 @@ fn scenario_cfg(extra: &str) -> AirsideConfig {
 #[derive(Debug, Clone)]
 struct Sample {
     t: f64,
+    /// The input model's commanded acceleration (world), and the filter's jerk PSD.
+    cmd_acc: Vector3<f64>,
+    jerk_psd: Vector3<f64>,
     /// Estimated minus true helicopter-relative-to-platform position (world axes).
     rel_err: Vector3<f64>,
     rel_nees: f64,
@@ -233,6 +236,9 @@ impl<const N: usize> Harness<N> {
         let reference = Reference::hold(*r, 50f64.to_radians());
         if self.fly {
             self.sticks = self.low.update(&flown, &reference, dt_c);
+            // The commanded sticks are the filter's known input, as in the runtime.
+            let s = self.sticks;
+            self.ekf.command(now, [s.roll, s.elevate, s.collective]);
         }
 
         // Score against the truth.
@@ -244,8 +250,20 @@ impl<const N: usize> Harness<N> {
         let nees = cov.try_inverse().map_or(f64::NAN, |ci| rel_err.dot(&(ci * rel_err)));
         let yaw_true = euler_of(&truth.heli.world_from_body).z;
         let x = &self.ekf.state().x;
+        let inp = self.ekf.state().input;
         self.samples.push(Sample {
             t: now,
+            jerk_psd: Vector3::from(self.ekf.jerk_psd()),
+            // Small-angle g·tilt in world axes, and the climb acceleration.
+            cmd_acc: {
+                let (sy, cy) = self.ekf.state().x[idx::YAW].sin_cos();
+                let (r, p) = (inp.attitude_rad[0], inp.attitude_rad[1]);
+                Vector3::new(
+                    9.80665 * (cy * p + sy * r),
+                    9.80665 * (sy * p - cy * r),
+                    inp.climb_mps2,
+                )
+            },
             rel_err,
             rel_nees: nees,
             rel_nees_axes: Vector3::new(
@@ -464,16 +482,23 @@ fn without_vision_the_filter_follows_a_gps_jump<const N: usize>() {
 /// against the two-sided 95 % chi-square bounds for 3·runs degrees of freedom.
 ///
 /// Also printed, to tell *why* it sits where it does: per axis the error RMS against the
-/// filter's σ, the velocity's normalised squared error, and the true motion's jerk PSD (the
-/// variance of the true acceleration's change over 0.1 s, divided by 0.1 s) beside the filter's
-/// `[ekf] jerk_psd_*`.
+/// filter's σ, the velocity's normalised squared error, and the jerk PSDs (variance of an
+/// acceleration's change over 0.1 s, divided by 0.1 s) of the true motion, of the stick input
+/// model's commanded acceleration and of the true minus the commanded, beside the filter's mean
+/// input-driven PSD (`[ekf] input_jerk_noise`).
 fn relative_position_nees_is_consistent<const N: usize>() {
     let runs = 20u64;
     let (t0, t1) = (8.0, 30.0);
     let mut sums: Vec<f64> = Vec::new();
-    let (mut e2, mut var, mut vel, mut jerk) =
+    let (mut e2, mut var, mut vel) = (Vector3::zeros(), Vector3::zeros(), Vector3::zeros());
+    let (mut jerk, mut cmd_jerk, mut res_jerk, mut psd) =
         (Vector3::zeros(), Vector3::zeros(), Vector3::zeros(), Vector3::zeros());
     let cfg = scenario_cfg("");
+    let jerk_psd_of = |a: &[Vector3<f64>]| {
+        let d: Vec<Vector3<f64>> = a.windows(11).map(|w| w[10] - w[0]).collect();
+        d.iter().map(|d| d.component_mul(d)).sum::<Vector3<f64>>()
+            / (d.len() as f64 * 0.1 * runs as f64)
+    };
     for seed in 0..runs {
         let mut h = Harness::<N>::new(&cfg, 100 + seed, Box::new(|_| true));
         h.run_until(t1);
@@ -487,10 +512,13 @@ fn relative_position_nees_is_consistent<const N: usize>() {
         e2 += mean_of(&|s| s.rel_err.component_mul(&s.rel_err)) / runs as f64;
         var += mean_of(&|s| s.rel_var) / runs as f64;
         vel += mean_of(&|s| s.vel_nees_axes) / runs as f64;
+        psd += mean_of(&|s| s.jerk_psd) / runs as f64;
         let acc: Vec<Vector3<f64>> = h.window(t0, t1).map(|s| s.true_acc).collect();
-        let da: Vec<Vector3<f64>> = acc.windows(11).map(|w| w[10] - w[0]).collect();
-        jerk += da.iter().map(|d| d.component_mul(d)).sum::<Vector3<f64>>()
-            / (da.len() as f64 * 0.1 * runs as f64);
+        let cmd: Vec<Vector3<f64>> = h.window(t0, t1).map(|s| s.cmd_acc).collect();
+        let res: Vec<Vector3<f64>> = acc.iter().zip(&cmd).map(|(a, c)| a - c).collect();
+        jerk += jerk_psd_of(&acc);
+        cmd_jerk += jerk_psd_of(&cmd);
+        res_jerk += jerk_psd_of(&res);
         println!("seed {seed}: per-axis normalised squared error {:.2?}", ax.as_slice());
         if sums.is_empty() {
             sums = vec![0.0; v.len()];
@@ -512,48 +540,56 @@ fn relative_position_nees_is_consistent<const N: usize>() {
     println!(
         "{}: relative-position NEES over {runs} seeds, {} times: mean {mean:.2} (95 % bounds for the \
          grand mean [{glo:.2}, {ghi:.2}]); per-time average inside [{lo:.2}, {hi:.2}] at {:.0} % \
-         of times",
+         of times; per-time averages {:.2?}",
         model::<N>(),
         avg.len(),
-        inside * 100.0
+        inside * 100.0,
+        avg
     );
     let mm = |v: Vector3<f64>| v.map(|x| x.sqrt() * 1e3);
+    let e = |v: Vector3<f64>| format!("[{:.1e}, {:.1e}, {:.1e}]", v.x, v.y, v.z);
     println!(
         "{}: relative position per axis: error RMS {:.1?} mm, filter σ {:.1?} mm; velocity \
-         normalised squared error {:.2?}; true jerk PSD [{:.1e}, {:.1e}, {:.1e}] (m/s³)²/Hz \
-         against the filter's [{}, {}]",
+         normalised squared error {:.2?}; jerk PSD (m/s³)²/Hz: true {}, commanded {}, true minus \
+         commanded {}; the filter's, mean {}",
         model::<N>(),
         mm(e2).as_slice(),
         mm(var).as_slice(),
         vel.as_slice(),
-        jerk.x,
-        jerk.y,
-        jerk.z,
-        cfg.ekf.jerk_psd_horizontal,
-        cfg.ekf.jerk_psd_vertical
+        e(jerk),
+        e(cmd_jerk),
+        e(res_jerk),
+        e(psd),
     );
-    // Measured with 20 seeds (both models): mean 2.34, the per-time average inside the band at
-    // 73 % of the 44 times, never above it. Conservative, and not because of the vision noise:
-    // the synthetic fixes' noise is exactly the covariance they report, which the filter uses as
-    // R. The cause is the motion model. The jerk PSD, 2.0 (m/s³)²/Hz, is what landings need (the
-    // true jerk of closed-loop landings in the campaign's wind, 1-6 m up: 0.2-1.3 horizontal and
-    // 1-4 vertical, `examples/nees_probe.rs`); this hover flown on the truth has 2.5e-3 and 4e-7.
-    // The filter expects the helicopter to move between fixes far more than it does, and its
-    // covariance keeps a process-noise share that the errors do not have (per axis: error RMS
-    // 12.2-12.6 mm against σ 14.6 mm; velocity 0.42-0.45). The ratio hardly depends on the PSD's
-    // size: at 0.02 the mean is 2.45; only a PSD near the hover's own reaches 3 (2e-4: 3.23,
-    // 95 % inside), and at 2e-3 the landings fail (20-run campaign: 16 landed, 4 crashed, mean
-    // error 0.29 m). So the band holds 73 % of the time; what is asserted is that the filter is
-    // never overconfident (no per-time average above the band, the mean below the grand mean's
-    // upper bound) and not more than a third too cautious (the mean above the per-time lower
-    // bound).
+    // Measured with 20 seeds (both models): mean 2.90 (grand-mean bounds [2.84, 3.16]), the
+    // per-time average inside [2.02, 4.16] at 91 % of the 44 times (two above, two below, as a
+    // consistent filter's 95 % band would have). The jerk PSD follows the commanded motion
+    // (`[ekf] input_jerk_noise`): this hover, flown on the truth in a breeze, commands little
+    // (commanded jerk PSD 5e-4 horizontal, 6e-7 vertical; what the input leaves unexplained,
+    // 2e-3 and 5e-7, is the gusts) and the filter's PSD stays near its floor (mean 1.2-1.4e-3
+    // horizontal, 1.6e-5 vertical), while a landing's commands raise it by two to three orders.
+    // With the constant PSD 2.0 that landings need (`input_jerk_noise = false`) the mean was
+    // 2.34 and 73 % inside: the filter expected far more motion than the hover has. Per axis the
+    // horizontal is consistent and the vertical still a little cautious (error RMS 3.8 mm against
+    // σ 4.2 mm). Asserted, with a margin against the measurement: at least 85 % inside, the mean
+    // inside the grand mean's bounds widened by 0.1, no per-time average beyond 1.25 times the
+    // band's upper end (overconfidence).
     assert!(
-        inside >= 0.7,
+        inside >= 0.85,
         "per-time NEES inside the 95 % bounds only {:.0} % of the time",
         inside * 100.0
     );
-    assert!(mean > lo && mean < ghi, "mean NEES {mean}: outside [{lo:.2}, {ghi:.2}]");
-    assert!(avg.iter().all(|a| *a <= hi), "a per-time average NEES above {hi:.2}: overconfident");
+    assert!(
+        mean > glo - 0.1 && mean < ghi + 0.1,
+        "mean NEES {mean}: outside [{:.2}, {:.2}]",
+        glo - 0.1,
+        ghi + 0.1
+    );
+    assert!(
+        avg.iter().all(|a| *a <= 1.25 * hi),
+        "a per-time average NEES above {:.2}: overconfident",
+        1.25 * hi
+    );
 }
 
 fn bad_and_stale_measurements_are_counted_not_fused<const N: usize>() {
@@ -757,12 +793,13 @@ fn a_wrong_prior_is_recovered_from<const N: usize>() {
 }
 
 /// Closes the loop on the EKF (controllers fly on the estimate), with and without vision, with
-/// the default process noise and with a jerk PSD 30× larger, and reports how the hover goes.
+/// the default process noise and with a constant jerk PSD of 10, and reports how the hover goes.
 /// Not an acceptance test yet: see BENCHMARKS.md, "Not done".
 #[test]
 fn report_flying_on_the_ekf() {
-    let loud = "[ekf]\njerk_psd_horizontal = 10.0\njerk_psd_vertical = 10.0\n";
-    for (tuning, extra) in [("default [ekf]", ""), ("jerk PSD 10", loud)] {
+    let loud =
+        "[ekf]\ninput_jerk_noise = false\njerk_psd_horizontal = 10.0\njerk_psd_vertical = 10.0\n";
+    for (tuning, extra) in [("default [ekf]", ""), ("constant jerk PSD 10", loud)] {
         for (name, vision) in [("with vision", true), ("GPS + compass only", false)] {
             let cfg = scenario_cfg(extra);
             let mut h = Harness::<PAPER_N>::new(&cfg, 21, Box::new(move |_| vision));
