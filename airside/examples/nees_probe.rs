@@ -6,7 +6,9 @@
 //! fused in the last 0.2 s: the helicopter-to-platform estimate's normalised squared error per
 //! axis (error² over the filter's variance; 1 if consistent) and its RMS; the true motion's jerk
 //! PSD (variance of the true acceleration's change over 0.1 s, divided by 0.1 s) against the
-//! filter's `[ekf] jerk_psd_*`. And per vision fix (every fix of the run, against the true camera
+//! filter's `[ekf] jerk_psd_*`; the jerk PSD of the stick input model's commanded acceleration
+//! (the filter's `InputState`, run on the vehicle's sticks) and of the true minus the commanded
+//! (what `[ekf] input_jerk_noise` has to cover). And per vision fix (every fix of the run, against the true camera
 //! pose at the fix's time): the normalised squared error of the 6-DOF pose and of its translation
 //! against the fix's own covariance, median and mean (5.35 / 6 and 2.37 / 3 if consistent).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -47,6 +49,12 @@ fn main() {
         let body_from_camera = run.cfg.camera.body_from_camera();
         let (mut nees, mut e2, mut count) = (Vector3::<f64>::zeros(), Vector3::zeros(), 0usize);
         let (mut last_acc, mut jerk2, mut jerk_n) = (VecDeque::new(), Vector3::zeros(), 0usize);
+        // The stick input model's commanded acceleration (as the EKF's `InputState`), and what of
+        // the true jerk it leaves unexplained.
+        let e = &run.cfg.ekf;
+        let (mut att, mut climb) = ([0.0f64; 2], 0.0f64);
+        let (mut last_cmd, mut cmd2, mut res2) =
+            (VecDeque::new(), Vector3::zeros(), Vector3::zeros());
         // The true camera pose in the platform frame over the last 0.4 s, for the fixes.
         let mut poses: VecDeque<(f64, Isometry3<f64>)> = VecDeque::new();
         let (mut fix6, mut fix3) = (Vec::new(), Vec::new());
@@ -95,13 +103,37 @@ fn main() {
             }
             let height = tr.heli.pos_in_world_m.z - tr.platform.pos_in_world_m.z;
             let airborne = (1.0..6.0).contains(&height) && tr.contact.touchdowns == 0;
+            let st = v.sticks();
+            let ka = (-0.01 / e.attitude_tau_s).exp();
+            let kr = (-0.01 / e.rotor_lag_s).exp();
+            let tilt = e.stick_tilt_deg.to_radians();
+            for (k, u) in [st.roll, st.elevate].into_iter().enumerate() {
+                att[k] = u * tilt + (att[k] - u * tilt) * ka;
+            }
+            climb = st.collective * e.collective_accel_mps2
+                + (climb - st.collective * e.collective_accel_mps2) * kr;
+            let yaw = tr.heli.world_from_body.euler_angles().2;
+            let (sr, cr) = att[0].sin_cos();
+            let (sp, cp) = att[1].sin_cos();
+            let (sy, cy) = yaw.sin_cos();
+            let zz = (cr * cp).max(0.2);
+            let cmd = Vector3::new(
+                9.80665 * (cy * cr * sp + sy * sr) / zz,
+                9.80665 * (sy * cr * sp - cy * sr) / zz,
+                climb,
+            );
+            last_cmd.push_back(cmd);
             last_acc.push_back(tr.heli.acc_in_world_mps2);
             if last_acc.len() > 11 {
                 last_acc.pop_front();
+                last_cmd.pop_front();
             }
             if airborne && last_acc.len() == 11 {
                 let d = last_acc[10] - last_acc[0];
+                let dc = last_cmd[10] - last_cmd[0];
                 jerk2 += d.component_mul(&d);
+                cmd2 += dc.component_mul(&dc);
+                res2 += (d - dc).component_mul(&(d - dc));
                 jerk_n += 1;
             }
             let n = v.estimate();
@@ -116,6 +148,12 @@ fn main() {
         });
         let c = count.max(1) as f64;
         let jerk = jerk2 / (jerk_n.max(1) as f64 * 0.1);
+        let (cmdj, resj) =
+            (cmd2 / (jerk_n.max(1) as f64 * 0.1), res2 / (jerk_n.max(1) as f64 * 0.1));
+        println!(
+            "seed {seed}: commanded jerk PSD [{:.3} {:.3} {:.3}], true minus commanded [{:.3} {:.3} {:.3}]",
+            cmdj.x, cmdj.y, cmdj.z, resj.x, resj.y, resj.z
+        );
         println!(
             "seed {seed}: {:?}, error {:.3} m; {count} samples: relative NEES per axis [{:.2} {:.2} \
              {:.2}], error RMS [{:.1} {:.1} {:.1}] mm; true jerk PSD [{:.2} {:.2} {:.2}]; {} \
