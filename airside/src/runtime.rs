@@ -440,10 +440,11 @@ impl Vehicle {
         let age_s = (nav.time_s - frame.valid_at_s).max(0.0);
         let prior = recent.then(|| Self::vision_prior(&nav, &rig.body_from_camera, age_s));
         // A frame the vision system cannot read is dropped; the vehicle flies on.
-        // With a prior (a fix within the target timeout) every frame is read and searched if
-        // tracking fails: that is how the estimate converges after the first sight. Without one
-        // the pattern is lost, and the search is throttled while it keeps failing.
-        let read = prior.is_some() || self.vision_cfg.search_now(rig.failed, rig.since_search);
+        // With a prior (a fix within the target timeout) every frame is read, and searched around
+        // the board if tracking fails. The whole-image search is throttled while frames keep
+        // failing; without a prior the frame is read only when it is due.
+        let search_whole = self.vision_cfg.search_now(rig.failed, rig.since_search);
+        let read = prior.is_some() || search_whole;
         let output = if read {
             let out = rig
                 .vision
@@ -453,6 +454,7 @@ impl Vehicle {
                         frame: &mut frame.value,
                     },
                     prior.as_ref(),
+                    search_whole,
                 )
                 .unwrap_or_default();
             if out.diagnostics.method == Some(Method::Search) {

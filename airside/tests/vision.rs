@@ -278,6 +278,7 @@ fn the_camera_sensor_renders_what_the_vision_reads() {
         .process_frame(
             &mut Developing { renderer: sensor.renderer_mut(), frame: &mut frame },
             prior.as_ref(),
+            true,
         )
         .unwrap();
     assert_eq!(tracked.diagnostics.method, Some(Method::Tracking));
@@ -337,6 +338,7 @@ fn a_prior_a_few_degrees_off_is_recovered_by_searching_around_the_board() {
         .process_frame(
             &mut Developing { renderer: sensor.renderer_mut(), frame: &mut frame },
             Some(&prior),
+            true,
         )
         .unwrap();
     assert_eq!(out.diagnostics.method, Some(Method::LocalSearch), "{:?}", out.diagnostics);
@@ -393,6 +395,7 @@ fn the_search_is_not_run_closer_than_it_can_see() {
         .process_frame(
             &mut Developing { renderer: sensor.renderer_mut(), frame: &mut frame },
             Some(&platform_from_camera),
+            true,
         )
         .unwrap();
     assert_eq!(out.diagnostics.method, Some(Method::Tracking));

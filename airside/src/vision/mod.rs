@@ -87,6 +87,11 @@ pub enum VisionError {
     ImageSize { got_w: u32, got_h: u32, want_w: u32, want_h: u32 },
 }
 
+/// Tracking's windows around the expected rectangles grow by this fraction of their size first
+/// (a prior within a tenth of a rectangle, as it mostly is), then by [`WIDE_GROW`].
+pub const TIGHT_GROW: f64 = 0.1;
+pub const WIDE_GROW: f64 = 0.25;
+
 /// How the corners of a frame were found.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -256,16 +261,21 @@ impl Vision {
         image: &GrayImage,
         prior: Option<&Isometry3<f64>>,
     ) -> Result<VisionOutput, VisionError> {
-        self.process_frame(&mut &*image, prior)
+        self.process_frame(&mut &*image, prior, true)
     }
 
     /// [`Vision::process`] on a frame read on demand: tracking reads only the windows of
     /// [`Vision::add_tracking_reads`], the local search the board's surroundings; the whole frame
-    /// is read only if the whole-image search has to run.
+    /// is read only if the whole-image search has to run. With a prior, `search_whole` says
+    /// whether the whole image is searched when the local search finds nothing (the caller's
+    /// throttle: the estimate's attitude can run off by more than the local window while the
+    /// pattern is in plain view, and only the whole-image search, which needs no prior, brings
+    /// it back; but mostly the pattern has left the view and the search only costs time).
     pub fn process_frame(
         &mut self,
         frame: &mut impl FrameSource,
         prior: Option<&Isometry3<f64>>,
+        search_whole: bool,
     ) -> Result<VisionOutput, VisionError> {
         let prior = prior.filter(|p| is_finite_pose(p));
         let mut out = VisionOutput::default();
@@ -280,12 +290,7 @@ impl Vision {
             });
         }
         if let Some(prior) = prior {
-            let mut rep = self.track_passes(frame, prior, false);
-            if !self.found_within_reads() {
-                // A rectangle reached the edge of what was read (a prior far off, or a blob
-                // larger than expected): read the whole frame and track again.
-                rep = self.track_passes(frame, prior, true);
-            }
+            let rep = self.track_reading_more(frame, prior);
             out.diagnostics.method = Some(Method::Tracking);
             out.diagnostics.threshold = rep.threshold;
             out.diagnostics.expected_rectangles = rep.expected;
@@ -309,17 +314,16 @@ impl Vision {
                 return Ok(tracked.unwrap_or(out));
             }
             // A prior good enough to place the board but not its rectangles (the estimate's
-            // attitude off by a few degrees): search only around the board. When that finds
-            // nothing the pattern has left the view (in landings a whole-image search then
-            // found it once in 200 tries); the search without a prior takes over once the
-            // prior lapses.
+            // attitude off by a few degrees): search around the board first.
             let mut local = out.clone();
             if let Some(found) = self.search_near(frame, prior, &mut local) {
                 let weak = tracked.as_ref().and_then(|t| t.fix.as_ref()).map_or(0, |f| f.corners);
-                return Ok(match tracked {
-                    Some(t) if !found || local.fix.as_ref().is_none_or(|f| f.corners < weak) => t,
-                    _ => local,
-                });
+                if found && local.fix.as_ref().is_some_and(|f| f.corners >= weak) {
+                    return Ok(local);
+                }
+                if !search_whole {
+                    return Ok(tracked.unwrap_or(local));
+                }
             }
         }
         let img = refine::Img::new(frame.pixels(None));
@@ -349,6 +353,7 @@ impl Vision {
                 &self.pattern,
                 &pose,
                 self.params.min_side_px,
+                WIDE_GROW,
                 &mut self.found,
             );
             let solved =
@@ -434,10 +439,7 @@ impl Vision {
             }
         }
         // As after the whole-image search: tracking from its pose picks up what it missed.
-        self.track_passes(frame, &pose, false);
-        if !self.found_within_reads() {
-            self.track_passes(frame, &pose, true);
-        }
+        self.track_reading_more(frame, &pose);
         if self.found.len() >= found.len() && self.solve_found(frame, None, out) {
             out.diagnostics.rectangles = self.found.len();
             return Some(true);
@@ -447,18 +449,39 @@ impl Vision {
         Some(self.solve_found(frame, None, out))
     }
 
+    /// [`Vision::track_passes`] in the tight windows, and again in wider ones, then on the whole
+    /// frame, while a rectangle found reaches the edge of what was read (a prior off by more than
+    /// the windows allow, or a blob larger than expected). Pixels already developed are not
+    /// developed again, so a wider try costs only the ring it adds.
+    fn track_reading_more(
+        &mut self,
+        frame: &mut impl FrameSource,
+        prior: &Isometry3<f64>,
+    ) -> track::TrackReport {
+        let mut rep = track::TrackReport::default();
+        for grow in [Some(TIGHT_GROW), Some(WIDE_GROW), None] {
+            rep = self.track_passes(frame, prior, grow);
+            if self.found_within_reads() {
+                break;
+            }
+        }
+        rep
+    }
+
     /// Algorithm 1 from `prior` into `self.found`, reading the windows of
-    /// [`Vision::add_tracking_reads`] (`whole`: the whole frame); a second pass from the pose of
-    /// the first looks for the rectangles that a poor prior missed.
+    /// [`Vision::add_tracking_reads`] grown by `grow` (`None`: the whole frame); a second pass
+    /// from the pose of the first looks for the rectangles that a poor prior missed.
     fn track_passes(
         &mut self,
         frame: &mut impl FrameSource,
         prior: &Isometry3<f64>,
-        whole: bool,
+        grow: Option<f64>,
     ) -> track::TrackReport {
+        let whole = grow.is_none();
+        let grow = grow.unwrap_or(WIDE_GROW);
         let mut reads = std::mem::take(&mut self.reads);
         reads.clear();
-        self.add_tracking_reads(prior, &mut reads);
+        self.add_tracking_reads(prior, grow, &mut reads);
         let img = refine::Img::new(frame.pixels((!whole).then_some(&reads[..])));
         let rep = track::track(
             &img,
@@ -466,6 +489,7 @@ impl Vision {
             &self.pattern,
             prior,
             self.params.min_side_px,
+            grow,
             &mut self.found,
         );
         if !self.found.is_empty()
@@ -473,7 +497,7 @@ impl Vision {
             && let Some(p) = self.pose_of_found()
         {
             let n = reads.len();
-            self.add_tracking_reads(&p, &mut reads);
+            self.add_tracking_reads(&p, grow, &mut reads);
             let img = refine::Img::new(frame.pixels((!whole).then_some(&reads[n..])));
             track::track_missing(
                 &img,
@@ -481,6 +505,7 @@ impl Vision {
                 &self.pattern,
                 &p,
                 self.params.min_side_px,
+                grow,
                 &mut self.found,
             );
         }
@@ -494,17 +519,17 @@ impl Vision {
     }
 
     /// The windows tracking from `pose` reads, appended to `reads`: around each rectangle
-    /// expected in view, its box grown by a quarter of its larger side and 9 pixels. That holds
-    /// every rectangle tracking accepts (its walked area at most twice the expected one, so at
-    /// most 1.41 times as wide) with the refinement's reach beyond its edges (at most 8 pixels,
-    /// less for small rectangles); a rectangle found within 9 pixels of a window's inner side
-    /// is tracked again on the whole frame.
-    pub fn add_tracking_reads(&self, pose: &Isometry3<f64>, reads: &mut Vec<PixelRect>) {
+    /// expected in view, its box grown by `grow` of its larger side and 9 pixels (the
+    /// refinement's reach beyond an edge, at most 8 pixels, and one for interpolation). With
+    /// [`WIDE_GROW`] that holds every rectangle tracking accepts (its walked area at most twice
+    /// the expected one, so at most 1.41 times as wide); a rectangle found within 9 pixels of a
+    /// window's inner side is tracked again in wider windows.
+    pub fn add_tracking_reads(&self, pose: &Isometry3<f64>, grow: f64, reads: &mut Vec<PixelRect>) {
         for b in track::expected_blobs(&self.camera, &self.pattern, pose, 2.0) {
             if b.min_side_px < self.params.min_side_px {
                 continue;
             }
-            reads.push(self.grown_box(&b.corners, 0.25, 9.0));
+            reads.push(self.grown_box(&b.corners, grow, 9.0));
         }
     }
 

@@ -92,9 +92,9 @@ pub fn otsu(hist: &[u32; 256]) -> Option<(f64, f64)> {
 }
 
 /// The threshold between the dark board and the white rectangles from the pixels around the
-/// expected blobs: each blob's box grown by a quarter of its size, which holds the blob and the
-/// dark board around it (and stays inside the windows tracking reads).
-fn board_threshold(img: &Img<'_>, blobs: &[Expected]) -> Option<f64> {
+/// expected blobs: each blob's box grown by `grow` of its size, which holds the blob and the
+/// dark board around it (and stays inside the windows tracking reads with the same `grow`).
+fn board_threshold(img: &Img<'_>, blobs: &[Expected], grow: f64) -> Option<f64> {
     let boxes: Vec<[usize; 4]> = blobs
         .iter()
         .filter_map(|b| {
@@ -105,7 +105,7 @@ fn board_threshold(img: &Img<'_>, blobs: &[Expected]) -> Option<f64> {
                 x1 = x1.max(c.x);
                 y1 = y1.max(c.y);
             }
-            let (gx, gy) = (0.25 * (x1 - x0), 0.25 * (y1 - y0));
+            let (gx, gy) = (grow * (x1 - x0), grow * (y1 - y0));
             let xa = (x0 - gx).max(0.0) as usize;
             let ya = (y0 - gy).max(0.0) as usize;
             let xb = ((x1 + gx).max(0.0) as usize).min(img.width - 1);
@@ -186,17 +186,19 @@ pub struct TrackReport {
     pub refined: usize,
 }
 
-/// Algorithm 1 with refinement: the rectangles found from the prior pose.
+/// Algorithm 1 with refinement: the rectangles found from the prior pose. The threshold is
+/// taken around each expected rectangle, its box grown by `grow` of its size.
 pub fn track(
     img: &Img<'_>,
     cam: &CameraModel,
     pattern: &Pattern,
     prior: &Isometry3<f64>,
     min_side_px: f64,
+    grow: f64,
     found: &mut Vec<FoundRectangle>,
 ) -> TrackReport {
     found.clear();
-    track_missing(img, cam, pattern, prior, min_side_px, found)
+    track_missing(img, cam, pattern, prior, min_side_px, grow, found)
 }
 
 /// [`track`] for the rectangles not in `found` yet, appended to it (a second pass from a better
@@ -207,6 +209,7 @@ pub fn track_missing(
     pattern: &Pattern,
     prior: &Isometry3<f64>,
     min_side_px: f64,
+    grow: f64,
     found: &mut Vec<FoundRectangle>,
 ) -> TrackReport {
     let mut blobs = expected_blobs(cam, pattern, prior, 2.0);
@@ -215,7 +218,7 @@ pub fn track_missing(
     if blobs.is_empty() {
         return report;
     }
-    let Some(threshold) = board_threshold(img, &blobs) else {
+    let Some(threshold) = board_threshold(img, &blobs, grow) else {
         return report;
     };
     report.threshold = Some(threshold);
