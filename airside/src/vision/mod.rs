@@ -34,12 +34,13 @@ use crate::sensors::VisionFix;
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct VisionLoopConfig {
-    /// While the pattern is lost (no prior: no fix within the landing's target timeout), the
-    /// whole-image search runs on every frame for this many frames, then on one frame in
-    /// `lost_search_every`; frames not searched are not read (in simulation, not rendered).
-    /// With a prior every frame is read, and searched when tracking fails. A search of a frame
-    /// without the pattern costs several tracking frames, and a lost pattern is rarely back
-    /// within one frame: at 30 Hz and 5 the search still runs six times a second.
+    /// While frames keep failing, the whole-image search runs on every frame for this many
+    /// frames, then on one frame in `lost_search_every`. Without a prior (no fix within the
+    /// landing's target timeout) the frames not searched are not read (in simulation, not
+    /// rendered); with one every frame is tracked, and searched around the board when tracking
+    /// fails. A search of a frame without the pattern costs several tracking frames, and a lost
+    /// pattern is rarely back within one frame: at 30 Hz and 5 the search still runs six times
+    /// a second.
     pub lost_search_frames: u32,
     pub lost_search_every: u32,
 }
