@@ -45,7 +45,29 @@ async fn take_off_go_to_and_land_over_the_link_with_no_hand_on_the_sticks() {
     let start = telemetry_until(&watcher, T, |_| true).await;
     assert_eq!(start.mode, ModeWire::Idle, "standing on the ground, motor idle");
     assert_eq!(start.control, ControlWire::Computer);
+    // The samples are read as they come: a mission is more telemetry than the channel holds, and
+    // a receiver read only at the end would have lagged past the take-off.
     let mut samples = watcher.subscribe_telemetry();
+    let (stop, mut stopped) = tokio::sync::oneshot::channel::<()>();
+    let watch = tokio::spawn(async move {
+        let (mut took_off, mut max_z, mut sticks_untouched) = (false, 0.0f64, true);
+        loop {
+            tokio::select! {
+                _ = &mut stopped => break,
+                r = samples.recv() => match r {
+                    Ok(t) => {
+                        sticks_untouched &= t.control == ControlWire::Computer;
+                        took_off |= t.mode == ModeWire::TakingOff;
+                        max_z = max_z.max(t.truth.as_ref().unwrap().pos_in_world_m[2]);
+                    }
+                    // Skipped samples on a busy machine: the take-off lasts many of them.
+                    Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
+                    Err(tokio::sync::broadcast::error::RecvError::Closed) => break,
+                },
+            }
+        }
+        (took_off, max_z, sticks_untouched)
+    });
 
     let args = gcs::headless::HeadlessArgs {
         connect: server.local_addr(),
@@ -61,12 +83,9 @@ async fn take_off_go_to_and_land_over_the_link_with_no_hand_on_the_sticks() {
     };
     gcs::headless::run(&args, std::io::sink()).await.unwrap();
 
-    let (mut took_off, mut max_z) = (false, 0.0f64);
-    while let Ok(t) = samples.try_recv() {
-        assert_eq!(t.control, ControlWire::Computer, "nobody touched the sticks");
-        took_off |= t.mode == ModeWire::TakingOff;
-        max_z = max_z.max(t.truth.as_ref().unwrap().pos_in_world_m[2]);
-    }
+    let _ = stop.send(());
+    let (took_off, max_z, sticks_untouched) = watch.await.unwrap();
+    assert!(sticks_untouched, "nobody touched the sticks");
     assert!(took_off, "telemetry showed the take-off");
     assert!(max_z > 4.5, "climbed to {max_z:.2} m");
     assert_eq!(server.stats.pilot_used.load(Ordering::Relaxed), 0);
