@@ -357,13 +357,7 @@ impl Vision {
                 WIDE_GROW,
                 &mut self.found,
             );
-            let solved =
-                self.found.len() >= search_found.len() && self.solve_found(frame, None, &mut out);
-            if !solved {
-                self.found = search_found;
-                self.solve_found(frame, None, &mut out);
-            }
-            out.diagnostics.rectangles = self.found.len();
+            self.solve_tracked_or_searched(frame, search_found, &mut out);
         }
         let corners = |o: &VisionOutput| o.fix.as_ref().map_or(0, |f| f.corners);
         match tracked {
@@ -441,13 +435,25 @@ impl Vision {
         }
         // As after the whole-image search: tracking from its pose picks up what it missed.
         self.track_reading_more(frame, &pose);
-        if self.found.len() >= found.len() && self.solve_found(frame, None, out) {
-            out.diagnostics.rectangles = self.found.len();
-            return Some(true);
+        Some(self.solve_tracked_or_searched(frame, found, out))
+    }
+
+    /// After a search and tracking from its pose (in `self.found`): the pose of what tracking
+    /// found if it found at least what the search did and that gives a fix, else of `searched`;
+    /// into `out`, whether a fix came of it.
+    fn solve_tracked_or_searched(
+        &mut self,
+        frame: &mut impl FrameSource,
+        searched: Vec<FoundRectangle>,
+        out: &mut VisionOutput,
+    ) -> bool {
+        let solved = self.found.len() >= searched.len() && self.solve_found(frame, None, out);
+        if !solved {
+            self.found = searched;
         }
-        self.found = found;
+        let solved = solved || self.solve_found(frame, None, out);
         out.diagnostics.rectangles = self.found.len();
-        Some(self.solve_found(frame, None, out))
+        solved
     }
 
     /// [`Vision::track_passes`] in the tight windows, and again in wider ones, then on the whole
