@@ -21,9 +21,7 @@ python3 - "$out" "$ir" <<'PY'
 import csv, json, sys
 out, ir = sys.argv[1], float(sys.argv[2])
 rows = list(csv.DictReader(open(out + "/c/runs.csv")))
-rt = json.load(open(out + "/c/summary.json"))["realtime_per_job"]
-# realtime_per_job is simulated over wall seconds of the runs: times their wall time, simulated.
-sim = rt * sum(float(r["wall_ms"]) for r in rows) / 1000
+sim = json.load(open(out + "/c/timing.json"))["simulated_s"]
 print(f"{len(rows)} runs, {sim:.1f} simulated s, {ir / 1e9:.2f} G instructions, "
       f"{ir / 1e6 / sim:.1f} M per simulated second (profile: {out}/cg.out)")
 PY

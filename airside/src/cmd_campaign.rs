@@ -1,6 +1,10 @@
 //! `airside campaign`: a Monte Carlo set of landings; `--rrd DIR` records each run into
 //! `DIR/seed-<SEED>.rrd`. Results are written as runs finish (a row of `runs.csv` each,
 //! `summary.json` rewritten), so an interrupted campaign keeps what it did.
+//!
+//! `runs.csv` and `summary.json` hold only what the seeds decide: at the end `runs.csv` is
+//! rewritten in seed order, so the same campaign gives the same bytes whatever `--jobs` and the
+//! machine's speed. How long the runs took goes to `timing.csv` and `timing.json`.
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -50,15 +54,15 @@ pub fn rrd_path(dir: &std::path::Path, seed: u64) -> PathBuf {
     dir.join(format!("seed-{seed}.rrd"))
 }
 
-const CSV_HEADER: &str = "seed,outcome,error_m,offset_east_m,offset_north_m,time_s,touchdown_speed_mps,max_tilt_deg,steps,wind_mps,wind_from_deg,gust_sigma_mps,gps_noise_m,gps_bias_sigma_m,gps_jump_m,gps_jump_at_s,compass_noise_deg,prior_error_m,platform_estimate_error_m,start_distance_m,brightness,image_noise,wall_ms";
+const CSV_HEADER: &str = "seed,outcome,error_m,offset_east_m,offset_north_m,time_s,touchdown_speed_mps,max_tilt_deg,steps,wind_mps,wind_from_deg,gust_sigma_mps,gps_noise_m,gps_bias_sigma_m,gps_jump_m,gps_jump_at_s,compass_noise_deg,prior_error_m,platform_estimate_error_m,start_distance_m,brightness,image_noise";
 
-fn csv_row(r: &LandingReport, c: &Conditions, wall_ms: f64) -> String {
+fn csv_row(r: &LandingReport, c: &Conditions) -> String {
     let outcome = serde_json::to_value(r.outcome)
         .ok()
         .and_then(|v| v.as_str().map(str::to_string))
         .unwrap_or_default();
     format!(
-        "{},{},{:.4},{:.4},{:.4},{:.2},{:.3},{:.2},{},{:.2},{:.1},{:.2},{:.2},{:.2},{:.2},{:.1},{:.2},{:.2},{:.3},{:.2},{:.2},{:.1},{:.0}",
+        "{},{},{:.4},{:.4},{:.4},{:.2},{:.3},{:.2},{},{:.2},{:.1},{:.2},{:.2},{:.2},{:.2},{:.1},{:.2},{:.2},{:.3},{:.2},{:.2},{:.1}",
         r.seed,
         outcome,
         r.error_m,
@@ -81,7 +85,6 @@ fn csv_row(r: &LandingReport, c: &Conditions, wall_ms: f64) -> String {
         c.start_distance_m,
         c.brightness,
         c.image_noise,
-        wall_ms
     )
 }
 
@@ -106,6 +109,10 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
     let mut csv = std::fs::File::create(&csv_path)
         .with_context(|| format!("creating {}", csv_path.display()))?;
     writeln!(csv, "{CSV_HEADER}")?;
+    let timing_path = a.out.join("timing.csv");
+    let mut timing = std::fs::File::create(&timing_path)
+        .with_context(|| format!("creating {}", timing_path.display()))?;
+    writeln!(timing, "seed,wall_ms,sim_s")?;
 
     let bar = indicatif::ProgressBar::new(a.runs);
     bar.set_style(
@@ -118,6 +125,7 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
     let next = AtomicU64::new(0);
     let (tx, rx) = mpsc::channel::<anyhow::Result<(LandingReport, Conditions, f64)>>();
     let mut reports = Vec::new();
+    let mut rows = Vec::new();
     // Simulated and wall seconds summed over the runs: the speed of one job (one core).
     let (mut sim_s, mut run_wall_s) = (0.0, 0.0);
     std::thread::scope(|scope| -> anyhow::Result<()> {
@@ -152,14 +160,18 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
         drop(tx);
         for item in rx {
             let (report, cond, wall_ms) = item?;
-            writeln!(csv, "{}", csv_row(&report, &cond, wall_ms))?;
+            let row = csv_row(&report, &cond);
+            writeln!(csv, "{row}")?;
             csv.flush()?;
+            writeln!(timing, "{},{wall_ms:.0},{:.3}", report.seed, report.sim_time_s)?;
+            timing.flush()?;
+            rows.push((report.seed, row));
             sim_s += report.sim_time_s;
             run_wall_s += wall_ms / 1e3;
             reports.push(report);
             let s = summarise(&reports);
-            let speed = sim_s / run_wall_s;
-            write_summary(&a.out, &s, a, started.elapsed().as_secs_f64(), speed)?;
+            write_summary(&a.out, &s, a)?;
+            write_timing(&a.out, started.elapsed().as_secs_f64(), sim_s, run_wall_s, jobs)?;
             bar.set_message(format!(
                 "landed {}/{}  mean {:.3} m  max {:.3} m",
                 s.landed, s.runs, s.mean_error_m, s.max_error_m
@@ -170,10 +182,18 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
     })?;
     bar.finish();
     reports.sort_by_key(|r| r.seed);
+    rows.sort_by_key(|(seed, _)| *seed);
+    let mut sorted = format!("{CSV_HEADER}\n");
+    for (_, row) in &rows {
+        sorted.push_str(row);
+        sorted.push('\n');
+    }
+    write_atomically(&csv_path, &sorted)?;
     let s = summarise(&reports);
     let wall = started.elapsed().as_secs_f64();
     let speed = sim_s / run_wall_s;
-    write_summary(&a.out, &s, a, wall, speed)?;
+    write_summary(&a.out, &s, a)?;
+    write_timing(&a.out, wall, sim_s, run_wall_s, jobs)?;
     let png = a.out.join("scatter.png");
     scatter_png(&reports, 600).save(&png).with_context(|| format!("writing {}", png.display()))?;
 
@@ -208,10 +228,12 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
     );
     println!("  paper (Hermansson et al.): mean 0.34 m over 15 landings, 14 within 0.5 m");
     println!(
-        "  written: {}, {}, {}",
+        "  written: {}, {}, {} (timing: {}, {})",
         csv_path.display(),
         a.out.join("summary.json").display(),
-        png.display()
+        png.display(),
+        timing_path.display(),
+        a.out.join("timing.json").display()
     );
     if let Some(dir) = &a.rrd {
         println!(
@@ -226,19 +248,40 @@ fn write_summary(
     dir: &std::path::Path,
     s: &airside::campaign::Summary,
     a: &CampaignArgs,
-    wall_s: f64,
-    realtime_per_job: f64,
 ) -> anyhow::Result<()> {
     let mut v = serde_json::to_value(s)?;
     if let Some(m) = v.as_object_mut() {
         m.insert("profile".into(), serde_json::to_value(a.profile)?);
         m.insert("seed_base".into(), a.seed_base.into());
-        m.insert("wall_s".into(), wall_s.into());
-        m.insert("realtime_per_job".into(), realtime_per_job.into());
     }
-    // Write then rename, so a reader never sees half a file.
-    let tmp = dir.join("summary.json.tmp");
-    std::fs::write(&tmp, serde_json::to_string_pretty(&v)?)?;
-    std::fs::rename(&tmp, dir.join("summary.json"))?;
+    write_atomically(&dir.join("summary.json"), &serde_json::to_string_pretty(&v)?)
+}
+
+/// `timing.json`: the campaign's wall time and the speed of one job (simulated seconds over the
+/// wall seconds of its runs), apart from the results because they depend on the machine.
+fn write_timing(
+    dir: &std::path::Path,
+    wall_s: f64,
+    sim_s: f64,
+    run_wall_s: f64,
+    jobs: usize,
+) -> anyhow::Result<()> {
+    let v = serde_json::json!({
+        "wall_s": wall_s,
+        "jobs": jobs,
+        "simulated_s": sim_s,
+        "run_wall_s": run_wall_s,
+        "realtime_per_job": sim_s / run_wall_s,
+    });
+    write_atomically(&dir.join("timing.json"), &serde_json::to_string_pretty(&v)?)
+}
+
+/// Write then rename, so a reader never sees half a file.
+fn write_atomically(path: &std::path::Path, text: &str) -> anyhow::Result<()> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
