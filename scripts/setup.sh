@@ -4,7 +4,10 @@
 # - Debian packages for the station's GUI test (a real window under Xvfb with Mesa's software
 #   Vulkan) and for screenshots;
 # - the Python rerun-sdk of the rerun crate's version, whose `rerun rrd verify` and
-#   `rerun rrd print` read recordings the way the viewer does.
+#   `rerun rrd print` read recordings the way the viewer does;
+# - Slurm (slurmctld, slurmd, its commands) and munge, for the campaign launcher's test, which
+#   starts a private single-node cluster of its own (scripts/slurm-local.sh). On a machine with
+#   systemd the packages also enable system services of their own; the test does not use them.
 # Safe to run again: each step checks first.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -19,6 +22,11 @@ ldconfig -p 2>/dev/null | grep -q libvulkan.so.1 || need_apt+=(libvulkan1)
 # The station's gamepad support (gilrs) links libudev and finds it with pkg-config.
 command -v pkg-config >/dev/null 2>&1 || need_apt+=(pkg-config)
 pkg-config --exists libudev 2>/dev/null || need_apt+=(libudev-dev)
+# The campaign launcher's test: a real Slurm instance (scripts/slurm-campaign.sh).
+command -v slurmctld >/dev/null 2>&1 || need_apt+=(slurmctld)
+command -v slurmd >/dev/null 2>&1 || need_apt+=(slurmd)
+command -v sbatch >/dev/null 2>&1 || need_apt+=(slurm-client)
+command -v munged >/dev/null 2>&1 || need_apt+=(munge)
 if [ ${#need_apt[@]} -gt 0 ]; then
     if [ "$(id -u)" = 0 ]; then SUDO=""; else SUDO="sudo"; fi
     echo "setup: installing ${need_apt[*]}"

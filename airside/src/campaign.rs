@@ -8,14 +8,14 @@
 
 use nalgebra::Vector3;
 use rand::Rng;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::config::AirsideConfig;
 use crate::mission::{LandingReport, LandingRun, Outcome, PlatformPrior};
 use crate::rng;
 
 /// The conditions a campaign draws from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Profile {
     /// Light air, a good GPS, a close prior.
@@ -27,7 +27,7 @@ pub enum Profile {
 }
 
 /// What a profile drew for one run (also the campaign CSV's condition columns).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Conditions {
     pub wind_mps: f64,
     pub wind_from_deg: f64,
@@ -42,6 +42,16 @@ pub struct Conditions {
     pub start_distance_m: f64,
     pub brightness: f64,
     pub image_noise: f64,
+}
+
+/// The profile's name as on the command line (`--profile`).
+impl std::fmt::Display for Profile {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match clap::ValueEnum::to_possible_value(self) {
+            Some(v) => f.write_str(v.get_name()),
+            None => write!(f, "{self:?}"),
+        }
+    }
 }
 
 struct Ranges {

@@ -5,17 +5,41 @@
 //! `runs.csv` and `summary.json` hold only what the seeds decide: at the end `runs.csv` is
 //! rewritten in seed order, so the same campaign gives the same bytes whatever `--jobs` and the
 //! machine's speed. How long the runs took goes to `timing.csv` and `timing.json`.
+//!
+//! `--shard K/N` flies only shard K's runs (see [`airside::shard`]), and every run's whole report
+//! goes to `reports.cbor`, from which `--resume` goes on after a kill and `airside campaign
+//! merge` (`cmd_campaign_merge`) writes the merged campaign with [`write_outputs`], the same
+//! function that writes one machine's.
 
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc;
 
-use airside::campaign::{Conditions, Profile, draw_run, scatter_png, summarise};
+use airside::campaign::{Conditions, Profile, Summary, draw_run, scatter_png, summarise};
 use airside::config::AirsideConfig;
 use airside::mission::{LandingReport, run_landing};
+use airside::shard::{CampaignId, Header, REPORTS_FILE, ReportsWriter, RunRecord, Shard};
 use anyhow::Context;
-use clap::Args;
+use clap::{Args, Subcommand};
+
+/// `airside campaign`: fly a campaign (or one shard of it), or merge shards, or follow them.
+#[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct CampaignCli {
+    #[command(subcommand)]
+    pub action: Option<CampaignAction>,
+    #[command(flatten)]
+    pub fly: CampaignArgs,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum CampaignAction {
+    /// Combine shard folders into the runs.csv, summary.json and scatter.png one machine writes.
+    Merge(crate::cmd_campaign_merge::MergeArgs),
+    /// Progress of a campaign's shards as they run: landed so far, rate, time left.
+    Status(crate::cmd_campaign_status::StatusArgs),
+}
 
 #[derive(Debug, Args)]
 pub struct CampaignArgs {
@@ -47,6 +71,17 @@ pub struct CampaignArgs {
     /// With --rrd: log the camera frames reduced by K (1: full resolution).
     #[arg(long, default_value_t = 1, requires = "rrd")]
     rrd_camera_downscale: u32,
+    /// Fly only shard K of N (K from 1 to N): the runs k (seed S + k) with k mod N = K - 1, the
+    /// same runs whichever machine flies them. `airside campaign merge` joins the shards.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<Shard>,
+    /// Keep the runs already in DIR/reports.cbor (same campaign and shard) and fly only the
+    /// others: a killed or interrupted campaign goes on where it stopped.
+    #[arg(long)]
+    resume: bool,
+    /// Check the arguments and the configuration, say what would be flown, and fly nothing.
+    #[arg(long)]
+    dry_run: bool,
 }
 
 /// The recording of run `seed` in the folder `dir` (`--rrd DIR`).
@@ -94,10 +129,42 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
         "--runs {}: must be between 1 and 100000",
         a.runs
     );
+    anyhow::ensure!(
+        a.seed_base.checked_add(a.runs).is_some(),
+        "--seed-base {}: the seeds of {} runs would pass 2^64",
+        a.seed_base,
+        a.runs
+    );
+    let shard = a.shard.unwrap_or(Shard::WHOLE);
+    anyhow::ensure!(
+        shard.len(a.runs) > 0,
+        "--shard {shard}: a campaign of {} runs has only {} shards with runs",
+        a.runs,
+        a.runs
+    );
     let jobs =
         a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     anyhow::ensure!((1..=256).contains(&jobs), "--jobs {jobs}: must be between 1 and 256");
-    let base = AirsideConfig::load(a.config.as_deref()).context("loading the configuration")?;
+    let (base, config_toml) =
+        AirsideConfig::load_resolved(a.config.as_deref()).context("loading the configuration")?;
+    let campaign = CampaignId {
+        profile: a.profile,
+        seed_base: a.seed_base,
+        runs: a.runs,
+        config_toml,
+        airside_version: env!("CARGO_PKG_VERSION").to_string(),
+    };
+    if a.dry_run {
+        println!(
+            "would fly {} of {} runs (shard {shard}), profile {}, seeds from {}, into {}",
+            shard.len(a.runs),
+            a.runs,
+            a.profile,
+            a.seed_base + shard.index() - 1,
+            a.out.display()
+        );
+        return Ok(());
+    }
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     if let Some(dir) = &a.rrd {
         std::fs::create_dir_all(dir)
@@ -105,27 +172,53 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
         // Fail before flying when the folder cannot take files.
         airside::record::Sink::Save(rrd_path(dir, a.seed_base)).check()?;
     }
+    let (mut reports_file, kept) =
+        ReportsWriter::open(&a.out, &Header::new(campaign.clone(), shard), a.resume)?;
+    let mut records = kept;
+    records.sort_by_key(|r| r.report.seed);
+    let done: std::collections::HashSet<u64> = records.iter().map(|r| r.report.seed).collect();
+    let todo: Vec<u64> =
+        shard.runs(a.runs).map(|k| a.seed_base + k).filter(|s| !done.contains(s)).collect();
+    if a.resume && !records.is_empty() {
+        println!(
+            "resuming {}: {} of {} runs already done, {} to fly",
+            a.out.display(),
+            records.len(),
+            shard.len(a.runs),
+            todo.len()
+        );
+    }
+
     let csv_path = a.out.join("runs.csv");
     let mut csv = std::fs::File::create(&csv_path)
         .with_context(|| format!("creating {}", csv_path.display()))?;
-    writeln!(csv, "{CSV_HEADER}")?;
+    write!(csv, "{}", csv_text(&records))?;
     let timing_path = a.out.join("timing.csv");
-    let mut timing = std::fs::File::create(&timing_path)
+    // A resumed campaign keeps the timing of the runs it keeps.
+    let timing_exists = a.resume && timing_path.exists();
+    let mut timing = std::fs::OpenOptions::new()
+        .create(true)
+        .append(timing_exists)
+        .write(true)
+        .truncate(!timing_exists)
+        .open(&timing_path)
         .with_context(|| format!("creating {}", timing_path.display()))?;
-    writeln!(timing, "seed,wall_ms,sim_s")?;
+    if !timing_exists {
+        writeln!(timing, "seed,wall_ms,sim_s,finished_unix_s")?;
+    }
 
-    let bar = indicatif::ProgressBar::new(a.runs);
+    let bar = indicatif::ProgressBar::new(shard.len(a.runs));
     bar.set_style(
         indicatif::ProgressStyle::with_template(
             "{bar:40} {pos}/{len} landings  {msg}  [{elapsed_precise}, eta {eta}]",
         )
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
+    bar.set_position(records.len() as u64);
     let started = std::time::Instant::now();
     let next = AtomicU64::new(0);
     let (tx, rx) = mpsc::channel::<anyhow::Result<(LandingReport, Conditions, f64)>>();
-    let mut reports = Vec::new();
-    let mut rows = Vec::new();
+    let mut reports: Vec<LandingReport> = records.iter().map(|r| r.report.clone()).collect();
     // Simulated and wall seconds summed over the runs: the speed of one job (one core).
     let (mut sim_s, mut run_wall_s) = (0.0, 0.0);
     std::thread::scope(|scope| -> anyhow::Result<()> {
@@ -133,14 +226,15 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
             let tx = tx.clone();
             let next = &next;
             let base = &base;
+            let todo = &todo;
             scope.spawn(move || {
                 loop {
                     let k = next.fetch_add(1, Ordering::Relaxed);
-                    if k >= a.runs {
+                    let Some(&seed) = usize::try_from(k).ok().and_then(|k| todo.get(k)) else {
                         break;
-                    }
+                    };
                     let t0 = std::time::Instant::now();
-                    let (run, cond) = draw_run(base, a.profile, a.seed_base + k);
+                    let (run, cond) = draw_run(base, a.profile, seed);
                     let report = match &a.rrd {
                         None => Ok(run_landing(&run, |_| {})),
                         Some(dir) => crate::cmd_land::record_landing(
@@ -159,19 +253,29 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
         }
         drop(tx);
         for item in rx {
-            let (report, cond, wall_ms) = item?;
-            let row = csv_row(&report, &cond);
-            writeln!(csv, "{row}")?;
+            let (report, conditions, wall_ms) = item?;
+            let record = RunRecord { report, conditions };
+            // The report first: a run whose record is whole is done, whatever follows.
+            reports_file.append(&record)?;
+            writeln!(csv, "{}", csv_row(&record.report, &record.conditions))?;
             csv.flush()?;
-            writeln!(timing, "{},{wall_ms:.0},{:.3}", report.seed, report.sim_time_s)?;
+            let finished = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(f64::NAN, |d| d.as_secs_f64());
+            writeln!(
+                timing,
+                "{},{wall_ms:.0},{:.3},{finished:.3}",
+                record.report.seed, record.report.sim_time_s
+            )?;
             timing.flush()?;
-            rows.push((report.seed, row));
-            sim_s += report.sim_time_s;
+            sim_s += record.report.sim_time_s;
             run_wall_s += wall_ms / 1e3;
-            reports.push(report);
+            reports.push(record.report.clone());
+            records.push(record);
             let s = summarise(&reports);
-            write_summary(&a.out, &s, a)?;
-            write_timing(&a.out, started.elapsed().as_secs_f64(), sim_s, run_wall_s, jobs)?;
+            write_summary(&a.out, &s, &campaign, shard)?;
+            let flown = records.len() - done.len();
+            write_timing(&a.out, started.elapsed().as_secs_f64(), flown, sim_s, run_wall_s, jobs)?;
             bar.set_message(format!(
                 "landed {}/{}  mean {:.3} m  max {:.3} m",
                 s.landed, s.runs, s.mean_error_m, s.max_error_m
@@ -181,25 +285,20 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
         Ok(())
     })?;
     bar.finish();
-    reports.sort_by_key(|r| r.seed);
-    rows.sort_by_key(|(seed, _)| *seed);
-    let mut sorted = format!("{CSV_HEADER}\n");
-    for (_, row) in &rows {
-        sorted.push_str(row);
-        sorted.push('\n');
-    }
-    write_atomically(&csv_path, &sorted)?;
-    let s = summarise(&reports);
+    records.sort_by_key(|r| r.report.seed);
+    let s = write_outputs(&a.out, &records, &campaign, shard)?;
     let wall = started.elapsed().as_secs_f64();
     let speed = sim_s / run_wall_s;
-    write_summary(&a.out, &s, a)?;
-    write_timing(&a.out, wall, sim_s, run_wall_s, jobs)?;
-    let png = a.out.join("scatter.png");
-    scatter_png(&reports, 600).save(&png).with_context(|| format!("writing {}", png.display()))?;
+    write_timing(&a.out, wall, todo.len(), sim_s, run_wall_s, jobs)?;
 
     println!();
+    let which = if shard.is_whole() {
+        String::new()
+    } else {
+        format!("shard {shard} ({} of {} runs), ", shard.len(a.runs), a.runs)
+    };
     println!(
-        "{} landings, profile {:?}, seeds {}..{}, {:.1} s on {} jobs",
+        "{} landings, profile {:?}, {which}seeds {}..{}, {:.1} s on {} jobs",
         s.runs,
         a.profile,
         a.seed_base,
@@ -207,6 +306,28 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
         wall,
         jobs
     );
+    print_summary(&s, Some(speed));
+    println!(
+        "  written: {}, {}, {}, {} (timing: {}, {})",
+        csv_path.display(),
+        a.out.join("summary.json").display(),
+        a.out.join("scatter.png").display(),
+        a.out.join(REPORTS_FILE).display(),
+        timing_path.display(),
+        a.out.join("timing.json").display()
+    );
+    if let Some(dir) = &a.rrd {
+        println!(
+            "  recordings: {}",
+            rrd_path(dir, a.seed_base).with_file_name("seed-*.rrd").display()
+        );
+    }
+    Ok(())
+}
+
+/// The statistics lines of a campaign's report (the one-machine run and the merge print them),
+/// with the speed of one job if known.
+pub fn print_summary(s: &Summary, speed: Option<f64>) {
     println!(
         "  outcome      landed {}  aborted {}  crashed {}  timed out {}",
         s.landed, s.aborted, s.crashed, s.timed_out
@@ -221,63 +342,89 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
         s.mean_touchdown_speed_mps, s.max_touchdown_speed_mps
     );
     println!("  time to land mean {:.1} s", s.mean_time_s);
-    println!("  speed        {speed:.1}x real time per job (simulated s / wall s of its runs)");
+    if let Some(speed) = speed {
+        println!("  speed        {speed:.1}x real time per job (simulated s / wall s of its runs)");
+    }
     println!(
         "  platform estimate (world frame, at the end) mean {:.3} m  max {:.3} m",
         s.mean_platform_estimate_error_m, s.max_platform_estimate_error_m
     );
     println!("  paper (Hermansson et al.): mean 0.34 m over 15 landings, 14 within 0.5 m");
-    println!(
-        "  written: {}, {}, {} (timing: {}, {})",
-        csv_path.display(),
-        a.out.join("summary.json").display(),
-        png.display(),
-        timing_path.display(),
-        a.out.join("timing.json").display()
-    );
-    if let Some(dir) = &a.rrd {
-        println!(
-            "  recordings: {}",
-            rrd_path(dir, a.seed_base).with_file_name("seed-*.rrd").display()
-        );
+}
+
+/// `runs.csv` of these records, in the order given.
+fn csv_text(records: &[RunRecord]) -> String {
+    let mut text = format!("{CSV_HEADER}\n");
+    for r in records {
+        text.push_str(&csv_row(&r.report, &r.conditions));
+        text.push('\n');
     }
-    Ok(())
+    text
+}
+
+/// Writes what the seeds decide of a campaign or shard from its records (in seed order):
+/// `runs.csv`, `summary.json`, `scatter.png` and `reports.cbor` (rewritten in seed order). The one
+/// function behind a one-machine campaign's files and a merged one's, so both are the same bytes.
+pub fn write_outputs(
+    dir: &std::path::Path,
+    records: &[RunRecord],
+    campaign: &CampaignId,
+    shard: Shard,
+) -> anyhow::Result<Summary> {
+    write_atomically(&dir.join("runs.csv"), csv_text(records).as_bytes())?;
+    let reports: Vec<LandingReport> = records.iter().map(|r| r.report.clone()).collect();
+    let s = summarise(&reports);
+    write_summary(dir, &s, campaign, shard)?;
+    let png = dir.join("scatter.png");
+    scatter_png(&reports, 600).save(&png).with_context(|| format!("writing {}", png.display()))?;
+    let path = dir.join(REPORTS_FILE);
+    let bytes =
+        airside::shard::encode_reports(&path, &Header::new(campaign.clone(), shard), records)?;
+    write_atomically(&path, &bytes)?;
+    Ok(s)
 }
 
 fn write_summary(
     dir: &std::path::Path,
-    s: &airside::campaign::Summary,
-    a: &CampaignArgs,
+    s: &Summary,
+    campaign: &CampaignId,
+    shard: Shard,
 ) -> anyhow::Result<()> {
     let mut v = serde_json::to_value(s)?;
     if let Some(m) = v.as_object_mut() {
-        m.insert("profile".into(), serde_json::to_value(a.profile)?);
-        m.insert("seed_base".into(), a.seed_base.into());
+        m.insert("profile".into(), serde_json::to_value(campaign.profile)?);
+        m.insert("seed_base".into(), campaign.seed_base.into());
+        if !shard.is_whole() {
+            m.insert("shard".into(), shard.to_string().into());
+        }
     }
-    write_atomically(&dir.join("summary.json"), &serde_json::to_string_pretty(&v)?)
+    write_atomically(&dir.join("summary.json"), serde_json::to_string_pretty(&v)?.as_bytes())
 }
 
 /// `timing.json`: the campaign's wall time and the speed of one job (simulated seconds over the
-/// wall seconds of its runs), apart from the results because they depend on the machine.
+/// wall seconds of its runs), apart from the results because they depend on the machine. Of this
+/// process's runs only (`runs_flown`; a resumed campaign kept the others).
 fn write_timing(
     dir: &std::path::Path,
     wall_s: f64,
+    flown: usize,
     sim_s: f64,
     run_wall_s: f64,
     jobs: usize,
 ) -> anyhow::Result<()> {
     let v = serde_json::json!({
         "wall_s": wall_s,
+        "runs_flown": flown,
         "jobs": jobs,
         "simulated_s": sim_s,
         "run_wall_s": run_wall_s,
         "realtime_per_job": sim_s / run_wall_s,
     });
-    write_atomically(&dir.join("timing.json"), &serde_json::to_string_pretty(&v)?)
+    write_atomically(&dir.join("timing.json"), serde_json::to_string_pretty(&v)?.as_bytes())
 }
 
 /// Write then rename, so a reader never sees half a file.
-fn write_atomically(path: &std::path::Path, text: &str) -> anyhow::Result<()> {
+pub fn write_atomically(path: &std::path::Path, text: &[u8]) -> anyhow::Result<()> {
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(".tmp");
     let tmp = PathBuf::from(tmp);

@@ -65,18 +65,30 @@ impl AirsideConfig {
 
     /// Defaults overlaid with the file at `path`, if any.
     pub fn load(path: Option<&Path>) -> Result<Self, ConfigError> {
-        match path {
-            None => Self::defaults(),
-            Some(p) => {
-                let text = std::fs::read_to_string(p)
-                    .map_err(|source| ConfigError::Io { path: p.to_path_buf(), source })?;
-                Self::from_overlay_str(Some((&p.display().to_string(), &text)))
-            }
-        }
+        let overlay = read_overlay(path)?;
+        Self::from_overlay_str(overlay.as_ref().map(|(o, t)| (o.as_str(), t.as_str())))
+    }
+
+    /// Like [`load`](Self::load), and with it the configuration as one TOML text: the defaults
+    /// with the file laid over them. Two runs given the same text fly the same configuration
+    /// (a campaign's shards are checked by it, see [`crate::shard::CampaignId`]).
+    pub fn load_resolved(path: Option<&Path>) -> Result<(Self, String), ConfigError> {
+        let overlay = read_overlay(path)?;
+        let (cfg, table) = Self::resolve(overlay.as_ref().map(|(o, t)| (o.as_str(), t.as_str())))?;
+        let resolved = toml::to_string(&table).map_err(|e| ConfigError::Parse {
+            origin: "the resolved configuration".to_string(),
+            message: e.to_string(),
+        })?;
+        Ok((cfg, resolved))
     }
 
     /// Defaults overlaid with `overlay` (its origin for messages, and its TOML text).
     pub fn from_overlay_str(overlay: Option<(&str, &str)>) -> Result<Self, ConfigError> {
+        Self::resolve(overlay).map(|(cfg, _)| cfg)
+    }
+
+    /// The configuration and the table it was read from.
+    fn resolve(overlay: Option<(&str, &str)>) -> Result<(Self, toml::Table), ConfigError> {
         let mut table = parse_table("defaults (assets/airside.toml)", DEFAULT_TOML)?;
         let origin = match overlay {
             Some((origin, text)) => {
@@ -87,11 +99,11 @@ impl AirsideConfig {
             None => "defaults (assets/airside.toml)".to_string(),
         };
         let cfg: AirsideConfig =
-            toml::Value::Table(table).try_into().map_err(|e: toml::de::Error| {
+            toml::Value::Table(table.clone()).try_into().map_err(|e: toml::de::Error| {
                 ConfigError::Parse { origin, message: e.message().to_string() }
             })?;
         cfg.validate()?;
-        Ok(cfg)
+        Ok((cfg, table))
     }
 
     /// Makes the simulated board the size of the pattern's board (`assets/platform.toml` is the
@@ -120,6 +132,16 @@ impl AirsideConfig {
         self.ekf.validate("ekf")?;
         Ok(())
     }
+}
+
+/// The file at `path`, if any: its name for messages and its text.
+fn read_overlay(path: Option<&Path>) -> Result<Option<(String, String)>, ConfigError> {
+    path.map(|p| {
+        std::fs::read_to_string(p)
+            .map(|text| (p.display().to_string(), text))
+            .map_err(|source| ConfigError::Io { path: p.to_path_buf(), source })
+    })
+    .transpose()
 }
 
 fn parse_table(origin: &str, text: &str) -> Result<toml::Table, ConfigError> {

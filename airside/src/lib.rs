@@ -23,5 +23,6 @@ pub mod record;
 pub mod rng;
 pub mod runtime;
 pub mod sensors;
+pub mod shard;
 pub mod sim;
 pub mod vision;

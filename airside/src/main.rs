@@ -5,6 +5,8 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod cmd_campaign;
+mod cmd_campaign_merge;
+mod cmd_campaign_status;
 mod cmd_fly;
 mod cmd_land;
 mod cmd_pattern;
@@ -28,8 +30,9 @@ enum Command {
     Fly(cmd_fly::FlyArgs),
     /// Run one whole autonomous landing headless and report it.
     Land(cmd_land::LandArgs),
-    /// Run a Monte Carlo set of landings and score it.
-    Campaign(cmd_campaign::CampaignArgs),
+    /// Run a Monte Carlo set of landings and score it (or a shard of it; merge shards; follow
+    /// them).
+    Campaign(cmd_campaign::CampaignCli),
     /// Serve the simulated vehicle over the QUIC link (real time x --speed).
     Serve(cmd_serve::ServeArgs),
     /// Find the platform in an image file and print the camera's pose as JSON.
@@ -53,7 +56,16 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Fly(a) => cmd_fly::run(&a),
         Command::Land(a) => cmd_land::run(&a),
-        Command::Campaign(a) => cmd_campaign::run(&a),
+        Command::Campaign(a) => match a.action {
+            None => cmd_campaign::run(&a.fly),
+            Some(cmd_campaign::CampaignAction::Merge(m)) => cmd_campaign_merge::run(&m),
+            // Exit 1: the shards are readable but not all finished.
+            Some(cmd_campaign::CampaignAction::Status(s)) => match cmd_campaign_status::run(&s) {
+                Ok(true) => Ok(()),
+                Ok(false) => return ExitCode::from(1),
+                Err(e) => Err(e),
+            },
+        },
         Command::Serve(a) => cmd_serve::run(&a),
         Command::Vision(a) => cmd_vision::run(&a),
         Command::VisionEval(a) => cmd_vision_eval::run(&a),

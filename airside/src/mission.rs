@@ -6,7 +6,7 @@
 //! platform centre.
 
 use nalgebra::Vector3;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::config::AirsideConfig;
 use crate::control::landing::StepEvent;
@@ -21,7 +21,7 @@ pub struct PlatformPrior {
 }
 
 /// How a landing ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Outcome {
     /// Settled with all four skids on the board.
@@ -50,8 +50,9 @@ pub struct LandingRun {
     pub camera_tap_every: u64,
 }
 
-/// The report of one landing (`airside land --json` prints it).
-#[derive(Debug, Clone, Serialize)]
+/// The report of one landing (`airside land --json` prints it; campaigns keep it whole in
+/// `reports.cbor`, see [`crate::shard`]).
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct LandingReport {
     pub seed: u64,
     pub outcome: Outcome,
