@@ -680,8 +680,8 @@ mod tests {
         RunRecord {
             report: LandingReport {
                 seed,
-                outcome: if seed % 3 == 0 { Outcome::Aborted } else { Outcome::Landed },
-                error_m: if seed % 3 == 0 { f64::NAN } else { 0.01 * seed as f64 / 7.0 },
+                outcome: if seed.is_multiple_of(3) { Outcome::Aborted } else { Outcome::Landed },
+                error_m: if seed.is_multiple_of(3) { f64::NAN } else { 0.01 * seed as f64 / 7.0 },
                 time_s: 20.0 + seed as f64 / 3.0,
                 touchdown_speed_mps: f64::INFINITY,
                 max_tilt_deg: -0.0,
