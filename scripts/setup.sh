@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs what a fresh machine lacks for the full test suite, and nothing it already has:
-# - Debian packages to build the station's gamepad support (libudev-dev, pkg-config);
+# - Debian packages to build the station's gamepad support (libudev-dev, pkg-config), which the
+#   test command turns on (`--features gcs/gamepad`); the station's default build needs neither;
 # - Debian packages for the station's GUI test (a real window under Xvfb with Mesa's software
 #   Vulkan) and for screenshots;
 # - the Python rerun-sdk of the rerun crate's version, whose `rerun rrd verify` and

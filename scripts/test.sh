@@ -1,10 +1,30 @@
 #!/usr/bin/env bash
 # README's test command: sets up what a fresh machine lacks (scripts/setup.sh), then runs every
-# test of the workspace, the GUI and recording checks included.
+# test of the workspace, the GUI and recording checks included, with the station's gamepad
+# support (the `gamepad` feature, which needs the libudev-dev that setup installs); then proves
+# the README's run command on a fresh machine: the station's default build with the system's
+# -dev packages hidden.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
+bash scripts/check-features.sh
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
 export HELILAND_GUI_TESTS=1
 export HELILAND_RERUN_TESTS=1
-cargo test --workspace --all-targets --locked
+cargo test --workspace --all-targets --locked --features gcs/gamepad
+
+# The fresh-machine path of `cargo run --release -p gcs`: its default build links no system
+# library found through pkg-config (libudev-sys, which the gamepad feature brings, is not in its
+# graph), and it builds with pkg-config made to fail and no .pc file to find. In the dev profile,
+# where the test build above compiled every dependency with the same features (checked by
+# scripts/check-features.sh): only the station itself is compiled again, without its gamepad
+# feature. (A build script that does not watch these variables keeps its result from the build
+# above; BENCHMARKS.md has the same build cold, in a fresh target dir, with them hidden.)
+if cargo tree --locked -p gcs -e normal,build -i libudev-sys >/dev/null 2>&1; then
+    echo "test: the station's default build links libudev (a system -dev package):" >&2
+    cargo tree --locked -p gcs -e normal,build -i libudev-sys >&2
+    exit 1
+fi
+PKG_CONFIG=false PKG_CONFIG_PATH=/nonexistent PKG_CONFIG_LIBDIR=/nonexistent \
+    cargo build --locked -p gcs
+echo "test: the station builds with the system's -dev packages hidden"

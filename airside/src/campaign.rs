@@ -13,6 +13,7 @@ use serde::Serialize;
 use crate::config::AirsideConfig;
 use crate::mission::{LandingReport, LandingRun, Outcome, PlatformPrior};
 use crate::rng;
+use crate::stats::percentile_of_sorted;
 
 /// The conditions a campaign draws from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
@@ -189,17 +190,6 @@ pub struct Summary {
     pub max_platform_estimate_error_m: f64,
 }
 
-/// Percentile by linear interpolation between order statistics (`q` in [0, 1]).
-pub fn percentile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    let pos = q.clamp(0.0, 1.0) * (sorted.len() - 1) as f64;
-    let lo = pos.floor() as usize;
-    let hi = pos.ceil() as usize;
-    sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
-}
-
 pub fn summarise(reports: &[LandingReport]) -> Summary {
     let count = |o: Outcome| reports.iter().filter(|r| r.outcome == o).count();
     let mut errors: Vec<f64> =
@@ -220,8 +210,8 @@ pub fn summarise(reports: &[LandingReport]) -> Summary {
         crashed: count(Outcome::Crashed),
         timed_out: count(Outcome::TimedOut),
         mean_error_m: mean(&errors),
-        median_error_m: percentile(&errors, 0.5),
-        p95_error_m: percentile(&errors, 0.95),
+        median_error_m: percentile_of_sorted(&errors, 0.5),
+        p95_error_m: percentile_of_sorted(&errors, 0.95),
         max_error_m: errors.last().copied().unwrap_or(f64::NAN),
         within_0_5m: errors.iter().filter(|e| **e <= 0.5).count(),
         mean_touchdown_speed_mps: mean(&touch),
@@ -300,14 +290,6 @@ fn put(img: &mut image::RgbImage, x: f64, y: f64, col: image::Rgb<u8>) {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn percentiles() {
-        let v = [1.0, 2.0, 3.0, 4.0, 5.0];
-        assert!((percentile(&v, 0.5) - 3.0).abs() < 1e-12);
-        assert!((percentile(&v, 0.95) - 4.8).abs() < 1e-12);
-        assert!(percentile(&[], 0.5).is_nan());
-    }
 
     #[test]
     fn draws_are_reproducible_and_within_the_profile() {

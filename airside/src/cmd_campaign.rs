@@ -100,8 +100,14 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
     let base = AirsideConfig::load(a.config.as_deref()).context("loading the configuration")?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     if let Some(dir) = &a.rrd {
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("--rrd {}: cannot create the folder", dir.display()))?;
+        // A `--rrd` that cannot be a folder is a bad argument, as a `--rrd` file that cannot be
+        // written is (README: exit 2).
+        std::fs::create_dir_all(dir).with_context(|| {
+            airside::exit::Failure::new(
+                airside::exit::Status::BadInput,
+                format!("--rrd {}: cannot create the folder", dir.display()),
+            )
+        })?;
         // Fail before flying when the folder cannot take files.
         airside::record::Sink::Save(rrd_path(dir, a.seed_base)).check()?;
     }
@@ -195,7 +201,9 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
     write_summary(&a.out, &s, a)?;
     write_timing(&a.out, wall, sim_s, run_wall_s, jobs)?;
     let png = a.out.join("scatter.png");
-    scatter_png(&reports, 600).save(&png).with_context(|| format!("writing {}", png.display()))?;
+    scatter_png(&reports, 600)
+        .save(&png)
+        .map_err(|e| airside::exit::Failure::io(format!("writing {}: {e}", png.display())))?;
 
     println!();
     println!(
@@ -284,4 +292,48 @@ fn write_atomically(path: &std::path::Path, text: &str) -> anyhow::Result<()> {
     std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
     std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use airside::mission::Outcome;
+
+    fn report(outcome: Outcome, error_m: f64) -> LandingReport {
+        LandingReport {
+            seed: 7,
+            outcome,
+            error_m,
+            time_s: 31.5,
+            touchdown_speed_mps: f64::NAN,
+            max_tilt_deg: 4.0,
+            steps: Vec::new(),
+            offset_m: [0.1, -0.2],
+            prior_error_m: 1.5,
+            platform_estimate_error_m: 0.3,
+            sim_time_s: 40.0,
+        }
+    }
+
+    /// Every row of `runs.csv` has as many fields as its header, whatever the outcome (NaN
+    /// fields included), and the header names each column once.
+    #[test]
+    fn rows_have_as_many_fields_as_the_header() {
+        let header: Vec<&str> = CSV_HEADER.split(',').collect();
+        let unique: std::collections::BTreeSet<&str> = header.iter().copied().collect();
+        assert_eq!(unique.len(), header.len(), "a column named twice");
+        let base = AirsideConfig::defaults().unwrap();
+        for (profile, seed) in [(Profile::Default, 1), (Profile::Windy, 2), (Profile::Calm, 3)] {
+            let (_, cond) = draw_run(&base, profile, seed);
+            for (outcome, e) in [
+                (Outcome::Landed, 0.05),
+                (Outcome::Crashed, 1.2),
+                (Outcome::Aborted, f64::NAN),
+                (Outcome::TimedOut, f64::NAN),
+            ] {
+                let row = csv_row(&report(outcome, e), &cond);
+                assert_eq!(row.split(',').count(), header.len(), "{profile:?} {outcome:?}: {row}");
+            }
+        }
+    }
 }

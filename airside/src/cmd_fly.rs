@@ -73,6 +73,14 @@ pub fn run(a: &FlyArgs) -> anyhow::Result<()> {
         println!("  max tilt             {:.1} deg", s.max_tilt_deg);
         println!("  estimator            {:?}", s.estimator);
         println!("  estimate RMS horiz.  {:.3} m", s.estimate_rms_horizontal_m);
+        println!("  plan completed       {}", s.plan_completed);
+    }
+    if !s.plan_completed {
+        return Err(airside::exit::Failure::not_reached(format!(
+            "seed {}: the go-tos were not all flown within {} s",
+            s.seed, a.duration
+        ))
+        .into());
     }
     Ok(())
 }

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use airside::campaign::{Profile, draw_run};
 use airside::config::AirsideConfig;
-use airside::mission::{LandingReport, LandingRun, run_landing};
+use airside::mission::{LandingReport, LandingRun, Outcome, run_landing};
 use airside::record::{self, Recorder, Scene, Sink, feed::VehicleFeed};
 use anyhow::Context;
 use clap::Args;
@@ -49,6 +49,14 @@ pub fn run(a: &LandArgs) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string(&report)?);
     } else {
         print_report(&report);
+    }
+    // The report is printed either way; the status says whether the goal was reached.
+    if report.outcome != Outcome::Landed {
+        return Err(airside::exit::Failure::not_reached(format!(
+            "seed {}: the landing did not end on the platform ({:?})",
+            report.seed, report.outcome
+        ))
+        .into());
     }
     Ok(())
 }

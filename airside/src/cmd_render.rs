@@ -36,8 +36,12 @@ pub struct RenderArgs {
 }
 
 pub fn read_pose(path: &std::path::Path) -> anyhow::Result<nalgebra::Isometry3<f64>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text = std::fs::read_to_string(path).with_context(|| {
+        airside::exit::Failure::new(
+            airside::exit::Status::BadInput,
+            format!("reading {}", path.display()),
+        )
+    })?;
     let pose: PoseJson = serde_json::from_str(&text)
         .with_context(|| format!("{}: expected {{\"t_platform_camera\": [x, y, z], \"R_platform_camera\": [[..], [..], [..]]}}", path.display()))?;
     pose.to_isometry().map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
@@ -58,6 +62,6 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     let mut r = rng::stream(a.seed, "render");
     renderer.render(&pose, Some(&platform), &[], None, &mut r, &mut img);
     img.save_with_format(&a.out, image::ImageFormat::Png)
-        .with_context(|| format!("writing {}", a.out.display()))?;
+        .map_err(|e| airside::exit::Failure::io(format!("writing {}: {e}", a.out.display())))?;
     Ok(())
 }

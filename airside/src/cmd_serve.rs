@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use airside::config::AirsideConfig;
+use airside::exit::Failure;
 use airside::link::{
     self, AssistedFailsafe, FailsafePolicy, LandingFailsafe, ServeOptions, VehicleHooks,
 };
@@ -47,9 +48,13 @@ pub struct ServeArgs {
     /// On loss of the commanding station's link during a landing.
     #[arg(long, value_enum, default_value = "continue")]
     failsafe_landing: LandingArg,
-    /// Stop after this many wall seconds (default: run until killed).
+    /// Stop after this many wall seconds (default: run until Ctrl-C).
     #[arg(long)]
     duration: Option<f64>,
+    /// Start standing on the ground below `[initial] position_m`, motor idle, for a station's
+    /// take-off (`gcs headless --takeoff H`); by default the vehicle starts hovering there.
+    #[arg(long)]
+    on_ground: bool,
 }
 
 pub fn run(a: &ServeArgs) -> anyhow::Result<()> {
@@ -64,7 +69,12 @@ pub fn run(a: &ServeArgs) -> anyhow::Result<()> {
             "--duration {d}: must be a positive number of seconds"
         );
     }
-    let cfg = AirsideConfig::load(a.config.as_deref()).context("loading the configuration")?;
+    let mut cfg = AirsideConfig::load(a.config.as_deref()).context("loading the configuration")?;
+    if a.on_ground {
+        // The skids on the ground: the centre of mass their drop above it, at rest.
+        cfg.initial.position_m[2] = cfg.heli.skid_drop_m;
+        cfg.initial.velocity_mps = [0.0; 3];
+    }
     let created = protocol::tls::ensure_auth_dir(&a.auth_dir)
         .with_context(|| format!("preparing the auth directory {}", a.auth_dir.display()))?;
     if created {
@@ -90,15 +100,21 @@ pub fn run(a: &ServeArgs) -> anyhow::Result<()> {
         .enable_all()
         .build()
         .context("starting the tokio runtime")?;
+    // Ctrl-C stops the server in order: every station gets the `shutdown` close at once.
+    airside::exit::stop_gracefully_on_interrupt();
     rt.block_on(async {
         let vehicle = Vehicle::new(&cfg, a.seed);
-        let server = link::start(vehicle, VehicleHooks::default(), opts)?;
+        let server = link::start(vehicle, VehicleHooks::default(), opts)
+            .map_err(|e| Failure::io(e.to_string()))?;
         println!("listening on {} (speed x{})", server.local_addr(), a.speed);
-        match a.duration {
-            Some(d) => tokio::time::sleep(Duration::from_secs_f64(d)).await,
-            None => std::future::pending::<()>().await,
+        let end = a.duration.map(|d| tokio::time::Instant::now() + Duration::from_secs_f64(d));
+        while !airside::exit::interrupted() && end.is_none_or(|t| tokio::time::Instant::now() < t) {
+            tokio::time::sleep(Duration::from_millis(50)).await;
         }
         server.shutdown().await;
+        if airside::exit::interrupted() {
+            return Err(Failure::interrupted().into());
+        }
         anyhow::Ok(())
     })
 }

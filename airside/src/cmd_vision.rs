@@ -57,13 +57,25 @@ pub fn run(a: &VisionArgs) -> anyhow::Result<()> {
         time_us,
     };
     println!("{}", serde_json::to_string(&o)?);
+    if !o.detected {
+        return Err(airside::exit::Failure::not_reached(format!(
+            "{}: no platform found",
+            a.image.display()
+        ))
+        .into());
+    }
     Ok(())
 }
 
 /// Reads an 8-bit grayscale image; anything else is an error.
 pub fn read_gray(path: &std::path::Path) -> anyhow::Result<image::GrayImage> {
     let dynimg = image::ImageReader::open(path)
-        .with_context(|| format!("opening {}", path.display()))?
+        .with_context(|| {
+            airside::exit::Failure::new(
+                airside::exit::Status::BadInput,
+                format!("opening {}", path.display()),
+            )
+        })?
         .with_guessed_format()
         .with_context(|| format!("reading {}", path.display()))?
         .decode()

@@ -58,5 +58,11 @@ pub fn run(a: &VisionEvalArgs) -> anyhow::Result<()> {
         "{}",
         serde_json::to_string_pretty(&Report { search, tracking, false_detections, meets_issue })?
     );
+    if !meets_issue {
+        return Err(airside::exit::Failure::not_reached(
+            "the vision system missed its accuracy or false-detection bounds (see meets_issue)",
+        )
+        .into());
+    }
     Ok(())
 }

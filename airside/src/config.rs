@@ -24,17 +24,27 @@ use crate::sim::{
 /// The defaults, compiled in so the binary runs from anywhere.
 pub const DEFAULT_TOML: &str = include_str!("../../assets/airside.toml");
 
-/// What can be wrong with a configuration.
+/// What can be wrong with a configuration. Every variant that comes from a file names the file
+/// (`origin`), the line and column where the problem is, and the key.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    #[error("cannot read config file {path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
-    #[error("config {origin}: {message}")]
-    Parse { origin: String, message: String },
-    #[error("config key `{key}` = {value}: {reason}")]
-    Invalid { key: String, value: String, reason: String },
+    #[error("cannot read config file {path}: {error}")]
+    Io { path: PathBuf, error: std::io::Error },
+    /// Not TOML, a value of the wrong type, or a key the schema does not have.
+    #[error("config {}: {}{message}", place::describe(.origin, *.at), place::key_prefix(.key.as_deref()))]
+    Parse { origin: String, at: Option<place::LineCol>, key: Option<String>, message: String },
+    /// A value out of its range. The validators fill `key`, `value` and `reason`; the loader
+    /// adds where the value was written (`origin` and `at` stay empty when the value did not come
+    /// from a file).
+    #[error("config {}key `{key}` = {value}: {reason}", place::describe_prefix(.origin, *.at))]
+    Invalid {
+        origin: String,
+        at: Option<place::LineCol>,
+        key: String,
+        value: String,
+        reason: String,
+    },
 }
-
 /// The whole airside configuration.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -69,28 +79,61 @@ impl AirsideConfig {
             None => Self::defaults(),
             Some(p) => {
                 let text = std::fs::read_to_string(p)
-                    .map_err(|source| ConfigError::Io { path: p.to_path_buf(), source })?;
+                    .map_err(|error| ConfigError::Io { path: p.to_path_buf(), error })?;
                 Self::from_overlay_str(Some((&p.display().to_string(), &text)))
             }
         }
     }
 
     /// Defaults overlaid with `overlay` (its origin for messages, and its TOML text).
+    ///
+    /// The two texts are parsed keeping where every key and value was written, merged, and
+    /// deserialised from the merged tree: a wrong type or an unknown key is reported at its
+    /// line in the file it came from, and so is a value the validation refuses.
     pub fn from_overlay_str(overlay: Option<(&str, &str)>) -> Result<Self, ConfigError> {
-        let mut table = parse_table("defaults (assets/airside.toml)", DEFAULT_TOML)?;
-        let origin = match overlay {
-            Some((origin, text)) => {
-                let user = parse_table(origin, text)?;
-                merge(&mut table, user);
-                origin.to_string()
-            }
-            None => "defaults (assets/airside.toml)".to_string(),
+        const DEFAULTS: &str = "defaults (assets/airside.toml)";
+        let defaults = parse_spanned(DEFAULTS, DEFAULT_TOML)?;
+        let user = match overlay {
+            Some((origin, text)) => Some((origin, text, parse_spanned(origin, text)?)),
+            None => None,
         };
-        let cfg: AirsideConfig =
-            toml::Value::Table(table).try_into().map_err(|e: toml::de::Error| {
-                ConfigError::Parse { origin, message: e.message().to_string() }
-            })?;
-        cfg.validate()?;
+        let mut merged = defaults.clone();
+        if let Some((_, _, u)) = &user {
+            merge(&mut merged, u.clone());
+        }
+        // Every value the user did not write is a default, and the defaults deserialise (a
+        // test holds that): so a deserialisation error is about something the user wrote.
+        let (err_origin, err_text, err_table) = match &user {
+            Some((origin, text, table)) => (*origin, *text, table),
+            None => (DEFAULTS, DEFAULT_TOML, &defaults),
+        };
+        let de = toml::de::Deserializer::from(toml::Spanned::new(0..0, merged));
+        let cfg = AirsideConfig::deserialize(de).map_err(|e| {
+            let span = e.span();
+            ConfigError::Parse {
+                origin: err_origin.to_string(),
+                at: span.as_ref().map(|s| place::line_col(err_text, s.start)),
+                key: span.as_ref().and_then(|s| place::key_at(err_table, s)),
+                message: e.message().to_string(),
+            }
+        })?;
+        cfg.validate().map_err(|e| match e {
+            ConfigError::Invalid { key, value, reason, .. } => {
+                // Where the refused value was written: the user's file, else the defaults.
+                let (origin, at) = user
+                    .as_ref()
+                    .and_then(|(o, text, t)| {
+                        place::span_of(t, &key).map(|s| (*o, place::line_col(text, s.start)))
+                    })
+                    .or_else(|| {
+                        place::span_of(&defaults, &key)
+                            .map(|s| (DEFAULTS, place::line_col(DEFAULT_TOML, s.start)))
+                    })
+                    .map_or((String::new(), None), |(o, at)| (o.to_string(), Some(at)));
+                ConfigError::Invalid { origin, at, key, value, reason }
+            }
+            other => other,
+        })?;
         Ok(cfg)
     }
 
@@ -122,20 +165,159 @@ impl AirsideConfig {
     }
 }
 
-fn parse_table(origin: &str, text: &str) -> Result<toml::Table, ConfigError> {
-    text.parse::<toml::Table>()
-        .map_err(|e| ConfigError::Parse { origin: origin.to_string(), message: e.to_string() })
+/// Parses TOML keeping the place of every key and value; a syntax error names the line.
+fn parse_spanned<'a>(origin: &str, text: &'a str) -> Result<toml::de::DeTable<'a>, ConfigError> {
+    toml::de::DeTable::parse(text).map(toml::Spanned::into_inner).map_err(|e| ConfigError::Parse {
+        origin: origin.to_string(),
+        at: e.span().map(|s| place::line_col(text, s.start)),
+        key: None,
+        message: e.message().to_string(),
+    })
 }
 
-/// Overlays `top` onto `base`: tables merge key by key, anything else replaces.
-fn merge(base: &mut toml::Table, top: toml::Table) {
+/// Overlays `top` onto `base`: tables merge key by key, anything else replaces (and keeps the
+/// place it was written at in `top`).
+fn merge<'a>(base: &mut toml::de::DeTable<'a>, top: toml::de::DeTable<'a>) {
+    use toml::de::DeValue;
     for (k, v) in top {
-        match (base.get_mut(&k), v) {
-            (Some(toml::Value::Table(b)), toml::Value::Table(t)) => merge(b, t),
-            (_, v) => {
-                base.insert(k, v);
+        let name: &str = k.get_ref();
+        let tables = matches!(v.get_ref(), DeValue::Table(_))
+            && matches!(base.get(name).map(|b| b.get_ref()), Some(DeValue::Table(_)));
+        if tables {
+            if let (Some(b), DeValue::Table(t)) = (base.get_mut(name), v.into_inner())
+                && let DeValue::Table(b) = b.get_mut()
+            {
+                merge(b, t);
+            }
+            continue;
+        }
+        base.remove(name);
+        base.insert(k, v);
+    }
+}
+
+/// Where a key or value is in a TOML text, for error messages: the dotted key at a place and
+/// the place of a dotted key (`heli.mass_kg`, `landing.rules[2].max_speed_mps`).
+pub mod place {
+    use std::ops::Range;
+
+    use toml::de::{DeTable, DeValue};
+
+    /// A place in a text, both 1-based.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub struct LineCol {
+        pub line: usize,
+        pub column: usize,
+    }
+
+    /// The line and column of a byte offset into `text`.
+    pub fn line_col(text: &str, offset: usize) -> LineCol {
+        let before = &text[..text.floor_char_boundary(offset.min(text.len()))];
+        let line = before.matches('\n').count() + 1;
+        let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+        LineCol { line, column }
+    }
+
+    /// `origin, line L, column C` (or just `origin` without a place).
+    pub fn describe(origin: &str, at: Option<LineCol>) -> String {
+        match at {
+            Some(LineCol { line, column }) => format!("{origin}, line {line}, column {column}"),
+            None => origin.to_string(),
+        }
+    }
+
+    /// `origin, line L, column C: `, or nothing for a value that came from no file.
+    pub fn describe_prefix(origin: &str, at: Option<LineCol>) -> String {
+        if origin.is_empty() { String::new() } else { format!("{}: ", describe(origin, at)) }
+    }
+
+    /// ``key `k`: `` or nothing.
+    pub fn key_prefix(key: Option<&str>) -> String {
+        key.map(|k| format!("key `{k}`: ")).unwrap_or_default()
+    }
+
+    /// Where the error of `toml::from_str(text)` is: its line and column and its dotted key.
+    pub fn locate(text: &str, e: &toml::de::Error) -> (Option<LineCol>, Option<String>) {
+        let Some(span) = e.span() else { return (None, None) };
+        let key = DeTable::parse(text).ok().and_then(|t| key_at(t.get_ref(), &span));
+        (Some(line_col(text, span.start)), key)
+    }
+
+    /// Where the value of a dotted key was written in `text`, if it is there.
+    pub fn line_of(text: &str, key: &str) -> Option<LineCol> {
+        let t = DeTable::parse(text).ok()?;
+        span_of(t.get_ref(), key).map(|s| line_col(text, s.start))
+    }
+
+    fn contains(outer: &Range<usize>, inner: &Range<usize>) -> bool {
+        outer.start <= inner.start && inner.end <= outer.end
+    }
+
+    /// The dotted key whose key or value covers `span` most closely.
+    pub fn key_at(table: &DeTable<'_>, span: &Range<usize>) -> Option<String> {
+        for (k, v) in table {
+            let name: &str = k.get_ref();
+            if contains(&k.span(), span) {
+                return Some(name.to_string());
+            }
+            // A table's or an array of tables' own span need not cover its contents.
+            if contains(&v.span(), span)
+                || matches!(v.get_ref(), DeValue::Table(_) | DeValue::Array(_))
+            {
+                if let Some(inner) = value_key_at(v.get_ref(), span) {
+                    return Some(format!("{name}{inner}"));
+                }
+                if contains(&v.span(), span) {
+                    return Some(name.to_string());
+                }
             }
         }
+        None
+    }
+
+    /// The rest of the key (`.b`, `[2].c`) inside a value, if `span` is inside it.
+    fn value_key_at(v: &DeValue<'_>, span: &Range<usize>) -> Option<String> {
+        match v {
+            DeValue::Table(t) => key_at(t, span).map(|k| format!(".{k}")),
+            DeValue::Array(items) => items.iter().enumerate().find_map(|(i, item)| {
+                if !contains(&item.span(), span) && !matches!(item.get_ref(), DeValue::Table(_)) {
+                    return None;
+                }
+                match value_key_at(item.get_ref(), span) {
+                    Some(rest) => Some(format!("[{i}]{rest}")),
+                    None => contains(&item.span(), span).then(|| format!("[{i}]")),
+                }
+            }),
+            _ => None,
+        }
+    }
+
+    /// Where the value of a dotted key (`a.b[2].c`) was written.
+    pub fn span_of(table: &DeTable<'_>, key: &str) -> Option<Range<usize>> {
+        let mut segments = Vec::new();
+        for part in key.split('.') {
+            let (name, mut rest) = part.split_once('[').map_or((part, ""), |(n, r)| (n, r));
+            segments.push(Segment::Key(name));
+            while let Some((index, after)) = rest.split_once(']') {
+                segments.push(Segment::Index(index.parse().ok()?));
+                rest = after.strip_prefix('[').unwrap_or(after);
+            }
+        }
+        let Some((Segment::Key(first), rest)) = segments.split_first() else { return None };
+        let mut value = table.get(*first)?;
+        for s in rest {
+            value = match (s, value.get_ref()) {
+                (Segment::Key(k), DeValue::Table(t)) => t.get(*k)?,
+                (Segment::Index(i), DeValue::Array(a)) => a.get(*i)?,
+                _ => return None,
+            };
+        }
+        Some(value.span())
+    }
+
+    enum Segment<'a> {
+        Key(&'a str),
+        Index(usize),
     }
 }
 
@@ -145,6 +327,8 @@ pub mod check {
 
     fn invalid(key: &str, value: impl std::fmt::Debug, reason: &str) -> ConfigError {
         ConfigError::Invalid {
+            origin: String::new(),
+            at: None,
             key: key.to_string(),
             value: format!("{value:?}"),
             reason: reason.to_string(),
@@ -304,6 +488,87 @@ mod tests {
         let e = AirsideConfig::from_overlay_str(Some(("t.toml", "[vision]\nlost_search = 2\n")))
             .unwrap_err();
         assert!(e.to_string().contains("lost_search"), "{e}");
+    }
+
+    /// `[heli] mass_kg = "five"`: the file, the line and column, the key and what was wrong.
+    #[test]
+    fn a_wrong_type_names_file_line_and_key() {
+        let e = AirsideConfig::from_overlay_str(Some((
+            "my.toml",
+            "# a comment\n[heli]\nmass_kg = \"five\"\n",
+        )))
+        .unwrap_err()
+        .to_string();
+        assert_eq!(
+            e,
+            "config my.toml, line 3, column 11: key `heli.mass_kg`: invalid type: string \"five\", \
+             expected f64"
+        );
+    }
+
+    #[test]
+    fn a_typo_in_a_nested_table_names_its_line() {
+        let text = "[control.collective]\nkp = 1.0\nkpp = 2.0\n";
+        let e = AirsideConfig::from_overlay_str(Some(("c.toml", text))).unwrap_err().to_string();
+        assert!(
+            e.starts_with("config c.toml, line 3, column 1: key `control.collective.kpp`: "),
+            "{e}"
+        );
+        assert!(e.contains("unknown field `kpp`"), "{e}");
+    }
+
+    /// A table the schema does not have (a typo'd or missing table name) is refused where it is
+    /// written; a file that leaves a table out simply keeps its defaults.
+    #[test]
+    fn an_unknown_table_is_refused_and_a_missing_one_keeps_its_defaults() {
+        let e = AirsideConfig::from_overlay_str(Some(("c.toml", "\n\n[helli]\nmass_kg = 5.0\n")))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("config c.toml, line 3, column 2: key `helli`: unknown field"),
+            "{e}"
+        );
+        let c = AirsideConfig::from_overlay_str(Some((
+            "c.toml",
+            "[wind]\nmean_mps = [1.0, 0.0, 0.0]\n",
+        )))
+        .unwrap();
+        assert!((c.heli.mass_kg - AirsideConfig::defaults().unwrap().heli.mass_kg).abs() < 1e-12);
+        let e = AirsideConfig::from_overlay_str(Some(("c.toml", "heli = 5\n"))).unwrap_err();
+        assert!(e.to_string().starts_with("config c.toml, line 1, column 8: key `heli`: "), "{e}");
+    }
+
+    #[test]
+    fn a_refused_value_and_a_syntax_error_name_their_line() {
+        let e = AirsideConfig::from_overlay_str(Some(("c.toml", "[heli]\n\nmass_kg = -5.0\n")))
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "config c.toml, line 3, column 11: key `heli.mass_kg` = -5.0: must be greater than zero"
+        );
+        let e = AirsideConfig::from_overlay_str(Some((
+            "c.toml",
+            "[[landing.rules]]\nmax_distance_m = -1.0\nmax_speed_mps = 0.2\n\
+             max_height_error_m = 0.2\nwhile_rh_above_m = 0.0\n\
+             action = { set_to = { height_m = -3.0 } }\n",
+        )))
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("line 2") && e.contains("landing.rules[0].max_distance_m"), "{e}");
+        let e = AirsideConfig::from_overlay_str(Some(("c.toml", "[heli]\nmass_kg = = 5\n")))
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("config c.toml, line 2, column "), "{e}");
+    }
+
+    /// The cause is said once (not again as the error's source, which `{:#}` would repeat).
+    #[test]
+    fn a_missing_file_says_why_once() {
+        let e = AirsideConfig::load(Some(Path::new("/nonexistent/heliland.toml"))).unwrap_err();
+        let chain = format!("{:#}", anyhow::Error::new(e));
+        assert_eq!(chain.matches("No such file").count(), 1, "{chain}");
+        assert!(chain.contains("/nonexistent/heliland.toml"), "{chain}");
     }
 
     #[test]

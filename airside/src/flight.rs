@@ -41,6 +41,9 @@ pub struct FlySummary {
     /// RMS of the horizontal estimation error (estimate − truth) over the flight; with the EKF
     /// and no vision this is the GPS bias.
     pub estimate_rms_horizontal_m: f64,
+    /// Whether every go-to was accepted and the last one reached (by the estimate) within the
+    /// duration.
+    pub plan_completed: bool,
 }
 
 /// Flies the plan and scores it.
@@ -61,7 +64,9 @@ pub fn fly(cfg: &AirsideConfig, seed: u64, plan: &FlightPlan) -> FlySummary {
             None => false,
         }
     };
-    let mut travelling = issue_next(&mut v, pending.next());
+    let first = pending.next();
+    let mut travelling = issue_next(&mut v, first);
+    let mut refused = first.is_some() && !travelling;
     if !travelling {
         reached_at = Some(0.0);
     }
@@ -80,7 +85,9 @@ pub fn fly(cfg: &AirsideConfig, seed: u64, plan: &FlightPlan) -> FlySummary {
         sum_est += est_pos_err.x * est_pos_err.x + est_pos_err.y * est_pos_err.y;
         n_est += 1;
         if travelling && est_err.norm() < 0.2 && nav.vel_in_world_mps.norm() < 0.2 {
-            travelling = issue_next(&mut v, pending.next());
+            let next = pending.next();
+            travelling = issue_next(&mut v, next);
+            refused |= next.is_some() && !travelling;
             reached_at = if travelling { None } else { Some(t) };
         }
         if let Some(t0) = reached_at
@@ -106,5 +113,6 @@ pub fn fly(cfg: &AirsideConfig, seed: u64, plan: &FlightPlan) -> FlySummary {
         } else {
             f64::NAN
         },
+        plan_completed: !travelling && !refused,
     }
 }

@@ -3,7 +3,8 @@
 //! The simulated world (`sim`), the sensors that sample it (`sensors`), the vision system that
 //! reads the camera's images (`vision`), the EKF that fuses the measurements (`fusion`), the
 //! low- and high-level controllers (`control`) and the vehicle loop that ties them together
-//! (`runtime`); `record` writes Rerun recordings of what crosses the link. On a real helicopter
+//! (`runtime`); `record` writes Rerun recordings of what crosses the link; `stats` holds the one
+//! percentile every report uses. On a real helicopter
 //! only `sim` and the sensor drivers would change.
 //!
 //! Frames (see ARCHITECTURE.md): world = ENU metres (x east, y north, z up); body = FLU (x
@@ -14,6 +15,7 @@
 pub mod campaign;
 pub mod config;
 pub mod control;
+pub mod exit;
 pub mod flight;
 pub mod frames;
 pub mod fusion;
@@ -24,4 +26,5 @@ pub mod rng;
 pub mod runtime;
 pub mod sensors;
 pub mod sim;
+pub mod stats;
 pub mod vision;

@@ -2,6 +2,7 @@
 
 use std::process::ExitCode;
 
+use airside::exit::{Failure, Status};
 use clap::{Parser, Subcommand};
 
 mod cmd_campaign;
@@ -16,7 +17,7 @@ mod cmd_vision_eval;
 /// The airside of the autonomous-landing system: simulated helicopter, sensors, vision, EKF and
 /// control.
 #[derive(Debug, Parser)]
-#[command(name = "airside", version, about)]
+#[command(name = "airside", version, about, after_help = airside::exit::HELP)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -42,14 +43,57 @@ enum Command {
     Pattern(cmd_pattern::PatternArgs),
 }
 
+/// The exit status of a failed command: what a [`Failure`] in the chain says, else bad input
+/// for what reads the user's input (configuration, pattern, camera, images, JSON), else an I/O
+/// failure for an error of the operating system, else bad input (the argument checks).
+fn status_of(e: &anyhow::Error) -> Status {
+    use airside::config::ConfigError;
+    use airside::record::RecordError;
+    use airside::vision::{CameraModelError, PatternError};
+    // A `Failure` given as context (`with_context(|| Failure::..)`) or returned.
+    if let Some(f) =
+        e.downcast_ref::<Failure>().or_else(|| e.chain().find_map(|c| c.downcast_ref::<Failure>()))
+    {
+        return f.status;
+    }
+    // A recording that cannot start or be flushed failed at I/O; a bad `--rrd` is bad input.
+    if let Some(RecordError::Open { .. } | RecordError::Flush(_)) =
+        e.chain().find_map(|c| c.downcast_ref::<RecordError>())
+    {
+        return Status::Failed;
+    }
+    let input = e.chain().any(|c| {
+        c.is::<ConfigError>()
+            || c.is::<PatternError>()
+            || c.is::<CameraModelError>()
+            || c.is::<serde_json::Error>()
+            || c.is::<image::ImageError>()
+            || c.is::<RecordError>()
+            || c.is::<protocol::tls::TlsError>()
+    });
+    if !input && e.chain().any(|c| c.is::<std::io::Error>()) {
+        Status::Failed
+    } else {
+        Status::BadInput
+    }
+}
+
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
             let _ = e.print();
-            return if e.use_stderr() { ExitCode::from(2) } else { ExitCode::SUCCESS };
+            return if e.use_stderr() {
+                ExitCode::from(Status::BadInput.code())
+            } else {
+                ExitCode::SUCCESS
+            };
         }
     };
+    // Ctrl-C ends every command with 130 (recordings finished first); `serve` stops by itself.
+    if let Err(e) = airside::exit::install_interrupt_handler() {
+        eprintln!("airside: cannot install the Ctrl-C handler: {e}");
+    }
     let result = match cli.command {
         Command::Fly(a) => cmd_fly::run(&a),
         Command::Land(a) => cmd_land::run(&a),
@@ -64,7 +108,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("airside: {e:#}");
-            ExitCode::from(2)
+            ExitCode::from(status_of(&e).code())
         }
     }
 }

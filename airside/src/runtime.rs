@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{AirsideConfig, ConfigError, check};
 use crate::control::assisted::{Assisted, AssistedConfig, GoTo, ReferenceShaper};
-use crate::control::landing::{Landing, LandingConfig, LandingOutput, LandingStatus};
+use crate::control::landing::{Landing, LandingConfig, LandingOutput, LandingPhase, LandingStatus};
 use crate::control::low_level::LowLevel;
 use crate::control::takeoff::{Takeoff, TakeoffConfig, TakeoffOutput, TakeoffPhase};
 use crate::control::{Reference, Sticks};
@@ -87,6 +87,11 @@ pub enum CommandError {
     Airborne,
     #[error("not landing: nothing to abort")]
     NotLanding,
+    #[error(
+        "no platform to land on: give a platform prior (set_platform_prior) first, or fly \
+         where the camera sees the platform"
+    )]
+    NoPlatform,
     #[error("invalid argument: {0}")]
     Invalid(String),
 }
@@ -105,6 +110,29 @@ pub enum VehicleEvent {
     TookOff { time_s: f64 },
     GaveUp { time_s: f64, reason: String },
     Aborted { time_s: f64 },
+}
+
+/// How a landing ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LandingEndKind {
+    /// Down on the platform, motor at idle.
+    Landed,
+    /// The landing mode gave up (platform not found, or lost too long) and holds.
+    GaveUp,
+    /// A station aborted it (or the link-loss failsafe did): climb back and hold.
+    Aborted,
+    /// Another command (hold, go-to) or the safety pilot's switch took over.
+    Superseded,
+}
+
+/// The end of the last landing, kept for the station (its event carries the reason) and
+/// reports.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LandingEnd {
+    pub time_s: f64,
+    pub kind: LandingEndKind,
+    pub reason: String,
 }
 
 /// What the sensors delivered on the last tick, for telemetry and tracks.
@@ -196,6 +224,8 @@ pub struct Vehicle {
     landing: Option<ActiveLanding>,
     /// The last landing's status, kept after it ends for reports and the station.
     last_landing: Option<LandingStatus>,
+    /// How the last landing ended.
+    landing_end: Option<LandingEnd>,
     takeoff: Option<(Takeoff, ReferenceShaper)>,
     mode: Mode,
     authority: Authority,
@@ -311,6 +341,7 @@ impl Vehicle {
             },
             landing: None,
             last_landing: None,
+            landing_end: None,
             takeoff: None,
             mode: if on_ground { Mode::Idle } else { Mode::Assisted },
             authority: Authority::Autonomous,
@@ -541,6 +572,17 @@ impl Vehicle {
         self.landing.is_some()
     }
 
+    /// How the last landing ended (`None` while none has).
+    pub fn landing_end(&self) -> Option<&LandingEnd> {
+        self.landing_end.as_ref()
+    }
+
+    /// Whether the estimate holds a platform to land on (a prior was given, or vision placed
+    /// it): without one a landing is refused.
+    pub fn platform_known(&self) -> bool {
+        self.estimator.platform_known()
+    }
+
     /// The take-off's phase, while taking off.
     pub fn takeoff_phase(&self) -> Option<TakeoffPhase> {
         self.takeoff.as_ref().map(|(t, _)| t.phase())
@@ -614,11 +656,15 @@ impl Vehicle {
         Ok(())
     }
 
-    /// Landing mode: Algorithm 2 from where the helicopter is.
+    /// Landing mode: Algorithm 2 from where the helicopter is. Refused without a platform
+    /// estimate: the landing would search around a placeholder.
     pub fn land(&mut self) -> Result<(), CommandError> {
         self.airborne()?;
         if self.landing.is_some() {
             return Ok(());
+        }
+        if !self.estimator.platform_known() {
+            return Err(CommandError::NoPlatform);
         }
         let mut shaper = ReferenceShaper::new(
             &AssistedConfig {
@@ -651,6 +697,7 @@ impl Vehicle {
         }
         let nav = self.estimator.estimate();
         let safe_z = nav.platform.pos_in_world_m.z + self.landing_cfg.abort_height_m;
+        self.end_landing(LandingEndKind::Aborted, "aborted: climbing back to hold".into());
         self.enter_assisted();
         let p = nav.pos_in_world_m;
         self.assisted.go_to(GoTo {
@@ -703,7 +750,10 @@ impl Vehicle {
         match wanted {
             Authority::Manual => {
                 // The switch wins at once: no landing or take-off carries on under the pilot.
-                self.end_landing();
+                self.end_landing(
+                    LandingEndKind::Superseded,
+                    "the safety pilot took control".into(),
+                );
                 self.takeoff = None;
                 self.low.reset();
                 self.set_mode(Mode::Manual);
@@ -745,9 +795,10 @@ impl Vehicle {
         }
     }
 
-    fn end_landing(&mut self) {
+    fn end_landing(&mut self, kind: LandingEndKind, reason: String) {
         if let Some(a) = self.landing.take() {
             self.last_landing = Some(a.landing.status().clone());
+            self.landing_end = Some(LandingEnd { time_s: self.time_s(), kind, reason });
         }
     }
 
@@ -757,7 +808,7 @@ impl Vehicle {
             self.assisted
                 .restart_from(self.reference.pos_in_world_m, self.reference.vel_in_world_mps);
         }
-        self.end_landing();
+        self.end_landing(LandingEndKind::Superseded, "a hold or go-to took over".into());
         self.takeoff = None;
         self.set_mode(Mode::Assisted);
     }
@@ -834,6 +885,7 @@ impl Vehicle {
             return;
         };
         let before = active.landing.status().steps.len();
+        let phase_before = active.landing.status().phase;
         active.landing.set_collective(self.sticks.collective);
         let out = active.landing.update(nav, nav.diagnostics.last_vision_s, now);
         let st = active.landing.status();
@@ -882,17 +934,27 @@ impl Vehicle {
                 }
             }
             LandingOutput::Idle => {
-                self.end_landing();
+                self.end_landing(LandingEndKind::Landed, "landed".into());
                 self.set_mode(Mode::Idle);
                 self.events.push(VehicleEvent::Landed { time_s: now });
                 self.low.reset();
                 self.sticks = idle_sticks();
             }
             LandingOutput::GiveUp => {
-                self.events.push(VehicleEvent::GaveUp {
-                    time_s: now,
-                    reason: "the target was not in view in time".to_string(),
-                });
+                let c = &self.landing_cfg;
+                let reason = if phase_before == LandingPhase::Searching {
+                    format!(
+                        "gave up: the platform was not found within {} s; holding",
+                        c.search_give_up_s
+                    )
+                } else {
+                    format!(
+                        "gave up: the platform was out of view for more than {} s; holding",
+                        c.lost_give_up_s
+                    )
+                };
+                self.events.push(VehicleEvent::GaveUp { time_s: now, reason: reason.clone() });
+                self.end_landing(LandingEndKind::GaveUp, reason);
                 self.hold_here();
                 self.reference = self.assisted.update(dt);
                 self.sticks = self.low.update(nav, &self.reference, dt);

@@ -70,7 +70,10 @@ fn render_then_vision_finds_the_pose_with_and_without_prior() {
 fn vision_on_an_empty_image_says_not_detected() {
     let path = tmp("empty.png");
     image::GrayImage::from_pixel(640, 480, image::Luma([90])).save(&path).unwrap();
-    let v = json(&airside(&["vision", "--image", &path.display().to_string()]));
+    // Exit 1: it ran, but found no platform; the JSON says so all the same.
+    let o = airside(&["vision", "--image", &path.display().to_string()]);
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["detected"], false);
     assert!(v["t_platform_camera"].is_null());
     assert_eq!(v["corners"], 0);
@@ -140,4 +143,19 @@ fn pattern_writes_a_printable_svg() {
     let pattern = airside::vision::Pattern::default_pattern().unwrap();
     // The board, the page and one white rect per rectangle.
     assert_eq!(svg.matches(r#"fill="white""#).count(), pattern.rectangles.len() + 1);
+}
+
+/// An image without the platform: the JSON says so and the status is 1 (ran, nothing found).
+#[test]
+fn no_platform_in_the_image_exits_1() {
+    let away = r#"{"t_platform_camera": [30.0, 30.0, 2.5],
+  "R_platform_camera": [[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]}"#;
+    let pose = write(&tmp("pose-away.json"), away);
+    let img = tmp("frame-away.png").display().to_string();
+    let o = airside(&["render", "--pose", &pose, "--seed", "3", "--out", &img]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = airside(&["vision", "--image", &img]);
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["detected"], false, "{v}");
 }

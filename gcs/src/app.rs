@@ -228,8 +228,21 @@ impl StationApp {
         egui::Panel::top("gcs-top").show(ui, |ui| {
             ui.horizontal(|ui| {
                 ui.heading("heliland station");
-                let (text, color) = link_summary(&self.station.link.view);
-                ui.label(RichText::new(text.lines().next().unwrap_or_default()).color(color));
+                // A loss shows here for as long as it lasts, whatever the alerts do.
+                match self.station.link_lost_for_s(now) {
+                    Some(s) => ui.label(
+                        RichText::new(format!("LINK LOST for {s:.0} s"))
+                            .heading()
+                            .strong()
+                            .color(crate::panels::BAD),
+                    ),
+                    None => {
+                        let (text, color) = link_summary(&self.station.link.view);
+                        ui.label(
+                            RichText::new(text.lines().next().unwrap_or_default()).color(color),
+                        )
+                    }
+                };
                 if let Some(t) = &self.station.latest {
                     ui.label(format!("· t = {:.1} s", t.time_s));
                 }
@@ -240,6 +253,8 @@ impl StationApp {
         });
         egui::Panel::left("gcs-left").resizable(true).default_size(330.0).show(ui, |ui| {
             egui::ScrollArea::vertical().id_salt("left-scroll").show(ui, |ui| {
+                self.commands.platform_known =
+                    self.station.latest.as_ref().map(|t| t.state.platform_known);
                 self.commands.ui(ui);
                 ui.separator();
                 self.pilot.ui(ui, &self.station);
@@ -465,18 +480,21 @@ pub enum ArgsError {
 }
 
 impl ArgsError {
-    /// The process exit status: 2 for bad input (arguments, an unwritable recording), 1 else.
+    /// The process exit status ([`airside::exit`]): 2 for bad input (arguments, an unwritable
+    /// recording), 3 when the window, the link thread, the recording or the screenshot failed.
     pub fn exit_code(&self) -> u8 {
+        use airside::exit::Status;
         match self {
-            ArgsError::After(_) | ArgsError::Speed(_) | ArgsError::Rerun(_) => 2,
+            ArgsError::After(_) | ArgsError::Speed(_) | ArgsError::Rerun(_) => Status::BadInput,
             ArgsError::Run(RunError::Record(
                 RecordError::Unwritable { .. }
                 | RecordError::BadUrl { .. }
                 | RecordError::UnknownMode(_)
                 | RecordError::BadArgs(..),
-            )) => 2,
-            ArgsError::Run(_) => 1,
+            )) => Status::BadInput,
+            ArgsError::Run(_) => Status::Failed,
         }
+        .code()
     }
 }
 

@@ -53,6 +53,7 @@ pub fn telemetry(seq: u64) -> Telemetry {
             rel_pos_std_m: [0.05; 3],
             platform_pos_in_world_m: platform,
             platform_heading_rad: heading,
+            platform_known: true,
         },
         reference: ReferenceWire {
             pos_in_world_m: [platform[0], platform[1], 5.0],

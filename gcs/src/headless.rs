@@ -12,7 +12,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use protocol::client::{Client, ClientError, ClientOptions, Notice};
-use protocol::msg::{Command, Message, ModeRequest, ModeWire, Telemetry};
+use protocol::msg::{Command, EventKind, Message, ModeRequest, ModeWire, Telemetry};
 
 /// One step of the plan.
 #[derive(Debug, Clone, PartialEq)]
@@ -54,17 +54,22 @@ pub struct HeadlessArgs {
     pub station_name: String,
 }
 
-/// How a run ended; [`HeadlessError::exit_code`] gives the process exit code.
+/// How a run ended; [`HeadlessError::exit_code`] gives the process exit status (the convention
+/// of [`airside::exit`]).
 #[derive(Debug, thiserror::Error)]
 pub enum HeadlessError {
     #[error("{0}")]
     BadArgs(String),
+    /// The identity files cannot be read, or the vehicle refuses them.
     #[error("auth: {0}")]
     Auth(String),
     #[error("cannot reach the vehicle: {0}")]
     Unreachable(String),
     #[error("the vehicle rejected `{command}`: {reason}")]
     Rejected { command: String, reason: String },
+    /// The landing ended without landing: it gave up, or was aborted.
+    #[error("the landing ended without landing: {0}")]
+    LandingEnded(String),
     #[error("timed out after {0:?} before the goal was reached")]
     Timeout(Duration),
     #[error("output: {0}")]
@@ -72,16 +77,19 @@ pub enum HeadlessError {
 }
 
 impl HeadlessError {
-    /// 2 bad arguments, 3 timeout, 4 authentication refused or vehicle unreachable, 5 command
-    /// rejected, 1 anything else.
+    /// 1 the goal was not reached (a command rejected, a landing that gave up or was aborted,
+    /// the timeout), 2 bad arguments or identities, 3 the vehicle unreachable, the link lost or
+    /// the output unwritable.
     pub fn exit_code(&self) -> u8 {
+        use airside::exit::Status;
         match self {
-            HeadlessError::BadArgs(_) => 2,
-            HeadlessError::Timeout(_) => 3,
-            HeadlessError::Auth(_) | HeadlessError::Unreachable(_) => 4,
-            HeadlessError::Rejected { .. } => 5,
-            HeadlessError::Io(_) => 1,
+            HeadlessError::BadArgs(_) | HeadlessError::Auth(_) => Status::BadInput,
+            HeadlessError::Rejected { .. }
+            | HeadlessError::LandingEnded(_)
+            | HeadlessError::Timeout(_) => Status::NotReached,
+            HeadlessError::Unreachable(_) | HeadlessError::Io(_) => Status::Failed,
         }
+        .code()
     }
 }
 
@@ -138,11 +146,17 @@ struct Printer<W: Write> {
     seen: u64,
 }
 
+/// The JSON line printed instead of a message that cannot be written as JSON: `{"type":
+/// "error", "reason": ...}`, escaped whatever the reason holds.
+pub fn error_line(reason: &str) -> String {
+    serde_json::json!({ "type": "error", "reason": reason }).to_string()
+}
+
 impl<W: Write> Printer<W> {
     fn line(&mut self, m: &Message) -> Result<(), HeadlessError> {
         match serde_json::to_string(m) {
             Ok(s) => writeln!(self.out, "{s}")?,
-            Err(e) => writeln!(self.out, "{{\"type\":\"error\",\"reason\":\"{e}\"}}")?,
+            Err(e) => writeln!(self.out, "{}", error_line(&e.to_string()))?,
         }
         Ok(())
     }
@@ -195,9 +209,15 @@ pub async fn run<W: Write>(a: &HeadlessArgs, out: W) -> Result<(), HeadlessError
     let client = Client::start(opts).map_err(|e| HeadlessError::Unreachable(e.to_string()))?;
     let deadline = tokio::time::Instant::now() + a.timeout;
     let result = tokio::time::timeout_at(deadline, drive(&client, a, out)).await;
+    let connected = matches!(client.status(), protocol::client::LinkStatus::Connected(_));
     client.close().await;
     match result {
         Ok(r) => r,
+        // Never connected in all that time: the vehicle is unreachable, not slow.
+        Err(_) if !connected => Err(HeadlessError::Unreachable(format!(
+            "no connection to {} within --timeout {:?}",
+            a.connect, a.timeout
+        ))),
         Err(_) => Err(HeadlessError::Timeout(a.timeout)),
     }
 }
@@ -263,6 +283,8 @@ async fn drive<W: Write>(client: &Client, a: &HeadlessArgs, out: W) -> Result<()
 
     let mut goals = a.goals.iter().peekable();
     let mut current: Option<Goal> = None;
+    // Whether the landing of the current goal has been seen under way (telemetry).
+    let mut landing_seen = false;
     loop {
         if current.is_none() {
             match goals.next() {
@@ -290,6 +312,18 @@ async fn drive<W: Write>(client: &Client, a: &HeadlessArgs, out: W) -> Result<()
             t = tel.recv() => match t {
                 Ok(t) => {
                     p.telemetry(&t)?;
+                    if matches!(current, Some(Goal::Land)) {
+                        landing_seen |= t.mode == ModeWire::Landing;
+                        // Neither landing nor landed any more: it gave up or was aborted (the
+                        // event with the reason usually comes first; an older vehicle sends
+                        // none).
+                        if landing_seen && t.mode != ModeWire::Landing && !t.landed {
+                            return Err(HeadlessError::LandingEnded(format!(
+                                "the vehicle is in mode {:?}",
+                                t.mode
+                            )));
+                        }
+                    }
                     let done = match &current {
                         Some(Goal::GoTo(pt)) => reached(&t, pt, a.tolerance_m),
                         Some(Goal::Land) => t.landed,
@@ -301,6 +335,7 @@ async fn drive<W: Write>(client: &Client, a: &HeadlessArgs, out: W) -> Result<()
                             return Ok(());
                         }
                         current = None;
+                        landing_seen = false;
                     }
                 }
                 Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
@@ -310,9 +345,35 @@ async fn drive<W: Write>(client: &Client, a: &HeadlessArgs, out: W) -> Result<()
             },
             n = notices.recv() => {
                 if let Ok(Notice::Event(e)) = n {
+                    if let EventKind::ModeChanged { from: ModeWire::Landing, to, reason } = &e.kind
+                        && *to != ModeWire::Idle
+                        && matches!(current, Some(Goal::Land))
+                    {
+                        // Ends the run at once, with the vehicle's reason.
+                        let why = if reason.is_empty() { format!("now {to:?}") } else { reason.clone() };
+                        p.line(&Message::Event(e))?;
+                        return Err(HeadlessError::LandingEnded(why));
+                    }
                     p.line(&Message::Event(e))?;
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Quotes, backslashes, newlines and control characters in an error stay inside one valid
+    /// JSON line.
+    #[test]
+    fn an_error_line_is_valid_json_whatever_the_reason_holds() {
+        let reason = "bad \"key\" at C:\\dir\nnext line\t\u{1}\u{7f} ünïcödé {}";
+        let line = error_line(reason);
+        assert!(!line.contains('\n'), "{line}");
+        let v: serde_json::Value = serde_json::from_str(&line).unwrap();
+        assert_eq!(v["type"], "error");
+        assert_eq!(v["reason"], reason);
     }
 }

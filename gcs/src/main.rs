@@ -11,7 +11,12 @@ use clap::{ArgMatches, CommandFactory, FromArgMatches, Parser, Subcommand};
 use gcs::headless::{Goal, HeadlessArgs, Until, parse_point, parse_prior};
 
 #[derive(Debug, Parser)]
-#[command(name = "gcs", version, about = "The operator's ground control station")]
+#[command(
+    name = "gcs",
+    version,
+    about = "The operator's ground control station",
+    after_help = airside::exit::HELP
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Cmd>,
@@ -22,8 +27,15 @@ struct Cli {
 #[derive(Debug, Subcommand)]
 enum Cmd {
     /// Drive the vehicle through the protocol without a window; telemetry as JSON lines.
+    #[command(after_help = HEADLESS_EXIT)]
     Headless(Headless),
 }
+
+/// `gcs headless`'s statuses, the convention of `airside::exit` applied to a scripted flight.
+const HEADLESS_EXIT: &str = "Exit status: 0 the goals reached (with --until landed: landed); \
+    1 not reached: a command the vehicle rejected, a landing that gave up or was aborted, or \
+    --timeout; 2 bad arguments, unreadable or refused identities (--auth-dir); 3 the vehicle \
+    unreachable, the link lost, or stdout unwritable; 130 interrupted (Ctrl-C).";
 
 #[derive(Debug, clap::Args)]
 struct Headless {
@@ -78,6 +90,10 @@ fn goals(m: &ArgMatches, h: &Headless) -> Vec<Goal> {
 }
 
 fn main() -> ExitCode {
+    // Ctrl-C ends the station with 130, after finishing a Rerun recording (`--rerun`).
+    if let Err(e) = airside::exit::install_interrupt_handler() {
+        eprintln!("gcs: cannot install the Ctrl-C handler: {e}");
+    }
     let matches = match Cli::command().try_get_matches() {
         Ok(m) => m,
         Err(e) => {
@@ -131,7 +147,7 @@ fn main() -> ExitCode {
             Ok(rt) => rt,
             Err(e) => {
                 eprintln!("gcs: cannot start the tokio runtime: {e}");
-                return ExitCode::from(1);
+                return ExitCode::from(airside::exit::Status::Failed.code());
             }
         };
     let stdout = std::io::stdout();

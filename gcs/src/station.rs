@@ -16,7 +16,8 @@ use crate::tracks::{Tracks, vision_in_world};
 
 /// How many events and steps the station keeps for display.
 const EVENT_LOG: usize = 200;
-/// An alert stays on screen this long.
+/// An alert stays on screen this long (a link-loss alert: as long as the loss, see
+/// [`Station::expire_alerts`]).
 pub const ALERT_SECONDS: f64 = 8.0;
 /// Telemetry older than this (station clock) counts as silence.
 pub const SILENCE_S: f64 = 1.0;
@@ -47,7 +48,7 @@ pub enum AlertKind {
     Vehicle,
 }
 
-/// A non-modal notice shown for [`ALERT_SECONDS`].
+/// A non-modal notice shown for [`ALERT_SECONDS`], or for as long as the link is lost.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Alert {
     pub kind: AlertKind,
@@ -116,6 +117,8 @@ pub struct Station {
     pub command_round_trip_s: Option<f64>,
     /// The commander as last reported by telemetry or an event.
     pub commander: Option<u64>,
+    /// Station time the link was lost at, while it is (cleared when it is back).
+    pub link_lost_since_s: Option<f64>,
 }
 
 /// The link view plus what it takes to tell a reconnection from a first connection.
@@ -175,6 +178,9 @@ impl Station {
                 LinkView::Connecting { attempt, last_error, auth_refused }
             }
             LinkStatus::Connected(w) => {
+                // The loss is over: its alert gives way to the reconnection's.
+                self.link_lost_since_s = None;
+                self.alerts.retain(|a| a.kind != AlertKind::LinkLost);
                 if self.link.ever_connected {
                     self.alert(
                         AlertKind::Reconnected,
@@ -191,6 +197,7 @@ impl Station {
             LinkStatus::Lost { reason, auth_refused, .. } => {
                 if was_connected {
                     self.alert(AlertKind::LinkLost, format!("link lost: {reason}"), now_s);
+                    self.link_lost_since_s = Some(now_s);
                 }
                 LinkView::Lost { reason, auth_refused }
             }
@@ -216,8 +223,9 @@ impl Station {
     }
 
     fn on_event(&mut self, e: Event, now_s: f64) {
-        let text = match &e.kind {
-            EventKind::ModeChanged { from, to } => format!("mode {from:?} -> {to:?}"),
+        // The same words as the recordings' event log.
+        let (text, level) = airside::record::scene::event_text(&e);
+        match &e.kind {
             EventKind::StepChanged { from_rh_m, to_rh_m } => {
                 if self.steps.len() == EVENT_LOG {
                     self.steps.pop_front();
@@ -227,10 +235,7 @@ impl Station {
                     from_rh_m: *from_rh_m,
                     to_rh_m: *to_rh_m,
                 });
-                format!("step rh {from_rh_m:.1} m -> {to_rh_m:.1} m")
             }
-            EventKind::TargetLost => "vision lost the platform".into(),
-            EventKind::TargetFound => "vision found the platform".into(),
             EventKind::Touchdown { vz_mps, on_platform } => {
                 // The truth in simulation; on a real vehicle the estimate relative to the
                 // estimated platform (what the landing itself steered by).
@@ -255,29 +260,30 @@ impl Station {
                         on_platform: *on_platform,
                     });
                 }
-                format!(
-                    "touchdown at {vz_mps:.2} m/s, {}",
-                    if *on_platform { "on the platform" } else { "OFF the platform" }
-                )
             }
-            EventKind::Failsafe { action } => {
-                self.alert(AlertKind::Vehicle, format!("failsafe: {action}"), now_s);
-                format!("failsafe: {action}")
+            EventKind::Failsafe { .. } => self.alert(AlertKind::Vehicle, text.clone(), now_s),
+            // A landing that gave up or was aborted: the operator must see why.
+            EventKind::ModeChanged { .. } if level == "WARN" => {
+                self.alert(AlertKind::Vehicle, text.clone(), now_s)
             }
-            EventKind::CommanderChanged { commander } => {
-                self.commander = *commander;
-                match commander {
-                    Some(id) => format!("command held by station {id:016x}"),
-                    None => "nobody holds command".into(),
-                }
-            }
-        };
+            EventKind::CommanderChanged { commander } => self.commander = *commander,
+            _ => {}
+        }
         self.log(e.time_s, text);
     }
 
-    /// Drops alerts older than [`ALERT_SECONDS`].
+    /// Drops alerts older than [`ALERT_SECONDS`]; a link-loss alert stays while the link is
+    /// down (QGroundControl's users asked for exactly this).
     pub fn expire_alerts(&mut self, now_s: f64) {
-        self.alerts.retain(|a| now_s - a.since_s < ALERT_SECONDS);
+        let lost = self.link_lost_since_s.is_some();
+        self.alerts.retain(|a| {
+            (a.kind == AlertKind::LinkLost && lost) || now_s - a.since_s < ALERT_SECONDS
+        });
+    }
+
+    /// How long the link has been lost, while it is.
+    pub fn link_lost_for_s(&self, now_s: f64) -> Option<f64> {
+        self.link_lost_since_s.map(|t| (now_s - t).max(0.0))
     }
 
     /// Seconds since telemetry was last heard.

@@ -145,11 +145,45 @@ fn loss_and_reconnection_raise_alerts_that_expire() {
         0,
     );
     assert_eq!(st.alerts.last().map(|a| a.kind), Some(AlertKind::LinkLost));
-    st.ingest(Inbound::Status(LinkStatus::Connecting { attempt: 1 }), 10.2, 0);
-    st.ingest(Inbound::Status(LinkStatus::Connected(welcome())), 11.0, 0);
-    assert_eq!(st.alerts.last().map(|a| a.kind), Some(AlertKind::Reconnected));
-    st.expire_alerts(11.0 + ALERT_SECONDS + 0.1);
+    // Still down long after the alert time: the alert stays, and the loss is timed.
+    for attempt in 1..20 {
+        st.ingest(
+            Inbound::Status(LinkStatus::Connecting { attempt }),
+            10.0 + 2.0 * f64::from(attempt),
+            0,
+        );
+    }
+    st.expire_alerts(10.0 + 5.0 * ALERT_SECONDS);
+    assert_eq!(st.alerts.iter().map(|a| a.kind).collect::<Vec<_>>(), [AlertKind::LinkLost]);
+    let lost_for = st.link_lost_for_s(10.0 + 5.0 * ALERT_SECONDS).unwrap();
+    assert!((lost_for - 5.0 * ALERT_SECONDS).abs() < 1e-9, "{lost_for}");
+    // Back: the loss alert gives way to the reconnection's, which expires as alerts do.
+    st.ingest(Inbound::Status(LinkStatus::Connected(welcome())), 60.0, 0);
+    assert_eq!(st.alerts.iter().map(|a| a.kind).collect::<Vec<_>>(), [AlertKind::Reconnected]);
+    assert!(st.link_lost_for_s(60.0).is_none());
+    st.expire_alerts(60.0 + ALERT_SECONDS + 0.1);
     assert!(st.alerts.is_empty());
+}
+
+/// The top bar says the link is lost, and for how long, as long as it is.
+#[test]
+fn the_top_bar_shows_a_link_loss_while_it_lasts() {
+    let (handle, net) = channels();
+    let app = StationApp::new(handle, Ok(Pattern::fallback()), false);
+    net.inbox.send(Inbound::Status(LinkStatus::Connected(welcome()))).unwrap();
+    net.inbox
+        .send(Inbound::Status(LinkStatus::Lost {
+            reason: "timed out".into(),
+            code: None,
+            auth_refused: false,
+        }))
+        .unwrap();
+    let mut harness = Harness::builder()
+        .with_size(eframe::egui::vec2(1400.0, 900.0))
+        .build_ui_state(|ui, app: &mut StationApp| app.show(ui), app);
+    harness.run_steps(3);
+    harness.get_by_label_contains("LINK LOST for");
+    harness.get_by_label_contains("link lost: timed out");
 }
 
 #[test]
@@ -319,4 +353,44 @@ fn the_top_bar_says_who_flies() {
     net.inbox.send(Inbound::Telemetry(Arc::new(t))).unwrap();
     harness.run_steps(3);
     assert!(harness.query_all_by_label("CONTROL: COMPUTER (taking off)").count() >= 1);
+}
+
+/// Until a prior or a vision fix gives the vehicle a platform, the 3D view draws none for the
+/// estimate (the filter's placeholder at the origin is not a platform).
+#[test]
+fn the_3d_view_draws_no_platform_estimate_until_one_exists() {
+    use gcs::scene::SceneView;
+    use gcs::scene::geometry::{Geometry, platform_pose};
+    let build = |known: bool| {
+        let mut t = gcs::fixtures::telemetry(10);
+        t.truth = None;
+        t.state.platform_known = known;
+        let mut st = Station::default();
+        st.ingest(Inbound::Telemetry(Arc::new(t)), 0.0, 0);
+        let mut g = Geometry::default();
+        SceneView::new(Ok(Pattern::fallback())).build(&st, &mut g);
+        g
+    };
+    let (known, unknown) = (build(true), build(false));
+    let t = gcs::fixtures::telemetry(10);
+    let mut board = Geometry::default();
+    board.platform(
+        &platform_pose(t.state.platform_pos_in_world_m, t.state.platform_heading_rad),
+        &Pattern::fallback(),
+        false,
+    );
+    assert!(!board.tris.is_empty());
+    assert_eq!(known.tris.len() - unknown.tris.len(), board.tris.len());
+}
+
+/// Land is not offered without a platform to land on; the panel says what is missing.
+#[test]
+fn land_says_what_is_missing_without_a_platform() {
+    let (handle, _net) = channels();
+    let mut panel = CommandPanel::new(handle.commands.clone());
+    panel.platform_known = Some(false);
+    let mut harness = Harness::new_ui_state(|ui, p: &mut CommandPanel| p.ui(ui), panel);
+    harness.run();
+    harness.get_by_label_contains("no platform to land on");
+    harness.get_by_label_contains("Set prior");
 }

@@ -259,6 +259,9 @@ enum Input {
     Datagram(Vec<u8>),
     Lost(quinn::ConnectionError),
     ReadFailed(String),
+    /// The vehicle reset the control stream with this application error code: it closes the
+    /// connection with the same code once the reset is acknowledged (PROTOCOL.md §7).
+    ControlReset(u32),
 }
 
 struct Driver {
@@ -495,6 +498,20 @@ impl Driver {
                             let code = conn.close_reason().and_then(|r| app_code(&r));
                             break End::Retry { reason: why, code, auth_refused: false };
                         }
+                        Some(Input::ControlReset(code)) => {
+                            // The close with its reason follows the reset: wait for it briefly,
+                            // the code is known either way.
+                            let closed = tokio::time::timeout(Duration::from_secs(1), conn.closed()).await;
+                            let reason = match &closed {
+                                Ok(e) => format!("connection lost: {e}"),
+                                Err(_) => format!(
+                                    "the vehicle reset the control stream with code {code} ({})",
+                                    ErrorCode::from_u32(code).map_or("unknown", ErrorCode::name)
+                                ),
+                            };
+                            let code = closed.ok().and_then(|e| app_code(&e)).or(Some(code));
+                            break End::Retry { reason, code, auth_refused: false };
+                        }
                         Some(Input::Lost(e)) => {
                             let auth = is_auth_failure(&e);
                             break End::Retry { reason: format!("connection lost: {e}"), code: app_code(&e), auth_refused: auth };
@@ -546,6 +563,11 @@ fn spawn_readers(
                 }
                 Ok(None) => {
                     let _ = t.send(Input::ControlFinished);
+                    return;
+                }
+                Err(quinn::ReadError::Reset(code)) => {
+                    let code = u32::try_from(u64::from(code)).unwrap_or(u32::MAX);
+                    let _ = t.send(Input::ControlReset(code));
                     return;
                 }
                 Err(e) => {

@@ -150,9 +150,26 @@ pub fn decode(bytes: &[u8]) -> Result<Message, LinkError> {
         ));
     }
     let ty = ty.to_owned();
-    value
-        .deserialized::<Message>()
-        .map_err(|e| LinkError::new(ErrorCode::Malformed, format!("bad `{ty}`: {e}")))
+    // Each variant's struct straight from the map: ciborium reads a struct only from a map, so
+    // an array where the protocol has a map is malformed at every level.
+    let msg = match ty.as_str() {
+        "hello" => value.deserialized().map(Message::Hello),
+        "welcome" => value.deserialized().map(Message::Welcome),
+        "heartbeat" => value.deserialized().map(Message::Heartbeat),
+        "command" => value.deserialized().map(Message::Command),
+        "command_result" => value.deserialized().map(Message::CommandResult),
+        "event" => value.deserialized().map(Message::Event),
+        "telemetry" => value.deserialized().map(|t| Message::Telemetry(Box::new(t))),
+        "camera_frame" => value.deserialized().map(Message::CameraFrame),
+        "pilot" => value.deserialized().map(Message::Pilot),
+        other => {
+            return Err(LinkError::new(
+                ErrorCode::UnknownMessageType,
+                format!("no decoder for `{other}`"),
+            ));
+        }
+    };
+    msg.map_err(|e| LinkError::new(ErrorCode::Malformed, format!("bad `{ty}`: {e}")))
 }
 
 /// Splits a byte stream into frames. Feed it whatever the stream delivers; it yields messages
@@ -304,6 +321,171 @@ mod tests {
             let mut want = Vec::new();
             ciborium::into_writer(&t(s), &mut want).unwrap();
             assert_eq!(b, want);
+        }
+    }
+
+    fn cbor(v: &Value) -> Vec<u8> {
+        let mut b = Vec::new();
+        ciborium::into_writer(v, &mut b).unwrap();
+        b
+    }
+
+    fn t(s: &str) -> Value {
+        Value::Text(s.into())
+    }
+
+    fn command_with(c: Value) -> Vec<u8> {
+        cbor(&Value::Map(vec![
+            (t("type"), t("command")),
+            (t("id"), Value::Integer(1.into())),
+            (t("command"), c),
+        ]))
+    }
+
+    /// §3: tagged unions are maps with a `kind`; an array in their place (or anywhere this
+    /// protocol has a map) is malformed, not read as the variant it names.
+    #[test]
+    fn arrays_where_maps_belong_are_malformed() {
+        let hold = command_with(Value::Array(vec![t("hold")]));
+        assert_eq!(decode(&hold).unwrap_err().code, ErrorCode::Malformed);
+        let go_to = command_with(Value::Array(vec![
+            t("go_to"),
+            Value::Array(vec![1.0.into(), 2.0.into(), 6.0.into()]),
+            Value::Null,
+        ]));
+        assert_eq!(decode(&go_to).unwrap_err().code, ErrorCode::Malformed);
+        // The map form of the same commands decodes.
+        let ok = command_with(Value::Map(vec![(t("kind"), t("hold"))]));
+        assert!(matches!(
+            decode(&ok).unwrap(),
+            Message::Command(CommandRequest { command: Command::Hold, .. })
+        ));
+        // An event kind as an array, a hello's fields as an array after the type.
+        let event = cbor(&Value::Map(vec![
+            (t("type"), t("event")),
+            (t("seq"), Value::Integer(1.into())),
+            (t("time_s"), 1.0.into()),
+            (t("kind"), Value::Array(vec![t("target_lost")])),
+        ]));
+        assert_eq!(decode(&event).unwrap_err().code, ErrorCode::Malformed);
+        let mut tel = Vec::new();
+        ciborium::into_writer(&Message::Telemetry(Box::new(tests_support::telemetry())), &mut tel)
+            .unwrap();
+        let mut v: Value = ciborium::from_reader(tel.as_slice()).unwrap();
+        if let Value::Map(entries) = &mut v {
+            for (k, val) in entries.iter_mut() {
+                if k.as_text() == Some("reference") {
+                    *val = Value::Array(vec![
+                        Value::Array(vec![0.0.into(); 3]),
+                        Value::Array(vec![0.0.into(); 3]),
+                        0.0.into(),
+                    ]);
+                }
+            }
+        }
+        assert_eq!(decode(&cbor(&v)).unwrap_err().code, ErrorCode::Malformed);
+    }
+
+    /// Values this build does not know are read as unknown, not refused (§3, §9).
+    #[test]
+    fn unknown_enumeration_values_are_read_as_unknown() {
+        let kind = command_with(Value::Map(vec![(t("kind"), t("teleport")), (t("to"), t("mars"))]));
+        assert!(matches!(
+            decode(&kind).unwrap(),
+            Message::Command(CommandRequest { command: Command::Unknown, .. })
+        ));
+        let mode =
+            command_with(Value::Map(vec![(t("kind"), t("set_mode")), (t("mode"), t("hover"))]));
+        assert!(matches!(
+            decode(&mode).unwrap(),
+            Message::Command(CommandRequest {
+                command: Command::SetMode { mode: ModeRequest::Unknown },
+                ..
+            })
+        ));
+        let event = cbor(&Value::Map(vec![
+            (t("type"), t("event")),
+            (t("seq"), Value::Integer(1.into())),
+            (t("time_s"), 1.0.into()),
+            (
+                t("kind"),
+                Value::Map(vec![(t("kind"), t("rotor_overspeed")), (t("rpm"), 2.0.into())]),
+            ),
+        ]));
+        assert!(matches!(
+            decode(&event).unwrap(),
+            Message::Event(Event { kind: EventKind::Unknown, .. })
+        ));
+        let result = cbor(&Value::Map(vec![
+            (t("type"), t("command_result")),
+            (t("id"), Value::Integer(1.into())),
+            (t("outcome"), t("deferred")),
+            (t("code"), t("battery_low")),
+            (t("reason"), t("later")),
+            (t("duplicate"), Value::Bool(false)),
+        ]));
+        let Message::CommandResult(r) = decode(&result).unwrap() else { panic!("not a result") };
+        assert_eq!((r.outcome, r.code), (Outcome::Unknown, Some(RejectCode::Unknown)));
+        assert!(!r.is_accepted());
+        // An older vehicle's mode_changed has no reason; its state no platform_known.
+        let old = cbor(&Value::Map(vec![
+            (t("type"), t("event")),
+            (t("seq"), Value::Integer(1.into())),
+            (t("time_s"), 1.0.into()),
+            (
+                t("kind"),
+                Value::Map(vec![
+                    (t("kind"), t("mode_changed")),
+                    (t("from"), t("assisted")),
+                    (t("to"), t("landing")),
+                ]),
+            ),
+        ]));
+        let Message::Event(e) = decode(&old).unwrap() else { panic!("not an event") };
+        assert_eq!(
+            e.kind,
+            EventKind::ModeChanged {
+                from: ModeWire::Assisted,
+                to: ModeWire::Landing,
+                reason: String::new()
+            }
+        );
+        // A known kind with a missing field is still malformed.
+        let bad = command_with(Value::Map(vec![(t("kind"), t("take_off"))]));
+        assert_eq!(decode(&bad).unwrap_err().code, ErrorCode::Malformed);
+    }
+
+    #[test]
+    fn every_command_number_has_a_range() {
+        use std::f64::consts::PI;
+        let ok = [
+            Command::GoTo { pos_in_world_m: [9_999.0, -9_999.0, -10.0], yaw_rad: Some(-2.0 * PI) },
+            Command::GoTo { pos_in_world_m: [0.0, 0.0, 1_000.0], yaw_rad: None },
+            Command::SetPlatformPrior { pos_in_world_m: [12.0, 6.0, 0.0], heading_rad: 2.0 * PI },
+            Command::TakeOff { height_m: 0.5 },
+            Command::TakeOff { height_m: 100.0 },
+        ];
+        for c in ok {
+            assert!(c.check_ranges().is_ok(), "{c:?}");
+        }
+        let bad = [
+            Command::GoTo { pos_in_world_m: [0.0, 0.0, 5.0], yaw_rad: Some(1e300) },
+            Command::GoTo { pos_in_world_m: [0.0, 0.0, 5.0], yaw_rad: Some(f64::NAN) },
+            Command::GoTo { pos_in_world_m: [10_001.0, 0.0, 5.0], yaw_rad: None },
+            Command::GoTo { pos_in_world_m: [0.0, 0.0, -11.0], yaw_rad: None },
+            Command::SetPlatformPrior { pos_in_world_m: [1e308, 0.0, 0.0], heading_rad: 0.0 },
+            Command::SetPlatformPrior {
+                pos_in_world_m: [0.0, f64::INFINITY, 0.0],
+                heading_rad: 0.0,
+            },
+            Command::SetPlatformPrior { pos_in_world_m: [0.0, 0.0, 0.0], heading_rad: 7.0 },
+            Command::TakeOff { height_m: 0.4 },
+            Command::TakeOff { height_m: 101.0 },
+            Command::TakeOff { height_m: f64::NAN },
+        ];
+        for c in bad {
+            let e = c.check_ranges().unwrap_err();
+            assert!(e.contains("must be"), "{c:?}: {e}");
         }
     }
 

@@ -14,8 +14,10 @@ use serde::{Deserialize, Serialize};
 /// A 3-vector `[x, y, z]`.
 pub type Vec3 = [f64; 3];
 
-/// Every message of the protocol. The `type` key names the variant in snake case.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// Every message of the protocol. The `type` key names the variant in snake case. Decoded by
+/// [`crate::codec::decode`], which reads each variant's map directly (a derived `Deserialize`
+/// of the tagged enum would also take arrays where the protocol has maps).
+#[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(tag = "type", rename_all = "snake_case")]
 pub enum Message {
     /// Station → vehicle, first frame on the control stream.
@@ -139,7 +141,24 @@ pub struct Heartbeat {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CommandRequest {
     pub id: u64,
+    #[serde(deserialize_with = "tagged_map")]
     pub command: Command,
+}
+
+/// A tagged union (command, event kind) read only from a CBOR map with a `kind` key: serde's
+/// derive would also take an array whose first element is the tag (`["hold"]`), which the
+/// protocol does not allow (§3).
+fn tagged_map<'de, D, T>(d: D) -> Result<T, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    T: serde::de::DeserializeOwned,
+{
+    use serde::de::Error;
+    let v = ciborium::Value::deserialize(d)?;
+    if !v.is_map() {
+        return Err(D::Error::custom("a tagged union must be a CBOR map with a text `kind`"));
+    }
+    v.deserialized().map_err(D::Error::custom)
 }
 
 /// The high-level mode a station may ask for.
@@ -148,6 +167,10 @@ pub struct CommandRequest {
 pub enum ModeRequest {
     Assisted,
     Landing,
+    /// A mode string this side does not know (read, not refused; the vehicle answers
+    /// `unsupported`). Never sent.
+    #[serde(other)]
+    Unknown,
 }
 
 /// What a station can ask of the vehicle. The `kind` key names the variant.
@@ -171,12 +194,84 @@ pub enum Command {
     /// Autonomous take-off from the ground to `height_m` above it (spool-up, climb, settle,
     /// then an assisted hold). Only from the ground with the motor idle.
     TakeOff { height_m: f64 },
+    /// A `kind` this side does not know (a newer station's command): read, not refused as
+    /// malformed; the vehicle answers `unsupported`. Never sent.
+    #[serde(other)]
+    Unknown,
+}
+
+/// The ranges of the commands' numbers (PROTOCOL.md §4.4); a value outside is rejected
+/// `invalid_argument`.
+pub mod limits {
+    /// `|x|` and `|y|` of a position (world ENU), metres.
+    pub const MAX_HORIZONTAL_M: f64 = 10_000.0;
+    /// `z` of a position, metres.
+    pub const MIN_Z_M: f64 = -10.0;
+    pub const MAX_Z_M: f64 = 1_000.0;
+    /// `|yaw_rad|` and `|heading_rad|`: any heading, written either way round.
+    pub const MAX_ANGLE_RAD: f64 = 2.0 * std::f64::consts::PI;
+    /// `take_off.height_m` (a vehicle may allow less above: its `[takeoff] max_height_m`).
+    pub const MIN_TAKEOFF_M: f64 = 0.5;
+    pub const MAX_TAKEOFF_M: f64 = 100.0;
+}
+
+fn check_position(what: &str, p: &Vec3) -> Result<(), String> {
+    use limits::*;
+    let ok = p.iter().all(|v| v.is_finite())
+        && p[0].abs() <= MAX_HORIZONTAL_M
+        && p[1].abs() <= MAX_HORIZONTAL_M
+        && (MIN_Z_M..=MAX_Z_M).contains(&p[2]);
+    if ok {
+        Ok(())
+    } else {
+        Err(format!(
+            "{what} {p:?}: must be finite with |x|, |y| <= {MAX_HORIZONTAL_M} m and \
+             {MIN_Z_M} <= z <= {MAX_Z_M} m"
+        ))
+    }
+}
+
+fn check_angle(what: &str, a: f64) -> Result<(), String> {
+    let max = limits::MAX_ANGLE_RAD;
+    if a.is_finite() && a.abs() <= max {
+        Ok(())
+    } else {
+        Err(format!("{what} {a}: must be finite within [-{max:.6}, {max:.6}] rad (±2π)"))
+    }
 }
 
 impl Command {
     /// Whether this command needs command authority.
     pub fn needs_authority(&self) -> bool {
         !matches!(self, Command::TakeCommand | Command::ReleaseCommand)
+    }
+
+    /// Checks every number against [`limits`]; the error names the field and the value.
+    pub fn check_ranges(&self) -> Result<(), String> {
+        match self {
+            Command::GoTo { pos_in_world_m, yaw_rad } => {
+                check_position("go_to pos_in_world_m", pos_in_world_m)?;
+                yaw_rad.map_or(Ok(()), |y| check_angle("go_to yaw_rad", y))
+            }
+            Command::SetPlatformPrior { pos_in_world_m, heading_rad } => {
+                check_position("set_platform_prior pos_in_world_m", pos_in_world_m)?;
+                check_angle("set_platform_prior heading_rad", *heading_rad)
+            }
+            Command::TakeOff { height_m } => {
+                let (lo, hi) = (limits::MIN_TAKEOFF_M, limits::MAX_TAKEOFF_M);
+                if height_m.is_finite() && (lo..=hi).contains(height_m) {
+                    Ok(())
+                } else {
+                    Err(format!("take_off height_m {height_m}: must be within [{lo}, {hi}] m"))
+                }
+            }
+            Command::SetMode { .. }
+            | Command::Hold
+            | Command::Abort
+            | Command::TakeCommand
+            | Command::ReleaseCommand
+            | Command::Unknown => Ok(()),
+        }
     }
 }
 
@@ -186,6 +281,9 @@ impl Command {
 pub enum Outcome {
     Accepted,
     Rejected,
+    /// An outcome string this side does not know: read as not accepted. Never sent.
+    #[serde(other)]
+    Unknown,
 }
 
 /// Why a command was rejected.
@@ -204,6 +302,10 @@ pub enum RejectCode {
     StaleId,
     /// The station gave up waiting (client side only, never sent by the vehicle).
     Timeout,
+    /// A code this side does not know (a newer vehicle's): read as a rejection for a reason
+    /// given in `reason`. Never sent.
+    #[serde(other)]
+    Unknown,
 }
 
 /// The vehicle's answer to one command id.
@@ -273,6 +375,7 @@ pub struct Event {
     /// Increases by one per event of this vehicle process.
     pub seq: u64,
     pub time_s: f64,
+    #[serde(deserialize_with = "tagged_map")]
     pub kind: EventKind,
 }
 
@@ -283,6 +386,10 @@ pub enum EventKind {
     ModeChanged {
         from: ModeWire,
         to: ModeWire,
+        /// Why, when it was not a command: a landing's end (`landed`, `gave up: …`,
+        /// `aborted: …`), the pilot's switch. Empty otherwise; absent from older vehicles.
+        #[serde(default)]
+        reason: String,
     },
     /// The landing step (reference height above the platform) changed.
     StepChanged {
@@ -305,6 +412,10 @@ pub enum EventKind {
     CommanderChanged {
         commander: Option<u64>,
     },
+    /// A kind this side does not know (a newer vehicle's event): read and ignored, not refused
+    /// as malformed. Never sent.
+    #[serde(other)]
+    Unknown,
 }
 
 /// The estimated state the controllers fly on.
@@ -322,6 +433,15 @@ pub struct StateEstimate {
     pub rel_pos_std_m: Vec3,
     pub platform_pos_in_world_m: Vec3,
     pub platform_heading_rad: f64,
+    /// Whether the platform above is an estimate (from a prior or a vision fix) or only the
+    /// placeholder the filter starts with (then a landing is refused). Absent from older
+    /// vehicles: true.
+    #[serde(default = "yes")]
+    pub platform_known: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// Where the low-level controller is taking the helicopter.
@@ -456,4 +576,43 @@ pub struct CameraFrame {
     pub downscale: u32,
     /// Detected corners in this image's pixels `[u, v]` (x right, y down).
     pub corners_px: Vec<[f64; 2]>,
+}
+
+/// A filled-in telemetry sample for this crate's tests.
+#[cfg(test)]
+pub(crate) mod tests_support {
+    use super::*;
+
+    pub fn telemetry() -> Telemetry {
+        let v = [1.0, 2.0, 3.0];
+        Telemetry {
+            seq: 1,
+            time_s: 0.5,
+            wall_time_us: 0,
+            mode: ModeWire::Assisted,
+            state: StateEstimate {
+                pos_in_world_m: v,
+                vel_in_world_mps: v,
+                acc_in_world_mps2: v,
+                euler_rad: v,
+                euler_rate_radps: v,
+                pos_std_m: v,
+                rel_pos_std_m: v,
+                platform_pos_in_world_m: v,
+                platform_heading_rad: 0.5,
+                platform_known: true,
+            },
+            reference: ReferenceWire { pos_in_world_m: v, vel_in_world_mps: v, yaw_rad: 0.0 },
+            landing: None,
+            landed: false,
+            gps: Vec::new(),
+            vision: Vec::new(),
+            diagnostics: EstimatorDiagnostics::default(),
+            truth: None,
+            commander: None,
+            stations: 1,
+            control: ControlWire::Computer,
+            pilot_age_s: None,
+        }
+    }
 }

@@ -25,20 +25,34 @@ use crate::{ALPN, VEHICLE_SERVER_NAME};
 /// What can go wrong with identities and configurations.
 #[derive(Debug, thiserror::Error)]
 pub enum TlsError {
-    #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {error}")]
+    Io { path: PathBuf, error: std::io::Error },
     #[error("{path}: not a PEM {what}: {detail}")]
     Pem { path: PathBuf, what: &'static str, detail: String },
     #[error("generating an identity: {0}")]
-    Generate(#[from] rcgen::Error),
+    Generate(rcgen::Error),
     #[error("TLS configuration: {0}")]
-    Rustls(#[from] rustls::Error),
+    Rustls(rustls::Error),
     #[error("QUIC crypto configuration: {0}")]
     Quic(String),
     #[error("the fingerprint `{0}` is not 64 hexadecimal digits")]
     BadFingerprint(String),
     #[error("{0}: incomplete auth directory (has some of the four PEM files but not all)")]
     Incomplete(PathBuf),
+}
+
+// The causes are said in the messages above, not again as `source()`: a printer of the whole
+// chain (anyhow's `{:#}`) would repeat them.
+impl From<rcgen::Error> for TlsError {
+    fn from(e: rcgen::Error) -> Self {
+        TlsError::Generate(e)
+    }
+}
+
+impl From<rustls::Error> for TlsError {
+    fn from(e: rustls::Error) -> Self {
+        TlsError::Rustls(e)
+    }
 }
 
 /// The file names inside an auth directory.
@@ -61,7 +75,7 @@ impl Clone for Identity {
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> TlsError + '_ {
-    move |source| TlsError::Io { path: path.to_owned(), source }
+    move |error| TlsError::Io { path: path.to_owned(), error }
 }
 
 /// Creates the vehicle and operator identities in `dir` unless they exist. Returns whether it

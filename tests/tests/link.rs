@@ -295,7 +295,7 @@ struct FakeLanding {
 }
 
 impl airside::link::LandingHooks for FakeLanding {
-    fn land(&mut self, _v: &mut airside::runtime::Vehicle) -> Result<(), String> {
+    fn land(&mut self, _v: &mut airside::runtime::Vehicle) -> Result<(), airside::link::Refusal> {
         self.landing = true;
         Ok(())
     }
@@ -304,7 +304,7 @@ impl airside::link::LandingHooks for FakeLanding {
         _v: &mut airside::runtime::Vehicle,
         p: nalgebra::Vector3<f64>,
         heading_rad: f64,
-    ) -> Result<(), String> {
+    ) -> Result<(), airside::link::Refusal> {
         self.prior = Some([p.x, p.y, p.z, heading_rad]);
         Ok(())
     }
@@ -441,5 +441,64 @@ async fn real_camera_frames_reach_the_station() {
     let t = telemetry_until(&watcher, T, |_| true).await;
     assert!(t.time_s > 0.0);
     watcher.close().await;
+    server.shutdown().await;
+}
+
+fn raw_hello(station_id: u64) -> Vec<u8> {
+    encode_frame(&Message::Hello(Hello { version: 1, station_id, station_name: "raw".into() }))
+        .unwrap()
+}
+
+/// Not CBOR inside a well-formed frame: `malformed`.
+const GARBAGE_FRAME: [u8; 10] = [0, 0, 0, 6, 0xff, 0x13, 0x37, 0, 1, 2];
+
+/// §7: the error close reaches the station with its code even when the vehicle's packets are
+/// lost for a while right after the error (a lost CONNECTION_CLOSE is otherwise answered with
+/// stateless resets once the vehicle has forgotten the connection, and the station learns no
+/// code).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_error_close_reaches_the_station_through_lost_packets() {
+    let (server, dir) = serve("lost-close", 1.0, 4).unwrap();
+    let relay = Relay::start(server.local_addr()).await.unwrap();
+    let (ep, conn) = raw_connect(relay.addr, &dir).await.unwrap();
+    let (mut send, _recv) = conn.open_bi().await.unwrap();
+    send.write_all(&raw_hello(41)).await.unwrap();
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    // The vehicle's answers to the bad frame are lost for 400 ms.
+    relay.down.store(false, Ordering::Relaxed);
+    send.write_all(&GARBAGE_FRAME).await.unwrap();
+    tokio::time::sleep(Duration::from_millis(400)).await;
+    relay.down.store(true, Ordering::Relaxed);
+    let code = close_code(&conn, Duration::from_secs(5)).await;
+    assert_eq!(code, Some(ErrorCode::Malformed.as_u32()), "closed with {code:?}");
+    ep.close(quinn::VarInt::from_u32(0), b"");
+    server.shutdown().await;
+}
+
+/// §7 under concurrency: many stations closed for bad bytes at once each learn their code.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn concurrent_error_closes_each_reach_their_station() {
+    let (server, dir) = serve("many-closes", 1.0, 4).unwrap();
+    let addr = server.local_addr();
+    let mut tasks = Vec::new();
+    for i in 0..40u64 {
+        let dir = dir.clone();
+        tasks.push(tokio::spawn(async move {
+            let (ep, conn) = raw_connect(addr, &dir).await.unwrap();
+            let (mut send, _recv) = conn.open_bi().await.unwrap();
+            send.write_all(&raw_hello(100 + i)).await.unwrap();
+            tokio::time::sleep(Duration::from_millis(100 + 37 * (i % 9))).await;
+            let bad = if i % 2 == 0 { GARBAGE_FRAME.to_vec() } else { raw_hello(100 + i) };
+            send.write_all(&bad).await.unwrap();
+            let code = close_code(&conn, Duration::from_secs(10)).await;
+            ep.close(quinn::VarInt::from_u32(0), b"");
+            (i, code)
+        }));
+    }
+    for t in tasks {
+        let (i, code) = t.await.unwrap();
+        let want = if i % 2 == 0 { ErrorCode::Malformed } else { ErrorCode::ProtocolViolation };
+        assert_eq!(code, Some(want.as_u32()), "station {i}: closed with {code:?}");
+    }
     server.shutdown().await;
 }

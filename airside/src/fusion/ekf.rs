@@ -1354,6 +1354,10 @@ impl<const N: usize> Estimator for Ekf<N> {
     fn set_platform_prior(&mut self, pos_in_world_m: Vector3<f64>, heading_rad: f64, sigma_m: f64) {
         Ekf::set_platform_prior(self, pos_in_world_m, heading_rad, sigma_m);
     }
+
+    fn platform_known(&self) -> bool {
+        self.platform_known
+    }
 }
 
 /// Columns of a Jacobian block: a helper for the measurement modules.

@@ -111,6 +111,12 @@ pub trait Estimator: Send {
         _sigma_m: f64,
     ) {
     }
+    /// Whether the estimate holds a platform (from a prior or a vision fix) rather than the
+    /// placeholder it starts with; a landing needs one. Estimators without a platform state
+    /// always know it.
+    fn platform_known(&self) -> bool {
+        true
+    }
     /// The simulated truth. Only [`TruthEstimator`] looks at it; flight estimators ignore it.
     fn observe_truth(&mut self, _truth: &WorldTruth) {}
 }

@@ -22,16 +22,30 @@ use crate::frames::euler_of;
 use crate::fusion::{NavState, SourceCounts};
 use crate::runtime::{Authority, CommandError, Mode, PilotInput, Vehicle};
 
+/// Why a command was refused: the code the station gets and a reason it can show.
+pub type Refusal = (RejectCode, String);
+
+/// The code of a refusal by the vehicle: a bad value is `invalid_argument`, anything else the
+/// vehicle's state does not allow now is `wrong_mode`.
+pub fn refusal(e: &CommandError) -> Refusal {
+    let code = match e {
+        CommandError::Invalid(_) => RejectCode::InvalidArgument,
+        _ => RejectCode::WrongMode,
+    };
+    (code, e.to_string())
+}
+
 /// What the link needs from the landing mode and the vision system. [`Wired`] connects them to
-/// the vehicle; the defaults say "not available", for test doubles that replace only a few.
+/// the vehicle; the defaults say "not available" (`unsupported`), for test doubles that replace
+/// only a few.
 pub trait LandingHooks: Send + 'static {
     /// `set_mode landing`: start a landing from the current platform estimate.
-    fn land(&mut self, _v: &mut Vehicle) -> Result<(), String> {
-        Err("the landing mode is not wired into the link yet".into())
+    fn land(&mut self, _v: &mut Vehicle) -> Result<(), Refusal> {
+        Err((RejectCode::Unsupported, "the landing mode is not wired into the link".into()))
     }
     /// `abort`: stop a landing, climb back and hold.
-    fn abort(&mut self, _v: &mut Vehicle) -> Result<(), String> {
-        Err("abort is not wired into the link yet".into())
+    fn abort(&mut self, _v: &mut Vehicle) -> Result<(), Refusal> {
+        Err((RejectCode::Unsupported, "abort is not wired into the link".into()))
     }
     /// `set_platform_prior`: the approximate platform pose a landing starts from.
     fn set_platform_prior(
@@ -39,8 +53,8 @@ pub trait LandingHooks: Send + 'static {
         _v: &mut Vehicle,
         _pos_in_world_m: Vector3<f64>,
         _heading_rad: f64,
-    ) -> Result<(), String> {
-        Err("the platform prior is not wired into the link yet".into())
+    ) -> Result<(), Refusal> {
+        Err((RejectCode::Unsupported, "the platform prior is not wired into the link".into()))
     }
     /// Whether a landing is in progress (the link-loss failsafe depends on it).
     fn is_landing(&self, _v: &Vehicle) -> bool {
@@ -92,19 +106,19 @@ impl Wired {
 pub const CAMERA_DOWNSCALE: u32 = 2;
 
 impl LandingHooks for Wired {
-    fn land(&mut self, v: &mut Vehicle) -> Result<(), String> {
-        v.land().map_err(|e| e.to_string())
+    fn land(&mut self, v: &mut Vehicle) -> Result<(), Refusal> {
+        v.land().map_err(|e| refusal(&e))
     }
-    fn abort(&mut self, v: &mut Vehicle) -> Result<(), String> {
-        v.abort().map_err(|e| e.to_string())
+    fn abort(&mut self, v: &mut Vehicle) -> Result<(), Refusal> {
+        v.abort().map_err(|e| refusal(&e))
     }
     fn set_platform_prior(
         &mut self,
         v: &mut Vehicle,
         pos_in_world_m: Vector3<f64>,
         heading_rad: f64,
-    ) -> Result<(), String> {
-        v.set_platform_prior(pos_in_world_m, heading_rad).map_err(|e| e.to_string())
+    ) -> Result<(), Refusal> {
+        v.set_platform_prior(pos_in_world_m, heading_rad).map_err(|e| refusal(&e))
     }
     fn is_landing(&self, v: &Vehicle) -> bool {
         v.is_landing()
@@ -268,10 +282,6 @@ fn counts(c: &SourceCounts) -> SourceCountsWire {
     }
 }
 
-fn finite(v: &[f64]) -> bool {
-    v.iter().all(|x| x.is_finite())
-}
-
 /// The link's view of the vehicle: builds telemetry and events, applies commands.
 #[derive(Debug)]
 pub struct Adapter<H> {
@@ -284,6 +294,8 @@ pub struct Adapter<H> {
     prev_rh_m: Option<f64>,
     prev_target_seen: bool,
     prev_touchdown: Option<f64>,
+    /// The time of the last landing end already told (its reason goes with the mode change).
+    prev_landing_end_s: Option<f64>,
 }
 
 impl<H: LandingHooks> Adapter<H> {
@@ -298,6 +310,7 @@ impl<H: LandingHooks> Adapter<H> {
             prev_rh_m: None,
             prev_target_seen: false,
             prev_touchdown: None,
+            prev_landing_end_s: None,
         }
     }
 
@@ -386,13 +399,15 @@ impl<H: LandingHooks> Adapter<H> {
                 rel_pos_std_m: v3(&nav.rel_pos_std_m),
                 platform_pos_in_world_m: v3(&nav.platform.pos_in_world_m),
                 platform_heading_rad: nav.platform.heading_rad,
+                platform_known: v.platform_known(),
             },
             reference: ReferenceWire {
                 pos_in_world_m: v3(&r.pos_in_world_m),
                 vel_in_world_mps: v3(&r.vel_in_world_mps),
                 yaw_rad: r.yaw_rad,
             },
-            landing: self.hooks.landing_step(v),
+            // The state while landing (§4.7): not the last landing's after it ended.
+            landing: if self.hooks.is_landing(v) { self.hooks.landing_step(v) } else { None },
             landed: self.hooks.landed(v),
             gps: std::mem::take(&mut self.gps),
             vision: std::mem::take(&mut self.vision),
@@ -436,10 +451,20 @@ impl<H: LandingHooks> Adapter<H> {
         let t = v.time_s();
         let mut out = Vec::new();
         let mode = self.mode(v);
+        // A landing that ended since the last call says why with the mode change it causes.
+        let ended = v.landing_end().filter(|e| Some(e.time_s) != self.prev_landing_end_s);
+        if let Some(e) = ended {
+            self.prev_landing_end_s = Some(e.time_s);
+        }
         if let Some(prev) = self.prev_mode
             && prev != mode
         {
-            out.push(self.event(t, EventKind::ModeChanged { from: prev, to: mode }));
+            let reason = match ended {
+                Some(e) if prev == ModeWire::Landing => e.reason.clone(),
+                _ if mode == ModeWire::Manual => "the safety pilot took control".to_string(),
+                _ => String::new(),
+            };
+            out.push(self.event(t, EventKind::ModeChanged { from: prev, to: mode, reason }));
         }
         self.prev_mode = Some(mode);
 
@@ -471,67 +496,45 @@ impl<H: LandingHooks> Adapter<H> {
     }
 
     /// Applies one command (authority and dedupe are checked by the caller).
-    pub fn apply(&mut self, v: &mut Vehicle, cmd: &Command) -> Result<(), (RejectCode, String)> {
-        let unsupported = |e: String| (RejectCode::Unsupported, e);
+    pub fn apply(&mut self, v: &mut Vehicle, cmd: &Command) -> Result<(), Refusal> {
+        // Every number in its range first (PROTOCOL.md §4.4), whatever the mode.
+        cmd.check_ranges().map_err(|e| (RejectCode::InvalidArgument, e))?;
         // The switch wins over every command that would move the helicopter, whatever the
-        // hooks say (a landing hook's own refusal would read as `unsupported`).
+        // hooks say.
         let moves = !matches!(
             cmd,
-            Command::SetPlatformPrior { .. } | Command::TakeCommand | Command::ReleaseCommand
+            Command::SetPlatformPrior { .. }
+                | Command::TakeCommand
+                | Command::ReleaseCommand
+                | Command::Unknown
         );
         if moves && v.authority() == Authority::Manual {
             return Err((RejectCode::WrongMode, CommandError::ManualControl.to_string()));
         }
         match cmd {
             Command::SetMode { mode: ModeRequest::Assisted } | Command::Hold => {
-                v.hold().map_err(|e| (RejectCode::WrongMode, e.to_string()))
+                v.hold().map_err(|e| refusal(&e))
             }
-            Command::SetMode { mode: ModeRequest::Landing } => {
-                self.hooks.land(v).map_err(unsupported)
-            }
+            Command::SetMode { mode: ModeRequest::Landing } => self.hooks.land(v),
+            Command::SetMode { mode: ModeRequest::Unknown } => Err((
+                RejectCode::Unsupported,
+                "set_mode: this vehicle knows the modes `assisted` and `landing`".into(),
+            )),
             Command::GoTo { pos_in_world_m: p, yaw_rad } => {
-                if !finite(p) || yaw_rad.is_some_and(|y| !y.is_finite()) {
-                    return Err((
-                        RejectCode::InvalidArgument,
-                        "go_to: values must be finite".into(),
-                    ));
-                }
-                if p.iter().any(|x| x.abs() > 10_000.0) || p[2] < -10.0 || p[2] > 1_000.0 {
-                    return Err((
-                        RejectCode::InvalidArgument,
-                        format!("go_to {p:?}: outside |x|,|y| <= 10 km, -10 m <= z <= 1 km"),
-                    ));
-                }
                 let yaw = yaw_rad.unwrap_or_else(|| v.target().yaw_rad);
                 v.go_to(GoTo { pos_in_world_m: Vector3::new(p[0], p[1], p[2]), yaw_rad: yaw })
-                    .map_err(|e| (RejectCode::WrongMode, e.to_string()))
+                    .map_err(|e| refusal(&e))
             }
-            Command::Abort => self.hooks.abort(v).map_err(unsupported),
+            Command::Abort => self.hooks.abort(v),
             Command::SetPlatformPrior { pos_in_world_m: p, heading_rad } => {
-                if !finite(p) || !heading_rad.is_finite() {
-                    return Err((
-                        RejectCode::InvalidArgument,
-                        "set_platform_prior: values must be finite".into(),
-                    ));
-                }
-                self.hooks
-                    .set_platform_prior(v, Vector3::new(p[0], p[1], p[2]), *heading_rad)
-                    .map_err(unsupported)
+                self.hooks.set_platform_prior(v, Vector3::new(p[0], p[1], p[2]), *heading_rad)
             }
-            Command::TakeOff { height_m } => {
-                if !(height_m.is_finite() && *height_m > 0.0) {
-                    return Err((
-                        RejectCode::InvalidArgument,
-                        format!("take_off height_m {height_m}: must be a positive number"),
-                    ));
-                }
-                v.take_off(*height_m).map_err(|e| match e {
-                    CommandError::Invalid(_) => (RejectCode::InvalidArgument, e.to_string()),
-                    _ => (RejectCode::WrongMode, e.to_string()),
-                })
-            }
+            Command::TakeOff { height_m } => v.take_off(*height_m).map_err(|e| refusal(&e)),
             Command::TakeCommand | Command::ReleaseCommand => {
                 Err((RejectCode::Unsupported, "authority is handled by the server".into()))
+            }
+            Command::Unknown => {
+                Err((RejectCode::Unsupported, "a command kind this vehicle does not know".into()))
             }
         }
     }
@@ -556,7 +559,7 @@ impl<H: LandingHooks> Adapter<H> {
                 LandingFailsafe::Continue => "landing continues".into(),
                 LandingFailsafe::Abort => match self.hooks.abort(v) {
                     Ok(()) => "landing aborted".into(),
-                    Err(e) => {
+                    Err((_, e)) => {
                         self.hold(v);
                         format!("abort failed ({e}); holding position")
                     }
@@ -578,6 +581,68 @@ impl<H: LandingHooks> Adapter<H> {
 mod wired_tests {
     use super::*;
     use crate::config::AirsideConfig;
+
+    /// The EKF without the camera, hovering: no platform until a prior.
+    fn blind(give_up_s: f64) -> Vehicle {
+        let mut cfg = AirsideConfig::defaults().unwrap();
+        cfg.sim.camera_in_loop = false;
+        cfg.landing.search_give_up_s = give_up_s;
+        let mut v = Vehicle::new(&cfg, 5);
+        v.run_for(2.0);
+        v
+    }
+
+    #[test]
+    fn commands_get_the_codes_of_the_spec() {
+        let mut v = blind(90.0);
+        let mut a = Adapter::new(Wired::default());
+        let code = |r: Result<(), Refusal>| r.err().map(|(c, _)| c);
+        let land = Command::SetMode { mode: ModeRequest::Landing };
+        // Nothing to land on, nothing to abort: the vehicle's state does not allow them.
+        assert_eq!(code(a.apply(&mut v, &land)), Some(RejectCode::WrongMode));
+        assert!(!a.telemetry(&v, None, 1, 0).state.platform_known);
+        assert_eq!(code(a.apply(&mut v, &Command::Abort)), Some(RejectCode::WrongMode));
+        // Numbers out of range, whatever the mode.
+        let far = Command::SetPlatformPrior { pos_in_world_m: [1e308, 0.0, 0.0], heading_rad: 0.0 };
+        assert_eq!(code(a.apply(&mut v, &far)), Some(RejectCode::InvalidArgument));
+        let spin = Command::GoTo { pos_in_world_m: [1.0, 2.0, 6.0], yaw_rad: Some(1e300) };
+        assert_eq!(code(a.apply(&mut v, &spin)), Some(RejectCode::InvalidArgument));
+        // What the vehicle does not know.
+        assert_eq!(code(a.apply(&mut v, &Command::Unknown)), Some(RejectCode::Unsupported));
+        let hover = Command::SetMode { mode: ModeRequest::Unknown };
+        assert_eq!(code(a.apply(&mut v, &hover)), Some(RejectCode::Unsupported));
+        let prior =
+            Command::SetPlatformPrior { pos_in_world_m: [12.0, 6.0, 0.0], heading_rad: 0.5 };
+        assert!(a.apply(&mut v, &prior).is_ok());
+        assert!(a.telemetry(&v, None, 1, 0).state.platform_known);
+        assert!(a.apply(&mut v, &land).is_ok());
+    }
+
+    /// A landing that gives up: its mode change carries the reason, and telemetry's `landing`
+    /// goes back to null (it is the state while landing, §4.7).
+    #[test]
+    fn a_give_up_is_an_event_with_its_reason_and_landing_goes_null() {
+        let mut v = blind(1.0);
+        let mut a = Adapter::new(Wired::default());
+        let _ = a.events(&v);
+        let prior =
+            Command::SetPlatformPrior { pos_in_world_m: [40.0, 40.0, 0.0], heading_rad: 0.0 };
+        a.apply(&mut v, &prior).unwrap();
+        a.apply(&mut v, &Command::SetMode { mode: ModeRequest::Landing }).unwrap();
+        let mut events = a.events(&v);
+        assert!(a.telemetry(&v, None, 1, 0).landing.is_some(), "landing: the state while landing");
+        v.run_for(3.0);
+        events.extend(a.events(&v));
+        let reason = events.iter().find_map(|e| match &e.kind {
+            EventKind::ModeChanged { from: ModeWire::Landing, to: ModeWire::Assisted, reason } => {
+                Some(reason.clone())
+            }
+            _ => None,
+        });
+        let reason = reason.expect("a mode change out of the landing");
+        assert!(reason.starts_with("gave up: the platform was not found within 1 s"), "{reason}");
+        assert_eq!(a.telemetry(&v, None, 1, 0).landing, None);
+    }
 
     #[test]
     fn camera_frames_are_downscaled_once_each() {

@@ -6,6 +6,7 @@ pub mod adapter;
 pub mod server;
 
 pub use adapter::{
-    Adapter, AssistedFailsafe, FailsafePolicy, LandingFailsafe, LandingHooks, VehicleHooks,
+    Adapter, AssistedFailsafe, FailsafePolicy, LandingFailsafe, LandingHooks, Refusal,
+    VehicleHooks, refusal,
 };
 pub use server::{ServeOptions, ServerHandle, Stats, start};

@@ -72,8 +72,8 @@ impl ServeOptions {
 /// Errors starting the server.
 #[derive(Debug, thiserror::Error)]
 pub enum ServeError {
-    #[error("cannot listen on {addr}: {source}")]
-    Bind { addr: SocketAddr, source: std::io::Error },
+    #[error("cannot listen on {addr}: {error}")]
+    Bind { addr: SocketAddr, error: std::io::Error },
     #[error("--speed {0}: must be a number in (0, 1000]")]
     Speed(f64),
     #[error("cannot start the simulation thread: {0}")]
@@ -199,9 +199,9 @@ pub fn start<H: LandingHooks>(
         return Err(ServeError::Speed(opts.speed));
     }
     let endpoint = quinn::Endpoint::server(opts.tls.clone(), opts.listen)
-        .map_err(|source| ServeError::Bind { addr: opts.listen, source })?;
+        .map_err(|error| ServeError::Bind { addr: opts.listen, error })?;
     let addr =
-        endpoint.local_addr().map_err(|source| ServeError::Bind { addr: opts.listen, source })?;
+        endpoint.local_addr().map_err(|error| ServeError::Bind { addr: opts.listen, error })?;
     let (to_sim, from_net) = std::sync::mpsc::channel();
     let stats = Arc::new(Stats::default());
     let shared = Arc::new(Shared {
@@ -469,6 +469,39 @@ impl<H: LandingHooks> SimLoop<H> {
     }
 }
 
+/// How long an error close waits for the station to acknowledge the control stream's reset.
+const CLOSE_LINGER: Duration = Duration::from_secs(3);
+
+/// Closes with `e` so that the station learns the code (§7). A CONNECTION_CLOSE is sent once,
+/// and quinn answers the station's later packets with it again only for three probe timeouts
+/// (tens of milliseconds on a short path): when that one packet is lost, the station's next
+/// packet would meet a forgotten connection and a stateless reset, and the station would learn
+/// no code. So an error first resets the control stream with the same code (RESET_STREAM is
+/// resent until acknowledged), and the connection is closed once the station has acknowledged
+/// it (or after [`CLOSE_LINGER`]), on a path just shown to work, while the station is still
+/// reading.
+async fn close_reaching_the_station(
+    conn: &quinn::Connection,
+    control: Option<&mut quinn::SendStream>,
+    e: &protocol::LinkError,
+) {
+    let code = quinn::VarInt::from_u32(e.code.as_u32());
+    if e.code != ErrorCode::NoError
+        && let Some(s) = control
+        && s.reset(code).is_ok()
+    {
+        let deadline = Instant::now() + CLOSE_LINGER;
+        // A reset stream is forgotten (and `stopped` completes) once the reset is
+        // acknowledged; the station may also stop the stream or close the connection itself.
+        while Instant::now() < deadline && conn.close_reason().is_none() {
+            if tokio::time::timeout(Duration::from_millis(20), s.stopped()).await.is_ok() {
+                break;
+            }
+        }
+    }
+    conn.close(code, e.reason.as_bytes());
+}
+
 enum Input {
     Control(Vec<u8>),
     ControlFinished,
@@ -560,7 +593,14 @@ async fn serve_connection(incoming: quinn::Incoming, shared: Arc<Shared>) {
             }
         }
         if let Some(e) = closed {
-            conn.close(quinn::VarInt::from_u32(e.code.as_u32()), e.reason.as_bytes());
+            // Nothing the station sends is handled any more.
+            if let Some(r) = reader.take() {
+                r.abort();
+            }
+            for w in writers.drain(..) {
+                w.abort();
+            }
+            close_reaching_the_station(&conn, control.as_mut(), &e).await;
             if let Ok(mut c) = shared.stats.closed.lock() {
                 c.push(Closed { conn: id, code: e.code, reason: e.reason.clone() });
             }

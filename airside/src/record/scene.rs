@@ -6,7 +6,7 @@
 //! the first pixel spans 0..1, so an OpenCV pixel centre `u` is at `u + 0.5`.
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-use protocol::msg::{CameraFrame, Event, EventKind, SourceCountsWire, Vec3};
+use protocol::msg::{CameraFrame, Event, EventKind, ModeWire, SourceCountsWire, Vec3};
 use re_sdk_types::archetypes::{Boxes3D, Image, Pinhole, Transform3D};
 use re_sdk_types::components::FillMode;
 use re_sdk_types::datatypes::Quaternion;
@@ -231,7 +231,14 @@ pub fn vision_in_world(
 /// An event's text and its level (`WARN` for what an operator must notice).
 pub fn event_text(e: &Event) -> (String, &'static str) {
     match &e.kind {
-        EventKind::ModeChanged { from, to } => (format!("mode {from:?} -> {to:?}"), "INFO"),
+        EventKind::ModeChanged { from, to, reason } if reason.is_empty() => {
+            (format!("mode {from:?} -> {to:?}"), "INFO")
+        }
+        // A landing that ended without landing is what an operator must notice.
+        EventKind::ModeChanged { from, to, reason } => (
+            format!("mode {from:?} -> {to:?}: {reason}"),
+            if *from == ModeWire::Landing && *to != ModeWire::Idle { "WARN" } else { "INFO" },
+        ),
         EventKind::StepChanged { from_rh_m, to_rh_m } => {
             (format!("step rh {from_rh_m:.2} m -> {to_rh_m:.2} m"), "INFO")
         }
@@ -252,6 +259,7 @@ pub fn event_text(e: &Event) -> (String, &'static str) {
             },
             "INFO",
         ),
+        EventKind::Unknown => ("an event of a kind this build does not know".into(), "INFO"),
     }
 }
 

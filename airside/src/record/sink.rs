@@ -31,8 +31,8 @@ pub enum RecordError {
         "--rerun connect {url}: not a Rerun proxy URL like rerun+http://127.0.0.1:9876/proxy ({reason})"
     )]
     BadUrl { url: String, reason: String },
-    #[error("{}: cannot write the recording there: {source}", path.display())]
-    Unwritable { path: PathBuf, source: std::io::Error },
+    #[error("{}: cannot write the recording there: {error}", path.display())]
+    Unwritable { path: PathBuf, error: std::io::Error },
     #[error("cannot start the recording ({what}): {message}")]
     Open { what: String, message: String },
     #[error("the recording could not be flushed: {0}")]
@@ -113,7 +113,7 @@ fn check_writable(path: &Path) -> Result<(), RecordError> {
         .append(true)
         .open(path)
         .map(drop)
-        .map_err(|source| RecordError::Unwritable { path: path.to_path_buf(), source })
+        .map_err(|error| RecordError::Unwritable { path: path.to_path_buf(), error })
 }
 
 /// The open recordings a Ctrl-C must finish (weak handles: a finished run's stream is gone).
@@ -142,18 +142,10 @@ pub fn finish_all() {
 }
 
 /// Installs (once per process) a Ctrl-C / SIGTERM handler that finishes the open recordings
-/// and exits with status 130, the shell's code for an interrupt.
+/// and exits with status 130, the shell's code for an interrupt (see [`crate::exit`]).
 pub fn finish_on_interrupt() -> Result<(), RecordError> {
-    static INSTALLED: OnceLock<Result<(), String>> = OnceLock::new();
-    let r = INSTALLED.get_or_init(|| {
-        ctrlc::set_handler(|| {
-            eprintln!("interrupted: finishing the recording");
-            finish_all();
-            std::process::exit(130);
-        })
-        .map_err(|e| e.to_string())
-    });
-    r.clone().map_err(|message| RecordError::Open { what: "Ctrl-C handler".into(), message })
+    crate::exit::install_interrupt_handler()
+        .map_err(|message| RecordError::Open { what: "Ctrl-C handler".into(), message })
 }
 
 #[cfg(test)]

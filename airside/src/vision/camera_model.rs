@@ -9,18 +9,20 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Matrix2x3, Point2, Vector3};
 use serde::Deserialize;
 
+use crate::config::place::{self, LineCol};
+
 /// The default camera, compiled in so the binary runs from anywhere.
 pub const DEFAULT_TOML: &str = include_str!("../../../assets/camera.toml");
 
 /// What can be wrong with a camera file.
 #[derive(Debug, thiserror::Error)]
 pub enum CameraModelError {
-    #[error("cannot read camera file {path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
-    #[error("camera file {origin}: {message}")]
-    Parse { origin: String, message: String },
-    #[error("camera file {origin}: key `{key}` = {value}: {reason}")]
-    Invalid { origin: String, key: String, value: String, reason: String },
+    #[error("cannot read camera file {path}: {error}")]
+    Io { path: PathBuf, error: std::io::Error },
+    #[error("camera file {}: {}{message}", place::describe(.origin, *.at), place::key_prefix(.key.as_deref()))]
+    Parse { origin: String, at: Option<LineCol>, key: Option<String>, message: String },
+    #[error("camera file {}: key `{key}` = {value}: {reason}", place::describe(.origin, *.at))]
+    Invalid { origin: String, at: Option<LineCol>, key: String, value: String, reason: String },
 }
 
 /// Pinhole intrinsics with radial distortion, as in the file.
@@ -49,19 +51,25 @@ impl CameraModel {
             None => Self::default_camera(),
             Some(p) => {
                 let text = std::fs::read_to_string(p)
-                    .map_err(|source| CameraModelError::Io { path: p.to_path_buf(), source })?;
+                    .map_err(|error| CameraModelError::Io { path: p.to_path_buf(), error })?;
                 Self::from_toml_str(&p.display().to_string(), &text)
             }
         }
     }
 
     pub fn from_toml_str(origin: &str, text: &str) -> Result<Self, CameraModelError> {
-        let cam: CameraModel = toml::from_str(text).map_err(|e| CameraModelError::Parse {
-            origin: origin.to_string(),
-            message: e.message().to_string(),
+        let cam: CameraModel = toml::from_str(text).map_err(|e| {
+            let (at, key) = place::locate(text, &e);
+            CameraModelError::Parse {
+                origin: origin.to_string(),
+                at,
+                key,
+                message: e.message().to_string(),
+            }
         })?;
         cam.validate().map_err(|(key, value, reason)| CameraModelError::Invalid {
             origin: origin.to_string(),
+            at: place::line_of(text, key),
             key: key.to_string(),
             value,
             reason,
@@ -259,5 +267,20 @@ mod tests {
         let text = DEFAULT_TOML.replace("k1 = -0.05", "k1 = -1.5");
         let e = CameraModel::from_toml_str("t", &text).unwrap_err().to_string();
         assert!(e.contains("k1"), "{e}");
+        let line = text.lines().position(|l| l.starts_with("k1 =")).unwrap() + 1;
+        assert!(e.starts_with(&format!("camera file t, line {line}, column 6: key `k1`")), "{e}");
+    }
+
+    #[test]
+    fn a_wrong_type_or_a_missing_key_names_file_line_and_key() {
+        let text = DEFAULT_TOML.replace("fy_px = 457.0", "fy_px = \"457\"");
+        let line = text.lines().position(|l| l.starts_with("fy_px")).unwrap() + 1;
+        let e = CameraModel::from_toml_str("cam.toml", &text).unwrap_err().to_string();
+        assert!(
+            e.starts_with(&format!("camera file cam.toml, line {line}, column 9: key `fy_px`: ")),
+            "{e}"
+        );
+        let e = CameraModel::from_toml_str("cam.toml", "width_px = 640\n").unwrap_err().to_string();
+        assert!(e.contains("cam.toml") && e.contains("missing field `height_px`"), "{e}");
     }
 }

@@ -18,6 +18,7 @@ use super::{CameraModel, Pattern, Vision, VisionParams};
 use crate::rng::{self, SimRng};
 use crate::sensors::camera::{GroundPatch, ImageLook, Renderer};
 use crate::sim::PlatformTruth;
+use crate::stats::percentile;
 
 /// How the accuracy campaign runs the vision.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -110,15 +111,6 @@ fn world_from_platform(p: &PlatformTruth) -> Isometry3<f64> {
     )
 }
 
-fn percentile(v: &mut [f64], q: f64) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    let i = ((v.len() - 1) as f64 * q).round() as usize;
-    v[i]
-}
-
 /// The look of the campaign: noise σ 8, brightness 40–100 %.
 pub fn campaign_look(rng: &mut SimRng) -> ImageLook {
     ImageLook {
@@ -192,29 +184,29 @@ pub fn accuracy_campaign(
     mode: PriorMode,
 ) -> AccuracyReport {
     let records = accuracy_records(camera, pattern, images, seed, mode);
-    let (mut pos, mut att): (Vec<f64>, Vec<f64>) = records
+    let (pos, att): (Vec<f64>, Vec<f64>) = records
         .iter()
         .filter(|r| r.detected)
         .map(|r| (r.position_error_pct, r.attitude_error_deg))
         .unzip();
-    let mut nees: Vec<f64> = records.iter().filter(|r| r.detected).map(|r| r.pose_nees).collect();
-    let mut nees_t: Vec<f64> =
+    let nees: Vec<f64> = records.iter().filter(|r| r.detected).map(|r| r.pose_nees).collect();
+    let nees_t: Vec<f64> =
         records.iter().filter(|r| r.detected).map(|r| r.translation_nees).collect();
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
     AccuracyReport {
         mode,
         images,
         detected: pos.len(),
-        position_error_pct_median: percentile(&mut pos, 0.5),
-        position_error_pct_p95: percentile(&mut pos, 0.95),
-        position_error_pct_max: percentile(&mut pos, 1.0),
-        attitude_error_deg_median: percentile(&mut att, 0.5),
-        attitude_error_deg_p95: percentile(&mut att, 0.95),
-        attitude_error_deg_max: percentile(&mut att, 1.0),
+        position_error_pct_median: percentile(&pos, 0.5),
+        position_error_pct_p95: percentile(&pos, 0.95),
+        position_error_pct_max: percentile(&pos, 1.0),
+        attitude_error_deg_median: percentile(&att, 0.5),
+        attitude_error_deg_p95: percentile(&att, 0.95),
+        attitude_error_deg_max: percentile(&att, 1.0),
         pose_nees_mean: mean(&nees),
-        pose_nees_median: percentile(&mut nees, 0.5),
+        pose_nees_median: percentile(&nees, 0.5),
         translation_nees_mean: mean(&nees_t),
-        translation_nees_median: percentile(&mut nees_t, 0.5),
+        translation_nees_median: percentile(&nees_t, 0.5),
     }
 }
 

@@ -10,6 +10,8 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Point2, Point3};
 use serde::Deserialize;
 
+use crate::config::place::{self, LineCol};
+
 /// The default pattern, compiled in so the binary runs from anywhere.
 pub const DEFAULT_TOML: &str = include_str!("../../../assets/platform.toml");
 
@@ -19,12 +21,13 @@ pub const MAX_BOARD_SIDE_M: f64 = 1.5;
 /// What can be wrong with a pattern file.
 #[derive(Debug, thiserror::Error)]
 pub enum PatternError {
-    #[error("cannot read platform file {path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
-    #[error("platform file {origin}: {message}")]
-    Parse { origin: String, message: String },
-    #[error("platform file {origin}: {message}")]
-    Invalid { origin: String, message: String },
+    #[error("cannot read platform file {path}: {error}")]
+    Io { path: PathBuf, error: std::io::Error },
+    #[error("platform file {}: {}{message}", place::describe(.origin, *.at), place::key_prefix(.key.as_deref()))]
+    Parse { origin: String, at: Option<LineCol>, key: Option<String>, message: String },
+    /// A value the pattern cannot have; `at` is where the offending key or rectangle is.
+    #[error("platform file {}: {message}", place::describe(.origin, *.at))]
+    Invalid { origin: String, at: Option<LineCol>, message: String },
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -122,7 +125,7 @@ impl Pattern {
             None => Self::default_pattern(),
             Some(p) => {
                 let text = std::fs::read_to_string(p)
-                    .map_err(|source| PatternError::Io { path: p.to_path_buf(), source })?;
+                    .map_err(|error| PatternError::Io { path: p.to_path_buf(), error })?;
                 Self::from_toml_str(&p.display().to_string(), &text)
             }
         }
@@ -130,76 +133,117 @@ impl Pattern {
 
     /// Parses and validates a pattern; `origin` names it in messages.
     pub fn from_toml_str(origin: &str, text: &str) -> Result<Self, PatternError> {
-        let file: PatternFile = toml::from_str(text).map_err(|e| PatternError::Parse {
-            origin: origin.to_string(),
-            message: e.message().to_string(),
+        let file: PatternFile = toml::from_str(text).map_err(|e| {
+            let (at, key) = place::locate(text, &e);
+            PatternError::Parse {
+                origin: origin.to_string(),
+                at,
+                key,
+                message: e.message().to_string(),
+            }
         })?;
         let rectangles: Vec<Rectangle> = file
             .rectangle
             .iter()
             .map(|r| Rectangle { center_m: Point2::from(r.center_m), size_m: r.size_m })
             .collect();
-        Self::new(file.board_size_m, rectangles)
-            .map_err(|message| PatternError::Invalid { origin: origin.to_string(), message })
+        Self::checked(file.board_size_m, rectangles).map_err(|p| PatternError::Invalid {
+            origin: origin.to_string(),
+            at: p.key.as_deref().and_then(|k| place::line_of(text, k)),
+            message: p.message,
+        })
     }
 
     /// A validated pattern; the error message names the bad rectangle (numbered from 1, in file
     /// order) or key.
     pub fn new(board_size_m: [f64; 2], rectangles: Vec<Rectangle>) -> Result<Self, String> {
+        Self::checked(board_size_m, rectangles).map_err(|p| p.message)
+    }
+
+    fn checked(board_size_m: [f64; 2], rectangles: Vec<Rectangle>) -> Result<Self, Problem> {
+        let board = |message: String| Problem { message, key: Some("board_size_m".into()) };
+        // Rectangles are numbered from 1 for people, from 0 in the key.
+        let rect = |n: usize, message: String| Problem {
+            message,
+            key: Some(format!("rectangle[{}]", n.saturating_sub(1))),
+        };
         let [bw, bh] = board_size_m;
         if !(bw.is_finite() && bh.is_finite() && bw > 0.0 && bh > 0.0) {
-            return Err(format!("board_size_m = {board_size_m:?}: must be two positive numbers"));
+            return Err(board(format!(
+                "board_size_m = {board_size_m:?}: must be two positive numbers"
+            )));
         }
         if bw > MAX_BOARD_SIDE_M || bh > MAX_BOARD_SIDE_M {
-            return Err(format!(
+            return Err(board(format!(
                 "board_size_m = {board_size_m:?}: the board must fit in {MAX_BOARD_SIDE_M} m x \
                  {MAX_BOARD_SIDE_M} m"
-            ));
+            )));
         }
         if rectangles.is_empty() {
-            return Err("no [[rectangle]]: the pattern needs white rectangles to be seen".into());
+            return Err(Problem {
+                message: "no [[rectangle]]: the pattern needs white rectangles to be seen".into(),
+                key: None,
+            });
         }
         for (i, r) in rectangles.iter().enumerate() {
             let n = i + 1;
             if !(r.center_m.x.is_finite() && r.center_m.y.is_finite()) {
-                return Err(format!("rectangle {n}: center_m must be finite"));
+                return Err(rect(n, format!("rectangle {n}: center_m must be finite")));
             }
             if !(r.size_m.iter().all(|s| s.is_finite() && *s > 0.0)) {
-                return Err(format!("rectangle {n}: size_m = {:?} must be positive", r.size_m));
+                return Err(rect(
+                    n,
+                    format!("rectangle {n}: size_m = {:?} must be positive", r.size_m),
+                ));
             }
             if r.min_x() < -0.5 * bw
                 || r.max_x() > 0.5 * bw
                 || r.min_y() < -0.5 * bh
                 || r.max_y() > 0.5 * bh
             {
-                return Err(format!(
-                    "rectangle {n} (center_m = [{}, {}], size_m = {:?}) reaches outside the \
-                     {bw} m x {bh} m board",
-                    r.center_m.x, r.center_m.y, r.size_m
+                return Err(rect(
+                    n,
+                    format!(
+                        "rectangle {n} (center_m = [{}, {}], size_m = {:?}) reaches outside the \
+                         {bw} m x {bh} m board",
+                        r.center_m.x, r.center_m.y, r.size_m
+                    ),
                 ));
             }
         }
         for i in 0..rectangles.len() {
             for j in i + 1..rectangles.len() {
                 if rectangles[i].gap_m(&rectangles[j]) <= 0.0 {
-                    return Err(format!(
-                        "rectangles {} and {} overlap or touch: each must be surrounded by dark \
-                         board",
-                        i + 1,
-                        j + 1
+                    return Err(rect(
+                        j + 1,
+                        format!(
+                            "rectangles {} and {} overlap or touch: each must be surrounded by \
+                             dark board",
+                            i + 1,
+                            j + 1
+                        ),
                     ));
                 }
             }
         }
         if let Some(deg) = rotational_symmetry_deg(board_size_m, &rectangles) {
-            return Err(format!(
-                "the pattern maps onto itself when rotated by {deg} degrees: the heading would \
-                 be ambiguous"
-            ));
+            return Err(Problem {
+                message: format!(
+                    "the pattern maps onto itself when rotated by {deg} degrees: the heading \
+                     would be ambiguous"
+                ),
+                key: None,
+            });
         }
         let dark_points_m = dark_points(board_size_m, &rectangles);
         Ok(Self { board_size_m, rectangles, dark_points_m })
     }
+}
+
+/// Why a pattern is refused, and the key (`board_size_m`, `rectangle[i]`) it is about.
+struct Problem {
+    message: String,
+    key: Option<String>,
 }
 
 /// The rotation (90, 180 or 270 degrees about the board centre) that maps the pattern onto itself,
@@ -267,6 +311,8 @@ mod tests {
                     [[rectangle]]\ncenter_m = [0.05, 0.05]\nsize_m = [0.2, 0.2]\n";
         let e = Pattern::from_toml_str("t.toml", text).unwrap_err().to_string();
         assert!(e.contains("rectangles 1 and 3 overlap"), "{e}");
+        // Where the second of the two is.
+        assert!(e.starts_with("platform file t.toml, line 8, "), "{e}");
     }
 
     #[test]
@@ -291,6 +337,30 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.to_string().contains("board_size_m"), "{e}");
+    }
+
+    /// A bad pattern file: a wrong type, a typo'd key, the place of a refused value.
+    #[test]
+    fn a_bad_pattern_file_names_file_line_and_key() {
+        let text = "board_size_m = [1.0, 1.0]\n[[rectangle]]\ncenter_m = [0.0, 0.0]\nsize_m = [0.2, 0.2]\n\
+                    [[rectangle]]\ncenter_m = [0.3, \"x\"]\nsize_m = [0.1, 0.1]\n";
+        let e = Pattern::from_toml_str("p.toml", text).unwrap_err().to_string();
+        assert!(
+            e.starts_with(
+                "platform file p.toml, line 6, column 18: key `rectangle[1].center_m[1]`: "
+            ),
+            "{e}"
+        );
+        let text = "board_size_m = [1.0, 1.0]\n[[rectangle]]\ncentre_m = [0.0, 0.0]\nsize_m = [0.2, 0.2]\n";
+        let e = Pattern::from_toml_str("p.toml", text).unwrap_err().to_string();
+        assert!(
+            e.starts_with("platform file p.toml, line 3, column 1: key `rectangle[0].centre_m`: "),
+            "{e}"
+        );
+        let e = Pattern::from_toml_str("p.toml", "\nboard_size_m = [9.0, 1.0]\n[[rectangle]]\ncenter_m = [0.0, 0.0]\nsize_m = [0.2, 0.2]\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("platform file p.toml, line 2, column 16: board_size_m"), "{e}");
     }
 
     #[test]

@@ -73,6 +73,9 @@ pub struct CommandPanel {
     prior: [String; 3],
     /// The take-off height field, metres above the ground.
     takeoff_m: String,
+    /// Whether the vehicle has a platform to land on (telemetry's `platform_known`; `None`
+    /// before any telemetry). Without one Land is refused, so the panel says what is missing.
+    pub platform_known: Option<bool>,
 }
 
 /// The text of a result for the operator.
@@ -91,7 +94,7 @@ pub fn describe(result: &CommandResult) -> String {
         Some(RejectCode::Unsupported) => "unsupported",
         Some(RejectCode::StaleId) => "stale id",
         Some(RejectCode::Timeout) => "no answer",
-        None => "refused",
+        Some(RejectCode::Unknown) | None => "refused",
     };
     if result.reason.is_empty() {
         format!("refused: {code}")
@@ -109,6 +112,7 @@ impl CommandPanel {
             goto: ["0".into(), "0".into(), "5".into(), String::new()],
             prior: ["12".into(), "6".into(), "30".into()],
             takeoff_m: "5".into(),
+            platform_known: None,
         }
     }
 
@@ -204,7 +208,19 @@ impl CommandPanel {
             }
         });
         self.button(ui, Control::Assisted, Command::SetMode { mode: ModeRequest::Assisted });
-        self.button(ui, Control::Land, Command::SetMode { mode: ModeRequest::Landing });
+        if self.platform_known == Some(false) {
+            // The vehicle would refuse it: say what is missing instead of offering the press.
+            ui.horizontal(|ui| {
+                ui.add_enabled(
+                    false,
+                    egui::Button::new(RichText::new(Control::Land.label()).strong())
+                        .min_size(egui::vec2(90.0, 0.0)),
+                );
+                ui.label(RichText::new(NO_PLATFORM).color(WARN));
+            });
+        } else {
+            self.button(ui, Control::Land, Command::SetMode { mode: ModeRequest::Landing });
+        }
         self.button(ui, Control::Hold, Command::Hold);
         self.button(ui, Control::Abort, Command::Abort);
 
@@ -255,6 +271,10 @@ impl CommandPanel {
         self.button(ui, Control::ReleaseCommand, Command::ReleaseCommand);
     }
 }
+
+/// What the panel says beside a Land it cannot offer.
+pub const NO_PLATFORM: &str =
+    "no platform to land on: press Set prior below (or fly until the camera sees it)";
 
 fn number(s: &str, name: &str) -> Result<f64, String> {
     match s.trim().parse::<f64>() {

@@ -38,18 +38,8 @@ pub const KEY_DEFLECTION: f64 = 0.5;
 /// Samples per second while the pilot link is on.
 pub const PILOT_RATE_HZ: f64 = 50.0;
 /// Gamepad stick values below this are noise around centre.
+#[cfg(feature = "gamepad")]
 const GAMEPAD_DEADZONE: f32 = 0.05;
-
-/// A gamepad through gilrs, when the machine has one (and the input subsystem is there).
-struct Gamepad {
-    gilrs: gilrs::Gilrs,
-}
-
-impl std::fmt::Debug for Gamepad {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Gamepad").field("connected", &self.gilrs.gamepads().count()).finish()
-    }
-}
 
 /// What a gamepad gave this frame.
 #[derive(Debug, Clone, Copy, Default)]
@@ -58,10 +48,30 @@ struct PadState {
     toggle: bool,
 }
 
+/// A gamepad through gilrs, when the machine has one (and the input subsystem is there). Only
+/// in builds with the `gamepad` feature: gilrs links libudev, whose -dev package a fresh
+/// machine lacks (`scripts/setup.sh` installs it and the test command turns the feature on).
+#[cfg(feature = "gamepad")]
+struct Gamepad {
+    gilrs: gilrs::Gilrs,
+}
+
+#[cfg(feature = "gamepad")]
+impl std::fmt::Debug for Gamepad {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Gamepad").field("connected", &self.gilrs.gamepads().count()).finish()
+    }
+}
+
+#[cfg(feature = "gamepad")]
 impl Gamepad {
     /// None when gamepads cannot be read here (no input subsystem): the keyboard still works.
     fn open() -> Option<Gamepad> {
         gilrs::Gilrs::new().ok().map(|gilrs| Gamepad { gilrs })
+    }
+
+    fn connected(&self) -> bool {
+        self.gilrs.gamepads().next().is_some()
     }
 
     fn poll(&mut self) -> PadState {
@@ -87,6 +97,33 @@ impl Gamepad {
         PadState { sticks, toggle }
     }
 }
+
+/// Built without the `gamepad` feature: there is never a gamepad, the keys fly.
+#[cfg(not(feature = "gamepad"))]
+#[derive(Debug)]
+enum Gamepad {}
+
+#[cfg(not(feature = "gamepad"))]
+impl Gamepad {
+    fn open() -> Option<Gamepad> {
+        None
+    }
+
+    fn connected(&self) -> bool {
+        match *self {}
+    }
+
+    fn poll(&mut self) -> PadState {
+        match *self {}
+    }
+}
+
+/// What the panel says when gamepads cannot be read.
+const NO_GAMEPAD: &str = if cfg!(feature = "gamepad") {
+    "no gamepad support here"
+} else {
+    "no gamepad support in this build (cargo feature `gamepad`)"
+};
 
 /// The pilot panel.
 #[derive(Debug)]
@@ -216,9 +253,9 @@ impl PilotPanel {
             "pilot link off".to_string()
         });
         let pads = match &self.gamepad {
-            Some(g) if g.gilrs.gamepads().next().is_some() => "gamepad connected",
+            Some(g) if g.connected() => "gamepad connected",
             Some(_) => "no gamepad connected",
-            None => "no gamepad support here",
+            None => NO_GAMEPAD,
         };
         ui.label(RichText::new(format!("keys W/S A/D arrows Q/E, M switch; {pads}")).small());
         if self.manual && !station.holds_command() {

@@ -169,7 +169,11 @@ impl SceneView {
         let Some(t) = &station.latest else { return };
         let s = &t.state;
         let world_from_platform = platform_pose(s.platform_pos_in_world_m, s.platform_heading_rad);
-        out.platform(&world_from_platform, &self.pattern, false);
+        // Until a prior or a vision fix gives one, the filter's platform is a placeholder: not
+        // drawn as if it were known.
+        if s.platform_known {
+            out.platform(&world_from_platform, &self.pattern, false);
+        }
         let world_from_body = body_pose(s.pos_in_world_m, s.euler_rad);
         out.helicopter(&world_from_body, ROTOR_RADIUS_M, false);
         if self.layers.ghosts
@@ -293,7 +297,13 @@ impl SceneView {
             // Frame once the estimate stands on a GPS fix: before it, a flight estimator's
             // position is still its zero start.
             if !self.framed && t.diagnostics.gps.fused > 0 {
-                self.camera.frame(t.state.pos_in_world_m, t.state.platform_pos_in_world_m);
+                // Without a platform estimate, frame the helicopter alone.
+                let platform = if t.state.platform_known {
+                    t.state.platform_pos_in_world_m
+                } else {
+                    t.state.pos_in_world_m
+                };
+                self.camera.frame(t.state.pos_in_world_m, platform);
                 self.framed = true;
             }
             if self.follow {
