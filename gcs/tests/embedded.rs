@@ -51,8 +51,14 @@ fn go_to_through_the_window_is_accepted_by_the_embedded_vehicle() {
     harness.run_steps(2);
     assert!(harness.query_all_by_label("accepted").count() >= 2, "take command and go to accepted");
 
-    // Land: whatever the vehicle answers (accepted once the landing mode is wired into the
-    // link, refused with its reason before), the answer replaces "pending".
+    // Land needs a platform to land on: the prior first (until the vehicle has one, the panel
+    // says so instead of offering Land), then Land, whose answer replaces "pending".
+    harness.get_by_label("Set prior").click();
+    harness.step();
+    step_until(&mut harness, "a platform estimate", |a| {
+        a.station.latest.as_ref().is_some_and(|t| t.state.platform_known)
+    });
+    harness.run_steps(2);
     harness.get_by_label("Land").click();
     harness.step();
     step_until(&mut harness, "the land result", |a| {
