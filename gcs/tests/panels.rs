@@ -392,5 +392,5 @@ fn land_says_what_is_missing_without_a_platform() {
     let mut harness = Harness::new_ui_state(|ui, p: &mut CommandPanel| p.ui(ui), panel);
     harness.run();
     harness.get_by_label_contains("no platform to land on");
-    harness.get_by_label_contains("Set prior");
+    harness.get_by_label("Set prior");
 }
