@@ -55,7 +55,7 @@ mod tests {
         assert!(close(percentile(&[1.0, 3.0], -1.0), 1.0), "q clamped below");
         assert!(close(percentile(&[1.0, 3.0], 2.0), 3.0), "q clamped above");
         assert!(close(percentile(&[1.0, f64::INFINITY], 0.0), 1.0));
-        assert_eq!(percentile(&[1.0, f64::INFINITY], 1.0), f64::INFINITY);
+        assert!(percentile(&[1.0, f64::INFINITY], 1.0).is_infinite());
     }
 
     #[test]

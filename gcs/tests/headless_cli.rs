@@ -1,5 +1,7 @@
 //! `gcs headless` as a process: exit codes and JSON lines, against an in-process vehicle.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::net::SocketAddr;
 use std::process::Command;
 
