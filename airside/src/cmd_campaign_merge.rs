@@ -7,6 +7,7 @@
 
 use std::path::PathBuf;
 
+use airside::exit::{Failure, Status};
 use airside::shard::{Shard, merge, read_reports};
 use anyhow::Context;
 use clap::Args;
@@ -24,9 +25,13 @@ pub struct MergeArgs {
 pub fn run(a: &MergeArgs) -> anyhow::Result<()> {
     let mut shards = Vec::with_capacity(a.shards.len());
     for dir in &a.shards {
-        shards.push(read_reports(dir).with_context(|| format!("reading shard {}", dir.display()))?);
+        // The shards are the command's input: a folder that is not one is bad input (status 2).
+        shards.push(read_reports(dir).with_context(|| {
+            Failure::new(Status::BadInput, format!("reading shard {}", dir.display()))
+        })?);
     }
-    let merged = merge(&shards).context("merging the shards")?;
+    let merged =
+        merge(&shards).with_context(|| Failure::new(Status::BadInput, "merging the shards"))?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let out = std::fs::canonicalize(&a.out)?;
     for dir in &a.shards {

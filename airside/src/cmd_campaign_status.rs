@@ -115,7 +115,7 @@ pub fn run(a: &StatusArgs) -> anyhow::Result<bool> {
         match read_reports(dir) {
             Ok(r) => read.push((dir, Some(r))),
             Err(ShardError::NoHeader { .. }) => read.push((dir, None)),
-            Err(ShardError::Io { source, .. }) if source.kind() == std::io::ErrorKind::NotFound => {
+            Err(ShardError::Io { error, .. }) if error.kind() == std::io::ErrorKind::NotFound => {
                 read.push((dir, None));
             }
             Err(e) => return Err(e.into()),

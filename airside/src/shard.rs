@@ -226,8 +226,9 @@ pub struct RunRecord {
 /// What can be wrong with a campaign folder's reports.
 #[derive(Debug, thiserror::Error)]
 pub enum ShardError {
-    #[error("{}: {source}", path.display())]
-    Io { path: PathBuf, source: std::io::Error },
+    // `error`, not `source`: the message carries the cause once (a chain would print it twice).
+    #[error("{}: {error}", path.display())]
+    Io { path: PathBuf, error: std::io::Error },
     #[error("{}: ends before its header (nothing recorded yet)", path.display())]
     NoHeader { path: PathBuf },
     #[error("{}: not a campaign's reports file ({reason})", path.display())]
@@ -251,7 +252,7 @@ pub enum ShardError {
 }
 
 fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> ShardError + '_ {
-    move |source| ShardError::Io { path: path.to_path_buf(), source }
+    move |error| ShardError::Io { path: path.to_path_buf(), error }
 }
 
 /// A campaign folder's reports as read from its file.
@@ -365,7 +366,7 @@ fn encode<T: Serialize>(path: &Path, item: &T) -> Result<Vec<u8>, ShardError> {
     let mut buf = Vec::new();
     ciborium::into_writer(item, &mut buf).map_err(|e| ShardError::Io {
         path: path.to_path_buf(),
-        source: std::io::Error::other(e.to_string()),
+        error: std::io::Error::other(e.to_string()),
     })?;
     Ok(buf)
 }
