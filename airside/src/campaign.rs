@@ -43,6 +43,84 @@ pub struct Conditions {
     pub start_distance_m: f64,
     pub brightness: f64,
     pub image_noise: f64,
+    /// How the flown helicopter differs from the configured one (`--model-spread`).
+    #[serde(default)]
+    pub model: ModelDraw,
+}
+
+/// The flown helicopter's parameters as multiples of the configured ones (all 1 without a
+/// model spread). The flight stack keeps the configured model: its filter's stick model and
+/// its gains were identified on the nominal helicopter, as a real one's are on one airframe.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ModelDraw {
+    pub mass: f64,
+    /// Inertia about every axis.
+    pub inertia: f64,
+    /// Linear and quadratic drag on every axis.
+    pub drag: f64,
+    /// The stabiliser's attitude time constant.
+    pub attitude_tau: f64,
+    pub rotor_lag: f64,
+    /// The servos' delay.
+    pub servo_delay: f64,
+    pub camera_rate: f64,
+    pub camera_latency: f64,
+}
+
+impl Default for ModelDraw {
+    fn default() -> Self {
+        Self {
+            mass: 1.0,
+            inertia: 1.0,
+            drag: 1.0,
+            attitude_tau: 1.0,
+            rotor_lag: 1.0,
+            servo_delay: 1.0,
+            camera_rate: 1.0,
+            camera_latency: 1.0,
+        }
+    }
+}
+
+/// The largest model spread a campaign accepts: beyond +-50 % the configured helicopter is not
+/// the one flown at all.
+pub const MAX_MODEL_SPREAD: f64 = 0.5;
+
+impl ModelDraw {
+    /// Each factor drawn uniformly in `[1 - spread, 1 + spread]`, from the run's own stream (so
+    /// the conditions the profile draws stay those of the run without a spread).
+    pub fn draw(seed: u64, spread: f64) -> Self {
+        if spread <= 0.0 {
+            return Self::default();
+        }
+        let mut g = rng::stream(seed, "campaign-model-spread");
+        let mut f = || g.random_range(1.0 - spread..=1.0 + spread);
+        Self {
+            mass: f(),
+            inertia: f(),
+            drag: f(),
+            attitude_tau: f(),
+            rotor_lag: f(),
+            servo_delay: f(),
+            camera_rate: f(),
+            camera_latency: f(),
+        }
+    }
+
+    /// The flown world's configuration: the plant's parameters scaled, nothing of the flight
+    /// stack's own configuration touched.
+    pub fn apply(&self, cfg: &mut AirsideConfig) {
+        let h = &mut cfg.heli;
+        h.mass_kg *= self.mass;
+        h.inertia_kgm2 = h.inertia_kgm2.map(|i| i * self.inertia);
+        h.drag_linear_ns_per_m = h.drag_linear_ns_per_m.map(|d| d * self.drag);
+        h.drag_quadratic_ns2_per_m2 = h.drag_quadratic_ns2_per_m2.map(|d| d * self.drag);
+        h.attitude_tau_s *= self.attitude_tau;
+        h.rotor_lag_s *= self.rotor_lag;
+        h.actuator_delay_s *= self.servo_delay;
+        cfg.camera.rate_hz *= self.camera_rate;
+        cfg.camera.latency_s *= self.camera_latency;
+    }
 }
 
 /// The profile's name as on the command line (`--profile`).
@@ -106,8 +184,15 @@ fn draw(rng: &mut rng::SimRng, r: (f64, f64)) -> f64 {
     if r.1 > r.0 { rng.random_range(r.0..=r.1) } else { r.0 }
 }
 
-/// The landing of run `seed` under `profile`, built on the base configuration.
-pub fn draw_run(base: &AirsideConfig, profile: Profile, seed: u64) -> (LandingRun, Conditions) {
+/// The landing of run `seed` under `profile`, built on the base configuration, flown by a
+/// helicopter whose parameters are drawn within `model_spread` (a fraction, 0: the configured
+/// one) around the configured ones.
+pub fn draw_run(
+    base: &AirsideConfig,
+    profile: Profile,
+    seed: u64,
+    model_spread: f64,
+) -> (LandingRun, Conditions) {
     let r = profile.ranges();
     let mut g = rng::stream(seed, "campaign-conditions");
     let mut cfg = base.clone();
@@ -157,6 +242,9 @@ pub fn draw_run(base: &AirsideConfig, profile: Profile, seed: u64) -> (LandingRu
     cfg.camera.brightness = brightness;
     cfg.camera.noise_sigma = r.image_noise;
 
+    let model = ModelDraw::draw(seed, model_spread);
+    model.apply(&mut cfg);
+
     let conditions = Conditions {
         wind_mps: wind,
         wind_from_deg: wind_from.to_degrees(),
@@ -170,6 +258,7 @@ pub fn draw_run(base: &AirsideConfig, profile: Profile, seed: u64) -> (LandingRu
         start_distance_m: start,
         brightness,
         image_noise: r.image_noise,
+        model,
     };
     (
         LandingRun { cfg, seed, prior, hover_before_s, max_time_s: 240.0, camera_tap_every: 0 },
@@ -183,6 +272,8 @@ pub struct Summary {
     pub runs: usize,
     pub landed: usize,
     pub aborted: usize,
+    /// Held above the board after the go-arounds ran out.
+    pub held: usize,
     pub crashed: usize,
     pub timed_out: usize,
     /// Error statistics over the runs that came to rest (landed or crashed).
@@ -198,6 +289,10 @@ pub struct Summary {
     /// Horizontal error of the estimated platform in the world frame at the end of each run.
     pub mean_platform_estimate_error_m: f64,
     pub max_platform_estimate_error_m: f64,
+    /// Go-arounds flown in all, and the runs that flew at least one.
+    pub go_arounds: u64,
+    pub runs_with_go_around: usize,
+    pub p99_error_m: f64,
 }
 
 pub fn summarise(reports: &[LandingReport]) -> Summary {
@@ -217,6 +312,7 @@ pub fn summarise(reports: &[LandingReport]) -> Summary {
         runs: reports.len(),
         landed: count(Outcome::Landed),
         aborted: count(Outcome::Aborted),
+        held: count(Outcome::Held),
         crashed: count(Outcome::Crashed),
         timed_out: count(Outcome::TimedOut),
         mean_error_m: mean(&errors),
@@ -229,6 +325,9 @@ pub fn summarise(reports: &[LandingReport]) -> Summary {
         mean_time_s: mean(&times),
         mean_platform_estimate_error_m: mean(&plat),
         max_platform_estimate_error_m: plat.iter().copied().fold(f64::NAN, f64::max),
+        go_arounds: reports.iter().map(|r| u64::from(r.go_arounds)).sum(),
+        runs_with_go_around: reports.iter().filter(|r| r.go_arounds > 0).count(),
+        p99_error_m: percentile_of_sorted(&errors, 0.99),
     }
 }
 
@@ -305,8 +404,8 @@ mod tests {
     fn draws_are_reproducible_and_within_the_profile() {
         let base = AirsideConfig::defaults().unwrap();
         for seed in 0..50 {
-            let (a, ca) = draw_run(&base, Profile::Default, seed);
-            let (_, cb) = draw_run(&base, Profile::Default, seed);
+            let (a, ca) = draw_run(&base, Profile::Default, seed, 0.0);
+            let (_, cb) = draw_run(&base, Profile::Default, seed, 0.0);
             assert_eq!(format!("{ca:?}"), format!("{cb:?}"));
             assert!((0.0..=4.0).contains(&ca.wind_mps));
             assert!(
@@ -319,8 +418,48 @@ mod tests {
             assert!((a.cfg.camera.noise_sigma - 8.0).abs() < 1e-12, "image noise sigma 8");
             a.cfg.validate().unwrap();
         }
-        let jumps =
-            (0..200).filter(|s| draw_run(&base, Profile::Default, *s).1.gps_jump_m > 0.0).count();
+        let jumps = (0..200)
+            .filter(|s| draw_run(&base, Profile::Default, *s, 0.0).1.gps_jump_m > 0.0)
+            .count();
         assert!((70..130).contains(&jumps), "{jumps} of 200 runs jump");
+    }
+
+    #[test]
+    fn a_model_spread_scales_the_plant_only_and_leaves_the_conditions_alone() {
+        let base = AirsideConfig::defaults().unwrap();
+        let (nominal, c0) = draw_run(&base, Profile::Windy, 11, 0.0);
+        assert_eq!(c0.model, ModelDraw::default());
+        let mut seen = [f64::INFINITY, f64::NEG_INFINITY];
+        for seed in 0..200 {
+            let (run, c) = draw_run(&base, Profile::Windy, seed, 0.2);
+            let (plain, p) = draw_run(&base, Profile::Windy, seed, 0.0);
+            // The profile's draws do not move with the spread.
+            assert_eq!(format!("{:?}", c.wind_mps), format!("{:?}", p.wind_mps));
+            assert_eq!(run.cfg.initial.position_m, plain.cfg.initial.position_m);
+            let m = c.model;
+            for f in [
+                m.mass,
+                m.inertia,
+                m.drag,
+                m.attitude_tau,
+                m.rotor_lag,
+                m.servo_delay,
+                m.camera_rate,
+                m.camera_latency,
+            ] {
+                assert!((0.8..=1.2).contains(&f), "{m:?}");
+                seen = [seen[0].min(f), seen[1].max(f)];
+            }
+            assert!((run.cfg.heli.mass_kg - base.heli.mass_kg * m.mass).abs() < 1e-12);
+            assert!(
+                (run.cfg.camera.latency_s - base.camera.latency_s * m.camera_latency).abs() < 1e-12
+            );
+            // The flight stack's own model stays the configured one.
+            assert_eq!(format!("{:?}", run.cfg.ekf), format!("{:?}", plain.cfg.ekf));
+            assert_eq!(format!("{:?}", run.cfg.control), format!("{:?}", plain.cfg.control));
+            run.cfg.validate().unwrap();
+        }
+        assert!(seen[0] < 0.82 && seen[1] > 1.18, "the draws cover the range: {seen:?}");
+        assert!((nominal.cfg.heli.mass_kg - base.heli.mass_kg).abs() < 1e-12);
     }
 }

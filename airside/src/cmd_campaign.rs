@@ -79,6 +79,12 @@ pub struct CampaignArgs {
     /// others: a killed or interrupted campaign goes on where it stopped.
     #[arg(long)]
     resume: bool,
+    /// Fly a helicopter whose parameters (mass, inertia, drag, the stabiliser's time constant,
+    /// rotor lag, servo delay, the camera's rate and latency) are each drawn uniformly within
+    /// this fraction around the configured ones, per run; the flight stack keeps the configured
+    /// model. 0.2: +-20 %.
+    #[arg(long, default_value_t = 0.0, value_name = "FRACTION")]
+    model_spread: f64,
     /// Check the arguments and the configuration, say what would be flown, and fly nothing.
     #[arg(long)]
     dry_run: bool,
@@ -89,15 +95,17 @@ pub fn rrd_path(dir: &std::path::Path, seed: u64) -> PathBuf {
     dir.join(format!("seed-{seed}.rrd"))
 }
 
-const CSV_HEADER: &str = "seed,outcome,error_m,offset_east_m,offset_north_m,time_s,touchdown_speed_mps,max_tilt_deg,steps,wind_mps,wind_from_deg,gust_sigma_mps,gps_noise_m,gps_bias_sigma_m,gps_jump_m,gps_jump_at_s,compass_noise_deg,prior_error_m,platform_estimate_error_m,start_distance_m,brightness,image_noise";
+const CSV_HEADER: &str = "seed,outcome,error_m,offset_east_m,offset_north_m,time_s,touchdown_speed_mps,max_tilt_deg,steps,wind_mps,wind_from_deg,gust_sigma_mps,gps_noise_m,gps_bias_sigma_m,gps_jump_m,gps_jump_at_s,compass_noise_deg,prior_error_m,platform_estimate_error_m,start_distance_m,brightness,image_noise,go_arounds,final_start_error_m,contact_error_m,estimate_error_m,reference_offset_m,tracking_error_m,slide_m,mass_scale,inertia_scale,drag_scale,attitude_tau_scale,rotor_lag_scale,servo_delay_scale,camera_rate_scale,camera_latency_scale";
 
 fn csv_row(r: &LandingReport, c: &Conditions) -> String {
     let outcome = serde_json::to_value(r.outcome)
         .ok()
         .and_then(|v| v.as_str().map(str::to_string))
         .unwrap_or_default();
+    let b = &r.budget;
+    let m = &c.model;
     format!(
-        "{},{},{:.4},{:.4},{:.4},{:.2},{:.3},{:.2},{},{:.2},{:.1},{:.2},{:.2},{:.2},{:.2},{:.1},{:.2},{:.2},{:.3},{:.2},{:.2},{:.1}",
+        "{},{},{:.4},{:.4},{:.4},{:.2},{:.3},{:.2},{},{:.2},{:.1},{:.2},{:.2},{:.2},{:.2},{:.1},{:.2},{:.2},{:.3},{:.2},{:.2},{:.1},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}",
         r.seed,
         outcome,
         r.error_m,
@@ -120,6 +128,21 @@ fn csv_row(r: &LandingReport, c: &Conditions) -> String {
         c.start_distance_m,
         c.brightness,
         c.image_noise,
+        r.go_arounds,
+        b.final_start_m,
+        b.contact_m,
+        b.estimate_error_m,
+        b.reference_offset_m,
+        b.tracking_m,
+        b.slide_m,
+        m.mass,
+        m.inertia,
+        m.drag,
+        m.attitude_tau,
+        m.rotor_lag,
+        m.servo_delay,
+        m.camera_rate,
+        m.camera_latency,
     )
 }
 
@@ -145,6 +168,12 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
     let jobs =
         a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     anyhow::ensure!((1..=256).contains(&jobs), "--jobs {jobs}: must be between 1 and 256");
+    anyhow::ensure!(
+        (0.0..=airside::campaign::MAX_MODEL_SPREAD).contains(&a.model_spread),
+        "--model-spread {}: must be a fraction between 0 and {}",
+        a.model_spread,
+        airside::campaign::MAX_MODEL_SPREAD
+    );
     let (base, config_toml) =
         AirsideConfig::load_resolved(a.config.as_deref()).context("loading the configuration")?;
     let campaign = CampaignId {
@@ -153,6 +182,7 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
         runs: a.runs,
         config_toml,
         airside_version: env!("CARGO_PKG_VERSION").to_string(),
+        model_spread: a.model_spread,
     };
     if a.dry_run {
         println!(
@@ -240,7 +270,7 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
                         break;
                     };
                     let t0 = std::time::Instant::now();
-                    let (run, cond) = draw_run(base, a.profile, seed);
+                    let (run, cond) = draw_run(base, a.profile, seed, a.model_spread);
                     let report = match &a.rrd {
                         None => Ok(run_landing(&run, |_| {})),
                         Some(dir) => crate::cmd_land::record_landing(
@@ -335,12 +365,12 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
 /// with the speed of one job if known.
 pub fn print_summary(s: &Summary, speed: Option<f64>) {
     println!(
-        "  outcome      landed {}  aborted {}  crashed {}  timed out {}",
-        s.landed, s.aborted, s.crashed, s.timed_out
+        "  outcome      landed {}  aborted {}  held {}  crashed {}  timed out {}  go-arounds {} (in {} runs)",
+        s.landed, s.aborted, s.held, s.crashed, s.timed_out, s.go_arounds, s.runs_with_go_around
     );
     println!(
-        "  error        mean {:.3} m  median {:.3} m  p95 {:.3} m  max {:.3} m",
-        s.mean_error_m, s.median_error_m, s.p95_error_m, s.max_error_m
+        "  error        mean {:.3} m  median {:.3} m  p95 {:.3} m  p99 {:.3} m  max {:.3} m",
+        s.mean_error_m, s.median_error_m, s.p95_error_m, s.p99_error_m, s.max_error_m
     );
     println!("  within 0.5 m {}/{}", s.within_0_5m, s.runs);
     println!(
@@ -459,6 +489,8 @@ mod tests {
             prior_error_m: 1.5,
             platform_estimate_error_m: 0.3,
             sim_time_s: 40.0,
+            go_arounds: 1,
+            budget: airside::mission::ErrorBudget::default(),
         }
     }
 
@@ -471,11 +503,12 @@ mod tests {
         assert_eq!(unique.len(), header.len(), "a column named twice");
         let base = AirsideConfig::defaults().unwrap();
         for (profile, seed) in [(Profile::Default, 1), (Profile::Windy, 2), (Profile::Calm, 3)] {
-            let (_, cond) = draw_run(&base, profile, seed);
+            let (_, cond) = draw_run(&base, profile, seed, 0.2);
             for (outcome, e) in [
                 (Outcome::Landed, 0.05),
                 (Outcome::Crashed, 1.2),
                 (Outcome::Aborted, f64::NAN),
+                (Outcome::Held, f64::NAN),
                 (Outcome::TimedOut, f64::NAN),
             ] {
                 let row = csv_row(&report(outcome, e), &cond);

@@ -30,6 +30,7 @@ struct Tally {
     done: u64,
     landed: u64,
     aborted: u64,
+    held: u64,
     crashed: u64,
     timed_out: u64,
 }
@@ -40,6 +41,7 @@ impl Tally {
         match o {
             Outcome::Landed => self.landed += 1,
             Outcome::Aborted => self.aborted += 1,
+            Outcome::Held => self.held += 1,
             Outcome::Crashed => self.crashed += 1,
             Outcome::TimedOut => self.timed_out += 1,
         }
@@ -47,8 +49,8 @@ impl Tally {
 
     fn outcomes(&self) -> String {
         format!(
-            "landed {}  aborted {}  crashed {}  timed out {}",
-            self.landed, self.aborted, self.crashed, self.timed_out
+            "landed {}  aborted {}  held {}  crashed {}  timed out {}",
+            self.landed, self.aborted, self.held, self.crashed, self.timed_out
         )
     }
 }
@@ -176,6 +178,7 @@ pub fn run(a: &StatusArgs) -> anyhow::Result<bool> {
         total.done += t.done;
         total.landed += t.landed;
         total.aborted += t.aborted;
+        total.held += t.held;
         total.crashed += t.crashed;
         total.timed_out += t.timed_out;
         timings.extend(shard_timing.values());

@@ -36,11 +36,21 @@ pub struct LandArgs {
     /// 320 x 240, a quarter of the bytes).
     #[arg(long, default_value_t = 1, requires = "rrd")]
     rrd_camera_downscale: u32,
+    /// Fly a helicopter whose parameters are drawn within this fraction around the configured
+    /// ones, as `airside campaign --model-spread` does for this seed.
+    #[arg(long, default_value_t = 0.0, value_name = "FRACTION")]
+    model_spread: f64,
 }
 
 pub fn run(a: &LandArgs) -> anyhow::Result<()> {
     let base = AirsideConfig::load(a.config.as_deref()).context("loading the configuration")?;
-    let (run, _conditions) = draw_run(&base, a.profile, a.seed);
+    anyhow::ensure!(
+        (0.0..=airside::campaign::MAX_MODEL_SPREAD).contains(&a.model_spread),
+        "--model-spread {}: must be a fraction between 0 and {}",
+        a.model_spread,
+        airside::campaign::MAX_MODEL_SPREAD
+    );
+    let (run, _conditions) = draw_run(&base, a.profile, a.seed, a.model_spread);
     let report = match &a.rrd {
         None => run_landing(&run, |_| {}),
         Some(path) => record_landing(&run, path, a.rrd_camera_every, a.rrd_camera_downscale)?,
@@ -114,6 +124,18 @@ fn print_report(r: &LandingReport) {
     println!("  touchdown speed     {:.2} m/s", r.touchdown_speed_mps);
     println!("  max tilt            {:.1} deg", r.max_tilt_deg);
     println!("  prior error         {:.2} m", r.prior_error_m);
+    println!("  go-arounds          {}", r.go_arounds);
+    let b = &r.budget;
+    println!(
+        "  error budget        final push began {:.3} m off, contact {:.3} m: estimate {:.3}, \
+         reference {:.3}, tracking {:.3}; slid {:.3} m",
+        b.final_start_m,
+        b.contact_m,
+        b.estimate_error_m,
+        b.reference_offset_m,
+        b.tracking_m,
+        b.slide_m
+    );
     println!("  steps:");
     for s in &r.steps {
         println!(

@@ -9,9 +9,9 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::config::AirsideConfig;
-use crate::control::landing::StepEvent;
+use crate::control::landing::{LandingPhase, StepEvent};
 use crate::frames::tilt_of;
-use crate::runtime::Vehicle;
+use crate::runtime::{LandingEndKind, Vehicle};
 
 /// The platform position the landing is given before the flight (metres off, as GPS is).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -28,6 +28,9 @@ pub enum Outcome {
     Landed,
     /// The landing mode gave up (target not found, or lost too long) and handed back to hold.
     Aborted,
+    /// The final push drifted past the go-around margin more often than `max_attempts`: the
+    /// helicopter holds above the board, unharmed (`[landing.go_around]`).
+    Held,
     /// Tipped over, hit too hard, or came to rest off the board.
     Crashed,
     /// None of the above within the time limit.
@@ -73,6 +76,58 @@ pub struct LandingReport {
     pub platform_estimate_error_m: f64,
     /// Simulated seconds flown.
     pub sim_time_s: f64,
+    /// Go-arounds flown in the final push.
+    #[serde(default)]
+    pub go_arounds: u32,
+    /// Where the touchdown error came from (NaN fields when the skids never touched).
+    #[serde(default)]
+    pub budget: ErrorBudget,
+}
+
+/// The touchdown error split by where it came from, horizontal, world frame, taken at the first
+/// skid contact. The helicopter's true offset from the platform centre is exactly
+/// `reference_offset + tracking - estimate_error` (as vectors); the fields are their lengths.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ErrorBudget {
+    /// True horizontal distance to the centre when the final push began (the last rule fired).
+    pub final_start_m: f64,
+    /// True horizontal distance to the centre at the first skid contact.
+    pub contact_m: f64,
+    /// The estimated helicopter-to-platform offset minus the true one.
+    pub estimate_error_m: f64,
+    /// The reference's offset from the estimated platform centre.
+    pub reference_offset_m: f64,
+    /// The estimated helicopter's offset from the reference: the low-level hold's tracking.
+    pub tracking_m: f64,
+    /// How far the helicopter moved on the board from the first contact to rest.
+    pub slide_m: f64,
+}
+
+impl Default for ErrorBudget {
+    fn default() -> Self {
+        Self {
+            final_start_m: f64::NAN,
+            contact_m: f64::NAN,
+            estimate_error_m: f64::NAN,
+            reference_offset_m: f64::NAN,
+            tracking_m: f64::NAN,
+            slide_m: f64::NAN,
+        }
+    }
+}
+
+/// The budget's parts at one instant, from the vehicle's estimate and reference and the truth.
+fn budget_now(v: &Vehicle, budget: &mut ErrorBudget) -> nalgebra::Vector2<f64> {
+    let t = v.truth();
+    let nav = v.estimate();
+    let true_rel = (t.heli.pos_in_world_m - t.platform.pos_in_world_m).xy();
+    let est_rel = nav.rel_pos_m().xy();
+    let reference = v.reference().pos_in_world_m.xy();
+    budget.contact_m = true_rel.norm();
+    budget.estimate_error_m = (est_rel - true_rel).norm();
+    budget.reference_offset_m = (reference - nav.platform.pos_in_world_m.xy()).norm();
+    budget.tracking_m = (nav.pos_in_world_m.xy() - reference).norm();
+    t.heli.pos_in_world_m.xy()
 }
 
 /// Tilt past which a helicopter has tipped over.
@@ -95,13 +150,31 @@ pub fn run_landing(run: &LandingRun, mut observe: impl FnMut(&mut Vehicle)) -> L
     let t_land = v.time_s();
     let land_ok = prior_ok && v.land().is_ok();
     let mut outcome = if land_ok { Outcome::TimedOut } else { Outcome::Aborted };
+    let mut budget = ErrorBudget::default();
+    let mut in_final = false;
+    let mut contact_at: Option<nalgebra::Vector2<f64>> = None;
     while land_ok && v.time_s() - t_land < run.max_time_s {
         v.step();
         observe(&mut v);
+        let final_now = v.landing_status().is_some_and(|s| s.phase == LandingPhase::Final);
+        if final_now && !in_final {
+            let t = v.truth();
+            budget.final_start_m = (t.heli.pos_in_world_m - t.platform.pos_in_world_m).xy().norm();
+        }
+        in_final = final_now;
+        if contact_at.is_none() && v.truth().contact.touchdown_at_s.is_some() {
+            contact_at = Some(budget_now(&v, &mut budget));
+        }
         let t = v.truth();
         let tilt = tilt_of(&t.heli.world_from_body).to_degrees();
         max_tilt = max_tilt.max(tilt);
         if tilt > CRASH_TILT_DEG {
+            outcome = Outcome::Crashed;
+            break;
+        }
+        // Skids on the ground beside the board, or over its edge, at any moment of the landing:
+        // the landing has failed, wherever it comes to rest.
+        if t.contact.points_in_contact > 0 && !all_skids_on_board(&v) {
             outcome = Outcome::Crashed;
             break;
         }
@@ -116,10 +189,17 @@ pub fn run_landing(run: &LandingRun, mut observe: impl FnMut(&mut Vehicle)) -> L
         }
         // Neither landing nor landed: the landing mode gave up and handed back to a hold.
         if !v.is_landing() && !v.is_landed() {
-            outcome = Outcome::Aborted;
+            let went_around = v.landing_status().is_some_and(|s| !s.go_arounds.is_empty());
+            let gave_up = v.landing_end().is_some_and(|e| e.kind == LandingEndKind::GaveUp);
+            outcome = if went_around && gave_up { Outcome::Held } else { Outcome::Aborted };
             break;
         }
     }
+    if let Some(at) = contact_at {
+        budget.slide_m = (v.truth().heli.pos_in_world_m.xy() - at).norm();
+    }
+    let go_arounds =
+        v.landing_status().map_or(0, |s| u32::try_from(s.go_arounds.len()).unwrap_or(u32::MAX));
     // The vehicle keeps the last landing's status after it ends: read the steps once.
     let steps = v.landing_status().map(|st| st.steps.clone()).unwrap_or_default();
     let t = v.truth();
@@ -148,9 +228,12 @@ pub fn run_landing(run: &LandingRun, mut observe: impl FnMut(&mut Vehicle)) -> L
             .xy()
             .norm(),
         sim_time_s: v.time_s(),
+        go_arounds,
+        budget,
     }
 }
 
-fn all_skids_on_board(v: &Vehicle) -> bool {
+/// Whether all four skid ends are over the board (the truth).
+pub fn all_skids_on_board(v: &Vehicle) -> bool {
     v.world().skid_points_in_world().iter().all(|p| v.truth().platform.covers(p))
 }

@@ -827,6 +827,7 @@ impl Vehicle {
     /// The high- and low-level controllers, at the control rate.
     fn control(&mut self, nav: &NavState, now: f64) {
         let dt = self.control_dt_s;
+        self.low.use_landing_gains(self.mode == Mode::Landing);
         match self.mode {
             Mode::Idle => {
                 // Motor at idle: keep the integrators from winding up on the ground.
@@ -908,6 +909,7 @@ impl Vehicle {
         match out {
             LandingOutput::Fly { target_in_world_m, max_descent_mps } => {
                 let flare = st.flare;
+                let contact = st.ground_contact;
                 let platform = nav.platform.pos_in_world_m;
                 let rel = nav.pos_in_world_m - platform;
                 if let Some((last_platform, last_rel)) = active.last {
@@ -928,9 +930,15 @@ impl Vehicle {
                     yaw_rad: active.yaw_rad,
                 };
                 let previous = self.sticks.collective;
+                let c = &self.landing_cfg;
                 self.sticks = self.low.update(nav, &self.reference, dt);
+                if contact && c.contact_level_cyclic {
+                    self.sticks.roll = 0.0;
+                    self.sticks.elevate = 0.0;
+                }
                 if flare {
-                    self.sticks.collective = self.sticks.collective.min(previous);
+                    let ramp = previous - c.flare_collective_rate_per_s * dt;
+                    self.sticks.collective = self.sticks.collective.min(previous).min(ramp);
                 }
             }
             LandingOutput::Idle => {
@@ -942,10 +950,19 @@ impl Vehicle {
             }
             LandingOutput::GiveUp => {
                 let c = &self.landing_cfg;
+                let went_around = st.go_arounds.len();
+                let back_rh = st.rh_m;
                 let reason = if phase_before == LandingPhase::Searching {
                     format!(
                         "gave up: the platform was not found within {} s; holding",
                         c.search_give_up_s
+                    )
+                } else if matches!(phase_before, LandingPhase::Final | LandingPhase::GoAround) {
+                    format!(
+                        "gave up: the final push drifted past {} m again after {} go-arounds; \
+                         holding {back_rh} m above the platform",
+                        c.go_around.margin_m,
+                        went_around - 1,
                     )
                 } else {
                     format!(
@@ -955,7 +972,14 @@ impl Vehicle {
                 };
                 self.events.push(VehicleEvent::GaveUp { time_s: now, reason: reason.clone() });
                 self.end_landing(LandingEndKind::GaveUp, reason);
-                self.hold_here();
+                if went_around > 0 {
+                    // Out of go-arounds: hold where the last try began, not low over the board.
+                    self.enter_assisted();
+                    let target = nav.platform.pos_in_world_m + Vector3::new(0.0, 0.0, back_rh);
+                    self.assisted.go_to(GoTo { pos_in_world_m: target, yaw_rad: nav.euler_rad.z });
+                } else {
+                    self.hold_here();
+                }
                 self.reference = self.assisted.update(dt);
                 self.sticks = self.low.update(nav, &self.reference, dt);
             }

@@ -157,6 +157,9 @@ pub struct CampaignId {
     /// as one TOML text (see [`crate::config::AirsideConfig::load_resolved`]).
     pub config_toml: String,
     pub airside_version: String,
+    /// `--model-spread`: 0 for the configured helicopter (and in shards written before it).
+    #[serde(default)]
+    pub model_spread: f64,
 }
 
 impl CampaignId {
@@ -175,6 +178,12 @@ impl CampaignId {
         }
         if self.runs != other.runs {
             return Some(format!("{} runs against {}", self.runs, other.runs));
+        }
+        if self.model_spread.to_bits() != other.model_spread.to_bits() {
+            return Some(format!(
+                "model spread {} against {}",
+                self.model_spread, other.model_spread
+            ));
         }
         if self.airside_version != other.airside_version {
             return Some(format!(
@@ -669,6 +678,7 @@ mod tests {
             runs,
             config_toml: "[a]\nx = 1\n".into(),
             airside_version: "test".into(),
+            model_spread: 0.0,
         }
     }
 
@@ -677,6 +687,7 @@ mod tests {
             &crate::config::AirsideConfig::defaults().unwrap(),
             Profile::Default,
             seed,
+            0.0,
         );
         RunRecord {
             report: LandingReport {
@@ -691,6 +702,8 @@ mod tests {
                 prior_error_m: 1e-300,
                 platform_estimate_error_m: f64::MIN_POSITIVE / 3.0,
                 sim_time_s: 24.5,
+                go_arounds: 0,
+                budget: crate::mission::ErrorBudget::default(),
             },
             conditions,
         }

@@ -3,7 +3,7 @@
 //!
 //! The horizontal reference is the estimated platform position; the reference height above the
 //! platform `rh` starts at 5 m and steps down when the horizontal distance `d`, the speed `s`
-//! and the height error `a` pass a rule's thresholds. The paper's rules are the defaults:
+//! and the height error `a` pass a rule's thresholds. The paper's rules are the defaults,
 //!
 //! | rule | d < | s < | \|a\| < | while rh > | then |
 //! |------|-----|-----|--------|-----------|------|
@@ -11,11 +11,20 @@
 //! | 2 | 0.5 m | 0.15 m/s | 0.2 m | 1.0 m | rh -= 0.5 m |
 //! | 3 | 0.2 m | 0.1 m/s | 0.2 m | 0.0 m | rh = -3.0 m |
 //!
+//! except rule 3's distance, 0.06 m by default: the final push starts where rule 3 lets it, and
+//! at 0.2 m that was most of the touchdown error (BENCHMARKS.md, the error budget).
 //! The last step sets the reference below the platform to push through the ground effect.
 //! Beyond the paper: a step down also needs the target in view (a fresh vision fix); above the
 //! commit height a lost target pauses the descent, climbs and waits, then gives up to an
 //! assisted hold; below it the descent carries on on the estimate. Before the first sighting the
 //! helicopter searches an expanding square around the prior.
+//!
+//! Algorithm 2 commits blind once its last rule fires; this one looks back during the final
+//! push (`[landing.go_around]`): while the estimated height above the platform is above the
+//! decision height, a distance to the centre (now, or carried on at the present velocity to
+//! touchdown) past the margin stops the descent and climbs back to the last step's height to
+//! try again, up to `max_attempts` times, then holds. Below the decision height the landing
+//! commits and descends at `commit_descent_mps`, so the exposure that is left is short.
 //!
 //! Frames: world ENU; heights are above the estimated platform.
 
@@ -45,6 +54,51 @@ pub struct StepRule {
     /// The rule applies while `rh` is above this.
     pub while_rh_above_m: f64,
     pub action: RuleAction,
+}
+
+/// The go-around of the final push.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GoAroundConfig {
+    /// Off: the paper's final push, committed from the last step down.
+    pub enabled: bool,
+    /// Estimated height of the centre of mass above the platform below which the landing
+    /// commits; not below `flare_height_m`, where the camera no longer reads the pattern.
+    pub decision_height_m: f64,
+    /// Largest horizontal distance to the centre, now or predicted at touchdown, that keeps
+    /// the skids on the board with room for what the estimate and the last drift add.
+    pub margin_m: f64,
+    /// The prediction carries the present horizontal velocity on for the time to touchdown at
+    /// the final descent speed, but never longer than this (a noisy velocity extrapolated far
+    /// would turn back landings that were fine).
+    pub predict_max_s: f64,
+    /// Go-arounds before the landing holds at the last step's height and reports.
+    pub max_attempts: u32,
+    /// Descent speed below the decision height: the committed part, kept short.
+    pub commit_descent_mps: f64,
+}
+
+impl GoAroundConfig {
+    pub fn validate(&self, s: &str, flare_height_m: f64) -> Result<(), ConfigError> {
+        check::in_range(s, "decision_height_m", self.decision_height_m, 0.0, 5.0)?;
+        check::rule(
+            !self.enabled || self.decision_height_m >= flare_height_m,
+            s,
+            "decision_height_m",
+            self.decision_height_m,
+            "must not be below landing.flare_height_m (the camera is blind there)",
+        )?;
+        check::in_range(s, "margin_m", self.margin_m, 0.01, 5.0)?;
+        check::in_range(s, "predict_max_s", self.predict_max_s, 0.0, 10.0)?;
+        check::rule(
+            self.max_attempts <= 20,
+            s,
+            "max_attempts",
+            self.max_attempts,
+            "must be at most 20",
+        )?;
+        check::in_range(s, "commit_descent_mps", self.commit_descent_mps, 0.05, 3.0)
+    }
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -89,10 +143,20 @@ pub struct LandingConfig {
     /// yet no descent: the ground carries the helicopter). Counts instead of the horizontal
     /// speed, which GPS noise shakes once the camera is too close to see the pattern.
     pub landed_collective_drop: f64,
+    /// Once the flare sees ground contact (thrust short of the weight without a descent, or
+    /// resting low and still), the cyclic is centred and the stabiliser holds the helicopter
+    /// level: a tilt kept up to chase a position the camera can no longer see would slide it
+    /// on a board that carries little of its weight yet.
+    pub contact_level_cyclic: bool,
+    /// In the flare the collective comes down at least this fast (per second): the weight goes
+    /// onto the skids soon after they touch, and friction holds the helicopter where it
+    /// touched. 0: as fast as the height controller takes it down.
+    pub flare_collective_rate_per_s: f64,
     /// Height above the platform an abort climbs back to.
     pub abort_height_m: f64,
     /// 1σ of the approximate platform position given before the flight.
     pub prior_sigma_m: f64,
+    pub go_around: GoAroundConfig,
 }
 
 impl LandingConfig {
@@ -138,9 +202,18 @@ impl LandingConfig {
         check::positive(s, "landed_horizontal_speed_mps", self.landed_horizontal_speed_mps)?;
         check::non_negative(s, "flare_height_m", self.flare_height_m)?;
         check::in_range(s, "landed_collective_drop", self.landed_collective_drop, 0.01, 2.0)?;
+        check::in_range(
+            s,
+            "flare_collective_rate_per_s",
+            self.flare_collective_rate_per_s,
+            0.0,
+            5.0,
+        )?;
+
         check::positive(s, "landed_hold_s", self.landed_hold_s)?;
         check::positive(s, "abort_height_m", self.abort_height_m)?;
-        check::positive(s, "prior_sigma_m", self.prior_sigma_m)
+        check::positive(s, "prior_sigma_m", self.prior_sigma_m)?;
+        self.go_around.validate(&format!("{s}.go_around"), self.flare_height_m)
     }
 }
 
@@ -156,10 +229,25 @@ pub enum LandingPhase {
     TargetLost,
     /// The last rule fired: pushing through the ground effect.
     Final,
+    /// The final push drifted past the margin above the decision height: climbing back to the
+    /// last step's height, to step down again from there.
+    GoAround,
     /// On the platform, motor at idle.
     Landed,
-    /// The target was not found (or not found again) in time: handed back to assisted hold.
+    /// The target was not found (or not found again) in time, or the go-arounds ran out:
+    /// handed back to assisted hold.
     GaveUp,
+}
+
+/// A go-around that was flown.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GoAroundEvent {
+    pub time_s: f64,
+    /// Estimated height above the platform and horizontal distance to it, now and predicted
+    /// at touchdown, when it was decided.
+    pub h_m: f64,
+    pub d_m: f64,
+    pub predicted_d_m: f64,
 }
 
 /// Why the next step does not fire.
@@ -199,7 +287,20 @@ pub struct LandingStatus {
     pub target_in_view: bool,
     /// In the final push below `flare_height_m`: the collective may only go down.
     pub flare: bool,
+    /// In the flare, the ground seems to carry the helicopter (see `landed_collective_drop`).
+    #[serde(default)]
+    pub ground_contact: bool,
     pub steps: Vec<StepEvent>,
+    /// The go-arounds flown, in order.
+    #[serde(default)]
+    pub go_arounds: Vec<GoAroundEvent>,
+    /// The final push's horizontal distance predicted at touchdown (NaN outside it).
+    #[serde(default = "nan")]
+    pub predicted_d_m: f64,
+}
+
+fn nan() -> f64 {
+    f64::NAN
 }
 
 /// What the landing mode asks of the helicopter this tick.
@@ -222,6 +323,10 @@ pub struct Landing {
     started_s: f64,
     /// When the target was lost (above the commit height).
     lost_since_s: Option<f64>,
+    /// Reference height of the search: the start height, or the height the landing began at
+    /// if that was higher. Until the pattern is seen the relative height is the GPS's, metres
+    /// off: a blind descent to the start height could fly into the ground.
+    search_rh_m: Option<f64>,
     /// `rh` before the climb on target loss, to resume from.
     rh_before_loss_m: f64,
     landed_for_s: f64,
@@ -248,10 +353,14 @@ impl Landing {
                 blockers: Vec::new(),
                 target_in_view: false,
                 flare: false,
+                ground_contact: false,
                 steps: Vec::new(),
+                go_arounds: Vec::new(),
+                predicted_d_m: f64::NAN,
             },
             started_s: now_s,
             lost_since_s: None,
+            search_rh_m: None,
             rh_before_loss_m: cfg.start_height_m,
             landed_for_s: 0.0,
             seen_once: false,
@@ -327,7 +436,8 @@ impl Landing {
                     } else {
                         Vector2::zeros()
                     };
-                    let target = above(st.rh_m) + Vector3::new(offset.x, offset.y, 0.0);
+                    let rh = *self.search_rh_m.get_or_insert(st.rh_m.max(h));
+                    let target = above(rh) + Vector3::new(offset.x, offset.y, 0.0);
                     return LandingOutput::Fly {
                         target_in_world_m: target,
                         max_descent_mps: cfg.step_descent_mps,
@@ -344,6 +454,20 @@ impl Landing {
                     return LandingOutput::GiveUp;
                 } else {
                     st.blockers = vec![Blocker::TargetNotInView];
+                    return LandingOutput::Fly {
+                        target_in_world_m: above(st.rh_m),
+                        max_descent_mps: cfg.step_descent_mps,
+                    };
+                }
+            }
+            LandingPhase::GoAround => {
+                // Back at the last step's height: Algorithm 2 takes over again from there.
+                let tol =
+                    next_rule(&cfg.rules, st.rh_m).map_or(0.2, |i| cfg.rules[i].max_height_error_m);
+                if st.a_m < tol {
+                    st.phase = LandingPhase::Descending;
+                } else {
+                    st.blockers = vec![Blocker::HeightError];
                     return LandingOutput::Fly {
                         target_in_world_m: above(st.rh_m),
                         max_descent_mps: cfg.step_descent_mps,
@@ -417,8 +541,45 @@ impl Landing {
         } else if self.flare_collective.is_none() {
             self.flare_collective = self.collective;
         }
+        st.predicted_d_m = f64::NAN;
         if st.phase == LandingPhase::Final {
             let v = nav.vel_in_world_mps;
+            let ga = &cfg.go_around;
+            if ga.enabled && h > ga.decision_height_m {
+                let to_go_s = ((h - cfg.landed_height_m).max(0.0) / cfg.final_descent_mps)
+                    .min(ga.predict_max_s);
+                let predicted = (rel.xy() + v.xy() * to_go_s).norm();
+                st.predicted_d_m = predicted;
+                if d.max(predicted) > ga.margin_m {
+                    st.go_arounds.push(GoAroundEvent {
+                        time_s: now_s,
+                        h_m: h,
+                        d_m: d,
+                        predicted_d_m: predicted,
+                    });
+                    st.flare = false;
+                    st.ground_contact = false;
+                    self.flare_collective = None;
+                    self.landed_for_s = 0.0;
+                    // The height the last rule fired from, to step down again from there.
+                    let back = st.steps.last().map_or(cfg.start_height_m, |e| e.rh_from_m);
+                    st.rh_m = back;
+                    st.a_m = (h - back).abs();
+                    let n = next_rule(&cfg.rules, back);
+                    st.next_rule = n;
+                    st.next_thresholds = n.map(|k| cfg.rules[k]);
+                    st.blockers = vec![Blocker::Distance];
+                    if st.go_arounds.len() > ga.max_attempts as usize {
+                        st.phase = LandingPhase::GaveUp;
+                        return LandingOutput::GiveUp;
+                    }
+                    st.phase = LandingPhase::GoAround;
+                    return LandingOutput::Fly {
+                        target_in_world_m: above(back),
+                        max_descent_mps: cfg.step_descent_mps,
+                    };
+                }
+            }
             let thrust_off = match (self.flare_collective, self.collective) {
                 (Some(start), Some(now)) => start - now >= cfg.landed_collective_drop,
                 _ => false,
@@ -428,14 +589,20 @@ impl Landing {
             let resting =
                 h < cfg.landed_height_m && v.xy().norm() < cfg.landed_horizontal_speed_mps;
             let down = v.z.abs() < cfg.landed_speed_mps && (resting || thrust_off);
+            st.ground_contact = st.flare && down;
             self.landed_for_s = if down { self.landed_for_s + dt } else { 0.0 };
             if self.landed_for_s >= cfg.landed_hold_s {
                 st.phase = LandingPhase::Landed;
                 return LandingOutput::Idle;
             }
+            let committed = ga.enabled && h <= ga.decision_height_m;
             return LandingOutput::Fly {
                 target_in_world_m: above(st.rh_m),
-                max_descent_mps: cfg.final_descent_mps,
+                max_descent_mps: if committed {
+                    ga.commit_descent_mps
+                } else {
+                    cfg.final_descent_mps
+                },
             };
         }
         LandingOutput::Fly {
@@ -532,9 +699,9 @@ mod tests {
         assert_eq!(l.status().next_rule, Some(2));
         settle_at(&mut l, &mut t, 0.25, 0.0, 0.0);
         assert_eq!(l.status().blockers, vec![Blocker::Distance]);
-        settle_at(&mut l, &mut t, 0.1, 0.0, 0.12);
+        settle_at(&mut l, &mut t, 0.05, 0.0, 0.12);
         assert_eq!(l.status().blockers, vec![Blocker::Speed]);
-        settle_at(&mut l, &mut t, 0.1, 0.0, 0.05);
+        settle_at(&mut l, &mut t, 0.05, 0.0, 0.05);
         assert!((l.status().rh_m + 3.0).abs() < 1e-12);
         assert_eq!(l.status().phase, LandingPhase::Final);
         assert_eq!(l.status().next_rule, None);

@@ -36,6 +36,10 @@ pub struct ControlConfig {
     pub elevate: PidConfig,
     /// Height to collective stick.
     pub collective: PidConfig,
+    /// Roll and elevate while landing (a gain schedule): firmer than `roll` and `elevate`,
+    /// which go-tos and holds fly with, because gust drift in the final metre is most of the
+    /// touchdown error.
+    pub landing_horizontal: PidConfig,
     pub yaw: YawConfig,
     pub assisted: AssistedConfig,
 }
@@ -45,6 +49,7 @@ impl ControlConfig {
         self.roll.validate(&format!("{s}.roll"))?;
         self.elevate.validate(&format!("{s}.elevate"))?;
         self.collective.validate(&format!("{s}.collective"))?;
+        self.landing_horizontal.validate(&format!("{s}.landing_horizontal"))?;
         let y = format!("{s}.yaw");
         check::non_negative(&y, "kp", self.yaw.kp)?;
         check::in_range(&y, "output_limit", self.yaw.output_limit, 0.0, 1.0)?;
@@ -66,6 +71,10 @@ pub struct LowLevelDebug {
 pub struct LowLevel {
     roll: Pid,
     elevate: Pid,
+    /// The horizontal gains of holds and go-tos, of landings, and which are flown now.
+    horizontal: (PidConfig, PidConfig),
+    landing_horizontal: PidConfig,
+    landing_gains: bool,
     collective: Pid,
     yaw: YawConfig,
     debug: LowLevelDebug,
@@ -76,6 +85,9 @@ impl LowLevel {
         Self {
             roll: Pid::new(cfg.roll),
             elevate: Pid::new(cfg.elevate),
+            horizontal: (cfg.roll, cfg.elevate),
+            landing_horizontal: cfg.landing_horizontal,
+            landing_gains: false,
             collective: Pid::new(cfg.collective),
             yaw: cfg.yaw.clone(),
             debug: LowLevelDebug::default(),
@@ -86,6 +98,18 @@ impl LowLevel {
         self.roll.reset();
         self.elevate.reset();
         self.collective.reset();
+    }
+
+    /// Flies roll and elevate on the landing's gains (`true`) or on the others.
+    pub fn use_landing_gains(&mut self, on: bool) {
+        if on == self.landing_gains {
+            return;
+        }
+        self.landing_gains = on;
+        let (roll, elevate) =
+            if on { (self.landing_horizontal, self.landing_horizontal) } else { self.horizontal };
+        self.roll.set_config(roll);
+        self.elevate.set_config(elevate);
     }
 
     pub fn debug(&self) -> &LowLevelDebug {

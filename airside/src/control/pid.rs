@@ -47,6 +47,13 @@ impl Pid {
         self.integral = 0.0;
     }
 
+    /// Switches to other gains and limits, keeping the integrator (clamped to the new limit):
+    /// a gain schedule changes how the loop responds, not the trim it has found.
+    pub fn set_config(&mut self, cfg: PidConfig) {
+        self.cfg = cfg;
+        self.integral = self.integral.clamp(-cfg.i_limit, cfg.i_limit);
+    }
+
     /// Presets the integrator (bumpless hand-over from an open-loop phase such as spool-up).
     pub fn set_integral(&mut self, value: f64) {
         self.integral = value.clamp(-self.cfg.i_limit, self.cfg.i_limit);

@@ -239,6 +239,16 @@ pub fn event_text(e: &Event) -> (String, &'static str) {
             format!("mode {from:?} -> {to:?}: {reason}"),
             if *from == ModeWire::Landing && *to != ModeWire::Idle { "WARN" } else { "INFO" },
         ),
+        // Steps go down. The reference climbs from below the platform only in a go-around of
+        // the final push, and from above it when the target is lost.
+        EventKind::StepChanged { from_rh_m, to_rh_m } if to_rh_m > from_rh_m => (
+            if *from_rh_m < 0.0 {
+                format!("go-around: the final push drifted off, climbing back to rh {to_rh_m:.2} m")
+            } else {
+                format!("climbing to rh {to_rh_m:.2} m to look for the platform")
+            },
+            "WARN",
+        ),
         EventKind::StepChanged { from_rh_m, to_rh_m } => {
             (format!("step rh {from_rh_m:.2} m -> {to_rh_m:.2} m"), "INFO")
         }

@@ -236,6 +236,12 @@ impl World {
         self.truth.platform = platform;
     }
 
+    /// Imposes a gust on top of the wind's own (for tests and scenarios; zero: none).
+    pub fn impose_gust(&mut self, gust_in_world_mps: Vector3<f64>) {
+        self.wind.impose(gust_in_world_mps);
+        self.refresh_truth();
+    }
+
     /// Replaces the helicopter's state (for tests and scenarios).
     pub fn set_heli_state(&mut self, state: HeliState) {
         self.heli.set_state(state);

@@ -37,6 +37,8 @@ pub struct Wind {
     sigma: Vector3<f64>,
     tau_s: f64,
     gust: Vector3<f64>,
+    /// A gust imposed on top of the drawn ones (scenarios and tests).
+    imposed: Vector3<f64>,
 }
 
 impl Wind {
@@ -48,7 +50,13 @@ impl Wind {
             let n: f64 = StandardNormal.sample(rng);
             sigma[i] * n
         });
-        Self { mean: Vector3::from(cfg.mean_mps), sigma, tau_s: cfg.gust_tau_s, gust }
+        Self {
+            mean: Vector3::from(cfg.mean_mps),
+            sigma,
+            tau_s: cfg.gust_tau_s,
+            gust,
+            imposed: Vector3::zeros(),
+        }
     }
 
     /// Advances the gusts by `dt_s` (exact discretisation of the OU process).
@@ -63,6 +71,12 @@ impl Wind {
 
     /// The air's velocity now.
     pub fn velocity_mps(&self) -> Vector3<f64> {
-        self.mean + self.gust
+        self.mean + self.gust + self.imposed
+    }
+
+    /// Adds `gust_mps` to the wind until it is set again (zero: none), without touching the
+    /// random stream, so a run with an imposed gust is otherwise the same run.
+    pub fn impose(&mut self, gust_mps: Vector3<f64>) {
+        self.imposed = gust_mps;
     }
 }
