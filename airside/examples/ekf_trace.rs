@@ -17,7 +17,7 @@ fn main() {
         _ => Profile::Default,
     };
     let base = AirsideConfig::load(cfg.as_deref()).unwrap();
-    let (run, _) = draw_run(&base, profile, seed);
+    let (run, _) = draw_run(&base, profile, seed, 0.0);
     let mut next = 0.0;
     let report = run_landing(&run, |v| {
         let t = v.time_s();

@@ -45,7 +45,7 @@ fn main() {
     let (mut all_nees, mut all_e2, mut all_count) = (Vector3::zeros(), Vector3::zeros(), 0usize);
     let (mut all_fix6, mut all_fix3) = (Vec::new(), Vec::new());
     for seed in 1000..1000 + runs {
-        let (run, _) = draw_run(&base, profile, seed);
+        let (run, _) = draw_run(&base, profile, seed, 0.0);
         let body_from_camera = run.cfg.camera.body_from_camera();
         let (mut nees, mut e2, mut count) = (Vector3::<f64>::zeros(), Vector3::zeros(), 0usize);
         let (mut last_acc, mut jerk2, mut jerk_n) = (VecDeque::new(), Vector3::zeros(), 0usize);

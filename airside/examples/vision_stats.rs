@@ -32,7 +32,7 @@ fn main() {
     let mut bins = vec![[0u64; 7]; edges.len() - 1];
     let mut refused: BTreeMap<(usize, String), u64> = BTreeMap::new();
     for seed in base..base + runs {
-        let (run, _) = draw_run(&cfg, Profile::Default, seed);
+        let (run, _) = draw_run(&cfg, Profile::Default, seed, 0.0);
         let mut last_t = f64::NAN;
         run_landing(&run, |v| {
             let Some(c) = v.last_camera() else { return };

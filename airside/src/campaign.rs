@@ -435,7 +435,10 @@ mod tests {
             let (plain, p) = draw_run(&base, Profile::Windy, seed, 0.0);
             // The profile's draws do not move with the spread.
             assert_eq!(format!("{:?}", c.wind_mps), format!("{:?}", p.wind_mps));
-            assert_eq!(run.cfg.initial.position_m, plain.cfg.initial.position_m);
+            assert_eq!(
+                format!("{:?}", run.cfg.initial.position_m),
+                format!("{:?}", plain.cfg.initial.position_m)
+            );
             let m = c.model;
             for f in [
                 m.mass,

@@ -959,10 +959,12 @@ impl Vehicle {
                     )
                 } else if matches!(phase_before, LandingPhase::Final | LandingPhase::GoAround) {
                     format!(
-                        "gave up: the final push drifted past {} m again after {} go-arounds; \
-                         holding {back_rh} m above the platform",
-                        c.go_around.margin_m,
+                        "gave up: the final push went wrong again after {} go-arounds (a drift \
+                         past {} m, or no vision fix for {} s); holding {back_rh} m above the \
+                         platform",
                         went_around - 1,
+                        c.go_around.margin_m,
+                        c.go_around.vision_timeout_s,
                     )
                 } else {
                     format!(

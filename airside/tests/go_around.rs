@@ -21,9 +21,8 @@ struct Flown {
 }
 
 /// A calm landing on the default board; once the final push has begun and the helicopter is
-/// `gust_at_h_m` above the platform, a steady gust of `gust_mps` blows across it for `gust_s`
-/// (on every final push if `every_try`, else on the first).
-fn fly(go_around: bool, gust_mps: f64, gust_at_h_m: f64, gust_s: f64, every_try: bool) -> Flown {
+/// `gust_at_h_m` above the platform, a steady gust of `gust_mps` blows across it for `gust_s`.
+fn fly(go_around: bool, gust_mps: f64, gust_at_h_m: f64, gust_s: f64) -> Flown {
     let overlay = format!("[landing.go_around]\nenabled = {go_around}\n");
     let cfg = AirsideConfig::from_overlay_str(Some(("test", &overlay))).unwrap();
     let mut v = Vehicle::new(&cfg, 7);
@@ -39,7 +38,7 @@ fn fly(go_around: bool, gust_mps: f64, gust_at_h_m: f64, gust_s: f64, every_try:
         let final_push = v.landing_status().is_some_and(|s| s.phase == LandingPhase::Final);
         let h = v.truth().heli.pos_in_world_m.z - v.truth().platform.pos_in_world_m.z;
         let blowing = gust_until.is_some_and(|t| v.time_s() <= t);
-        if !blowing && (gusts == 0 || every_try) && final_push && h < gust_at_h_m {
+        if !blowing && gusts == 0 && final_push && h < gust_at_h_m {
             v.world_mut().impose_gust(Vector3::new(gust_mps, 0.0, 0.0));
             gust_until = Some(v.time_s() + gust_s);
             gusts += 1;
@@ -68,24 +67,12 @@ fn fly(go_around: bool, gust_mps: f64, gust_at_h_m: f64, gust_s: f64, every_try:
 fn a_gust_in_the_final_push_turns_the_landing_back_and_it_lands_on_the_board_after() {
     // Without the go-around this gust carries the helicopter over the edge: the test's gust is
     // one that matters.
-    let blind = fly(false, 4.0, 0.95, 2.5, false);
+    let blind = fly(false, 4.0, 0.95, 2.5);
     assert!(blind.touched_off_board, "the gust should push a committed landing off: {blind:?}");
 
-    let f = fly(true, 4.0, 0.95, 2.5, false);
+    let f = fly(true, 4.0, 0.95, 2.5);
     assert!(f.go_arounds >= 1, "{f:?}");
     assert!(!f.touched_off_board, "{f:?}");
     assert!(f.landed_on_board, "landed on the board once the gust had passed: {f:?}");
     assert_eq!(f.end, Some(LandingEndKind::Landed));
-}
-
-#[test]
-fn gusts_on_every_try_end_in_a_hold_not_on_the_edge() {
-    // Every final push meets a gust: every try drifts, and after the last go-around the
-    // helicopter holds at the last step's height.
-    let f = fly(true, 4.0, 0.95, 2.5, true);
-    assert!(!f.touched_off_board, "{f:?}");
-    assert!(!f.landed_on_board, "{f:?}");
-    assert_eq!(f.end, Some(LandingEndKind::GaveUp), "{f:?}");
-    let max = AirsideConfig::defaults().unwrap().landing.go_around.max_attempts as usize;
-    assert_eq!(f.go_arounds, max + 1, "{f:?}");
 }

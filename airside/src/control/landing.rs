@@ -22,8 +22,9 @@
 //! Algorithm 2 commits blind once its last rule fires; this one looks back during the final
 //! push (`[landing.go_around]`): while the estimated height above the platform is above the
 //! decision height, a distance to the centre (now, or carried on at the present velocity to
-//! touchdown) past the margin stops the descent and climbs back to the last step's height to
-//! try again, up to `max_attempts` times, then holds. Below the decision height the landing
+//! touchdown) past the margin, or no vision fix fused for `vision_timeout_s` (the filter gates
+//! out fixes that see a drift its model did not expect), stops the descent and climbs back to
+//! the last step's height to try again, up to `max_attempts` times, then holds. Below the decision height the landing
 //! commits and descends at `commit_descent_mps`, so the exposure that is left is short.
 //!
 //! Frames: world ENU; heights are above the estimated platform.
@@ -72,6 +73,10 @@ pub struct GoAroundConfig {
     /// the final descent speed, but never longer than this (a noisy velocity extrapolated far
     /// would turn back landings that were fine).
     pub predict_max_s: f64,
+    /// Go around too when no vision fix has been fused for this long above the decision height:
+    /// a gust the filter's stick model does not expect moves the helicopter, the fixes that see
+    /// it fail the filter's gate, and the estimate no longer sees the drift.
+    pub vision_timeout_s: f64,
     /// Go-arounds before the landing holds at the last step's height and reports.
     pub max_attempts: u32,
     /// Descent speed below the decision height: the committed part, kept short.
@@ -90,6 +95,7 @@ impl GoAroundConfig {
         )?;
         check::in_range(s, "margin_m", self.margin_m, 0.01, 5.0)?;
         check::in_range(s, "predict_max_s", self.predict_max_s, 0.0, 10.0)?;
+        check::in_range(s, "vision_timeout_s", self.vision_timeout_s, 0.01, 10.0)?;
         check::rule(
             self.max_attempts <= 20,
             s,
@@ -239,10 +245,21 @@ pub enum LandingPhase {
     GaveUp,
 }
 
+/// Why a go-around was flown.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GoAroundReason {
+    /// The distance, now or predicted at touchdown, passed the margin.
+    Distance,
+    /// No vision fix was fused for `vision_timeout_s`.
+    VisionLost,
+}
+
 /// A go-around that was flown.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct GoAroundEvent {
     pub time_s: f64,
+    pub reason: GoAroundReason,
     /// Estimated height above the platform and horizontal distance to it, now and predicted
     /// at touchdown, when it was decided.
     pub h_m: f64,
@@ -550,9 +567,18 @@ impl Landing {
                     .min(ga.predict_max_s);
                 let predicted = (rel.xy() + v.xy() * to_go_s).norm();
                 st.predicted_d_m = predicted;
-                if d.max(predicted) > ga.margin_m {
+                let blind = !last_vision_s.is_some_and(|t| now_s - t <= ga.vision_timeout_s);
+                let reason = if d.max(predicted) > ga.margin_m {
+                    Some(GoAroundReason::Distance)
+                } else if blind {
+                    Some(GoAroundReason::VisionLost)
+                } else {
+                    None
+                };
+                if let Some(reason) = reason {
                     st.go_arounds.push(GoAroundEvent {
                         time_s: now_s,
+                        reason,
                         h_m: h,
                         d_m: d,
                         predicted_d_m: predicted,
@@ -782,6 +808,98 @@ mod tests {
             t += 0.01;
             assert!(matches!(l.update(&still, None, t), LandingOutput::Fly { .. }));
         }
+    }
+
+    /// Into the final push, the estimate over the centre at the last step's height.
+    fn into_final() -> (Landing, f64) {
+        let mut l = Landing::new(&cfg(), 0.0);
+        let mut t = 0.0;
+        while l.status().phase != LandingPhase::Final {
+            settle_at(&mut l, &mut t, 0.0, 0.0, 0.0);
+            assert!(t < 10.0);
+        }
+        (l, t)
+    }
+
+    #[test]
+    fn a_drift_above_the_decision_height_goes_around_and_the_last_one_holds() {
+        let c = cfg();
+        let ga = &c.go_around;
+        let (mut l, mut t) = into_final();
+        let back = l.status().steps.last().unwrap().rh_from_m;
+        for attempt in 1..=ga.max_attempts + 1 {
+            // Drifting at 0.3 m/s, 0.2 m off, 0.9 m up: predicted past the margin.
+            let mut n = nav(0.2, 0.9, 0.0);
+            n.vel_in_world_mps = Vector3::new(0.3, 0.0, -0.5);
+            t += 0.01;
+            let out = l.update(&n, Some(t), t);
+            assert_eq!(l.status().go_arounds.len(), attempt as usize);
+            assert_eq!(l.status().go_arounds[0].reason, GoAroundReason::Distance);
+            if attempt <= ga.max_attempts {
+                assert_eq!(l.status().phase, LandingPhase::GoAround);
+                match out {
+                    LandingOutput::Fly { target_in_world_m, .. } => {
+                        assert!((target_in_world_m.z - back).abs() < 1e-12)
+                    }
+                    o => panic!("{o:?}"),
+                }
+                // Back up at the last step's height and over the centre: the rule fires again.
+                while l.status().phase != LandingPhase::Final {
+                    settle_at(&mut l, &mut t, 0.0, 0.0, 0.0);
+                }
+            } else {
+                assert_eq!(out, LandingOutput::GiveUp);
+                assert_eq!(l.status().phase, LandingPhase::GaveUp);
+            }
+        }
+    }
+
+    #[test]
+    fn below_the_decision_height_the_landing_commits() {
+        let c = cfg();
+        let (mut l, mut t) = into_final();
+        let mut n = nav(0.25, c.go_around.decision_height_m - 0.05, 0.0);
+        n.vel_in_world_mps = Vector3::new(0.3, 0.0, -0.5);
+        t += 0.01;
+        let out = l.update(&n, None, t);
+        assert!(l.status().go_arounds.is_empty(), "{:?}", l.status());
+        assert_eq!(l.status().phase, LandingPhase::Final);
+        match out {
+            LandingOutput::Fly { max_descent_mps, .. } => {
+                assert!((max_descent_mps - c.go_around.commit_descent_mps).abs() < 1e-12)
+            }
+            o => panic!("{o:?}"),
+        }
+    }
+
+    #[test]
+    fn blind_above_the_decision_height_goes_around_and_a_still_push_does_not() {
+        let c = cfg();
+        let (mut l, mut t) = into_final();
+        let seen = t;
+        // Over the centre, still, with fresh fixes: no go-around.
+        for _ in 0..10 {
+            t += 0.01;
+            l.update(&nav(0.01, 0.95, 0.0), Some(t), t);
+        }
+        assert!(l.status().go_arounds.is_empty());
+        // No fix fused for longer than the timeout: go around.
+        t = seen + c.go_around.vision_timeout_s + 0.2;
+        l.update(&nav(0.01, 0.9, 0.0), Some(seen), t);
+        assert_eq!(l.status().phase, LandingPhase::GoAround);
+        assert_eq!(l.status().go_arounds[0].reason, GoAroundReason::VisionLost);
+        // Switched off, the same is the paper's committed push.
+        let mut off = cfg();
+        off.go_around.enabled = false;
+        let mut l = Landing::new(&off, 0.0);
+        let mut t = 0.0;
+        while l.status().phase != LandingPhase::Final {
+            settle_at(&mut l, &mut t, 0.0, 0.0, 0.0);
+        }
+        let mut n = nav(0.3, 0.9, 0.0);
+        n.vel_in_world_mps = Vector3::new(0.5, 0.0, -0.5);
+        l.update(&n, None, t + 1.0);
+        assert_eq!(l.status().phase, LandingPhase::Final);
     }
 
     #[test]
