@@ -14,7 +14,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{AirsideConfig, ConfigError, check};
 use crate::control::assisted::{Assisted, AssistedConfig, GoTo, ReferenceShaper};
-use crate::control::landing::{Landing, LandingConfig, LandingOutput, LandingPhase, LandingStatus};
+use crate::control::landing::{
+    ContactCyclic, Landing, LandingConfig, LandingOutput, LandingPhase, LandingStatus,
+};
 use crate::control::low_level::LowLevel;
 use crate::control::takeoff::{Takeoff, TakeoffConfig, TakeoffOutput, TakeoffPhase};
 use crate::control::{Reference, Sticks};
@@ -932,12 +934,22 @@ impl Vehicle {
                 let previous = self.sticks.collective;
                 let c = &self.landing_cfg;
                 self.sticks = self.low.update(nav, &self.reference, dt);
-                if contact && c.contact_level_cyclic {
-                    self.sticks.roll = 0.0;
-                    self.sticks.elevate = 0.0;
+                if contact {
+                    let (roll, elevate) = match c.contact_cyclic {
+                        ContactCyclic::Track => (self.sticks.roll, self.sticks.elevate),
+                        ContactCyclic::Level => (0.0, 0.0),
+                        ContactCyclic::Trim => self.low.horizontal_trim(),
+                    };
+                    self.sticks.roll = roll;
+                    self.sticks.elevate = elevate;
                 }
                 if flare {
-                    let ramp = previous - c.flare_collective_rate_per_s * dt;
+                    let rate = if contact {
+                        c.flare_collective_rate_per_s.max(c.contact_collective_rate_per_s)
+                    } else {
+                        c.flare_collective_rate_per_s
+                    };
+                    let ramp = previous - rate * dt;
                     self.sticks.collective = self.sticks.collective.min(previous).min(ramp);
                 }
             }

@@ -35,6 +35,19 @@ use serde::{Deserialize, Serialize};
 use crate::config::{ConfigError, check};
 use crate::fusion::NavState;
 
+/// The cyclic on the ground before the landing is declared.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ContactCyclic {
+    /// The position loop as in flight.
+    Track,
+    /// Centred: the stabiliser holds the helicopter level.
+    Level,
+    /// The position loop's integrators only: the tilt that held the helicopter against the
+    /// mean wind, kept while the rotor still carries most of the weight.
+    Trim,
+}
+
 /// What a rule does to the reference height when it fires.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -149,11 +162,14 @@ pub struct LandingConfig {
     /// yet no descent: the ground carries the helicopter). Counts instead of the horizontal
     /// speed, which GPS noise shakes once the camera is too close to see the pattern.
     pub landed_collective_drop: f64,
-    /// Once the flare sees ground contact (thrust short of the weight without a descent, or
-    /// resting low and still), the cyclic is centred and the stabiliser holds the helicopter
-    /// level: a tilt kept up to chase a position the camera can no longer see would slide it
-    /// on a board that carries little of its weight yet.
-    pub contact_level_cyclic: bool,
+    /// The cyclic once the flare sees ground contact (thrust short of the weight without a
+    /// descent, or resting low and still): the position loop would chase a position the camera
+    /// can no longer see, and a tilt slides a helicopter that barely presses on the board.
+    pub contact_cyclic: ContactCyclic,
+    /// Once the flare sees ground contact, the collective comes down at least this fast (per
+    /// second): the weight onto the skids before the wind slides a helicopter that barely
+    /// presses on the board. 0: no faster than in the flare.
+    pub contact_collective_rate_per_s: f64,
     /// In the flare the collective comes down at least this fast (per second): the weight goes
     /// onto the skids soon after they touch, and friction holds the helicopter where it
     /// touched. 0: as fast as the height controller takes it down.
@@ -214,6 +230,13 @@ impl LandingConfig {
             self.flare_collective_rate_per_s,
             0.0,
             5.0,
+        )?;
+        check::in_range(
+            s,
+            "contact_collective_rate_per_s",
+            self.contact_collective_rate_per_s,
+            0.0,
+            20.0,
         )?;
 
         check::positive(s, "landed_hold_s", self.landed_hold_s)?;
@@ -614,8 +637,15 @@ impl Landing {
             // (GPS-only) height estimate has wandered to.
             let resting =
                 h < cfg.landed_height_m && v.xy().norm() < cfg.landed_horizontal_speed_mps;
-            let down = v.z.abs() < cfg.landed_speed_mps && (resting || thrust_off);
-            st.ground_contact = st.flare && down;
+            // Thrust short of the weight with the estimate already at the resting height is
+            // ground contact too, whatever the estimated vertical speed says: with the camera
+            // too close to see, the filter takes the low collective for a fall the GPS is too
+            // slow to deny, and its descent runs on through the board for a second or more.
+            let sunk = st.flare && thrust_off && h < cfg.landed_height_m;
+            let down = (v.z.abs() < cfg.landed_speed_mps && (resting || thrust_off)) || sunk;
+            // Latched: once on the skids the cyclic stays off the position loop, which would
+            // rock the helicopter from skid to skid after a wandering estimate.
+            st.ground_contact = st.ground_contact || (st.flare && down);
             self.landed_for_s = if down { self.landed_for_s + dt } else { 0.0 };
             if self.landed_for_s >= cfg.landed_hold_s {
                 st.phase = LandingPhase::Landed;

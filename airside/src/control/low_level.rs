@@ -112,6 +112,12 @@ impl LowLevel {
         self.elevate.set_config(elevate);
     }
 
+    /// Roll and elevate sticks of the horizontal integrators alone: the trim they hold against
+    /// the mean wind, without the position and velocity terms.
+    pub fn horizontal_trim(&self) -> (f64, f64) {
+        (-self.roll.integral(), self.elevate.integral())
+    }
+
     pub fn debug(&self) -> &LowLevelDebug {
         &self.debug
     }
