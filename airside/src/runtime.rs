@@ -829,7 +829,12 @@ impl Vehicle {
     /// The high- and low-level controllers, at the control rate.
     fn control(&mut self, nav: &NavState, now: f64) {
         let dt = self.control_dt_s;
-        self.low.use_landing_gains(self.mode == Mode::Landing);
+        let firm = self.mode == Mode::Landing
+            && self
+                .landing
+                .as_ref()
+                .is_some_and(|a| a.landing.status().rh_m <= self.landing_cfg.firm_gains_below_rh_m);
+        self.low.use_landing_gains(firm);
         match self.mode {
             Mode::Idle => {
                 // Motor at idle: keep the integrators from winding up on the ground.

@@ -174,6 +174,10 @@ pub struct LandingConfig {
     /// onto the skids soon after they touch, and friction holds the helicopter where it
     /// touched. 0: as fast as the height controller takes it down.
     pub flare_collective_rate_per_s: f64,
+    /// `[control.landing_horizontal]`'s firmer gains fly once the reference height is at or
+    /// below this: over the board, where gust drift decides the touchdown error. Higher up, far
+    /// from the centre, they tilted the helicopter until the camera lost the board.
+    pub firm_gains_below_rh_m: f64,
     /// Height above the platform an abort climbs back to.
     pub abort_height_m: f64,
     /// 1σ of the approximate platform position given before the flight.
@@ -240,6 +244,7 @@ impl LandingConfig {
         )?;
 
         check::positive(s, "landed_hold_s", self.landed_hold_s)?;
+        check::in_range(s, "firm_gains_below_rh_m", self.firm_gains_below_rh_m, -10.0, 50.0)?;
         check::positive(s, "abort_height_m", self.abort_height_m)?;
         check::positive(s, "prior_sigma_m", self.prior_sigma_m)?;
         self.go_around.validate(&format!("{s}.go_around"), self.flare_height_m)
