@@ -837,12 +837,41 @@ mod tests {
         }
         // A collective only slightly below the flare's start is not enough either.
         let (mut l, mut t) = into_flare(0.0);
-        l.set_collective(-0.1);
+        l.set_collective(-0.5 * cfg().landed_collective_drop);
         let still = nav(0.0, 0.6, 0.4);
         for _ in 0..200 {
             t += 0.01;
             assert!(matches!(l.update(&still, None, t), LandingOutput::Fly { .. }));
         }
+    }
+
+    #[test]
+    fn thrust_off_at_the_resting_height_is_contact_whatever_the_estimated_fall() {
+        // On the skids, with the camera blind: the filter takes the low collective for a fall
+        // and its vertical speed runs away, but the estimate is at the resting height and the
+        // thrust is off. That is ground contact, latched, and then the landing.
+        let c = cfg();
+        let (mut l, mut t) = into_flare(0.0);
+        l.set_collective(-2.0 * c.landed_collective_drop);
+        let mut sinking = nav(0.0, c.landed_height_m - 0.1, 0.0);
+        sinking.vel_in_world_mps = Vector3::new(0.0, 0.0, -3.0);
+        t += 0.01;
+        l.update(&sinking, None, t);
+        assert!(l.status().ground_contact);
+        let mut out = LandingOutput::GiveUp;
+        for _ in 0..100 {
+            t += 0.01;
+            out = l.update(&sinking, None, t);
+        }
+        assert_eq!(out, LandingOutput::Idle);
+        // Above the resting height the same fall is still a fall.
+        let (mut l, mut t) = into_flare(0.0);
+        l.set_collective(-2.0 * c.landed_collective_drop);
+        let mut falling = nav(0.0, c.landed_height_m + 0.1, 0.0);
+        falling.vel_in_world_mps = Vector3::new(0.0, 0.0, -3.0);
+        t += 0.01;
+        l.update(&falling, None, t);
+        assert!(!l.status().ground_contact);
     }
 
     /// Into the final push, the estimate over the centre at the last step's height.
