@@ -66,11 +66,12 @@ fn fly(go_around: bool, gust_mps: f64, gust_at_h_m: f64, gust_s: f64) -> Flown {
 #[test]
 fn a_gust_in_the_final_push_turns_the_landing_back_and_it_lands_on_the_board_after() {
     // Without the go-around this gust carries the helicopter over the edge: the test's gust is
-    // one that matters.
-    let blind = fly(false, 4.0, 0.95, 2.5);
+    // one that matters. (The same gust from 0.85 m, 0.15 m above the decision height, still
+    // puts the skids over the edge: the drift is seen too late. BENCHMARKS.md, issue 15.)
+    let blind = fly(false, 5.0, 0.95, 2.5);
     assert!(blind.touched_off_board, "the gust should push a committed landing off: {blind:?}");
 
-    let f = fly(true, 4.0, 0.95, 2.5);
+    let f = fly(true, 5.0, 0.95, 2.5);
     assert!(f.go_arounds >= 1, "{f:?}");
     assert!(!f.touched_off_board, "{f:?}");
     assert!(f.landed_on_board, "landed on the board once the gust had passed: {f:?}");
