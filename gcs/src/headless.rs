@@ -314,14 +314,28 @@ async fn drive<W: Write>(client: &Client, a: &HeadlessArgs, out: W) -> Result<()
                     p.telemetry(&t)?;
                     if matches!(current, Some(Goal::Land)) {
                         landing_seen |= t.mode == ModeWire::Landing;
-                        // Neither landing nor landed any more: it gave up or was aborted (the
-                        // event with the reason usually comes first; an older vehicle sends
-                        // none).
+                        // Neither landing nor landed any more: it gave up or was aborted. The
+                        // event with the reason travels apart from the telemetry and may come
+                        // a moment later: wait a little for it (an older vehicle sends none).
                         if landing_seen && t.mode != ModeWire::Landing && !t.landed {
-                            return Err(HeadlessError::LandingEnded(format!(
-                                "the vehicle is in mode {:?}",
-                                t.mode
-                            )));
+                            let mut why = format!("the vehicle is in mode {:?}", t.mode);
+                            let until = tokio::time::Instant::now() + Duration::from_secs(1);
+                            while let Ok(Ok(n)) = tokio::time::timeout_at(until, notices.recv()).await {
+                                if let Notice::Event(e) = n {
+                                    let reason = match &e.kind {
+                                        EventKind::ModeChanged {
+                                            from: ModeWire::Landing, reason, ..
+                                        } if !reason.is_empty() => Some(reason.clone()),
+                                        _ => None,
+                                    };
+                                    p.line(&Message::Event(e))?;
+                                    if let Some(r) = reason {
+                                        why = r;
+                                        break;
+                                    }
+                                }
+                            }
+                            return Err(HeadlessError::LandingEnded(why));
                         }
                     }
                     let done = match &current {
