@@ -86,7 +86,33 @@ impl Default for ModelDraw {
 /// the one flown at all.
 pub const MAX_MODEL_SPREAD: f64 = 0.5;
 
+/// `--model-spread`: a fraction from 0 to [`MAX_MODEL_SPREAD`] (clap's parser, for every
+/// command that takes it).
+pub fn parse_model_spread(s: &str) -> Result<f64, String> {
+    let f: f64 = s.parse().map_err(|e| format!("{s:?} is not a number: {e}"))?;
+    if (0.0..=MAX_MODEL_SPREAD).contains(&f) {
+        Ok(f)
+    } else {
+        Err(format!("{f} is not a fraction between 0 and {MAX_MODEL_SPREAD}"))
+    }
+}
+
 impl ModelDraw {
+    /// The factors in the order of `runs.csv`'s columns: mass, inertia, drag, attitude time
+    /// constant, rotor lag, servo delay, camera rate, camera latency.
+    pub fn factors(&self) -> [f64; 8] {
+        [
+            self.mass,
+            self.inertia,
+            self.drag,
+            self.attitude_tau,
+            self.rotor_lag,
+            self.servo_delay,
+            self.camera_rate,
+            self.camera_latency,
+        ]
+    }
+
     /// Each factor drawn uniformly in `[1 - spread, 1 + spread]`, from the run's own stream (so
     /// the conditions the profile draws stay those of the run without a spread).
     pub fn draw(seed: u64, spread: f64) -> Self {
@@ -440,16 +466,7 @@ mod tests {
                 format!("{:?}", plain.cfg.initial.position_m)
             );
             let m = c.model;
-            for f in [
-                m.mass,
-                m.inertia,
-                m.drag,
-                m.attitude_tau,
-                m.rotor_lag,
-                m.servo_delay,
-                m.camera_rate,
-                m.camera_latency,
-            ] {
+            for f in m.factors() {
                 assert!((0.8..=1.2).contains(&f), "{m:?}");
                 seen = [seen[0].min(f), seen[1].max(f)];
             }

@@ -83,7 +83,8 @@ pub struct CampaignArgs {
     /// rotor lag, servo delay, the camera's rate and latency) are each drawn uniformly within
     /// this fraction around the configured ones, per run; the flight stack keeps the configured
     /// model. 0.2: +-20 %.
-    #[arg(long, default_value_t = 0.0, value_name = "FRACTION")]
+    #[arg(long, default_value_t = 0.0, value_name = "FRACTION",
+          value_parser = airside::campaign::parse_model_spread)]
     model_spread: f64,
     /// Check the arguments and the configuration, say what would be flown, and fly nothing.
     #[arg(long)]
@@ -105,7 +106,7 @@ fn csv_row(r: &LandingReport, c: &Conditions) -> String {
     let b = &r.budget;
     let m = &c.model;
     format!(
-        "{},{},{:.4},{:.4},{:.4},{:.2},{:.3},{:.2},{},{:.2},{:.1},{:.2},{:.2},{:.2},{:.2},{:.1},{:.2},{:.2},{:.3},{:.2},{:.2},{:.1},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}",
+        "{},{},{:.4},{:.4},{:.4},{:.2},{:.3},{:.2},{},{:.2},{:.1},{:.2},{:.2},{:.2},{:.2},{:.1},{:.2},{:.2},{:.3},{:.2},{:.2},{:.1},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{}",
         r.seed,
         outcome,
         r.error_m,
@@ -135,14 +136,7 @@ fn csv_row(r: &LandingReport, c: &Conditions) -> String {
         b.reference_offset_m,
         b.tracking_m,
         b.slide_m,
-        m.mass,
-        m.inertia,
-        m.drag,
-        m.attitude_tau,
-        m.rotor_lag,
-        m.servo_delay,
-        m.camera_rate,
-        m.camera_latency,
+        m.factors().map(|f| format!("{f:.3}")).join(","),
     )
 }
 
@@ -168,12 +162,6 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
     let jobs =
         a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     anyhow::ensure!((1..=256).contains(&jobs), "--jobs {jobs}: must be between 1 and 256");
-    anyhow::ensure!(
-        (0.0..=airside::campaign::MAX_MODEL_SPREAD).contains(&a.model_spread),
-        "--model-spread {}: must be a fraction between 0 and {}",
-        a.model_spread,
-        airside::campaign::MAX_MODEL_SPREAD
-    );
     let (base, config_toml) =
         AirsideConfig::load_resolved(a.config.as_deref()).context("loading the configuration")?;
     let campaign = CampaignId {

@@ -38,18 +38,13 @@ pub struct LandArgs {
     rrd_camera_downscale: u32,
     /// Fly a helicopter whose parameters are drawn within this fraction around the configured
     /// ones, as `airside campaign --model-spread` does for this seed.
-    #[arg(long, default_value_t = 0.0, value_name = "FRACTION")]
+    #[arg(long, default_value_t = 0.0, value_name = "FRACTION",
+          value_parser = airside::campaign::parse_model_spread)]
     model_spread: f64,
 }
 
 pub fn run(a: &LandArgs) -> anyhow::Result<()> {
     let base = AirsideConfig::load(a.config.as_deref()).context("loading the configuration")?;
-    anyhow::ensure!(
-        (0.0..=airside::campaign::MAX_MODEL_SPREAD).contains(&a.model_spread),
-        "--model-spread {}: must be a fraction between 0 and {}",
-        a.model_spread,
-        airside::campaign::MAX_MODEL_SPREAD
-    );
     let (run, _conditions) = draw_run(&base, a.profile, a.seed, a.model_spread);
     let report = match &a.rrd {
         None => run_landing(&run, |_| {}),
