@@ -1,5 +1,6 @@
 //! The go-around of the final push (issue 15): a gust pushed into the final push must turn the
-//! landing back, not put the skids over the board's edge. The same landing with the go-around
+//! landing back, not put the skids over the board's edge; one that comes after the landing has
+//! committed must be seen and held against. The same landing with the go-around
 //! switched off is flown too, so the gust is shown to be one that puts it off the board.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -23,8 +24,16 @@ struct Flown {
 /// A calm landing on the default board; once the final push has begun and the helicopter is
 /// `gust_at_h_m` above the platform, a steady gust of `gust_mps` blows across it for `gust_s`.
 fn fly(go_around: bool, gust_mps: f64, gust_at_h_m: f64, gust_s: f64) -> Flown {
-    let overlay = format!("[landing.go_around]\nenabled = {go_around}\n");
-    let cfg = AirsideConfig::from_overlay_str(Some(("test", &overlay))).unwrap();
+    fly_with(
+        &format!("[landing.go_around]\nenabled = {go_around}\n"),
+        gust_mps,
+        gust_at_h_m,
+        gust_s,
+    )
+}
+
+fn fly_with(overlay: &str, gust_mps: f64, gust_at_h_m: f64, gust_s: f64) -> Flown {
+    let cfg = AirsideConfig::from_overlay_str(Some(("test", overlay))).unwrap();
     let mut v = Vehicle::new(&cfg, 7);
     let platform = Vector3::new(cfg.platform.position_m[0], cfg.platform.position_m[1], 0.0);
     v.set_platform_prior(platform + Vector3::new(0.8, -0.5, 0.0), 0.5).unwrap();
@@ -66,14 +75,29 @@ fn fly(go_around: bool, gust_mps: f64, gust_at_h_m: f64, gust_s: f64) -> Flown {
 #[test]
 fn a_gust_in_the_final_push_turns_the_landing_back_and_it_lands_on_the_board_after() {
     // Without the go-around this gust carries the helicopter over the edge: the test's gust is
-    // one that matters. (The same gust from 0.85 m, 0.15 m above the decision height, still
-    // puts the skids over the edge: the drift is seen too late. BENCHMARKS.md, issue 15.)
-    let blind = fly(false, 5.0, 0.95, 2.5);
+    // one that matters.
+    let blind = fly(false, 8.0, 0.95, 2.5);
     assert!(blind.touched_off_board, "the gust should push a committed landing off: {blind:?}");
 
-    let f = fly(true, 5.0, 0.95, 2.5);
+    let f = fly(true, 8.0, 0.95, 2.5);
     assert!(f.go_arounds >= 1, "{f:?}");
     assert!(!f.touched_off_board, "{f:?}");
     assert!(f.landed_on_board, "landed on the board once the gust had passed: {f:?}");
     assert_eq!(f.end, Some(LandingEndKind::Landed));
+}
+
+/// A gust that starts just above the decision height, or below it, once the landing has
+/// committed: too late for a go-around to be decided on the drift, so the estimate must follow
+/// the push (the vision fixes that see it are fused as a manoeuvre, `[ekf] vision_maneuver_*`)
+/// and the hold must fight it. Without the manoeuvre the filter gates the fixes out, flies blind
+/// on its prediction and the skids come down over the edge.
+#[test]
+fn a_gust_at_or_below_the_decision_height_is_held_against_and_the_skids_stay_on_the_board() {
+    let blind = fly_with("[ekf]\nvision_maneuver_jerk_psd = 0.0\n", 5.0, 0.85, 2.5);
+    assert!(blind.touched_off_board, "without the manoeuvre this gust should win: {blind:?}");
+    for (gust_mps, at_m) in [(5.0, 0.85), (7.0, 0.85), (6.0, 0.75), (7.0, 0.7)] {
+        let f = fly_with("", gust_mps, at_m, 2.5);
+        assert!(!f.touched_off_board, "{gust_mps} m/s from {at_m} m: {f:?}");
+        assert!(f.landed_on_board, "{gust_mps} m/s from {at_m} m: {f:?}");
+    }
 }

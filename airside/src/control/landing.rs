@@ -590,7 +590,9 @@ impl Landing {
         if st.phase == LandingPhase::Final {
             let v = nav.vel_in_world_mps;
             let ga = &cfg.go_around;
-            if ga.enabled && h > ga.decision_height_m {
+            // Not once the flare has latched: the height then runs on GPS and may wander back
+            // above the decision height with the skids already near the board.
+            if ga.enabled && h > ga.decision_height_m && !st.flare {
                 let to_go_s = ((h - cfg.landed_height_m).max(0.0) / cfg.final_descent_mps)
                     .min(ga.predict_max_s);
                 let predicted = (rel.xy() + v.xy() * to_go_s).norm();

@@ -166,6 +166,13 @@ pub struct EkfConfig {
     /// After vision fixes have been gated out this long, the platform is placed anew from the
     /// latest fix.
     pub vision_reset_after_s: f64,
+    /// A vision fix that fails its gate is tried once more as a manoeuvre the filter did not
+    /// model (a gust, a push): the helicopter's position, velocity and acceleration are given the
+    /// uncertainty of this white-jerk PSD (m²/s⁵, per axis) acting over `vision_maneuver_window_s`
+    /// before the fix. Fused if it then passes the same gate. 0: off (the fix is rejected, and
+    /// only `vision_reset_after_s` recovers).
+    pub vision_maneuver_jerk_psd: f64,
+    pub vision_maneuver_window_s: f64,
     pub compass_noise_deg: f64,
     /// Floors under the vision covariance's diagonal: the pose solver's covariance is trusted
     /// only down to these.
@@ -239,6 +246,8 @@ impl EkfConfig {
         check::positive(s, "gps_noise_velocity_mps", self.gps_noise_velocity_mps)?;
         check::in_range(s, "gps_reset_after_s", self.gps_reset_after_s, 0.1, 600.0)?;
         check::in_range(s, "vision_reset_after_s", self.vision_reset_after_s, 0.1, 600.0)?;
+        check::in_range(s, "vision_maneuver_jerk_psd", self.vision_maneuver_jerk_psd, 0.0, 1e4)?;
+        check::in_range(s, "vision_maneuver_window_s", self.vision_maneuver_window_s, 0.01, 5.0)?;
         check::positive(s, "compass_noise_deg", self.compass_noise_deg)?;
         check::positive(s, "vision_noise_floor_m", self.vision_noise_floor_m)?;
         check::positive(s, "vision_noise_floor_deg", self.vision_noise_floor_deg)?;
@@ -577,22 +586,10 @@ impl ProcessModel {
     /// The discrete process noise over `dt` for the white-jerk PSD `jerk_psd` (per world axis),
     /// added in place (only its non-zero blocks).
     fn add_process_noise<const N: usize>(&self, p: &mut StateCov<N>, dt: f64, jerk_psd: [f64; 3]) {
-        let (dt2, dt3) = (dt * dt, dt * dt * dt);
-        let (dt4, dt5) = (dt3 * dt, dt3 * dt2);
+        let dt2 = dt * dt;
+        let dt3 = dt2 * dt;
         for (i, q) in jerk_psd.into_iter().enumerate() {
-            // White jerk through [a, v, p].
-            let (a, v, x) = (idx::ACC + i, idx::VEL + i, idx::POS + i);
-            let blk = [
-                [dt, dt2 / 2.0, dt3 / 6.0],
-                [dt2 / 2.0, dt3 / 3.0, dt4 / 8.0],
-                [dt3 / 6.0, dt4 / 8.0, dt5 / 20.0],
-            ];
-            let ix = [a, v, x];
-            for (r, row) in blk.iter().enumerate() {
-                for (c, val) in row.iter().enumerate() {
-                    p[(ix[r], ix[c])] += q * val;
-                }
-            }
+            add_white_jerk(p, i, q, dt);
             // White angular acceleration through [rate, angle].
             let q = self.ang_psd[i];
             let (w, e) = (idx::RATE + i, idx::EUL + i);
@@ -629,6 +626,24 @@ impl ProcessModel {
         let mut q = StateCov::<N>::zeros();
         self.add_process_noise(&mut q, dt, self.jerk_psd(&InputState::default()));
         q
+    }
+}
+
+/// The covariance white jerk of PSD `q` adds over `dt` to the helicopter's `[acceleration,
+/// velocity, position]` along world axis `axis`, added in place.
+pub fn add_white_jerk<const N: usize>(p: &mut StateCov<N>, axis: usize, q: f64, dt: f64) {
+    let (dt2, dt3) = (dt * dt, dt * dt * dt);
+    let (dt4, dt5) = (dt3 * dt, dt3 * dt2);
+    let blk = [
+        [dt, dt2 / 2.0, dt3 / 6.0],
+        [dt2 / 2.0, dt3 / 3.0, dt4 / 8.0],
+        [dt3 / 6.0, dt4 / 8.0, dt5 / 20.0],
+    ];
+    let ix = [idx::ACC + axis, idx::VEL + axis, idx::POS + axis];
+    for (r, row) in blk.iter().enumerate() {
+        for (c, val) in row.iter().enumerate() {
+            p[(ix[r], ix[c])] += q * val;
+        }
     }
 }
 

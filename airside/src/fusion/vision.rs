@@ -20,8 +20,8 @@ use nalgebra::{
 };
 
 use super::ekf::{
-    EkfConfig, FilterState, FusionError, Innovation, gated_update, idx, innovation_stats,
-    joseph_update, set_block,
+    EkfConfig, FilterState, FusionError, Innovation, add_white_jerk, gated_update, idx,
+    innovation_stats, joseph_update, set_block,
 };
 use crate::frames::{rot_z, wrap_pi};
 use crate::sensors::VisionFix;
@@ -161,6 +161,14 @@ pub fn innovation<const N: usize>(
     Innovation { y, h, r: noise(fix, cfg) }
 }
 
+/// The gated update; a fix that fails the gate is tried once more as an unmodelled manoeuvre
+/// (`[ekf] vision_maneuver_*`), on a copy of the state whose helicopter position, velocity and
+/// acceleration carry the extra uncertainty, and fused from that copy if it passes the same gate.
+///
+/// Why: at a metre above the board a fix is good to millimetres, and the filter's jerk noise in a
+/// hover (the commanded motion is small) is tiny; a gust's push of 1 m/s² shows as a few
+/// centimetres within a few fixes, each then gated out, and the filter flies on a prediction that
+/// no longer moves with the helicopter. Depends on the state alone, so a replay decides alike.
 pub fn fuse<const N: usize>(
     s: &mut FilterState<N>,
     fix: &VisionFix,
@@ -168,7 +176,24 @@ pub fn fuse<const N: usize>(
     cfg: &EkfConfig,
     gate: f64,
 ) -> Result<f64, FusionError> {
-    gated_update(s, &innovation(s, fix, body_from_camera, cfg), gate, NAME)
+    let first = gated_update(s, &innovation(s, fix, body_from_camera, cfg), gate, NAME);
+    if !matches!(first, Err(FusionError::Gate { .. })) || cfg.vision_maneuver_jerk_psd <= 0.0 {
+        return first;
+    }
+    let mut trial = s.clone();
+    for axis in 0..3 {
+        let (q, window_s) = (cfg.vision_maneuver_jerk_psd, cfg.vision_maneuver_window_s);
+        add_white_jerk(&mut trial.p, axis, q, window_s);
+    }
+    let inn = innovation(&trial, fix, body_from_camera, cfg);
+    match gated_update(&mut trial, &inn, gate, NAME) {
+        Ok(nis) => {
+            *s = trial;
+            Ok(nis)
+        }
+        // The fix disagrees by more than a manoeuvre explains: the first verdict stands.
+        Err(_) => first,
+    }
 }
 
 /// Without a prior, the first fix places the platform: its mean by inverting the model at the
@@ -281,6 +306,49 @@ mod tests {
     fn jacobian_matches_finite_differences() {
         jacobian_matches::<PAPER_N>();
         jacobian_matches::<BIAS_N>();
+    }
+
+    /// A settled state a metre above the board and the fix it predicts, moved `dx_m` along x.
+    fn settled_with_fix(dx_m: f64) -> (FilterState<PAPER_N>, VisionFix) {
+        let mut x = SVector::<f64, PAPER_N>::zeros();
+        x[idx::POS + 2] = 1.0;
+        let p = nalgebra::SMatrix::<f64, PAPER_N, PAPER_N>::identity() * 1e-6;
+        let s = FilterState::new(0.0, x, p);
+        let b = nominal_body_from_camera();
+        let (t, r) = predicted_pose(&x, &b);
+        let fix = VisionFix {
+            platform_from_camera: Isometry3::from_parts(
+                Translation3::from(t + Vector3::new(dx_m, 0.0, 0.0)),
+                UnitQuaternion::from_rotation_matrix(&r),
+            ),
+            covariance: nalgebra::Matrix6::identity() * 1e-6,
+            corners: 40,
+            reprojection_rms_px: 0.3,
+        };
+        (s, fix)
+    }
+
+    #[test]
+    fn a_fix_a_gust_explains_is_fused_as_a_manoeuvre_and_one_it_does_not_is_gated() {
+        let mut cfg = crate::config::AirsideConfig::defaults().unwrap().ekf;
+        let b = nominal_body_from_camera();
+        let gate = crate::fusion::ekf::chi2_quantile(DIM, cfg.vision_gate_probability);
+        // 4 cm off against millimetre uncertainties: out of the gate as the filter stands.
+        cfg.vision_maneuver_jerk_psd = 0.0;
+        let (mut s, fix) = settled_with_fix(0.04);
+        assert!(matches!(fuse(&mut s, &fix, &b, &cfg, gate), Err(FusionError::Gate { .. })));
+        assert_eq!(s.x[idx::POS], 0.0, "a rejected fix changes nothing");
+        // As a manoeuvre it is fused: the helicopter moves towards the fix, and the velocity and
+        // acceleration learn the push (their covariance with the position was opened).
+        cfg.vision_maneuver_jerk_psd = 5.0;
+        let (mut s, fix) = settled_with_fix(0.04);
+        fuse(&mut s, &fix, &b, &cfg, gate).unwrap();
+        assert!(s.x[idx::POS] > 0.03, "position follows the fix: {}", s.x[idx::POS]);
+        assert!(s.x[idx::VEL] > 0.0 && s.x[idx::ACC] > 0.0, "{} {}", s.x[idx::VEL], s.x[idx::ACC]);
+        // A metre off is no gust over half a second: still gated, nothing changes.
+        let (mut s, fix) = settled_with_fix(1.0);
+        assert!(matches!(fuse(&mut s, &fix, &b, &cfg, gate), Err(FusionError::Gate { .. })));
+        assert_eq!(s.x[idx::POS], 0.0);
     }
 
     #[test]
