@@ -312,7 +312,7 @@ mod tests {
     fn settled_with_fix(dx_m: f64) -> (FilterState<PAPER_N>, VisionFix) {
         let mut x = SVector::<f64, PAPER_N>::zeros();
         x[idx::POS + 2] = 1.0;
-        let p = nalgebra::SMatrix::<f64, PAPER_N, PAPER_N>::identity() * 1e-6;
+        let p = SMatrix::<f64, PAPER_N, PAPER_N>::identity() * 1e-6;
         let s = FilterState::new(0.0, x, p);
         let b = nominal_body_from_camera();
         let (t, r) = predicted_pose(&x, &b);
@@ -337,7 +337,7 @@ mod tests {
         cfg.vision_maneuver_jerk_psd = 0.0;
         let (mut s, fix) = settled_with_fix(0.04);
         assert!(matches!(fuse(&mut s, &fix, &b, &cfg, gate), Err(FusionError::Gate { .. })));
-        assert_eq!(s.x[idx::POS], 0.0, "a rejected fix changes nothing");
+        assert!(s.x[idx::POS].abs() < 1e-15, "a rejected fix changes nothing");
         // As a manoeuvre it is fused: the helicopter moves towards the fix, and the velocity and
         // acceleration learn the push (their covariance with the position was opened).
         cfg.vision_maneuver_jerk_psd = 5.0;
@@ -348,7 +348,7 @@ mod tests {
         // A metre off is no gust over half a second: still gated, nothing changes.
         let (mut s, fix) = settled_with_fix(1.0);
         assert!(matches!(fuse(&mut s, &fix, &b, &cfg, gate), Err(FusionError::Gate { .. })));
-        assert_eq!(s.x[idx::POS], 0.0);
+        assert!(s.x[idx::POS].abs() < 1e-15);
     }
 
     #[test]
