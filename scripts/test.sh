@@ -8,6 +8,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 bash scripts/check-features.sh
+bash scripts/check-flight-deps.sh
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
 export HELILAND_GUI_TESTS=1
 export HELILAND_RERUN_TESTS=1

@@ -8,9 +8,9 @@
 use airside::rng;
 use airside::sensors::camera::{ImageLook, Renderer};
 use airside::sim::PlatformTruth;
-use airside::vision::eval::look_down;
 use airside::vision::pose::{Correspondence, PoseParams, solve};
 use airside::vision::{CameraModel, Pattern, Vision, VisionParams};
+use airside::vision_eval::look_down;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector2, Vector3};
 

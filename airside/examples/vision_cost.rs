@@ -8,8 +8,8 @@
 use airside::rng;
 use airside::sensors::camera::{ImageLook, Renderer};
 use airside::sim::PlatformTruth;
-use airside::vision::eval::look_down;
 use airside::vision::{CameraModel, Pattern, Vision, VisionParams};
+use airside::vision_eval::look_down;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector2, Vector3};
 
 fn main() {

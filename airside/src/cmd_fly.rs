@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use airside::config::AirsideConfig;
-use airside::flight::{FlightPlan, fly};
+use airside::flight_plan::{FlightPlan, fly};
 use anyhow::Context;
 use clap::Args;
 

@@ -4,8 +4,8 @@
 
 use std::path::PathBuf;
 
-use airside::vision::eval::{PriorMode, accuracy_campaign, false_detection_campaign};
 use airside::vision::{CameraModel, Pattern};
+use airside::vision_eval::{PriorMode, accuracy_campaign, false_detection_campaign};
 use anyhow::Context;
 use clap::Args;
 use serde::Serialize;
@@ -28,9 +28,9 @@ pub struct VisionEvalArgs {
 
 #[derive(Debug, Serialize)]
 struct Report {
-    search: airside::vision::eval::AccuracyReport,
-    tracking: airside::vision::eval::AccuracyReport,
-    false_detections: airside::vision::eval::FalseDetectionReport,
+    search: airside::vision_eval::AccuracyReport,
+    tracking: airside::vision_eval::AccuracyReport,
+    false_detections: airside::vision_eval::FalseDetectionReport,
     /// Whether the figures meet issue 3.
     meets_issue: bool,
 }
@@ -48,7 +48,7 @@ pub fn run(a: &VisionEvalArgs) -> anyhow::Result<()> {
         accuracy_campaign(&camera, &pattern, a.images, a.seed.wrapping_add(1), PriorMode::Tracking);
     let false_detections =
         false_detection_campaign(&camera, &pattern, a.images, a.seed.wrapping_add(2));
-    let ok = |r: &airside::vision::eval::AccuracyReport| {
+    let ok = |r: &airside::vision_eval::AccuracyReport| {
         r.position_error_pct_median < 1.0
             && r.attitude_error_deg_median < 0.3
             && r.attitude_error_deg_p95 < 1.0

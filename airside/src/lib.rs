@@ -1,24 +1,28 @@
-//! `airside`: everything that flies.
+//! `airside`: the flight stack in its simulated plant, and what it offers the world.
 //!
-//! The simulated world (`sim`), the sensors that sample it (`sensors`), the vision system that
-//! reads the camera's images (`vision`), the EKF that fuses the measurements (`fusion`), the
-//! low- and high-level controllers (`control`) and the vehicle loop that ties them together
-//! (`runtime`); `record` writes Rerun recordings of what crosses the link; `stats` holds the one
-//! percentile every report uses. On a real helicopter
-//! only `sim` and the sensor drivers would change.
+//! The flight stack is the `flight` crate (vision, EKF, controllers, Algorithm 2; re-exported
+//! here as `control`, `frames`, `fusion`, `vision`): it sees measurements, never the truth. This
+//! crate holds the plant it flies in: the simulated world (`sim`), the sensors that sample it
+//! (`sensors`), the truth as a baseline to fly on (`truth`) and the vision evaluation against the
+//! truth (`vision_eval`); the vehicle loop that ties plant and flight stack together (`runtime`);
+//! the QUIC link (`link`); `record` writes Rerun recordings of what crosses the link; scored
+//! runs and campaigns (`mission`, `campaign`, `shard`, `flight_plan`); `stats` holds the one
+//! percentile every report uses. On a real helicopter only `sim`, `sensors` and `truth` would be
+//! replaced, by the drivers.
 //!
 //! Frames (see ARCHITECTURE.md): world = ENU metres (x east, y north, z up); body = FLU (x
 //! forward, y left, z up); Euler angles ZYX (yaw ψ, pitch θ, roll φ) in radians; camera =
 //! OpenCV axes (x right, y down, z optical axis); platform frame = board centre, z up, rotated by
 //! the platform heading about world z.
 
+pub use flight::{control, frames, fusion, vision};
+
 pub mod campaign;
 pub mod config;
-pub mod control;
 pub mod exit;
-pub mod flight;
-pub mod frames;
-pub mod fusion;
+pub mod flight_plan;
+#[cfg(test)]
+mod fusion_scenarios;
 pub mod link;
 pub mod mission;
 pub mod record;
@@ -28,4 +32,5 @@ pub mod sensors;
 pub mod shard;
 pub mod sim;
 pub mod stats;
-pub mod vision;
+pub mod truth;
+pub mod vision_eval;

@@ -21,7 +21,7 @@ use crate::control::low_level::LowLevel;
 use crate::control::takeoff::{Takeoff, TakeoffConfig, TakeoffOutput, TakeoffPhase};
 use crate::control::{Reference, Sticks};
 use crate::fusion::ekf::{BiasEkf, PaperEkf};
-use crate::fusion::{Estimator, NavState, TruthEstimator};
+use crate::fusion::{Estimator, NavState};
 use crate::rng::{self, SimRng};
 use crate::sensors::VisionFix;
 use crate::sensors::camera::{CameraFrame, CameraSensor, Developing, Renderer};
@@ -29,6 +29,7 @@ use crate::sensors::compass::Compass;
 use crate::sensors::gps::Gps;
 use crate::sensors::{CompassReading, DelayLine, GpsFix, Timestamped, step_sensor};
 use crate::sim::{EstimatorKind, World, WorldTruth, ground_effect_ratio};
+use crate::truth::TruthEstimator;
 use crate::vision::{CameraModel, Method, Pattern, Vision, VisionOutput, VisionParams};
 use nalgebra::{Isometry3, Translation3};
 use std::sync::Arc;
@@ -188,6 +189,41 @@ struct ActiveLanding {
 /// and the shaper flies it over smoothly.
 const REL_JUMP_M: f64 = 0.03;
 
+/// What the vehicle flies on: the flight stack's estimator, or the simulator's truth as a
+/// baseline (`[sim] estimator`). Either is an [`Estimator`] to the controllers; only the truth
+/// baseline is handed the truth, and the flight estimator has no way to receive it.
+enum Navigator {
+    Filter(Box<dyn Estimator>),
+    Truth(Box<TruthEstimator>),
+}
+
+impl Navigator {
+    fn observe_truth(&mut self, truth: &WorldTruth) {
+        if let Self::Truth(t) = self {
+            t.observe(truth);
+        }
+    }
+}
+
+impl std::ops::Deref for Navigator {
+    type Target = dyn Estimator;
+    fn deref(&self) -> &Self::Target {
+        match self {
+            Self::Filter(e) => e.as_ref(),
+            Self::Truth(t) => t.as_ref(),
+        }
+    }
+}
+
+impl std::ops::DerefMut for Navigator {
+    fn deref_mut(&mut self) -> &mut Self::Target {
+        match self {
+            Self::Filter(e) => e.as_mut(),
+            Self::Truth(t) => t.as_mut(),
+        }
+    }
+}
+
 /// The whole simulated vehicle: world, sensors, estimator and controllers.
 pub struct Vehicle {
     world: World,
@@ -196,7 +232,7 @@ pub struct Vehicle {
     compass: Compass,
     compass_line: DelayLine<CompassReading>,
     sensor_rng: SimRng,
-    estimator: Box<dyn Estimator>,
+    estimator: Navigator,
     estimator_kind: EstimatorKind,
     camera: Option<CameraRig>,
     /// The last frame through the vision system, for the station's camera view.
@@ -293,13 +329,15 @@ impl Vehicle {
         let gps = Gps::new(&cfg.gps, &mut sensor_rng);
         let compass = Compass::new(&cfg.compass, &mut sensor_rng);
         // The one switch between flying on the EKF and on the truth (`[sim] estimator`).
-        let estimator: Box<dyn Estimator> = match cfg.sim.estimator {
+        let estimator = match cfg.sim.estimator {
             // The state dimension is a type parameter: `[ekf] gps_bias_states` picks it here.
             EstimatorKind::Ekf if cfg.ekf.gps_bias_states => {
-                Box::new(BiasEkf::new(&cfg.ekf, cfg.camera.body_from_camera()))
+                Navigator::Filter(Box::new(BiasEkf::new(&cfg.ekf, cfg.camera.body_from_camera())))
             }
-            EstimatorKind::Ekf => Box::new(PaperEkf::new(&cfg.ekf, cfg.camera.body_from_camera())),
-            EstimatorKind::Truth => Box::new(TruthEstimator::new()),
+            EstimatorKind::Ekf => {
+                Navigator::Filter(Box::new(PaperEkf::new(&cfg.ekf, cfg.camera.body_from_camera())))
+            }
+            EstimatorKind::Truth => Navigator::Truth(Box::default()),
         };
         let start = world.truth().heli.pos_in_world_m;
         let yaw = cfg.initial.yaw_deg.to_radians();

@@ -12,10 +12,10 @@ use airside::rng;
 use airside::sensors::Sensor;
 use airside::sensors::camera::{CameraSensor, Developing, ImageLook, Renderer};
 use airside::sim::{PlatformTruth, WorldTruth};
-use airside::vision::eval::{
+use airside::vision::{CameraModel, Method, Pattern, Vision, VisionParams};
+use airside::vision_eval::{
     AccuracyReport, PriorMode, accuracy_campaign, false_detection_campaign, look_down,
 };
-use airside::vision::{CameraModel, Method, Pattern, Vision, VisionParams};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector2, Vector3};
 use rand::Rng;
 

@@ -6,7 +6,7 @@
 use airside::config::AirsideConfig;
 use airside::control::Sticks;
 use airside::control::assisted::GoTo;
-use airside::flight::{FlightPlan, fly};
+use airside::flight_plan::{FlightPlan, fly};
 use airside::runtime::Vehicle;
 use airside::sim::{HeliState, World, ground_effect_ratio};
 use nalgebra::Vector3;

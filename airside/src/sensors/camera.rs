@@ -1498,7 +1498,7 @@ mod tests {
         };
         let pose = Isometry3::from_parts(
             Translation3::new(0.0, 0.0, 2.0),
-            crate::vision::eval::look_down(0.0),
+            crate::vision_eval::look_down(0.0),
         );
         let mut img = r.blank_image();
         r.render(&pose, None, &[patch], None, &mut crate::rng::from_seed(1), &mut img);
@@ -1527,7 +1527,7 @@ mod tests {
         };
         let pose = Isometry3::from_parts(
             Translation3::new(0.0, 0.0, 2.0),
-            crate::vision::eval::look_down(0.0),
+            crate::vision_eval::look_down(0.0),
         );
         let mut still = r.blank_image();
         let mut moving = r.blank_image();

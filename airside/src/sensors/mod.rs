@@ -10,45 +10,10 @@ pub mod camera;
 pub mod compass;
 pub mod gps;
 
-use nalgebra::{Isometry3, Matrix6, Vector3};
-use serde::{Deserialize, Serialize};
+pub use flight::measure::{CompassReading, GpsFix, Timestamped, VisionFix};
 
 use crate::rng::SimRng;
 use crate::sim::WorldTruth;
-
-/// A measurement with the time it describes (`valid_at_s`), in simulation seconds.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Timestamped<T> {
-    pub valid_at_s: f64,
-    pub value: T,
-}
-
-/// A GPS fix: position and velocity of the antenna (taken at the helicopter's centre).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct GpsFix {
-    pub pos_in_world_m: Vector3<f64>,
-    pub vel_in_world_mps: Vector3<f64>,
-}
-
-/// A compass reading: the helicopter's yaw, counter-clockwise from east.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct CompassReading {
-    pub yaw_rad: f64,
-}
-
-/// A pose from the vision system: the camera in the platform frame,
-/// `p_platform = platform_from_camera * p_camera` (OpenCV camera axes).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct VisionFix {
-    pub platform_from_camera: Isometry3<f64>,
-    /// Covariance of `[t_x, t_y, t_z, δθ_x, δθ_y, δθ_z]`: the translation in platform axes
-    /// (metres) and a small rotation vector in platform axes (radians) such that
-    /// `R_true = exp([δθ]×) · R_measured`.
-    pub covariance: Matrix6<f64>,
-    /// Corner correspondences used by the pose solve.
-    pub corners: usize,
-    pub reprojection_rms_px: f64,
-}
 
 /// One simulated sensor: it knows its rate and how to sample the truth.
 pub trait Sensor {

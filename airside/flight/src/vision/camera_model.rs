@@ -12,7 +12,7 @@ use serde::Deserialize;
 use crate::config::place::{self, LineCol};
 
 /// The default camera, compiled in so the binary runs from anywhere.
-pub const DEFAULT_TOML: &str = include_str!("../../../assets/camera.toml");
+pub const DEFAULT_TOML: &str = include_str!("../../../../assets/camera.toml");
 
 /// What can be wrong with a camera file.
 #[derive(Debug, thiserror::Error)]

@@ -14,11 +14,11 @@ use nalgebra::{
 use rand::Rng;
 use serde::Serialize;
 
-use super::{CameraModel, Pattern, Vision, VisionParams};
 use crate::rng::{self, SimRng};
 use crate::sensors::camera::{GroundPatch, ImageLook, Renderer};
 use crate::sim::PlatformTruth;
 use crate::stats::percentile;
+use crate::vision::{CameraModel, Pattern, Vision, VisionParams};
 
 /// How the accuracy campaign runs the vision.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]

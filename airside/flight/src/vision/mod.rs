@@ -11,7 +11,6 @@
 //! writes as `R_platform_camera` (rows) and `t_platform_camera` (metres).
 
 pub mod camera_model;
-pub mod eval;
 pub mod pattern;
 pub mod pose;
 pub mod refine;
@@ -28,7 +27,7 @@ pub use pose::{Correspondence, PoseParams};
 pub use search::SearchParams;
 pub use track::FoundRectangle;
 
-use crate::sensors::VisionFix;
+use crate::measure::VisionFix;
 
 /// `[vision]`: the vision system in the closed loop.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -69,7 +68,7 @@ pub struct PixelRect {
 }
 
 /// Where the vision system reads a frame: an image in memory, or a camera frame whose pixels are
-/// computed on demand (the simulation's windowed readout, [`crate::sensors::camera::CameraFrame`]).
+/// computed on demand (the simulation's windowed readout, `airside::sensors::camera::CameraFrame`).
 pub trait FrameSource {
     /// The frame, with at least the pixels inside `reads` (`None`: all of them) valid.
     fn pixels(&mut self, reads: Option<&[PixelRect]>) -> &GrayImage;

@@ -706,16 +706,14 @@ fn expanding_square(t_s: f64, spacing_m: f64, speed_mps: f64) -> Vector2<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::AirsideConfig;
-    use crate::sim::WorldTruth;
 
     fn cfg() -> LandingConfig {
-        AirsideConfig::defaults().unwrap().landing
+        crate::testkit::default_section("landing")
     }
 
     /// An estimate `h` above the platform at horizontal offset `d`, moving at `s`.
     fn nav(d: f64, h: f64, s: f64) -> NavState {
-        let mut n = NavState::from_truth(&WorldTruth::default());
+        let mut n = NavState::default();
         n.platform.pos_in_world_m = Vector3::new(10.0, 5.0, 0.0);
         n.pos_in_world_m = Vector3::new(10.0 + d, 5.0, h);
         n.vel_in_world_mps = Vector3::new(s, 0.0, 0.0);

@@ -15,18 +15,19 @@
 use nalgebra::{Isometry3, Matrix6, Translation3, UnitQuaternion, Vector3};
 use rand_distr::{Distribution, StandardNormal};
 
-use super::ekf::{BIAS_N, Ekf, PAPER_N, chi2_quantile, covariance_ok, has_bias, idx};
-use super::vision::nominal_body_from_camera;
-use super::{Estimator, NavState};
 use crate::config::AirsideConfig;
 use crate::control::low_level::LowLevel;
 use crate::control::{Reference, Sticks};
 use crate::frames::{euler_of, wrap_pi};
+use crate::fusion::Estimator;
+use crate::fusion::ekf::{BIAS_N, Ekf, PAPER_N, chi2_quantile, covariance_ok, has_bias, idx};
+use crate::fusion::vision::nominal_body_from_camera;
 use crate::rng::{self, SimRng};
 use crate::sensors::compass::Compass;
 use crate::sensors::gps::Gps;
 use crate::sensors::{CompassReading, DelayLine, GpsFix, Timestamped, VisionFix, step_sensor};
 use crate::sim::World;
+use crate::truth::nav_from_truth;
 
 /// Synthetic vision noise at 2 m range.
 const VISION_SIGMA_M: f64 = 0.015;
@@ -221,7 +222,7 @@ impl<const N: usize> Harness<N> {
         let nav = self.ekf.estimate();
         // What the controllers fly on: the EKF, or (to score the estimator alone in a realistic
         // flight) the truth, with the same go-to logic expressed in the truth's frame.
-        let flown = if self.fly_on_truth { NavState::from_truth(&truth) } else { nav.clone() };
+        let flown = if self.fly_on_truth { nav_from_truth(&truth) } else { nav.clone() };
         let goal = if self.over_platform {
             flown.platform.pos_in_world_m + Vector3::new(0.0, 0.0, 2.0)
         } else {

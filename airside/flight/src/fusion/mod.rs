@@ -1,8 +1,8 @@
 //! Sensor fusion: what the controllers fly on.
 //!
-//! [`Estimator`] is the interface between the measurements and the controllers. [`TruthEstimator`]
-//! passes the simulated truth through (for tests of the world and the controllers alone); the EKF
-//! of the paper's equation (1) is the flight estimator.
+//! [`Estimator`] is the interface between the measurements and the controllers; the EKF of the
+//! paper's equation (1) is the flight estimator. (The simulator offers the truth as a baseline
+//! to fly on, `airside::truth`: it is no estimator, and nothing here can see it.)
 //!
 //! [`ekf::Ekf`] is the flight estimator; `gps`, `compass` and `vision` hold one aiding source each.
 //!
@@ -16,19 +16,15 @@
 pub mod compass;
 pub mod ekf;
 pub mod gps;
-#[cfg(test)]
-mod scenario_tests;
 pub mod vision;
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use crate::frames::euler_of;
-use crate::sensors::{CompassReading, GpsFix, Timestamped, VisionFix};
-use crate::sim::WorldTruth;
+use crate::measure::{CompassReading, GpsFix, Timestamped, VisionFix};
 
 /// The estimated platform: where the helicopter should land.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct PlatformEstimate {
     pub pos_in_world_m: Vector3<f64>,
     pub heading_rad: f64,
@@ -56,7 +52,8 @@ pub struct Diagnostics {
 }
 
 /// The estimated state the controllers fly on.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// (`Default`: at rest at the world's origin, level, facing east, the platform there too.)
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct NavState {
     pub time_s: f64,
     pub pos_in_world_m: Vector3<f64>,
@@ -116,72 +113,5 @@ pub trait Estimator: Send {
     /// always know it.
     fn platform_known(&self) -> bool {
         true
-    }
-    /// The simulated truth. Only [`TruthEstimator`] looks at it; flight estimators ignore it.
-    fn observe_truth(&mut self, _truth: &WorldTruth) {}
-}
-
-/// Passes the simulated truth through as the estimate.
-#[derive(Debug, Clone)]
-pub struct TruthEstimator {
-    state: Option<NavState>,
-    diagnostics: Diagnostics,
-}
-
-impl TruthEstimator {
-    pub fn new() -> Self {
-        Self { state: None, diagnostics: Diagnostics::default() }
-    }
-}
-
-impl Default for TruthEstimator {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
-impl Estimator for TruthEstimator {
-    fn predict_to(&mut self, _now_s: f64) {}
-    fn fuse_gps(&mut self, _m: &Timestamped<GpsFix>) {
-        self.diagnostics.gps.fused += 1;
-    }
-    fn fuse_compass(&mut self, _m: &Timestamped<CompassReading>) {
-        self.diagnostics.compass.fused += 1;
-    }
-    fn fuse_vision(&mut self, m: &Timestamped<VisionFix>) {
-        self.diagnostics.vision.fused += 1;
-        self.diagnostics.last_vision_s = Some(m.valid_at_s);
-    }
-    fn estimate(&self) -> NavState {
-        let mut s =
-            self.state.clone().unwrap_or_else(|| NavState::from_truth(&WorldTruth::default()));
-        s.diagnostics = self.diagnostics.clone();
-        s
-    }
-    fn observe_truth(&mut self, truth: &WorldTruth) {
-        self.state = Some(NavState::from_truth(truth));
-    }
-}
-
-impl NavState {
-    /// The exact state, as a perfect estimator would report it.
-    pub fn from_truth(truth: &WorldTruth) -> NavState {
-        let h = &truth.heli;
-        NavState {
-            time_s: truth.time_s,
-            pos_in_world_m: h.pos_in_world_m,
-            vel_in_world_mps: h.vel_in_world_mps,
-            acc_in_world_mps2: h.acc_in_world_mps2,
-            euler_rad: euler_of(&h.world_from_body),
-            euler_rate_radps: h.euler_rates(),
-            platform: PlatformEstimate {
-                pos_in_world_m: truth.platform.pos_in_world_m,
-                heading_rad: truth.platform.heading_rad,
-            },
-            pos_std_m: Vector3::zeros(),
-            rel_pos_std_m: Vector3::zeros(),
-            gps_bias_m: None,
-            diagnostics: Diagnostics::default(),
-        }
     }
 }

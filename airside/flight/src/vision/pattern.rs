@@ -13,7 +13,7 @@ use serde::Deserialize;
 use crate::config::place::{self, LineCol};
 
 /// The default pattern, compiled in so the binary runs from anywhere.
-pub const DEFAULT_TOML: &str = include_str!("../../../assets/platform.toml");
+pub const DEFAULT_TOML: &str = include_str!("../../../../assets/platform.toml");
 
 /// The largest board the helicopter's platform can carry, per side.
 pub const MAX_BOARD_SIDE_M: f64 = 1.5;

@@ -14,7 +14,7 @@
 use nalgebra::{SMatrix, SVector, Vector3};
 
 use super::ekf::{EkfConfig, FilterState, FusionError, Innovation, gated_update, has_bias, idx};
-use crate::sensors::GpsFix;
+use crate::measure::GpsFix;
 
 pub const NAME: &str = "gps";
 /// Position and velocity are fused as two 3-DOF measurements with their own gates: a jump of
@@ -156,11 +156,11 @@ mod tests {
     /// The GPS and compass models are linear: their `H` is checked against finite differences
     /// of the innovation all the same, for both state dimensions.
     fn jacobians_match<const N: usize>() {
-        let cfg = crate::config::AirsideConfig::defaults().unwrap().ekf;
+        let cfg: EkfConfig = crate::testkit::default_section("ekf");
         let x0 = StateVec::<N>::from_fn(|i, _| 0.3 * i as f64 - 2.0);
         let s0 = FilterState::new(0.0, x0, StateCov::<N>::identity());
         let z = Vector3::new(1.0, 2.0, 3.0);
-        let m = crate::sensors::CompassReading { yaw_rad: 0.4 };
+        let m = crate::measure::CompassReading { yaw_rad: 0.4 };
         let hp = jacobian_pos::<N>();
         let hv = jacobian_vel::<N>();
         let hc = crate::fusion::compass::jacobian::<N>();
@@ -204,7 +204,7 @@ mod tests {
     /// `p + b` (what the GPS sees) is as certain as the fix.
     #[test]
     fn first_fix_with_bias_states() {
-        let cfg = crate::config::AirsideConfig::defaults().unwrap().ekf;
+        let cfg: EkfConfig = crate::testkit::default_section("ekf");
         let mut p = StateCov::<BIAS_N>::identity();
         for k in 0..3 {
             p[(idx::BIAS + k, idx::BIAS + k)] = 4.0;

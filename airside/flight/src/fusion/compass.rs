@@ -9,7 +9,7 @@ use nalgebra::{SMatrix, SVector};
 use super::ekf::{EkfConfig, FilterState, FusionError, Innovation, gated_update, idx};
 use super::gps::reset_state;
 use crate::frames::wrap_pi;
-use crate::sensors::CompassReading;
+use crate::measure::CompassReading;
 
 pub const NAME: &str = "compass";
 pub const DIM: usize = 1;

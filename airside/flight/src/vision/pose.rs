@@ -3,7 +3,7 @@
 //! covariance `σ² (JᵀJ)⁻¹`.
 //!
 //! Frames: the unknown is `platform_from_camera` (`p_platform = R p_camera + t`, camera in OpenCV
-//! axes). Its perturbation is the [`crate::sensors::VisionFix`] convention: `[δt; δθ]` in
+//! axes). Its perturbation is the [`crate::measure::VisionFix`] convention: `[δt; δθ]` in
 //! platform axes with `t_true = t + δt`, `R_true = exp([δθ]×) · R`. Pattern points are in the
 //! platform frame (board top, z = 0); pixels are distorted image coordinates.
 
@@ -448,12 +448,11 @@ mod tests {
 
     #[test]
     fn inverse_iteration_finds_the_decomposition_s_smallest_eigenvector() {
-        use rand::{Rng, SeedableRng};
-        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(9);
+        let mut rng = crate::testkit::TestRng::new(9);
         // Homography-like normal matrices: well separated smallest eigenvalue, exactly zero, and
         // a near-degenerate pair (where the iteration hands over to the decomposition).
         for smallest in [1e-3, 0.0, 0.9] {
-            let q = SMatrix::<f64, 9, 9>::from_fn(|_, _| rng.random::<f64>() - 0.5).qr().q();
+            let q = SMatrix::<f64, 9, 9>::from_fn(|_, _| rng.uniform() - 0.5).qr().q();
             let mut d = SVector::<f64, 9>::from_fn(|i, _| 1.0 + i as f64);
             d[4] = smallest;
             let m = q * SMatrix::from_diagonal(&d) * q.transpose();
@@ -466,12 +465,9 @@ mod tests {
 
     #[test]
     fn covariance_matches_monte_carlo_spread() {
-        use rand::SeedableRng;
-        use rand_distr::{Distribution, Normal};
         let cam = CameraModel::default_camera().unwrap();
         let truth = look_down(0.1, 0.1, 2.0, 0.3);
-        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
-        let noise = Normal::new(0.0, 0.5).unwrap();
+        let mut rng = crate::testkit::TestRng::new(3);
         let mut errs = Vec::new();
         let mut predicted = Matrix6::zeros();
         for _ in 0..200 {
@@ -479,7 +475,7 @@ mod tests {
                 .into_iter()
                 .map(|p| {
                     let uv = cam.project(&truth.inverse_transform_point(&p).coords).unwrap();
-                    let n = nalgebra::Vector2::new(noise.sample(&mut rng), noise.sample(&mut rng));
+                    let n = nalgebra::Vector2::new(rng.normal(0.5), rng.normal(0.5));
                     Correspondence { pattern_m: p, pixel: uv + n }
                 })
                 .collect();

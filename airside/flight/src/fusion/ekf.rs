@@ -75,7 +75,7 @@ use super::{
 };
 use crate::config::{ConfigError, check};
 use crate::frames::wrap_pi;
-use crate::sensors::{CompassReading, GpsFix, Timestamped, VisionFix};
+use crate::measure::{CompassReading, GpsFix, Timestamped, VisionFix};
 
 /// Number of states of the paper's filter (the default).
 pub const PAPER_N: usize = 19;
@@ -1390,7 +1390,7 @@ mod tests {
     use super::*;
 
     pub(crate) fn test_cfg() -> EkfConfig {
-        crate::config::AirsideConfig::defaults().unwrap().ekf
+        crate::testkit::default_section("ekf")
     }
 
     fn jerk_cfg() -> EkfConfig {
@@ -1500,9 +1500,8 @@ mod tests {
     }
 
     fn random_cov<const N: usize>(seed: u64) -> StateCov<N> {
-        use rand::Rng;
-        let mut rng = crate::rng::from_seed(seed);
-        let a = StateCov::<N>::from_fn(|_, _| rng.random_range(-1.0..1.0));
+        let mut rng = crate::testkit::TestRng::new(seed);
+        let a = StateCov::<N>::from_fn(|_, _| 2.0 * rng.uniform() - 1.0);
         a * a.transpose() + StateCov::<N>::identity() * 0.1
     }
 

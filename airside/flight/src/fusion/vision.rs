@@ -24,7 +24,7 @@ use super::ekf::{
     innovation_stats, joseph_update, set_block,
 };
 use crate::frames::{rot_z, wrap_pi};
-use crate::sensors::VisionFix;
+use crate::measure::VisionFix;
 
 pub const NAME: &str = "vision";
 pub const DIM: usize = 6;
@@ -330,7 +330,7 @@ mod tests {
 
     #[test]
     fn a_fix_a_gust_explains_is_fused_as_a_manoeuvre_and_one_it_does_not_is_gated() {
-        let mut cfg = crate::config::AirsideConfig::defaults().unwrap().ekf;
+        let mut cfg: EkfConfig = crate::testkit::default_section("ekf");
         let b = nominal_body_from_camera();
         let gate = crate::fusion::ekf::chi2_quantile(DIM, cfg.vision_gate_probability);
         // 4 cm off against millimetre uncertainties: out of the gate as the filter stands.
