@@ -6,8 +6,9 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use super::ekf::{EkfConfig, FilterState, FusionError, Innovation, gated_update, idx};
-use super::gps::reset_state;
+use super::ekf_config::EkfConfig;
+use super::state::{FilterState, FusionError, Innovation, idx, reset_state};
+use super::update::gated_update;
 use crate::frames::wrap_pi;
 use crate::measure::CompassReading;
 

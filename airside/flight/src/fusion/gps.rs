@@ -13,7 +13,9 @@
 
 use nalgebra::{SMatrix, SVector, Vector3};
 
-use super::ekf::{EkfConfig, FilterState, FusionError, Innovation, gated_update, has_bias, idx};
+use super::ekf_config::EkfConfig;
+use super::state::{FilterState, FusionError, Innovation, has_bias, idx, reset_state};
+use super::update::gated_update;
 use crate::measure::GpsFix;
 
 pub const NAME: &str = "gps";
@@ -136,16 +138,6 @@ pub fn initialise<const N: usize>(s: &mut FilterState<N>, fix: &GpsFix, cfg: &Ek
             reset_state(s, idx::POS + k, fix.pos_in_world_m[k], vp);
         }
     }
-}
-
-/// Sets one state and its variance, clearing its correlations.
-pub(crate) fn reset_state<const N: usize>(s: &mut FilterState<N>, i: usize, value: f64, var: f64) {
-    for j in 0..N {
-        s.p[(i, j)] = 0.0;
-        s.p[(j, i)] = 0.0;
-    }
-    s.x[i] = value;
-    s.p[(i, i)] = var;
 }
 
 #[cfg(test)]

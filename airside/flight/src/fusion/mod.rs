@@ -15,7 +15,11 @@
 
 pub mod compass;
 pub mod ekf;
+pub mod ekf_config;
 pub mod gps;
+pub mod process;
+pub mod state;
+pub mod update;
 pub mod vision;
 
 use nalgebra::Vector3;

@@ -19,10 +19,10 @@ use nalgebra::{
     Isometry3, Matrix3, Rotation3, SMatrix, SVector, Translation3, UnitQuaternion, Vector3,
 };
 
-use super::ekf::{
-    EkfConfig, FilterState, FusionError, Innovation, add_white_jerk, gated_update, idx,
-    innovation_stats, joseph_update, set_block,
-};
+use super::ekf_config::EkfConfig;
+use super::process::add_white_jerk;
+use super::state::{FilterState, FusionError, Innovation, idx, reset_state, set_block};
+use super::update::{gated_update, innovation_stats, joseph_update};
 use crate::frames::{rot_z, wrap_pi};
 use crate::measure::VisionFix;
 
@@ -217,7 +217,7 @@ pub fn initialise_platform<const N: usize>(
         - rot_z(heading) * fix.platform_from_camera.translation.vector;
     for k in 0..4 {
         let (v, sd) = if k < 3 { (plat[k], 5.0) } else { (wrap_pi(heading), 20f64.to_radians()) };
-        super::gps::reset_state(s, idx::PLAT + k, v, sd * sd);
+        reset_state(s, idx::PLAT + k, v, sd * sd);
     }
     let inn = innovation(s, fix, body_from_camera, cfg);
     let (sm, _) = innovation_stats(s, &inn, NAME)?;
