@@ -9,7 +9,7 @@ use std::hint::black_box;
 use std::sync::Arc;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use gcs::link::Inbound;
+use gcs::channels::Inbound;
 use gcs::panels::plots::series_xy;
 use gcs::scene::SceneView;
 use gcs::scene::geometry::Geometry;

@@ -17,7 +17,8 @@ use airside::record::{RecordError, Recorder, Scene, Sink};
 use eframe::egui::{self, RichText};
 use protocol::{Command, ModeRequest};
 
-use crate::link::{self, Inbound, LinkHandle, LinkSetup};
+use crate::channels::{self, Inbound, LinkHandle, Waker};
+use crate::link::{self, LinkSetup};
 use crate::panels::camera::CameraPanel;
 use crate::panels::commands::{CommandPanel, Control};
 use crate::panels::landing::LandingPanel;
@@ -364,11 +365,11 @@ pub fn run(opts: RunOptions) -> Result<(), RunError> {
             Some(Recorder::open(sink, "heliland station", scene)?)
         }
     };
-    let (handle, ends) = link::channels();
+    let (handle, ends) = channels::channels();
     let ctx_slot: Arc<std::sync::OnceLock<egui::Context>> = Arc::new(std::sync::OnceLock::new());
     let slot = ctx_slot.clone();
     // The network side wakes the UI through the context once the window exists.
-    let wake: link::Waker = Arc::new(move || {
+    let wake: Waker = Arc::new(move || {
         if let Some(ctx) = slot.get() {
             ctx.request_repaint();
         }

@@ -3,7 +3,8 @@
 //! - [`headless`]: `gcs headless`, which drives the vehicle through the protocol only and
 //!   prints telemetry as JSON lines (the tests and scripts use it).
 //! - [`app`]: the windowed station (eframe/egui) with its [`panels`] and the wgpu 3D view
-//!   ([`scene`]), fed by [`station`] state that the [`link`] thread fills from the network;
+//!   ([`scene`]), fed by [`station`] state that the [`link`] thread fills from the network
+//!   through [`channels`];
 //!   [`tracks`] keeps 30 minutes of positions and decimates them for drawing; [`fixtures`]
 //!   makes synthetic telemetry for the tests and the benchmark.
 //!
@@ -11,6 +12,7 @@
 //! `protocol::msg`).
 
 pub mod app;
+pub mod channels;
 pub mod fixtures;
 pub mod headless;
 pub mod link;

@@ -1,81 +1,22 @@
 //! The station's side of the link, kept off the UI thread: the protocol's async [`Client`] runs
-//! on a tokio runtime in a background thread and talks to the UI through channels only.
-//!
-//! UI → network: [`Outgoing`] commands on an unbounded channel (sending never blocks).
-//! Network → UI: [`Inbound`] items on a std channel that the UI drains once per frame with
-//! `try_recv`; the network side asks egui for a repaint after each item, so the window wakes up
-//! when something arrives and sleeps otherwise. Frames: as in [`protocol::msg`].
+//! on a tokio runtime in a background thread and talks to the UI only through the channels of
+//! [`crate::channels`]; the network side asks egui for a repaint after each item it hands over,
+//! so the window wakes up when something arrives and sleeps otherwise. Frames: as in
+//! [`protocol::msg`].
 
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::mpsc as std_mpsc;
 
 use airside::config::AirsideConfig;
 use airside::link::{ServeOptions, ServerHandle, VehicleHooks};
 use airside::runtime::Vehicle;
 
-use protocol::client::{Client, ClientOptions, LinkStatus, Notice};
-use protocol::{CameraFrame, Command, CommandResult, Event, Telemetry};
-
-use crate::panels::pilot::PilotOut;
+use protocol::CommandResult;
+use protocol::client::{Client, ClientOptions, Notice};
 use tokio::sync::{broadcast, mpsc};
 
-/// A command the UI wants sent; `ticket` is the UI's own number for it (the protocol's command
-/// id is assigned by the session, which the client does not hand back).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Outgoing {
-    pub ticket: u64,
-    pub command: Command,
-}
-
-/// What the network side tells the UI.
-#[derive(Debug, Clone)]
-pub enum Inbound {
-    /// The station's id on the link (once, at start).
-    StationId(u64),
-    Status(LinkStatus),
-    Telemetry(Arc<Telemetry>),
-    Event(Event),
-    Camera(Arc<CameraFrame>),
-    CommandResult {
-        ticket: u64,
-        result: CommandResult,
-    },
-    /// The link could not be set up at all (bad auth directory, no socket); nothing retries.
-    Fatal(String),
-}
-
-/// The UI's ends of the channels.
-#[derive(Debug)]
-pub struct LinkHandle {
-    pub commands: mpsc::UnboundedSender<Outgoing>,
-    /// Pilot samples, sent on as datagrams at once (never queued behind commands).
-    pub pilot: mpsc::UnboundedSender<PilotOut>,
-    pub inbox: std_mpsc::Receiver<Inbound>,
-}
-
-/// The network's ends, for tests and for [`spawn_client`].
-#[derive(Debug)]
-pub struct NetEnds {
-    pub commands: mpsc::UnboundedReceiver<Outgoing>,
-    pub pilot: mpsc::UnboundedReceiver<PilotOut>,
-    pub inbox: std_mpsc::Sender<Inbound>,
-}
-
-/// A pair of connected channel ends.
-pub fn channels() -> (LinkHandle, NetEnds) {
-    let (ctx, crx) = mpsc::unbounded_channel();
-    let (ptx, prx) = mpsc::unbounded_channel();
-    let (itx, irx) = std_mpsc::channel();
-    (
-        LinkHandle { commands: ctx, pilot: ptx, inbox: irx },
-        NetEnds { commands: crx, pilot: prx, inbox: itx },
-    )
-}
-
-/// Something that wakes the UI (egui's `Context::request_repaint` in the app; a no-op in tests).
-pub type Waker = Arc<dyn Fn() + Send + Sync>;
+use crate::channels::{Inbound, NetEnds, Waker};
 
 /// Where the vehicle is.
 #[derive(Debug, Clone)]

@@ -11,7 +11,7 @@ use std::sync::Arc;
 use protocol::client::LinkStatus;
 use protocol::{CameraFrame, Event, EventKind, Telemetry, Welcome};
 
-use crate::link::Inbound;
+use crate::channels::Inbound;
 use crate::tracks::{Tracks, vision_in_world};
 
 /// How many events and steps the station keeps for display.

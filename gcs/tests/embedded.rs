@@ -9,7 +9,8 @@ use std::time::{Duration, Instant};
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use gcs::app::StationApp;
-use gcs::link::{LinkSetup, channels, spawn_link};
+use gcs::channels::channels;
+use gcs::link::{LinkSetup, spawn_link};
 use gcs::scene::pattern::Pattern;
 
 fn step_until(harness: &mut Harness<'_, StationApp>, what: &str, ok: impl Fn(&StationApp) -> bool) {

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use gcs::app::StationApp;
-use gcs::link::{Inbound, channels};
+use gcs::channels::{Inbound, channels};
 use gcs::panels::commands::CommandPanel;
 use gcs::panels::landing::LandingPanel;
 use gcs::panels::link::LinkPanel;
@@ -238,7 +238,7 @@ fn touchdown_lands_in_the_platform_frame() {
     );
 }
 
-fn pilot_harness() -> (Harness<'static, gcs::panels::pilot::PilotPanel>, gcs::link::NetEnds) {
+fn pilot_harness() -> (Harness<'static, gcs::panels::pilot::PilotPanel>, gcs::channels::NetEnds) {
     let (handle, net) = channels();
     let panel = gcs::panels::pilot::PilotPanel::new(handle.pilot.clone());
     let station = Station::default();

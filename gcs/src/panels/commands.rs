@@ -10,7 +10,7 @@ use protocol::{Command, CommandResult, ModeRequest, RejectCode};
 use tokio::sync::mpsc::UnboundedSender;
 
 use super::{BAD, OK, WARN};
-use crate::link::Outgoing;
+use crate::channels::Outgoing;
 
 /// Which control a command came from (one status line per control).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

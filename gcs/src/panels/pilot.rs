@@ -24,14 +24,8 @@ use protocol::ControlWire;
 use tokio::sync::mpsc::UnboundedSender;
 
 use super::{BAD, OK, WARN};
+use crate::channels::PilotOut;
 use crate::station::Station;
-
-/// One pilot sample for the link: `[roll, elevate, collective, yaw]` and the switch.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PilotOut {
-    pub sticks: [f64; 4],
-    pub manual: bool,
-}
 
 /// How far a held key deflects its stick.
 pub const KEY_DEFLECTION: f64 = 0.5;
