@@ -3,8 +3,12 @@
 use std::time::{Duration, Instant};
 
 use super::*;
-use crate::codec::encode_frame;
-use crate::msg::{Command, Outcome};
+use crate::PROTOCOL_VERSION;
+use crate::codec::{ErrorCode, FrameDecoder, decode, encode, encode_frame};
+use crate::msg::{
+    Command, CommandRequest, CommandResult, Hello, Message, Outcome, PilotSticks, RejectCode,
+    Welcome,
+};
 
 /// A tiny deterministic generator (the tests must not depend on the platform's randomness).
 struct XorShift(u64);

@@ -1,18 +1,7 @@
-//! Position tracks kept by the station: fixed-capacity ring buffers of timestamped points, and
-//! the decimation that keeps drawing and plotting cheap when the buffers are full.
-//!
-//! Frames: every point is a position in the world frame (ENU: x east, y north, z up; metres),
-//! stamped with vehicle time in seconds. Vision poses arrive as the camera in the platform frame
-//! and are turned into the world frame by [`vision_in_world`] before they are stored, as the
-//! paper's Fig. 5 does to compare them with GPS.
-//!
-//! Sizes: 30 minutes at 50 Hz is 90 000 points per track. A point is 16 bytes (`f32` position,
-//! `f64` time would be 32 with padding), so four full tracks take under 6 MB.
+//! One time-ordered track of world positions in a [`Ring`], with block summaries that keep
+//! its decimation for plots and the 3D view cheap when the ring is full.
 
-use protocol::{Telemetry, VisionSample};
-
-/// Thirty minutes of 50 Hz samples.
-pub const TRACK_CAPACITY: usize = 30 * 60 * 50;
+use super::ring::Ring;
 
 /// One point of a track. Time is kept in `f64` (vehicle seconds grow without bound); the
 /// position in `f32`, enough for drawing (a tenth of a millimetre at a kilometre).
@@ -20,89 +9,6 @@ pub const TRACK_CAPACITY: usize = 30 * 60 * 50;
 pub struct TrackPoint {
     pub time_s: f64,
     pub pos_in_world_m: [f32; 3],
-}
-
-/// A ring buffer of at most `capacity` items; pushing into a full buffer drops the oldest.
-#[derive(Debug, Clone)]
-pub struct Ring<T> {
-    items: Vec<T>,
-    /// Index of the oldest item once the buffer has wrapped.
-    head: usize,
-    capacity: usize,
-}
-
-impl<T: Copy> Ring<T> {
-    pub fn with_capacity(capacity: usize) -> Self {
-        Self { items: Vec::with_capacity(capacity.max(1)), head: 0, capacity: capacity.max(1) }
-    }
-
-    pub fn len(&self) -> usize {
-        self.items.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.items.is_empty()
-    }
-
-    pub fn capacity(&self) -> usize {
-        self.capacity
-    }
-
-    pub fn push(&mut self, item: T) {
-        if self.items.len() < self.capacity {
-            self.items.push(item);
-        } else {
-            self.items[self.head] = item;
-            self.head = (self.head + 1) % self.capacity;
-        }
-    }
-
-    pub fn clear(&mut self) {
-        self.items.clear();
-        self.head = 0;
-    }
-
-    /// The `i`-th item, oldest first.
-    pub fn get(&self, i: usize) -> Option<&T> {
-        if i >= self.items.len() {
-            return None;
-        }
-        let j = (self.head + i) % self.items.len();
-        self.items.get(j)
-    }
-
-    pub fn last(&self) -> Option<&T> {
-        self.items.len().checked_sub(1).and_then(|i| self.get(i))
-    }
-
-    pub fn last_mut(&mut self) -> Option<&mut T> {
-        let n = self.items.len();
-        if n == 0 {
-            return None;
-        }
-        let j = (self.head + n - 1) % n;
-        self.items.get_mut(j)
-    }
-
-    /// The items as two slices, oldest first (the second is empty until the buffer wraps).
-    pub fn as_slices(&self) -> (&[T], &[T]) {
-        let (newer, older) = self.items.split_at(self.head);
-        (older, newer)
-    }
-
-    /// Oldest first.
-    pub fn iter(&self) -> impl Iterator<Item = &T> + '_ {
-        let (a, b) = self.as_slices();
-        a.iter().chain(b.iter())
-    }
-
-    /// The index (oldest first) of the first item for which `pred` is false, the items being
-    /// partitioned (all `true` before all `false`), as [`slice::partition_point`].
-    pub fn partition_point(&self, mut pred: impl FnMut(&T) -> bool) -> usize {
-        let (a, b) = self.as_slices();
-        let in_a = a.partition_point(&mut pred);
-        if in_a < a.len() { in_a } else { a.len() + b.partition_point(pred) }
-    }
 }
 
 /// A time-ordered track of positions.
@@ -378,147 +284,10 @@ impl Bucket {
     }
 }
 
-/// The tracks of Fig. 5 plus the estimate the controllers fly on, and the truth in simulation.
-#[derive(Debug, Clone)]
-pub struct Tracks {
-    pub gps: Track,
-    /// The camera position from vision, in the world frame.
-    pub vision: Track,
-    pub estimate: Track,
-    pub reference: Track,
-    pub truth: Track,
-}
-
-/// Which track, for plots and the 3D view.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum TrackKind {
-    Gps,
-    Vision,
-    Estimate,
-    Reference,
-    Truth,
-}
-
-impl TrackKind {
-    pub const ALL: [TrackKind; 5] = [
-        TrackKind::Gps,
-        TrackKind::Vision,
-        TrackKind::Estimate,
-        TrackKind::Reference,
-        TrackKind::Truth,
-    ];
-
-    pub fn label(self) -> &'static str {
-        match self {
-            TrackKind::Gps => "GPS",
-            TrackKind::Vision => "vision",
-            TrackKind::Estimate => "estimate",
-            TrackKind::Reference => "reference",
-            TrackKind::Truth => "truth",
-        }
-    }
-
-    /// RGBA colour used for this track everywhere (plots, 3D view), linear 0..1.
-    pub fn rgba(self) -> [f32; 4] {
-        match self {
-            TrackKind::Gps => [0.95, 0.55, 0.10, 1.0],
-            TrackKind::Vision => [0.20, 0.80, 0.30, 1.0],
-            TrackKind::Estimate => [0.25, 0.55, 1.00, 1.0],
-            TrackKind::Reference => [0.90, 0.20, 0.25, 1.0],
-            TrackKind::Truth => [0.75, 0.75, 0.75, 0.8],
-        }
-    }
-}
-
-impl Default for Tracks {
-    fn default() -> Self {
-        Self::with_capacity(TRACK_CAPACITY)
-    }
-}
-
-impl Tracks {
-    pub fn with_capacity(capacity: usize) -> Self {
-        Self {
-            gps: Track::new(capacity),
-            vision: Track::new(capacity),
-            estimate: Track::new(capacity),
-            reference: Track::new(capacity),
-            truth: Track::new(capacity),
-        }
-    }
-
-    pub fn get(&self, kind: TrackKind) -> &Track {
-        match kind {
-            TrackKind::Gps => &self.gps,
-            TrackKind::Vision => &self.vision,
-            TrackKind::Estimate => &self.estimate,
-            TrackKind::Reference => &self.reference,
-            TrackKind::Truth => &self.truth,
-        }
-    }
-
-    /// Records one telemetry sample: the estimate, reference and truth at the sample's time, and
-    /// every GPS fix and vision pose it carries at their own validity times.
-    pub fn ingest(&mut self, t: &Telemetry) {
-        self.estimate.push(t.time_s, t.state.pos_in_world_m);
-        self.reference.push(t.time_s, t.reference.pos_in_world_m);
-        if let Some(truth) = &t.truth {
-            self.truth.push(t.time_s, truth.pos_in_world_m);
-        }
-        for g in &t.gps {
-            self.gps.push(g.valid_at_s, g.pos_in_world_m);
-        }
-        for v in &t.vision {
-            let p =
-                vision_in_world(v, t.state.platform_pos_in_world_m, t.state.platform_heading_rad);
-            self.vision.push(v.valid_at_s, p);
-        }
-    }
-
-    /// The newest time of any track.
-    pub fn latest_time_s(&self) -> Option<f64> {
-        TrackKind::ALL.iter().filter_map(|k| self.get(*k).last().map(|p| p.time_s)).reduce(f64::max)
-    }
-
-    pub fn total_points(&self) -> usize {
-        TrackKind::ALL.iter().map(|k| self.get(*k).len()).sum()
-    }
-}
-
-/// The camera position of a vision pose in the world frame, through the platform pose the
-/// estimator holds: `world_from_platform = translate(platform_pos) * rot_z(heading)`.
-pub fn vision_in_world(
-    v: &VisionSample,
-    platform_pos_in_world_m: [f64; 3],
-    heading_rad: f64,
-) -> [f64; 3] {
-    let (s, c) = heading_rad.sin_cos();
-    let p = v.camera_in_platform_m;
-    [
-        platform_pos_in_world_m[0] + c * p[0] - s * p[1],
-        platform_pos_in_world_m[1] + s * p[0] + c * p[1],
-        platform_pos_in_world_m[2] + p[2],
-    ]
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn ring_wraps_and_keeps_order() {
-        let mut r = Ring::with_capacity(3);
-        for i in 0..5 {
-            r.push(i);
-        }
-        assert_eq!(r.len(), 3);
-        assert_eq!(r.iter().copied().collect::<Vec<_>>(), vec![2, 3, 4]);
-        assert_eq!(r.get(0), Some(&2));
-        assert_eq!(r.last(), Some(&4));
-        assert_eq!(r.partition_point(|&x| x < 4), 2);
-        assert_eq!(r.partition_point(|&x| x < 3), 1);
-        assert_eq!(r.partition_point(|&x| x < 9), 3);
-    }
+    use crate::tracks::TRACK_CAPACITY;
 
     fn line_track(n: usize) -> Track {
         let mut t = Track::new(n);
@@ -627,21 +396,5 @@ mod tests {
         assert_eq!(t.len(), 1);
         t.push(f64::NAN, [0.0; 3]);
         assert_eq!(t.len(), 1);
-    }
-
-    #[test]
-    fn vision_goes_through_platform_heading() {
-        let v = VisionSample {
-            valid_at_s: 0.0,
-            camera_in_platform_m: [1.0, 0.0, 3.0],
-            platform_from_camera_wxyz: [1.0, 0.0, 0.0, 0.0],
-            pos_std_m: [0.0; 3],
-            corners: 0,
-            reprojection_rms_px: 0.0,
-        };
-        let p = vision_in_world(&v, [10.0, 5.0, 0.5], std::f64::consts::FRAC_PI_2);
-        assert!(
-            (p[0] - 10.0).abs() < 1e-9 && (p[1] - 6.0).abs() < 1e-9 && (p[2] - 3.5).abs() < 1e-9
-        );
     }
 }

@@ -1,11 +1,7 @@
-//! The station's client: a thin tokio/quinn driver around [`ClientSession`], with reconnect and
-//! exponential backoff. Used by the `gcs` station, `gcs headless` and the tests.
-//!
-//! One task owns the QUIC connection and the session; the [`Client`] handle talks to it through
-//! channels, so the caller never blocks the link. Frames: as in [`crate::msg`].
+//! The driver task: connects (with backoff), runs the [`ClientSession`] over one QUIC
+//! connection at a time, and hands what arrives to the handle's channels.
 
 use std::collections::HashMap;
-use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -14,243 +10,10 @@ use tokio::time::Instant;
 
 use crate::VEHICLE_SERVER_NAME;
 use crate::codec::{ErrorCode, LinkError};
-use crate::msg::{CameraFrame, Command, CommandResult, Event, Message, Telemetry, Welcome};
-use crate::session::{Channel, ClientEvent, ClientSession, Timing};
+use crate::msg::{CommandResult, Message, Telemetry};
+use crate::session::{Channel, ClientEvent, ClientSession};
 
-/// How to reach the vehicle.
-#[derive(Debug, Clone)]
-pub struct ClientOptions {
-    pub addr: SocketAddr,
-    pub tls: quinn::ClientConfig,
-    pub station_name: String,
-    /// Kept across reconnects; random when `None`.
-    pub station_id: Option<u64>,
-    pub timing: Timing,
-    pub backoff_min: Duration,
-    pub backoff_max: Duration,
-    /// The time one connection attempt may take.
-    pub connect_timeout: Duration,
-}
-
-impl ClientOptions {
-    pub fn new(addr: SocketAddr, tls: quinn::ClientConfig) -> Self {
-        Self {
-            addr,
-            tls,
-            station_name: "station".into(),
-            station_id: None,
-            timing: Timing::default(),
-            backoff_min: Duration::from_millis(100),
-            backoff_max: Duration::from_secs(2),
-            connect_timeout: Duration::from_secs(3),
-        }
-    }
-}
-
-/// The state of the link as the station sees it.
-#[derive(Debug, Clone, PartialEq)]
-pub enum LinkStatus {
-    /// Trying; `attempt` counts from 1 since the last established link.
-    Connecting {
-        attempt: u32,
-    },
-    Connected(Welcome),
-    /// The last attempt or connection ended; retrying after a backoff.
-    Lost {
-        reason: String,
-        code: Option<u32>,
-        auth_refused: bool,
-    },
-    /// [`Client::close`] was called.
-    Closed,
-}
-
-/// What a station hears besides telemetry.
-#[derive(Debug, Clone)]
-pub enum Notice {
-    Event(Event),
-    Camera(Arc<CameraFrame>),
-    Status(LinkStatus),
-}
-
-/// Errors of the client API.
-#[derive(Debug, thiserror::Error)]
-pub enum ClientError {
-    #[error("cannot bind a UDP socket: {0}")]
-    Bind(std::io::Error),
-    #[error("the client was closed")]
-    Closed,
-    #[error("timed out after {0:?}")]
-    Timeout(Duration),
-    #[error("refused by the vehicle at the TLS handshake: {0}")]
-    AuthRefused(String),
-}
-
-enum Request {
-    Command(Command, oneshot::Sender<CommandResult>),
-    Pilot([f64; 4], bool),
-    Close,
-}
-
-/// A station's handle on the link. Cheap to share by reference; dropping it stops the link.
-#[derive(Debug)]
-pub struct Client {
-    requests: mpsc::UnboundedSender<Request>,
-    telemetry: broadcast::Sender<Arc<Telemetry>>,
-    latest: watch::Receiver<Option<Arc<Telemetry>>>,
-    notices: broadcast::Sender<Notice>,
-    status: watch::Receiver<LinkStatus>,
-    station_id: u64,
-    task: tokio::task::JoinHandle<()>,
-}
-
-impl std::fmt::Debug for Request {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Request::Command(c, _) => write!(f, "Command({c:?})"),
-            Request::Pilot(s, m) => write!(f, "Pilot({s:?}, manual {m})"),
-            Request::Close => f.write_str("Close"),
-        }
-    }
-}
-
-fn random_station_id() -> u64 {
-    let mut b = [0u8; 8];
-    // A random id; a failure of the system RNG falls back to time and pid.
-    if ring::rand::SecureRandom::fill(&ring::rand::SystemRandom::new(), &mut b).is_err() {
-        let t = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_nanos() as u64);
-        return t ^ u64::from(std::process::id()).rotate_left(32);
-    }
-    u64::from_le_bytes(b)
-}
-
-impl Client {
-    /// Starts the link task (inside a tokio runtime). Returns at once; watch [`Client::status`]
-    /// or call [`Client::wait_connected`].
-    pub fn start(opts: ClientOptions) -> Result<Client, ClientError> {
-        let bind: SocketAddr = if opts.addr.is_ipv4() {
-            SocketAddr::from(([0, 0, 0, 0], 0))
-        } else {
-            SocketAddr::from(([0u16; 8], 0))
-        };
-        let endpoint = quinn::Endpoint::client(bind).map_err(ClientError::Bind)?;
-        let station_id = opts.station_id.unwrap_or_else(random_station_id);
-        let (req_tx, req_rx) = mpsc::unbounded_channel();
-        let (tel_tx, _) = broadcast::channel(256);
-        let (latest_tx, latest_rx) = watch::channel(None);
-        let (notice_tx, _) = broadcast::channel(256);
-        let (status_tx, status_rx) = watch::channel(LinkStatus::Connecting { attempt: 1 });
-        let driver = Driver {
-            session: ClientSession::new(
-                Instant::now().into_std(),
-                station_id,
-                opts.station_name.clone(),
-                opts.timing,
-            ),
-            opts,
-            endpoint,
-            requests: req_rx,
-            waiting: HashMap::new(),
-            telemetry: tel_tx.clone(),
-            latest: latest_tx,
-            notices: notice_tx.clone(),
-            status: status_tx,
-        };
-        let task = tokio::spawn(driver.run());
-        Ok(Client {
-            requests: req_tx,
-            telemetry: tel_tx,
-            latest: latest_rx,
-            notices: notice_tx,
-            status: status_rx,
-            station_id,
-            task,
-        })
-    }
-
-    pub fn station_id(&self) -> u64 {
-        self.station_id
-    }
-
-    pub fn status(&self) -> LinkStatus {
-        self.status.borrow().clone()
-    }
-
-    /// A receiver of link status changes.
-    pub fn watch_status(&self) -> watch::Receiver<LinkStatus> {
-        self.status.clone()
-    }
-
-    /// Waits for an established link. An authentication refusal ends the wait at once.
-    pub async fn wait_connected(&self, timeout: Duration) -> Result<Welcome, ClientError> {
-        let mut rx = self.status.clone();
-        let wait = async {
-            loop {
-                match &*rx.borrow_and_update() {
-                    LinkStatus::Connected(w) => return Ok(w.clone()),
-                    LinkStatus::Lost { reason, auth_refused: true, .. } => {
-                        return Err(ClientError::AuthRefused(reason.clone()));
-                    }
-                    LinkStatus::Closed => return Err(ClientError::Closed),
-                    _ => {}
-                }
-                if rx.changed().await.is_err() {
-                    return Err(ClientError::Closed);
-                }
-            }
-        };
-        tokio::time::timeout(timeout, wait).await.map_err(|_| ClientError::Timeout(timeout))?
-    }
-
-    /// Sends a command and waits for its final result (through reconnects if need be; a
-    /// local `timeout` rejection after the session's command deadline).
-    pub async fn command(&self, command: Command) -> Result<CommandResult, ClientError> {
-        let (tx, rx) = oneshot::channel();
-        self.requests.send(Request::Command(command, tx)).map_err(|_| ClientError::Closed)?;
-        rx.await.map_err(|_| ClientError::Closed)
-    }
-
-    /// Sends one pilot sample now (a datagram: `[roll, elevate, collective, yaw]` in [-1, 1]
-    /// and the manual switch). Call it at the pilot rate; while the link is down samples are
-    /// dropped, never queued.
-    pub fn pilot(&self, sticks: [f64; 4], manual: bool) -> Result<(), ClientError> {
-        self.requests.send(Request::Pilot(sticks, manual)).map_err(|_| ClientError::Closed)
-    }
-
-    /// Every telemetry sample from now on (a slow reader skips samples, never stalls the link).
-    pub fn subscribe_telemetry(&self) -> broadcast::Receiver<Arc<Telemetry>> {
-        self.telemetry.subscribe()
-    }
-
-    /// The latest telemetry sample.
-    pub fn latest_telemetry(&self) -> Option<Arc<Telemetry>> {
-        self.latest.borrow().clone()
-    }
-
-    /// A receiver that wakes on every new telemetry sample.
-    pub fn watch_telemetry(&self) -> watch::Receiver<Option<Arc<Telemetry>>> {
-        self.latest.clone()
-    }
-
-    /// Events, camera frames and status changes from now on.
-    pub fn subscribe(&self) -> broadcast::Receiver<Notice> {
-        self.notices.subscribe()
-    }
-
-    /// Closes the link (orderly, code `no_error`) and stops the task.
-    pub async fn close(mut self) {
-        let _ = self.requests.send(Request::Close);
-        let _ = tokio::time::timeout(Duration::from_secs(2), &mut self.task).await;
-    }
-}
-
-impl Drop for Client {
-    fn drop(&mut self) {
-        let _ = self.requests.send(Request::Close);
-    }
-}
+use super::status::{ClientOptions, LinkStatus, Notice, Request};
 
 enum Input {
     Control(Vec<u8>),
@@ -264,16 +27,17 @@ enum Input {
     ControlReset(u32),
 }
 
-struct Driver {
-    opts: ClientOptions,
-    endpoint: quinn::Endpoint,
-    session: ClientSession,
-    requests: mpsc::UnboundedReceiver<Request>,
-    waiting: HashMap<u64, Vec<oneshot::Sender<CommandResult>>>,
-    telemetry: broadcast::Sender<Arc<Telemetry>>,
-    latest: watch::Sender<Option<Arc<Telemetry>>>,
-    notices: broadcast::Sender<Notice>,
-    status: watch::Sender<LinkStatus>,
+/// The task that owns the QUIC connection and the session.
+pub(super) struct Driver {
+    pub(super) opts: ClientOptions,
+    pub(super) endpoint: quinn::Endpoint,
+    pub(super) session: ClientSession,
+    pub(super) requests: mpsc::UnboundedReceiver<Request>,
+    pub(super) waiting: HashMap<u64, Vec<oneshot::Sender<CommandResult>>>,
+    pub(super) telemetry: broadcast::Sender<Arc<Telemetry>>,
+    pub(super) latest: watch::Sender<Option<Arc<Telemetry>>>,
+    pub(super) notices: broadcast::Sender<Notice>,
+    pub(super) status: watch::Sender<LinkStatus>,
 }
 
 enum End {
@@ -305,7 +69,7 @@ impl Driver {
         self.status.send_replace(s);
     }
 
-    async fn run(mut self) {
+    pub(super) async fn run(mut self) {
         let mut attempt = 1u32;
         let mut backoff = self.opts.backoff_min;
         loop {

@@ -1,0 +1,69 @@
+//! The handshake (`hello`, `welcome` and its feature names), the heartbeats, and the pilot's
+//! datagrams.
+
+use serde::{Deserialize, Serialize};
+
+/// The station introduces itself.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Hello {
+    /// Must equal the vehicle's [`crate::PROTOCOL_VERSION`].
+    pub version: u16,
+    /// Chosen by the station at random once per process and kept across reconnects: command
+    /// ids and command authority belong to it.
+    pub station_id: u64,
+    /// A human-readable name for logs.
+    pub station_name: String,
+}
+
+/// The vehicle accepts the station.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Welcome {
+    pub version: u16,
+    pub vehicle_name: String,
+    /// Whether the vehicle is simulated (telemetry then carries the true state).
+    pub simulated: bool,
+    /// The station that holds command, if any.
+    pub commander: Option<u64>,
+    /// The highest command id of this station the vehicle remembers having applied, so a
+    /// reconnecting station knows where it stands (0: none).
+    pub last_command_id: u64,
+    /// What this vehicle implements beyond the base protocol ([`FEATURE_PILOT`],
+    /// [`FEATURE_TAKE_OFF`]); absent from older vehicles (empty).
+    #[serde(default)]
+    pub features: Vec<String>,
+}
+
+/// A `welcome.features` entry: the vehicle takes `pilot` datagrams.
+pub const FEATURE_PILOT: &str = "pilot";
+/// A `welcome.features` entry: the vehicle takes the `take_off` command.
+pub const FEATURE_TAKE_OFF: &str = "take_off";
+
+/// The safety pilot's transmitter, one sample: stick values and the autonomous/manual switch,
+/// as an RC receiver would give them. Sent as a datagram (unreliable: a lost sample is better
+/// replaced by the next than resent late).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PilotSticks {
+    /// Per station, increasing by one per sample; the vehicle drops a sample whose `seq` is not
+    /// above the last one it used from that station (reordered datagrams).
+    pub seq: u64,
+    /// `[roll, elevate, collective, yaw]`, each in [-1, 1] (clamped by the vehicle; NaN is
+    /// centre). Roll > 0 banks right, elevate > 0 pitches nose down (forward), collective 0 is
+    /// hover thrust, yaw > 0 turns left.
+    pub sticks: [f64; 4],
+    /// The switch: true gives the pilot control at once, false gives it back to the computer.
+    pub manual: bool,
+    /// The sender's session clock, milliseconds (for logs and latency; the vehicle judges
+    /// staleness by its own receipt time).
+    pub sent_ms: u64,
+}
+
+/// Liveness. The receiver of a heartbeat with `echo_of: None` answers at once with a heartbeat
+/// whose `echo_of` is the received `seq` and `echo_sent_ms` the received `sent_ms`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Heartbeat {
+    pub seq: u64,
+    /// The sender's session clock, milliseconds since the session started.
+    pub sent_ms: u64,
+    pub echo_of: Option<u64>,
+    pub echo_sent_ms: Option<u64>,
+}
