@@ -1,7 +1,10 @@
-//! The windowed station: an eframe app that lays the panels out around the 3D view, drains the
-//! link's inbox each frame (never waiting on it), and can render itself to a PNG and exit
-//! (`--screenshot F.png --after S`), and streams what it receives to Rerun (`--rerun`, through
-//! `airside::record`, the same recorder the headless commands use).
+//! The windowed station: an eframe app that lays the panels out around the 3D view. Each pass
+//! runs in two steps, as eframe 0.37's `App` has them: [`StationApp::logic`] drains the link's
+//! inbox (never waiting on it), streams what it receives to Rerun (`--rerun`, through
+//! `airside::record`, the same recorder the headless commands use) and samples the pilot's
+//! inputs; [`StationApp::show`] only draws. eframe also runs the logic step while the window is
+//! hidden and something asks for a repaint (the link thread does on every item). The command
+//! line is [`crate::cli`], the `--screenshot` step [`crate::screenshot`].
 //!
 //! Layout: link summary on top; commands, link and landing step on the left; telemetry and the
 //! camera image on the right; Fig. 5 plots and the Fig. 8 touchdowns at the bottom; the 3D
@@ -9,7 +12,6 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU8, Ordering};
 use std::time::{Duration, Instant};
 
 use airside::config::AirsideConfig;
@@ -29,23 +31,11 @@ use crate::panels::telemetry::TelemetryPanel;
 use crate::scene::SceneView;
 use crate::scene::pattern::Pattern;
 use crate::scene::render::{DEPTH_BITS, SceneRenderer};
+use crate::screenshot::Screenshot;
 use crate::station::{Station, wall_clock_us};
 
 /// At most this many inbound items are applied per frame, so a burst cannot stall a frame.
 const MAX_ITEMS_PER_FRAME: usize = 2000;
-
-/// A screenshot to take: where, and after how many seconds of running.
-#[derive(Debug, Clone)]
-pub struct ScreenshotPlan {
-    pub path: PathBuf,
-    pub after: Duration,
-}
-
-/// Where the screenshot stands, shared with the callback eframe calls.
-const SHOT_IDLE: u8 = 0;
-const SHOT_REQUESTED: u8 = 1;
-const SHOT_SAVED: u8 = 2;
-const SHOT_FAILED: u8 = 3;
 
 /// The station application.
 pub struct StationApp {
@@ -62,8 +52,7 @@ pub struct StationApp {
     scene: SceneView,
     has_wgpu: bool,
     start: Instant,
-    screenshot: Option<ScreenshotPlan>,
-    shot_state: Arc<AtomicU8>,
+    screenshot: Screenshot,
     seen_connections: u32,
     /// Ask for command authority on connection when nobody holds it.
     pub auto_take_command: bool,
@@ -109,8 +98,7 @@ impl StationApp {
             scene: SceneView::new(pattern),
             has_wgpu,
             start: Instant::now(),
-            screenshot: None,
-            shot_state: Arc::new(AtomicU8::new(SHOT_IDLE)),
+            screenshot: Screenshot::default(),
             seen_connections: 0,
             auto_take_command: true,
             land_on_connect: None,
@@ -143,8 +131,8 @@ impl StationApp {
         }
     }
 
-    pub fn with_screenshot(mut self, plan: Option<ScreenshotPlan>) -> Self {
-        self.screenshot = plan;
+    pub fn with_screenshot(mut self, screenshot: Screenshot) -> Self {
+        self.screenshot = screenshot;
         self
     }
 
@@ -152,7 +140,14 @@ impl StationApp {
         self.start.elapsed().as_secs_f64()
     }
 
-    /// Applies what the network side sent since the last frame.
+    /// The logic step of a pass, before anything draws: applies what the network side sent
+    /// and samples the pilot's inputs (the network side paces their sending).
+    pub fn logic(&mut self, ctx: &egui::Context) {
+        self.drain_inbox();
+        self.pilot.sample(ctx);
+    }
+
+    /// Applies what the network side sent since the last pass.
     pub fn drain_inbox(&mut self) {
         let now = self.now_s();
         let wall = wall_clock_us();
@@ -189,42 +184,9 @@ impl StationApp {
         }
     }
 
-    fn screenshot_step(&mut self, ctx: &egui::Context) {
-        let Some(plan) = &self.screenshot else { return };
-        match self.shot_state.load(Ordering::Acquire) {
-            SHOT_IDLE if self.start.elapsed() >= plan.after => {
-                self.shot_state.store(SHOT_REQUESTED, Ordering::Release);
-                let (path, state, ctx2) = (plan.path.clone(), self.shot_state.clone(), ctx.clone());
-                ctx.request_screenshot(move |image| {
-                    let ok = match save_png(&path, &image) {
-                        Ok(()) => {
-                            eprintln!("gcs: screenshot written to {}", path.display());
-                            true
-                        }
-                        Err(e) => {
-                            eprintln!("gcs: screenshot {}: {e}", path.display());
-                            false
-                        }
-                    };
-                    state.store(if ok { SHOT_SAVED } else { SHOT_FAILED }, Ordering::Release);
-                    ctx2.request_repaint();
-                });
-            }
-            SHOT_IDLE => ctx.request_repaint_after(Duration::from_millis(100)),
-            SHOT_SAVED | SHOT_FAILED => ctx.send_viewport_cmd(egui::ViewportCommand::Close),
-            _ => ctx.request_repaint(),
-        }
-    }
-
-    /// Whether a planned screenshot failed (the binary exits non-zero then).
-    pub fn shot_failed(state: &AtomicU8) -> bool {
-        state.load(Ordering::Acquire) == SHOT_FAILED
-    }
-
-    /// The whole window.
+    /// The whole window, drawn from the state the logic step left.
     pub fn show(&mut self, ui: &mut egui::Ui) {
         let ctx = ui.ctx().clone();
-        self.drain_inbox();
         let now = self.now_s();
         egui::Panel::top("gcs-top").show(ui, |ui| {
             ui.horizontal(|ui| {
@@ -300,13 +262,17 @@ impl StationApp {
             }
         });
         show_alerts(&ctx, &self.station);
-        self.screenshot_step(&ctx);
+        self.screenshot.step(&ctx, self.start.elapsed());
         // Silence must show even when nothing arrives: tick once a second without telemetry.
         ctx.request_repaint_after(Duration::from_secs(1));
     }
 }
 
 impl eframe::App for StationApp {
+    fn logic(&mut self, ctx: &egui::Context, _frame: &mut eframe::Frame) {
+        StationApp::logic(self, ctx);
+    }
+
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
         self.show(ui);
     }
@@ -316,21 +282,11 @@ impl eframe::App for StationApp {
     }
 }
 
-/// Writes an egui screenshot as an RGBA PNG.
-pub fn save_png(path: &Path, image: &egui::ColorImage) -> Result<(), image::ImageError> {
-    let [w, h] = image.size;
-    let mut bytes = Vec::with_capacity(w * h * 4);
-    for p in &image.pixels {
-        bytes.extend_from_slice(&p.to_array());
-    }
-    image::save_buffer(path, &bytes, w as u32, h as u32, image::ExtendedColorType::Rgba8)
-}
-
 /// How to run the windowed station.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
     pub setup: LinkSetup,
-    pub screenshot: Option<ScreenshotPlan>,
+    pub screenshot: Option<crate::screenshot::ScreenshotPlan>,
     pub window_size: [f32; 2],
     /// Once connected: send this platform prior (world ENU metres, heading radians) and land.
     pub land_on_connect: Option<([f64; 3], f64)>,
@@ -384,9 +340,8 @@ pub fn run(opts: RunOptions) -> Result<(), RunError> {
         renderer: eframe::Renderer::Wgpu,
         ..Default::default()
     };
-    let shot_state = Arc::new(AtomicU8::new(SHOT_IDLE));
-    let shot_for_app = shot_state.clone();
-    let screenshot = opts.screenshot.clone();
+    let screenshot = Screenshot::new(opts.screenshot.clone());
+    let shot_for_app = screenshot.clone();
     let land_on_connect = opts.land_on_connect;
     eframe::run_native(
         "heliland station",
@@ -401,131 +356,17 @@ pub fn run(opts: RunOptions) -> Result<(), RunError> {
                 None => false,
             };
             let mut app = StationApp::new(handle, load_pattern(), has_wgpu)
-                .with_screenshot(screenshot)
+                .with_screenshot(shot_for_app)
                 .with_recorder(recorder);
             // A gamepad is optional: without one (or without the input subsystem) the keys fly.
             app.pilot.open_gamepad();
-            app.shot_state = shot_for_app;
             app.land_on_connect = land_on_connect;
             Ok(Box::new(app))
         }),
     )
     .map_err(|e| RunError::Window(e.to_string()))?;
-    if StationApp::shot_failed(&shot_state) {
+    if screenshot.failed() {
         return Err(RunError::Screenshot);
     }
-    Ok(())
-}
-
-/// The windowed station's command-line options (flattened into the `gcs` command).
-#[derive(Debug, Clone, clap::Args)]
-pub struct StationArgs {
-    /// A vehicle elsewhere (`airside serve --listen`); without it an embedded simulated
-    /// vehicle is started on loopback.
-    #[arg(long, requires = "auth_dir")]
-    pub connect: Option<std::net::SocketAddr>,
-    /// Directory holding operator.crt, operator.key and the pinned vehicle.crt (with --connect).
-    #[arg(long, requires = "connect")]
-    pub auth_dir: Option<PathBuf>,
-    /// Render the window to this PNG after --after seconds, then exit.
-    #[arg(long, requires = "after")]
-    pub screenshot: Option<PathBuf>,
-    /// Seconds to run before the screenshot.
-    #[arg(long)]
-    pub after: Option<f64>,
-    /// Seed of the embedded simulated vehicle.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Simulated seconds per wall second for the embedded vehicle.
-    #[arg(long, default_value_t = 1.0)]
-    pub speed: f64,
-    /// Once connected: send `--platform-prior` and press Land (demos, screenshots of a landing).
-    #[arg(long)]
-    pub land: bool,
-    /// The approximate platform pose `x,y,z,heading_deg` that `--land` sends (world ENU metres,
-    /// degrees counter-clockwise from east); the default is about 1.4 m off the embedded
-    /// vehicle's platform.
-    #[arg(long, default_value = "13,5,0,30", value_parser = crate::headless::parse_prior, allow_hyphen_values = true)]
-    pub platform_prior: ([f64; 3], f64),
-    /// Window size in logical pixels, WIDTHxHEIGHT.
-    #[arg(long, default_value = "1600x1000", value_parser = parse_size)]
-    pub size: [f32; 2],
-    /// Stream everything the station receives to Rerun: `spawn` (start a viewer), `connect
-    /// [URL]` (a running viewer, default rerun+http://127.0.0.1:9876/proxy) or `save F.rrd`.
-    #[arg(long, num_args = 1..=2, value_names = ["MODE", "ARG"])]
-    pub rerun: Option<Vec<String>>,
-}
-
-fn parse_size(s: &str) -> Result<[f32; 2], String> {
-    let (w, h) = s.split_once('x').ok_or_else(|| format!("`{s}`: expected WIDTHxHEIGHT"))?;
-    let p = |v: &str| {
-        v.trim().parse::<f32>().ok().filter(|v| v.is_finite() && *v >= 200.0 && *v <= 8000.0)
-    };
-    match (p(w), p(h)) {
-        (Some(w), Some(h)) => Ok([w, h]),
-        _ => Err(format!("`{s}`: sizes must be numbers in 200..=8000")),
-    }
-}
-
-/// Errors in the command line of the windowed station.
-#[derive(Debug, thiserror::Error)]
-pub enum ArgsError {
-    #[error("--after {0}: must be a non-negative number of seconds")]
-    After(f64),
-    #[error("--speed {0}: must be a number in (0, 1000]")]
-    Speed(f64),
-    #[error(transparent)]
-    Rerun(RecordError),
-    #[error(transparent)]
-    Run(#[from] RunError),
-}
-
-impl ArgsError {
-    /// The process exit status ([`airside::exit`]): 2 for bad input (arguments, an unwritable
-    /// recording), 3 when the window, the link thread, the recording or the screenshot failed.
-    pub fn exit_code(&self) -> u8 {
-        use airside::exit::Status;
-        match self {
-            ArgsError::After(_) | ArgsError::Speed(_) | ArgsError::Rerun(_) => Status::BadInput,
-            ArgsError::Run(RunError::Record(
-                RecordError::Unwritable { .. }
-                | RecordError::BadUrl { .. }
-                | RecordError::UnknownMode(_)
-                | RecordError::BadArgs(..),
-            )) => Status::BadInput,
-            ArgsError::Run(_) => Status::Failed,
-        }
-        .code()
-    }
-}
-
-/// Runs the windowed station from its command-line options.
-pub fn run_from_args(a: &StationArgs) -> Result<(), ArgsError> {
-    if !(a.speed.is_finite() && a.speed > 0.0 && a.speed <= 1000.0) {
-        return Err(ArgsError::Speed(a.speed));
-    }
-    let screenshot = match (&a.screenshot, a.after) {
-        (Some(path), Some(after)) => {
-            if !(after.is_finite() && after >= 0.0) {
-                return Err(ArgsError::After(after));
-            }
-            Some(ScreenshotPlan { path: path.clone(), after: Duration::from_secs_f64(after) })
-        }
-        _ => None,
-    };
-    let setup = match (a.connect, &a.auth_dir) {
-        (Some(addr), Some(dir)) => LinkSetup::Remote { addr, auth_dir: dir.clone() },
-        _ => LinkSetup::Embedded { seed: a.seed, speed: a.speed },
-    };
-    let land_on_connect = a.land.then(|| (a.platform_prior.0, a.platform_prior.1.to_radians()));
-    let rerun = match &a.rerun {
-        None => None,
-        Some(values) => {
-            let sink = Sink::parse(values).map_err(ArgsError::Rerun)?;
-            sink.check().map_err(ArgsError::Rerun)?;
-            Some(sink)
-        }
-    };
-    run(RunOptions { setup, screenshot, window_size: a.size, land_on_connect, rerun })?;
     Ok(())
 }

@@ -16,7 +16,7 @@ use protocol::CommandResult;
 use protocol::client::{Client, ClientOptions, Notice};
 use tokio::sync::{broadcast, mpsc};
 
-use crate::channels::{Inbound, NetEnds, Waker};
+use crate::channels::{Inbound, NetEnds, PILOT_RATE_HZ, PilotFeed, PilotOut, Waker};
 
 /// Where the vehicle is.
 #[derive(Debug, Clone)]
@@ -141,7 +141,12 @@ pub async fn run_client(target: Target, mut ends: NetEnds, wake: Waker) {
     let mut telemetry = client.subscribe_telemetry();
     let mut notices = client.subscribe();
     let (results_tx, mut results) = mpsc::unbounded_channel::<(u64, CommandResult)>();
-    let mut pilot_open = true;
+    // The pilot's samples go out on their own timer, not on the UI's frames (see
+    // `crate::channels`); the task holds a handle on the client until it is stopped below.
+    let pacer = {
+        let client = client.clone();
+        tokio::spawn(pace_pilot(ends.pilot, move |p| client.pilot(p.sticks, p.manual).is_ok()))
+    };
     loop {
         tokio::select! {
             out = ends.commands.recv() => {
@@ -157,13 +162,6 @@ pub async fn run_client(target: Target, mut ends: NetEnds, wake: Waker) {
                     let _ = tx.send((out.ticket, result));
                 });
             }
-            p = ends.pilot.recv(), if pilot_open => match p {
-                Some(p) => {
-                    let _ = client.pilot(p.sticks, p.manual);
-                }
-                // A closed pilot channel only means the UI flies no sticks.
-                None => pilot_open = false,
-            },
             r = results.recv() => {
                 if let Some((ticket, result)) = r
                     && !send(Inbound::CommandResult { ticket, result })
@@ -186,7 +184,72 @@ pub async fn run_client(target: Target, mut ends: NetEnds, wake: Waker) {
             },
         }
     }
+    pacer.abort();
+    let _ = pacer.await;
     if let Ok(c) = Arc::try_unwrap(client) {
         c.close().await;
+    }
+}
+
+/// Sends the pilot's latest sample through `send` every 1 / [`PILOT_RATE_HZ`] seconds while
+/// there is one (the pilot link is on), counting what `send` accepted in `feed.sent`. Runs
+/// until the UI's end of the channel is dropped. A late tick is skipped, not made up in a
+/// burst: the vehicle wants the newest sticks, not many old ones.
+pub async fn pace_pilot(mut feed: PilotFeed, mut send: impl FnMut(PilotOut) -> bool) {
+    let mut tick = tokio::time::interval(std::time::Duration::from_secs_f64(1.0 / PILOT_RATE_HZ));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    loop {
+        tokio::select! {
+            _ = tick.tick() => {
+                let sample = *feed.latest.borrow_and_update();
+                if let Some(p) = sample
+                    && send(p)
+                {
+                    feed.sent.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                }
+            }
+            // Only a dropped sender ends this; a new sample is picked up at the next tick.
+            changed = feed.latest.changed() => if changed.is_err() { return },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::{Arc, Mutex};
+    use std::time::Duration;
+
+    use super::*;
+    use crate::channels::channels;
+
+    /// The pacing runs on the network side's clock: one sample set once and never touched
+    /// again (a UI that stopped repainting) keeps going out at the pilot rate, unchanged.
+    #[test]
+    fn pilot_samples_keep_their_pace_without_the_ui() {
+        let (handle, ends) = channels();
+        let got = Arc::new(Mutex::new(Vec::new()));
+        let sink = got.clone();
+        let rt = tokio::runtime::Builder::new_current_thread().enable_time().build().unwrap();
+        let held = PilotOut { sticks: [0.3, -0.2, 0.1, 0.0], manual: true };
+        let sent = rt.block_on(async move {
+            let pacer = tokio::spawn(pace_pilot(ends.pilot, move |p| {
+                sink.lock().unwrap().push(p);
+                true
+            }));
+            tokio::time::sleep(Duration::from_millis(100)).await;
+            assert_eq!(handle.pilot.sent(), 0, "nothing is sent while the pilot link is off");
+            handle.pilot.set(Some(held));
+            tokio::time::sleep(Duration::from_millis(400)).await;
+            let sent = handle.pilot.sent();
+            // Dropping the UI's end stops the pacer.
+            drop(handle);
+            tokio::time::timeout(Duration::from_secs(1), pacer).await.unwrap().unwrap();
+            sent
+        });
+        let got = got.lock().unwrap();
+        assert_eq!(got.len() as u64, sent);
+        // 400 ms at 50 Hz is 20 samples; a loaded test machine may skip a few ticks.
+        assert!((12..=22).contains(&got.len()), "{} samples in 400 ms", got.len());
+        assert!(got.iter().all(|p| *p == held), "the held sticks, not centred ones");
     }
 }

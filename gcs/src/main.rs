@@ -21,7 +21,7 @@ struct Cli {
     #[command(subcommand)]
     command: Option<Cmd>,
     #[command(flatten)]
-    station: gcs::app::StationArgs,
+    station: gcs::cli::StationArgs,
 }
 
 #[derive(Debug, Subcommand)]
@@ -109,7 +109,7 @@ fn main() -> ExitCode {
         }
     };
     let Some(Cmd::Headless(h)) = cli.command else {
-        return match gcs::app::run_from_args(&cli.station) {
+        return match gcs::cli::run_from_args(&cli.station) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("gcs: {e}");

@@ -35,9 +35,14 @@ fn go_to_through_the_window_is_accepted_by_the_embedded_vehicle() {
     )
     .expect("link thread");
     let app = StationApp::new(handle, Ok(Pattern::fallback()), false);
-    let mut harness = Harness::builder()
-        .with_size(eframe::egui::vec2(1400.0, 900.0))
-        .build_ui_state(|ui, app: &mut StationApp| app.show(ui), app);
+    let mut harness =
+        Harness::builder().with_size(eframe::egui::vec2(1400.0, 900.0)).build_ui_state(
+            |ui, app: &mut StationApp| {
+                app.logic(ui.ctx());
+                app.show(ui);
+            },
+            app,
+        );
     step_until(&mut harness, "telemetry", |a| a.station.latest.is_some());
     step_until(&mut harness, "command authority", |a| a.station.holds_command());
     harness.get_by_label("Go to").click();

@@ -107,9 +107,14 @@ fn whole_app_shows_telemetry_from_the_inbox() {
     let app = StationApp::new(handle, Ok(Pattern::fallback()), false);
     net.inbox.send(Inbound::StationId(42)).unwrap();
     net.inbox.send(Inbound::Telemetry(Arc::new(gcs::fixtures::telemetry(500)))).unwrap();
-    let mut harness = Harness::builder()
-        .with_size(eframe::egui::vec2(1400.0, 900.0))
-        .build_ui_state(|ui, app: &mut StationApp| app.show(ui), app);
+    let mut harness =
+        Harness::builder().with_size(eframe::egui::vec2(1400.0, 900.0)).build_ui_state(
+            |ui, app: &mut StationApp| {
+                app.logic(ui.ctx());
+                app.show(ui);
+            },
+            app,
+        );
     harness.run_steps(3);
     assert!(harness.state().station.latest.is_some());
     harness.get_by_label("Telemetry");
@@ -178,9 +183,14 @@ fn the_top_bar_shows_a_link_loss_while_it_lasts() {
             auth_refused: false,
         }))
         .unwrap();
-    let mut harness = Harness::builder()
-        .with_size(eframe::egui::vec2(1400.0, 900.0))
-        .build_ui_state(|ui, app: &mut StationApp| app.show(ui), app);
+    let mut harness =
+        Harness::builder().with_size(eframe::egui::vec2(1400.0, 900.0)).build_ui_state(
+            |ui, app: &mut StationApp| {
+                app.logic(ui.ctx());
+                app.show(ui);
+            },
+            app,
+        );
     harness.run_steps(3);
     harness.get_by_label_contains("LINK LOST for");
     harness.get_by_label_contains("link lost: timed out");
@@ -244,7 +254,11 @@ fn pilot_harness() -> (Harness<'static, gcs::panels::pilot::PilotPanel>, gcs::ch
     let station = Station::default();
     // A 20 ms step: one frame per pilot sample.
     let harness = Harness::builder().with_step_dt(0.02).build_ui_state(
-        move |ui, p: &mut gcs::panels::pilot::PilotPanel| p.ui(ui, &station),
+        move |ui, p: &mut gcs::panels::pilot::PilotPanel| {
+            // The app's logic step, then its drawing.
+            p.sample(ui.ctx());
+            p.ui(ui, &station);
+        },
         panel,
     );
     (harness, net)
@@ -254,10 +268,10 @@ fn pilot_harness() -> (Harness<'static, gcs::panels::pilot::PilotPanel>, gcs::ch
 #[allow(clippy::float_cmp, reason = "key deflections are exact constants")]
 fn pilot_keys_fly_the_sticks_and_m_flips_the_switch() {
     use eframe::egui::Key;
-    let (mut h, mut net) = pilot_harness();
+    let (mut h, net) = pilot_harness();
     h.step();
     assert!(!h.state().link_on && !h.state().manual);
-    assert!(net.pilot.try_recv().is_err(), "nothing is sent while the pilot link is off");
+    assert!(net.pilot.latest.borrow().is_none(), "nothing is sent while the pilot link is off");
 
     h.key_press(Key::M);
     h.step();
@@ -271,11 +285,7 @@ fn pilot_keys_fly_the_sticks_and_m_flips_the_switch() {
     h.step();
     h.step();
     assert_eq!(h.state().sticks, [0.5, 0.5, 0.5, 0.5]);
-    let mut last = None;
-    while let Ok(p) = net.pilot.try_recv() {
-        last = Some(p);
-    }
-    let last = last.expect("samples sent while manual");
+    let last = net.pilot.latest.borrow().expect("samples sent while manual");
     assert!(last.manual);
     assert_eq!(last.sticks, [0.5, 0.5, 0.5, 0.5]);
 
@@ -300,26 +310,10 @@ fn pilot_keys_fly_the_sticks_and_m_flips_the_switch() {
     h.get_by_label("Switch: MANUAL").click();
     h.step();
     assert!(!h.state().manual);
-    while net.pilot.try_recv().is_ok() {}
-    h.step();
-    h.step();
-    let p = net.pilot.try_recv().expect("auto is sent too");
+    let p = net.pilot.latest.borrow().expect("auto is sent too");
     assert!(!p.manual);
-}
-
-#[test]
-fn pilot_samples_go_out_at_the_pilot_rate() {
-    let (mut h, mut net) = pilot_harness();
-    h.state_mut().toggle_switch();
-    for _ in 0..50 {
-        h.step();
-    }
-    let mut n = 0;
-    while net.pilot.try_recv().is_ok() {
-        n += 1;
-    }
-    // One second of 20 ms frames at 50 Hz.
-    assert!((45..=51).contains(&n), "{n} samples in a second");
+    // The pace of the datagrams is the network side's (`gcs::link::pace_pilot`, tested there),
+    // not the frames': the panel only hands the latest sample over.
 }
 
 #[test]
@@ -343,9 +337,14 @@ fn the_top_bar_says_who_flies() {
     t.mode = protocol::ModeWire::Manual;
     t.pilot_age_s = Some(0.02);
     net.inbox.send(Inbound::Telemetry(Arc::new(t))).unwrap();
-    let mut harness = Harness::builder()
-        .with_size(eframe::egui::vec2(1400.0, 900.0))
-        .build_ui_state(|ui, app: &mut StationApp| app.show(ui), app);
+    let mut harness =
+        Harness::builder().with_size(eframe::egui::vec2(1400.0, 900.0)).build_ui_state(
+            |ui, app: &mut StationApp| {
+                app.logic(ui.ctx());
+                app.show(ui);
+            },
+            app,
+        );
     harness.run_steps(3);
     assert!(harness.query_all_by_label_contains("CONTROL: PILOT").count() >= 1);
     let mut t = gcs::fixtures::telemetry(501);

@@ -1,6 +1,8 @@
 //! The safety pilot's transmitter in the station: sticks from the keyboard or a gamepad and the
-//! autonomous/manual switch, sent to the vehicle as `pilot` datagrams at their own rate
-//! (50 Hz) while the pilot link is on.
+//! autonomous/manual switch, sent to the vehicle as `pilot` datagrams while the pilot link is
+//! on. The panel samples the inputs ([`PilotPanel::sample`], in the app's logic step) and hands
+//! the latest sample to the network side, which sends it at its own rate (50 Hz) on its own
+//! timer ([`crate::link::pace_pilot`]): a window that stops repainting keeps the sticks held.
 //!
 //! Sticks are the stabiliser's inputs in [-1, 1] (body axes FLU): positive roll banks right,
 //! positive elevate pitches nose down (forward), collective 0 is hover thrust, positive yaw
@@ -16,21 +18,17 @@
 //! | switch manual <-> auto | M | South button (A / cross) |
 //!
 //! The vehicle uses only the commander's samples, drops reordered ones and centres the sticks
-//! when they stop coming (`[pilot] stale_after_s`), so the panel never needs to resend.
-//! Time is egui's input time; the panel reads no clock.
+//! when they stop coming (`[pilot] stale_after_s`). The panel reads no clock.
 
 use eframe::egui::{self, Key, RichText};
 use protocol::ControlWire;
-use tokio::sync::mpsc::UnboundedSender;
 
 use super::{BAD, OK, WARN};
-use crate::channels::PilotOut;
+use crate::channels::{PILOT_RATE_HZ, PilotLink, PilotOut};
 use crate::station::Station;
 
 /// How far a held key deflects its stick.
 pub const KEY_DEFLECTION: f64 = 0.5;
-/// Samples per second while the pilot link is on.
-pub const PILOT_RATE_HZ: f64 = 50.0;
 /// Gamepad stick values below this are noise around centre.
 #[cfg(feature = "gamepad")]
 const GAMEPAD_DEADZONE: f32 = 0.05;
@@ -122,7 +120,7 @@ const NO_GAMEPAD: &str = if cfg!(feature = "gamepad") {
 /// The pilot panel.
 #[derive(Debug)]
 pub struct PilotPanel {
-    sender: UnboundedSender<PilotOut>,
+    link: PilotLink,
     gamepad: Option<Gamepad>,
     /// Whether pilot samples are being sent (the panel flies the vehicle's receiver).
     pub link_on: bool,
@@ -130,9 +128,6 @@ pub struct PilotPanel {
     pub manual: bool,
     /// `[roll, elevate, collective, yaw]` now.
     pub sticks: [f64; 4],
-    /// Samples handed to the link.
-    pub sent: u64,
-    last_sent_s: Option<f64>,
     /// Whether the keys fly the sticks (off while the operator types into a field elsewhere).
     pub keyboard: bool,
 }
@@ -159,17 +154,20 @@ pub fn sticks_from_keys(i: &egui::InputState) -> [f64; 4] {
 
 impl PilotPanel {
     /// A panel with the keyboard only (tests, machines without gamepads).
-    pub fn new(sender: UnboundedSender<PilotOut>) -> Self {
+    pub fn new(link: PilotLink) -> Self {
         Self {
-            sender,
+            link,
             gamepad: None,
             link_on: false,
             manual: false,
             sticks: [0.0; 4],
-            sent: 0,
-            last_sent_s: None,
             keyboard: true,
         }
+    }
+
+    /// Samples the network side has sent so far.
+    pub fn sent(&self) -> u64 {
+        self.link.sent()
     }
 
     /// Also reads the first gamepad, if gamepads can be read on this machine at all.
@@ -190,12 +188,12 @@ impl PilotPanel {
         }
     }
 
-    /// Reads the inputs, and sends a sample when one is due at [`PILOT_RATE_HZ`].
-    fn update(&mut self, ctx: &egui::Context) {
+    /// Reads the inputs and hands the sample to the link (or nothing, while the pilot link is
+    /// off). Called once per pass of the app's logic, before any panel draws.
+    pub fn sample(&mut self, ctx: &egui::Context) {
         let keys_free = self.keyboard && !ctx.egui_wants_keyboard_input();
-        let (now_s, keys, toggle_key) = ctx.input(|i| {
+        let (keys, toggle_key) = ctx.input(|i| {
             (
-                i.time,
                 if keys_free { sticks_from_keys(i) } else { [0.0; 4] },
                 keys_free && i.key_pressed(Key::M),
             )
@@ -209,23 +207,21 @@ impl PilotPanel {
         for (k, s) in self.sticks.iter_mut().enumerate() {
             *s = if keys[k] != 0.0 { keys[k] } else { pad_sticks[k] };
         }
-        if !self.link_on {
-            self.last_sent_s = None;
-            return;
+        self.publish();
+        if self.link_on {
+            // Keep reading the sticks at the pilot rate while the link is on (the sending
+            // does not depend on it).
+            ctx.request_repaint_after(std::time::Duration::from_secs_f64(1.0 / PILOT_RATE_HZ));
         }
-        let due = self.last_sent_s.is_none_or(|t| now_s - t >= 1.0 / PILOT_RATE_HZ - 1e-6);
-        if due {
-            self.last_sent_s = Some(now_s);
-            if self.sender.send(PilotOut { sticks: self.sticks, manual: self.manual }).is_ok() {
-                self.sent += 1;
-            }
-        }
-        // Keep frames coming at the pilot rate while the link is on.
-        ctx.request_repaint_after(std::time::Duration::from_secs_f64(1.0 / PILOT_RATE_HZ));
+    }
+
+    /// Hands the current sample (or none, with the link off) to the network side.
+    fn publish(&self) {
+        let sample = PilotOut { sticks: self.sticks, manual: self.manual };
+        self.link.set(self.link_on.then_some(sample));
     }
 
     pub fn ui(&mut self, ui: &mut egui::Ui, station: &Station) {
-        self.update(ui.ctx());
         ui.heading("Pilot");
         let (who, color) = control_text(station);
         ui.label(RichText::new(who).strong().color(color));
@@ -239,10 +235,12 @@ impl PilotPanel {
             // Only in auto may the link go off: in manual the vehicle would fly on centred sticks.
             ui.add_enabled_ui(!self.manual, |ui| ui.checkbox(&mut self.link_on, "pilot link on"));
         });
+        // A click above changes what is sent at once, not at the next logic pass.
+        self.publish();
         let [r, e, c, y] = self.sticks;
         ui.label(format!("roll {r:+.2}  elevate {e:+.2}  collective {c:+.2}  yaw {y:+.2}"));
         ui.label(if self.link_on {
-            format!("sending at {PILOT_RATE_HZ:.0} Hz ({} sent)", self.sent)
+            format!("sending at {PILOT_RATE_HZ:.0} Hz ({} sent)", self.sent())
         } else {
             "pilot link off".to_string()
         });
