@@ -223,8 +223,8 @@ impl Station {
     }
 
     fn on_event(&mut self, e: Event, now_s: f64) {
-        // The same words as the recordings' event log.
-        let (text, level) = airside::record::scene::event_text(&e);
+        // The same words as the recordings' event log: the protocol's one table.
+        let (text, level) = protocol::msg::event_text(&e);
         match &e.kind {
             EventKind::StepChanged { from_rh_m, to_rh_m } => {
                 if self.steps.len() == EVENT_LOG {
@@ -250,12 +250,10 @@ impl Station {
                     ),
                 });
                 if let Some((heli, platform, heading)) = pose {
-                    let dx = heli[0] - platform[0];
-                    let dy = heli[1] - platform[1];
-                    let (s, c) = heading.sin_cos();
+                    let [x, y, _] = protocol::msg::world_to_platform(heli, platform, heading);
                     self.touchdowns.push(Touchdown {
                         time_s: e.time_s,
-                        offset_in_platform_m: [c * dx + s * dy, -s * dx + c * dy],
+                        offset_in_platform_m: [x, y],
                         vz_mps: *vz_mps,
                         on_platform: *on_platform,
                     });
@@ -263,7 +261,7 @@ impl Station {
             }
             EventKind::Failsafe { .. } => self.alert(AlertKind::Vehicle, text.clone(), now_s),
             // A landing that gave up or was aborted: the operator must see why.
-            EventKind::ModeChanged { .. } if level == "WARN" => {
+            EventKind::ModeChanged { .. } if level == protocol::msg::LEVEL_WARN => {
                 self.alert(AlertKind::Vehicle, text.clone(), now_s)
             }
             EventKind::CommanderChanged { commander } => self.commander = *commander,

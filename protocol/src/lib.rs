@@ -5,13 +5,15 @@
 //! - [`session`]: the sans-IO session state machines (handshake, heartbeats, commands,
 //!   retries, dedupe, link-loss detection, command authority);
 //! - [`tls`]: identities, certificate pinning and the quinn endpoint configurations;
-//! - [`client`]: the station's async client (tokio + quinn) with reconnect and backoff.
+//! - [`client`]: the station's async client (tokio + quinn) with reconnect and backoff;
+//! - [`fixtures`]: filled-in messages for tests.
 //!
 //! Frames follow the project's conventions: world ENU metres, body FLU, Euler ZYX radians.
 //! The full specification is `PROTOCOL.md` beside this crate.
 
 pub mod client;
 pub mod codec;
+pub mod fixtures;
 pub mod msg;
 pub mod session;
 pub mod tls;

@@ -248,22 +248,24 @@ impl Geometry {
     }
 }
 
-/// `world_from_body` from a position and Euler angles `[roll, pitch, yaw]` (ZYX).
-pub fn body_pose(pos: [f64; 3], euler_rad: [f64; 3]) -> Pose {
-    let r =
-        Rotation3::from_euler_angles(euler_rad[0] as f32, euler_rad[1] as f32, euler_rad[2] as f32);
+/// A pose from a wire position and a wire quaternion `[w, x, y, z]`.
+fn pose_of(pos: [f64; 3], wxyz: [f64; 4]) -> Pose {
+    let [w, x, y, z] = wxyz.map(|v| v as f32);
     Pose::from_parts(
         Translation3::new(pos[0] as f32, pos[1] as f32, pos[2] as f32),
-        UnitQuaternion::from_rotation_matrix(&r),
+        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z)),
     )
+}
+
+/// `world_from_body` from a position and Euler angles `[roll, pitch, yaw]` (ZYX, read as the
+/// protocol defines them: [`protocol::msg::world_from_body_wxyz`]).
+pub fn body_pose(pos: [f64; 3], euler_rad: [f64; 3]) -> Pose {
+    pose_of(pos, protocol::msg::world_from_body_wxyz(euler_rad))
 }
 
 /// `world_from_platform` from the platform position and heading about world z.
 pub fn platform_pose(pos: [f64; 3], heading_rad: f64) -> Pose {
-    Pose::from_parts(
-        Translation3::new(pos[0] as f32, pos[1] as f32, pos[2] as f32),
-        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), heading_rad as f32),
-    )
+    pose_of(pos, protocol::msg::world_from_platform_wxyz(heading_rad))
 }
 
 /// `world_from_camera` from a vision pose: `world_from_platform * platform_from_camera`.
@@ -272,17 +274,7 @@ pub fn camera_pose_from_vision(
     camera_in_platform_m: [f64; 3],
     wxyz: [f64; 4],
 ) -> Pose {
-    let q =
-        nalgebra::Quaternion::new(wxyz[0] as f32, wxyz[1] as f32, wxyz[2] as f32, wxyz[3] as f32);
-    let platform_from_camera = Pose::from_parts(
-        Translation3::new(
-            camera_in_platform_m[0] as f32,
-            camera_in_platform_m[1] as f32,
-            camera_in_platform_m[2] as f32,
-        ),
-        UnitQuaternion::from_quaternion(q),
-    );
-    world_from_platform * platform_from_camera
+    world_from_platform * pose_of(camera_in_platform_m, wxyz)
 }
 
 /// `world_from_camera` for a camera looking straight down from the body origin with the

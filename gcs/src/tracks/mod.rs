@@ -13,6 +13,12 @@
 //! - `ring`: the ring buffer ([`Ring`]);
 //! - `track`: one track and its decimation ([`Track`]);
 //! - here: the station's set of tracks ([`Tracks`], [`TrackKind`]) fed by telemetry.
+//!
+//! The one track buffer of the station. `airside::record` keeps a second, on purpose: a short
+//! line strip (points thinned to a fixed spacing in time, a few thousand at most) that it
+//! re-logs whole to Rerun as it grows; it never plots, decimates or looks back 30 minutes, and
+//! this one never re-logs. What they share is the telemetry they are fed from and how a vision
+//! pose becomes a world point ([`protocol::msg::platform_to_world`]).
 
 mod ring;
 mod track;
@@ -139,13 +145,7 @@ pub fn vision_in_world(
     platform_pos_in_world_m: [f64; 3],
     heading_rad: f64,
 ) -> [f64; 3] {
-    let (s, c) = heading_rad.sin_cos();
-    let p = v.camera_in_platform_m;
-    [
-        platform_pos_in_world_m[0] + c * p[0] - s * p[1],
-        platform_pos_in_world_m[1] + s * p[0] + c * p[1],
-        platform_pos_in_world_m[2] + p[2],
-    ]
+    protocol::msg::platform_to_world(v.camera_in_platform_m, platform_pos_in_world_m, heading_rad)
 }
 
 #[cfg(test)]

@@ -131,8 +131,11 @@ fn arrays_where_maps_belong_are_malformed() {
     ]));
     assert_eq!(decode(&event).unwrap_err().code, ErrorCode::Malformed);
     let mut tel = Vec::new();
-    ciborium::into_writer(&Message::Telemetry(Box::new(tests_support::telemetry())), &mut tel)
-        .unwrap();
+    ciborium::into_writer(
+        &Message::Telemetry(Box::new(crate::fixtures::telemetry_minimal())),
+        &mut tel,
+    )
+    .unwrap();
     let mut v: Value = ciborium::from_reader(tel.as_slice()).unwrap();
     if let Value::Map(entries) = &mut v {
         for (k, val) in entries.iter_mut() {
