@@ -60,6 +60,7 @@ fn start_embedded(
     opts.speed = speed;
     opts.vehicle_name = "embedded-sim".into();
     let vehicle = Vehicle::new(&cfg, seed);
+    opts.camera = airside::link::server::camera_info(&vehicle, &cfg);
     let server = airside::link::start(vehicle, VehicleHooks::default(), opts)
         .map_err(|e| format!("simulated vehicle: {e}"))?;
     let addr = server.local_addr();

@@ -130,6 +130,7 @@ fn welcome() -> protocol::Welcome {
         commander: None,
         last_command_id: 0,
         features: Vec::new(),
+        camera: None,
     }
 }
 

@@ -19,8 +19,8 @@ use std::time::Duration;
 
 use protocol::codec::{ErrorCode, encode_frame};
 use protocol::msg::{
-    Command, CommandRequest, CommandResult, Event, EventKind, FEATURE_PILOT, FEATURE_TAKE_OFF,
-    Message, PilotSticks, RejectCode, Welcome,
+    CameraInfo, Command, CommandRequest, CommandResult, Event, EventKind, FEATURE_PILOT,
+    FEATURE_TAKE_OFF, Message, PilotSticks, RejectCode, Welcome,
 };
 use protocol::session::{
     Authority, Channel, CommandLedger, PilotFilter, PilotVerdict, ServerEvent, ServerSession,
@@ -30,7 +30,26 @@ use tokio::sync::{broadcast, mpsc};
 use tokio::time::Instant;
 
 use super::adapter::{Adapter, FailsafePolicy, LandingHooks};
+use crate::config::AirsideConfig;
 use crate::runtime::Vehicle;
+
+/// The vehicle's camera for `welcome` (`None` without a camera in the loop): the intrinsics the
+/// vehicle renders and sees with, the mount of its configuration.
+pub fn camera_info(vehicle: &Vehicle, cfg: &AirsideConfig) -> Option<CameraInfo> {
+    let c = vehicle.camera_renderer()?.camera();
+    let mount = cfg.camera.body_from_camera();
+    let (t, q) = (mount.translation.vector, mount.rotation);
+    Some(CameraInfo {
+        width_px: c.width_px,
+        height_px: c.height_px,
+        fx_px: c.fx_px,
+        fy_px: c.fy_px,
+        cx_px: c.cx_px,
+        cy_px: c.cy_px,
+        camera_in_body_m: [t.x, t.y, t.z],
+        body_from_camera_wxyz: [q.w, q.i, q.j, q.k],
+    })
+}
 
 /// How to serve.
 #[derive(Debug, Clone)]
@@ -49,6 +68,8 @@ pub struct ServeOptions {
     pub ledger_stations: usize,
     /// Connections served at once; more are refused at the QUIC level.
     pub max_connections: usize,
+    /// The camera `welcome` describes ([`camera_info`]); `None` sends none.
+    pub camera: Option<CameraInfo>,
 }
 
 impl ServeOptions {
@@ -65,6 +86,7 @@ impl ServeOptions {
             ledger_window: 1024,
             ledger_stations: 64,
             max_connections: 64,
+            camera: None,
         }
     }
 }
@@ -365,6 +387,7 @@ impl<H: LandingHooks> SimLoop<H> {
                     commander: self.authority.commander(),
                     last_command_id: self.ledger.highest(station),
                     features: vec![FEATURE_PILOT.into(), FEATURE_TAKE_OFF.into()],
+                    camera: self.opts.camera.clone(),
                 };
                 let _ = reply.send(FromSim::Welcome(w));
                 self.conns.insert(conn, ConnInfo { station, reply });

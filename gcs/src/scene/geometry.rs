@@ -277,9 +277,15 @@ pub fn camera_pose_from_vision(
     world_from_platform * pose_of(camera_in_platform_m, wxyz)
 }
 
+/// `body_from_camera` from the vehicle's `welcome`: its camera's mount.
+pub fn mount_pose(camera: &protocol::msg::CameraInfo) -> Pose {
+    pose_of(camera.camera_in_body_m, camera.body_from_camera_wxyz)
+}
+
 /// `world_from_camera` for a camera looking straight down from the body origin with the
 /// image's top towards the nose: camera z = body −z, camera x (right) = body −y, camera y
-/// (down) = body −x. Used when no vision pose says where the camera is.
+/// (down) = body −x. Used when neither a vision pose nor the vehicle's `welcome` says where the
+/// camera is (an older vehicle).
 pub fn downward_camera(world_from_body: &Pose) -> Pose {
     let m = nalgebra::Matrix3::new(0.0, -1.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, -1.0);
     let body_from_camera =
@@ -307,6 +313,28 @@ mod tests {
         }
         assert!(lo[2] > 2.7 && hi[2] < 3.3, "{lo:?} {hi:?}");
         assert!((lo[0] + hi[0]) / 2.0 > 9.0 && (lo[0] + hi[0]) / 2.0 < 11.0);
+    }
+
+    /// The frustum of a connected vehicle is drawn from its `welcome`: the mount the default
+    /// vehicle announces looks down with the nose at the image's top, as the guess for an older
+    /// vehicle does, from where the configuration puts the camera.
+    #[test]
+    fn the_announced_mount_is_the_configured_one() {
+        let mut cfg = airside::config::AirsideConfig::defaults().unwrap();
+        cfg.sim.camera_in_loop = true;
+        let vehicle = airside::runtime::Vehicle::new(&cfg, 1);
+        let info = airside::link::server::camera_info(&vehicle, &cfg).expect("a camera");
+        let body = body_pose([0.0, 0.0, 5.0], [0.0, 0.0, 0.0]);
+        let (cam, guess) = (body * mount_pose(&info), downward_camera(&body));
+        let axis = |p: &Pose, v: Vector3<f32>| p * v;
+        assert!(axis(&cam, Vector3::z()).dot(&axis(&guess, Vector3::z())) > 0.99);
+        assert!(axis(&cam, -Vector3::y()).dot(&axis(&guess, -Vector3::y())) > 0.99);
+        let at = cam * Point3::origin();
+        let want = cfg.camera.mount_position_m;
+        assert!(
+            (at.x - want[0] as f32).abs() < 1e-5 && (at.z - (5.0 + want[2] as f32)).abs() < 1e-5
+        );
+        assert!(info.hfov_rad() > 0.3 && info.hfov_rad() < 2.5, "{}", info.hfov_rad());
     }
 
     #[test]

@@ -17,14 +17,17 @@ use nalgebra::{Isometry3, Matrix4, Point3, Vector3};
 use crate::panels::color_of;
 use crate::station::Station;
 use crate::tracks::TrackKind;
-use geometry::{Geometry, body_pose, camera_pose_from_vision, downward_camera, platform_pose};
+use geometry::{
+    Geometry, body_pose, camera_pose_from_vision, downward_camera, mount_pose, platform_pose,
+};
 use pattern::Pattern;
 use render::SceneCallback;
 
 /// The most points of one track the view draws.
 pub const MAX_PATH_POINTS: usize = 2000;
-/// Horizontal field of view of the drawn frustum (the link does not carry the intrinsics).
-const FRUSTUM_HFOV_RAD: f32 = 1.05;
+/// Horizontal field of view of the drawn frustum when the vehicle's `welcome` has no camera
+/// (an older vehicle).
+const FALLBACK_HFOV_RAD: f32 = 1.05;
 const ROTOR_RADIUS_M: f32 = 0.67;
 
 /// The orbit camera.
@@ -187,11 +190,19 @@ impl SceneView {
             out.helicopter(&body_pose(truth.pos_in_world_m, truth.euler_rad), ROTOR_RADIUS_M, true);
         }
         if self.layers.frustum {
-            let aspect = station
-                .camera
-                .as_ref()
-                .filter(|f| f.height_px > 0)
-                .map_or(4.0 / 3.0, |f| f.width_px as f32 / f.height_px as f32);
+            // The connected vehicle's camera (its `welcome`); an older vehicle's is guessed.
+            let info = station.welcome.as_ref().and_then(|w| w.camera.as_ref());
+            let (hfov, aspect) = match info.filter(|c| c.height_px > 0 && c.fx_px > 0.0) {
+                Some(c) => (c.hfov_rad() as f32, c.width_px as f32 / c.height_px as f32),
+                None => (
+                    FALLBACK_HFOV_RAD,
+                    station
+                        .camera
+                        .as_ref()
+                        .filter(|f| f.height_px > 0)
+                        .map_or(4.0 / 3.0, |f| f.width_px as f32 / f.height_px as f32),
+                ),
+            };
             let length =
                 (s.pos_in_world_m[2] - s.platform_pos_in_world_m[2]).clamp(0.5, 6.0) as f32;
             match t.vision.last() {
@@ -201,16 +212,14 @@ impl SceneView {
                         v.camera_in_platform_m,
                         v.platform_from_camera_wxyz,
                     );
-                    out.frustum(&cam, FRUSTUM_HFOV_RAD, aspect, length, [0.3, 1.0, 0.45, 1.0]);
+                    out.frustum(&cam, hfov, aspect, length, [0.3, 1.0, 0.45, 1.0]);
                 }
                 None => {
-                    out.frustum(
-                        &downward_camera(&world_from_body),
-                        FRUSTUM_HFOV_RAD,
-                        aspect,
-                        length,
-                        [0.6, 0.6, 0.6, 1.0],
-                    );
+                    let cam = match info {
+                        Some(c) => world_from_body * mount_pose(c),
+                        None => downward_camera(&world_from_body),
+                    };
+                    out.frustum(&cam, hfov, aspect, length, [0.6, 0.6, 0.6, 1.0]);
                 }
             }
         }

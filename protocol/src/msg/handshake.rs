@@ -3,6 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::pose::{Vec3, Wxyz};
+
 /// The station introduces itself.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Hello {
@@ -31,6 +33,35 @@ pub struct Welcome {
     /// [`FEATURE_TAKE_OFF`]); absent from older vehicles (empty).
     #[serde(default)]
     pub features: Vec<String>,
+    /// The vehicle's camera, so a station draws its field of view where it is; absent from
+    /// older vehicles and from vehicles without a camera (not written when `None`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera: Option<CameraInfo>,
+}
+
+/// A vehicle's camera as a pinhole (full-resolution image, OpenCV axes: x right, y down, z
+/// along the optical axis; pixel centres at integer coordinates) and its mount on the body
+/// (FLU): `p_body = camera_in_body_m + rotate(body_from_camera_wxyz, p_camera)`. Lens distortion
+/// is the vehicle's own business: what a station draws needs only the pinhole.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CameraInfo {
+    pub width_px: u32,
+    pub height_px: u32,
+    pub fx_px: f64,
+    pub fy_px: f64,
+    pub cx_px: f64,
+    pub cy_px: f64,
+    /// The camera's optical centre in the body frame, metres.
+    pub camera_in_body_m: Vec3,
+    /// The mount's rotation, `[w, x, y, z]`.
+    pub body_from_camera_wxyz: Wxyz,
+}
+
+impl CameraInfo {
+    /// The horizontal field of view, radians.
+    pub fn hfov_rad(&self) -> f64 {
+        2.0 * (f64::from(self.width_px) / (2.0 * self.fx_px)).atan()
+    }
 }
 
 /// A `welcome.features` entry: the vehicle takes `pilot` datagrams.
