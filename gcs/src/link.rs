@@ -152,14 +152,19 @@ pub async fn run_client(target: Target, mut ends: NetEnds, wake: Waker) {
         tokio::select! {
             out = ends.commands.recv() => {
                 let Some(out) = out else { break };
-                // Each command waits for its result on its own task, so a slow answer never
+                // Handed to the link here, in the UI's order (a platform prior before the Land
+                // that needs it); each result is awaited on its own task, so a slow answer never
                 // holds the next command back.
-                let (client, tx) = (client.clone(), results_tx.clone());
+                let wait = client.submit(out.command);
+                let tx = results_tx.clone();
                 tokio::spawn(async move {
-                    let result = match client.command(out.command).await {
-                        Ok(r) => r,
-                        Err(e) => CommandResult::rejected(0, protocol::RejectCode::Timeout, format!("not sent: {e}")),
+                    let result = match wait {
+                        Ok(wait) => wait.await,
+                        Err(e) => Err(e),
                     };
+                    let result = result.unwrap_or_else(|e| {
+                        CommandResult::rejected(0, protocol::RejectCode::Timeout, format!("not sent: {e}"))
+                    });
                     let _ = tx.send((out.ticket, result));
                 });
             }

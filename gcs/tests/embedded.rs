@@ -80,3 +80,42 @@ fn go_to_through_the_window_is_accepted_by_the_embedded_vehicle() {
     assert!(answered >= 3, "the land result is shown");
     assert!(harness.state().station.command_round_trip_s.is_some());
 }
+
+/// Commands reach the vehicle in the order the UI sent them (a platform prior before the Land
+/// that needs it): the vehicle's command ids, which the session hands out as it sends, follow
+/// the UI's tickets. Each result is awaited on a task of its own, which once let a later
+/// command overtake an earlier one (`--land` then found no platform, one run in a few).
+#[test]
+fn commands_reach_the_vehicle_in_the_order_sent() {
+    use gcs::channels::{Inbound, Outgoing};
+    use protocol::client::LinkStatus;
+    let (handle, ends) = channels();
+    let _link = spawn_link(
+        LinkSetup::Embedded { seed: 4, speed: 1.0 },
+        "order".into(),
+        ends,
+        Arc::new(|| {}),
+    )
+    .expect("link thread");
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let next = |what: &str| {
+        let left = deadline.saturating_duration_since(Instant::now());
+        handle.inbox.recv_timeout(left).unwrap_or_else(|e| panic!("waiting for {what}: {e}"))
+    };
+    while !matches!(next("the connection"), Inbound::Status(LinkStatus::Connected(_))) {}
+    let n = 40u64;
+    for ticket in 0..n {
+        let command = protocol::Command::Hold;
+        handle.commands.send(Outgoing { ticket, command }).expect("the link takes commands");
+    }
+    let mut ids = vec![0; n as usize];
+    let mut got = 0;
+    while got < n {
+        if let Inbound::CommandResult { ticket, result } = next("the results") {
+            ids[ticket as usize] = result.id;
+            got += 1;
+        }
+    }
+    assert!(ids.iter().all(|id| *id > 0), "every command reached the vehicle: {ids:?}");
+    assert!(ids.windows(2).all(|w| w[0] < w[1]), "ids in the order sent: {ids:?}");
+}

@@ -117,11 +117,26 @@ impl Client {
     }
 
     /// Sends a command and waits for its final result (through reconnects if need be; a
-    /// local `timeout` rejection after the session's command deadline).
+    /// local `timeout` rejection after the session's command deadline). The command is handed
+    /// to the link when the future is first polled: callers that need an order among commands
+    /// awaited on different tasks use [`Client::submit`].
     pub async fn command(&self, command: Command) -> Result<CommandResult, ClientError> {
+        self.submit(command)?.await
+    }
+
+    /// Hands a command to the link now, so commands keep the order of the calls (ids in that
+    /// order, and the vehicle applies them in it), and returns the wait for its final result,
+    /// which any task may await.
+    pub fn submit(
+        &self,
+        command: Command,
+    ) -> Result<
+        impl Future<Output = Result<CommandResult, ClientError>> + Send + 'static,
+        ClientError,
+    > {
         let (tx, rx) = oneshot::channel();
         self.requests.send(Request::Command(command, tx)).map_err(|_| ClientError::Closed)?;
-        rx.await.map_err(|_| ClientError::Closed)
+        Ok(async move { rx.await.map_err(|_| ClientError::Closed) })
     }
 
     /// Sends one pilot sample now (a datagram: `[roll, elevate, collective, yaw]` in [-1, 1]
