@@ -12,7 +12,7 @@ use protocol::client::LinkStatus;
 use protocol::{CameraFrame, Event, EventKind, Telemetry, Welcome};
 
 use crate::channels::Inbound;
-use crate::tracks::{Tracks, vision_in_world};
+use crate::tracks::Tracks;
 
 /// How many events and steps the station keeps for display.
 const EVENT_LOG: usize = 200;
@@ -210,7 +210,7 @@ impl Station {
         self.loss.on_seq(t.seq);
         self.last_heard_s = Some(now_s);
         self.latency_us = Some(wall_us as i64 - t.wall_time_us as i64);
-        self.tracks.ingest(&t);
+        self.tracks.ingest(&t, self.welcome.as_ref().and_then(|w| w.camera.as_ref()));
         self.commander = t.commander;
         self.latest = Some(t);
     }
@@ -306,12 +306,5 @@ impl Station {
         let d: [f64; 3] =
             std::array::from_fn(|i| f64::from(g.pos_in_world_m[i] - v.pos_in_world_m[i]));
         Some(d)
-    }
-
-    /// The latest vision pose's camera position in the world, if the latest sample has one.
-    pub fn latest_vision_in_world(&self) -> Option<[f64; 3]> {
-        let t = self.latest.as_ref()?;
-        let v = t.vision.last()?;
-        Some(vision_in_world(v, t.state.platform_pos_in_world_m, t.state.platform_heading_rad))
     }
 }

@@ -3,8 +3,9 @@
 //!
 //! Frames: every point is a position in the world frame (ENU: x east, y north, z up; metres),
 //! stamped with vehicle time in seconds. Vision poses arrive as the camera in the platform frame
-//! and are turned into the world frame by [`vision_in_world`] before they are stored, as the
-//! paper's Fig. 5 does to compare them with GPS.
+//! and are turned into the helicopter's position in the world frame by [`vision_in_world`],
+//! through the camera mount the vehicle announced in its `welcome`, before they are stored, as
+//! the paper's Fig. 5 does to compare them with GPS (and as the recordings' vision track is).
 //!
 //! Sizes: 30 minutes at 50 Hz is 90 000 points per track. A point is 16 bytes (`f32` position,
 //! `f64` time would be 32 with padding), so four full tracks take under 6 MB.
@@ -26,7 +27,7 @@ mod track;
 pub use ring::Ring;
 pub use track::{BLOCK, Track, TrackPoint};
 
-use protocol::{Telemetry, VisionSample};
+use protocol::{CameraInfo, Telemetry, VisionSample};
 
 /// Thirty minutes of 50 Hz samples.
 pub const TRACK_CAPACITY: usize = 30 * 60 * 50;
@@ -111,8 +112,9 @@ impl Tracks {
     }
 
     /// Records one telemetry sample: the estimate, reference and truth at the sample's time, and
-    /// every GPS fix and vision pose it carries at their own validity times.
-    pub fn ingest(&mut self, t: &Telemetry) {
+    /// every GPS fix and vision pose it carries at their own validity times. `camera`: the
+    /// vehicle's, from its `welcome`, for where a vision pose puts the helicopter.
+    pub fn ingest(&mut self, t: &Telemetry, camera: Option<&CameraInfo>) {
         self.estimate.push(t.time_s, t.state.pos_in_world_m);
         self.reference.push(t.time_s, t.reference.pos_in_world_m);
         if let Some(truth) = &t.truth {
@@ -122,8 +124,9 @@ impl Tracks {
             self.gps.push(g.valid_at_s, g.pos_in_world_m);
         }
         for v in &t.vision {
-            let p =
-                vision_in_world(v, t.state.platform_pos_in_world_m, t.state.platform_heading_rad);
+            let (platform, heading) =
+                (t.state.platform_pos_in_world_m, t.state.platform_heading_rad);
+            let p = vision_in_world(v, platform, heading, camera);
             self.vision.push(v.valid_at_s, p);
         }
     }
@@ -138,14 +141,29 @@ impl Tracks {
     }
 }
 
-/// The camera position of a vision pose in the world frame, through the platform pose the
-/// estimator holds: `world_from_platform = translate(platform_pos) * rot_z(heading)`.
+/// The helicopter's position in the world frame from a vision pose, through the platform pose
+/// the estimator holds (`world_from_platform = translate(platform_pos) * rot_z(heading)`) and
+/// the camera's mount. Without the mount (a vehicle that does not announce its camera) the
+/// camera's own position, a few centimetres off.
 pub fn vision_in_world(
     v: &VisionSample,
     platform_pos_in_world_m: [f64; 3],
     heading_rad: f64,
+    camera: Option<&CameraInfo>,
 ) -> [f64; 3] {
-    protocol::msg::platform_to_world(v.camera_in_platform_m, platform_pos_in_world_m, heading_rad)
+    match camera {
+        Some(c) => c.body_in_world_from_vision(
+            v.camera_in_platform_m,
+            v.platform_from_camera_wxyz,
+            platform_pos_in_world_m,
+            heading_rad,
+        ),
+        None => protocol::msg::platform_to_world(
+            v.camera_in_platform_m,
+            platform_pos_in_world_m,
+            heading_rad,
+        ),
+    }
 }
 
 #[cfg(test)]
@@ -162,9 +180,40 @@ mod tests {
             corners: 0,
             reprojection_rms_px: 0.0,
         };
-        let p = vision_in_world(&v, [10.0, 5.0, 0.5], std::f64::consts::FRAC_PI_2);
+        let p = vision_in_world(&v, [10.0, 5.0, 0.5], std::f64::consts::FRAC_PI_2, None);
         assert!(
             (p[0] - 10.0).abs() < 1e-9 && (p[1] - 6.0).abs() < 1e-9 && (p[2] - 3.5).abs() < 1e-9
         );
+    }
+
+    /// With the vehicle's mount, the station's vision point is the recordings' (airside's
+    /// `record::scene::vision_in_world`, on nalgebra): one fact, the same number on both sides.
+    #[test]
+    fn vision_through_the_mount_is_the_recordings_point() {
+        let mut cfg = airside::config::AirsideConfig::defaults().unwrap();
+        cfg.sim.camera_in_loop = true;
+        cfg.camera.mount_position_m = [0.12, -0.05, -0.21];
+        cfg.camera.mount_rpy_deg = [3.0, -2.0, 10.0];
+        let vehicle = airside::runtime::Vehicle::new(&cfg, 1);
+        let info = airside::link::server::camera_info(&vehicle, &cfg).expect("a camera");
+        let q = nalgebra::UnitQuaternion::from_euler_angles(3.1, 0.1, -0.4);
+        let v = VisionSample {
+            valid_at_s: 0.0,
+            camera_in_platform_m: [0.4, -0.3, 2.5],
+            platform_from_camera_wxyz: [q.w, q.i, q.j, q.k],
+            pos_std_m: [0.0; 3],
+            corners: 0,
+            reprojection_rms_px: 0.0,
+        };
+        let (platform, heading) = ([10.0, 5.0, 0.5], 0.7);
+        let ours = vision_in_world(&v, platform, heading, Some(&info));
+        let theirs = airside::record::scene::vision_in_world(
+            v.camera_in_platform_m,
+            v.platform_from_camera_wxyz,
+            platform,
+            heading,
+            &cfg.camera.body_from_camera(),
+        );
+        assert!(ours.iter().zip(&theirs).all(|(a, b)| (a - b).abs() < 1e-9), "{ours:?} {theirs:?}");
     }
 }

@@ -58,6 +58,25 @@ pub struct CameraInfo {
 }
 
 impl CameraInfo {
+    /// The helicopter's position in the world from one vision pose taken with this camera
+    /// ([`super::pose::body_in_world_from_vision`]).
+    pub fn body_in_world_from_vision(
+        &self,
+        camera_in_platform_m: Vec3,
+        platform_from_camera_wxyz: Wxyz,
+        platform_pos_in_world_m: Vec3,
+        platform_heading_rad: f64,
+    ) -> Vec3 {
+        super::pose::body_in_world_from_vision(
+            camera_in_platform_m,
+            platform_from_camera_wxyz,
+            platform_pos_in_world_m,
+            platform_heading_rad,
+            self.camera_in_body_m,
+            self.body_from_camera_wxyz,
+        )
+    }
+
     /// The horizontal field of view, radians.
     pub fn hfov_rad(&self) -> f64 {
         2.0 * (f64::from(self.width_px) / (2.0 * self.fx_px)).atan()

@@ -57,21 +57,42 @@ pub fn world_to_platform(
     [c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]]
 }
 
+/// `v` turned by the unit quaternion `q`: `q · v · q*`.
+pub fn rotate(q: Wxyz, v: Vec3) -> Vec3 {
+    let [w, x, y, z] = q;
+    let u = [x, y, z];
+    let cross = |a: Vec3, b: Vec3| {
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    };
+    let t = cross(u, v).map(|c| 2.0 * c);
+    let ut = cross(u, t);
+    std::array::from_fn(|i| v[i] + w * t[i] + ut[i])
+}
+
+/// The helicopter's position (the body origin) in the world from one vision pose
+/// (`platform_from_camera`: the camera's position and rotation in the platform frame), the
+/// platform pose it was taken against, and the camera's mount (`p_body = camera_in_body_m +
+/// rotate(body_from_camera_wxyz, p_camera)`): `world_from_platform · platform_from_camera ·
+/// body_from_camera⁻¹`, applied to the body origin.
+pub fn body_in_world_from_vision(
+    camera_in_platform_m: Vec3,
+    platform_from_camera_wxyz: Wxyz,
+    platform_pos_in_world_m: Vec3,
+    platform_heading_rad: f64,
+    camera_in_body_m: Vec3,
+    body_from_camera_wxyz: Wxyz,
+) -> Vec3 {
+    let [w, x, y, z] = body_from_camera_wxyz;
+    // The body origin in the camera frame: body_from_camera⁻¹ · 0 = -R_bcᵀ · t_bc.
+    let in_camera = rotate([w, -x, -y, -z], camera_in_body_m.map(|v| -v));
+    let turned = rotate(platform_from_camera_wxyz, in_camera);
+    let in_platform: Vec3 = std::array::from_fn(|i| camera_in_platform_m[i] + turned[i]);
+    platform_to_world(in_platform, platform_pos_in_world_m, platform_heading_rad)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// `q · v · q*` for a unit quaternion.
-    fn rotate(q: Wxyz, v: Vec3) -> Vec3 {
-        let [w, x, y, z] = q;
-        let u = [x, y, z];
-        let cross = |a: Vec3, b: Vec3| {
-            [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-        };
-        let t = cross(u, v).map(|c| 2.0 * c);
-        let ut = cross(u, t);
-        std::array::from_fn(|i| v[i] + w * t[i] + ut[i])
-    }
 
     fn close(a: Vec3, b: Vec3) -> bool {
         a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-12)
@@ -115,5 +136,29 @@ mod tests {
         assert!(close(w, [10.0, 6.0, 3.5]));
         assert!(close(world_to_platform(w, pos, heading), [1.0, 0.0, 3.0]));
         assert!(close(rotate(world_from_platform_wxyz(heading), [1.0, 0.0, 0.0]), [0.0, 1.0, 0.0]));
+    }
+
+    #[test]
+    fn vision_gives_the_helicopter_through_the_mount() {
+        // A level helicopter at yaw 0, 3 m above the centre of an unturned platform, its camera
+        // 0.1 m forward and 0.2 m below the body origin looking straight down (camera x = body
+        // -y, camera y = body -x, camera z = body -z: a half turn about (1, -1, 0) / √2).
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        let body_from_camera = [0.0, h, -h, 0.0];
+        let mount = [0.1, 0.0, -0.2];
+        assert!(close(rotate(body_from_camera, [0.0, 0.0, 1.0]), [0.0, 0.0, -1.0]));
+        assert!(close(rotate(body_from_camera, [1.0, 0.0, 0.0]), [0.0, -1.0, 0.0]));
+        // The camera in the platform frame: the body's position plus the mount; its rotation
+        // there is the mount's (world = platform = body axes here).
+        let camera = [0.1, 0.0, 2.8];
+        let heli = body_in_world_from_vision(
+            camera,
+            body_from_camera,
+            [0.0; 3],
+            0.0,
+            mount,
+            body_from_camera,
+        );
+        assert!(close(heli, [0.0, 0.0, 3.0]), "{heli:?}");
     }
 }
