@@ -10,7 +10,6 @@
 //! camera image on the right; Fig. 5 plots and the Fig. 8 touchdowns at the bottom; the 3D
 //! view in the centre. Frames: as in [`crate::station`].
 
-use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -66,19 +65,6 @@ impl std::fmt::Debug for StationApp {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("StationApp").field("has_wgpu", &self.has_wgpu).finish_non_exhaustive()
     }
-}
-
-/// The platform pattern from `assets/platform.toml` next to the executable's workspace, or the
-/// reason it is unavailable.
-pub fn load_pattern() -> Result<Pattern, String> {
-    let candidates = [
-        PathBuf::from("assets/platform.toml"),
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/platform.toml"),
-    ];
-    let Some(path) = candidates.iter().find(|p| p.exists()) else {
-        return Err("assets/platform.toml not found".into());
-    };
-    Pattern::load(path).map_err(|e| e.to_string())
 }
 
 impl StationApp {
@@ -355,7 +341,7 @@ pub fn run(opts: RunOptions) -> Result<(), RunError> {
                 }
                 None => false,
             };
-            let mut app = StationApp::new(handle, load_pattern(), has_wgpu)
+            let mut app = StationApp::new(handle, Pattern::vehicle_default(), has_wgpu)
                 .with_screenshot(shot_for_app)
                 .with_recorder(recorder);
             // A gamepad is optional: without one (or without the input subsystem) the keys fly.
