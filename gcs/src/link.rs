@@ -1,81 +1,22 @@
 //! The station's side of the link, kept off the UI thread: the protocol's async [`Client`] runs
-//! on a tokio runtime in a background thread and talks to the UI through channels only.
-//!
-//! UI → network: [`Outgoing`] commands on an unbounded channel (sending never blocks).
-//! Network → UI: [`Inbound`] items on a std channel that the UI drains once per frame with
-//! `try_recv`; the network side asks egui for a repaint after each item, so the window wakes up
-//! when something arrives and sleeps otherwise. Frames: as in [`protocol::msg`].
+//! on a tokio runtime in a background thread and talks to the UI only through the channels of
+//! [`crate::channels`]; the network side asks egui for a repaint after each item it hands over,
+//! so the window wakes up when something arrives and sleeps otherwise. Frames: as in
+//! [`protocol::msg`].
 
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::mpsc as std_mpsc;
 
 use airside::config::AirsideConfig;
 use airside::link::{ServeOptions, ServerHandle, VehicleHooks};
 use airside::runtime::Vehicle;
 
-use protocol::client::{Client, ClientOptions, LinkStatus, Notice};
-use protocol::{CameraFrame, Command, CommandResult, Event, Telemetry};
-
-use crate::panels::pilot::PilotOut;
+use protocol::CommandResult;
+use protocol::client::{Client, ClientOptions, Notice};
 use tokio::sync::{broadcast, mpsc};
 
-/// A command the UI wants sent; `ticket` is the UI's own number for it (the protocol's command
-/// id is assigned by the session, which the client does not hand back).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Outgoing {
-    pub ticket: u64,
-    pub command: Command,
-}
-
-/// What the network side tells the UI.
-#[derive(Debug, Clone)]
-pub enum Inbound {
-    /// The station's id on the link (once, at start).
-    StationId(u64),
-    Status(LinkStatus),
-    Telemetry(Arc<Telemetry>),
-    Event(Event),
-    Camera(Arc<CameraFrame>),
-    CommandResult {
-        ticket: u64,
-        result: CommandResult,
-    },
-    /// The link could not be set up at all (bad auth directory, no socket); nothing retries.
-    Fatal(String),
-}
-
-/// The UI's ends of the channels.
-#[derive(Debug)]
-pub struct LinkHandle {
-    pub commands: mpsc::UnboundedSender<Outgoing>,
-    /// Pilot samples, sent on as datagrams at once (never queued behind commands).
-    pub pilot: mpsc::UnboundedSender<PilotOut>,
-    pub inbox: std_mpsc::Receiver<Inbound>,
-}
-
-/// The network's ends, for tests and for [`spawn_client`].
-#[derive(Debug)]
-pub struct NetEnds {
-    pub commands: mpsc::UnboundedReceiver<Outgoing>,
-    pub pilot: mpsc::UnboundedReceiver<PilotOut>,
-    pub inbox: std_mpsc::Sender<Inbound>,
-}
-
-/// A pair of connected channel ends.
-pub fn channels() -> (LinkHandle, NetEnds) {
-    let (ctx, crx) = mpsc::unbounded_channel();
-    let (ptx, prx) = mpsc::unbounded_channel();
-    let (itx, irx) = std_mpsc::channel();
-    (
-        LinkHandle { commands: ctx, pilot: ptx, inbox: irx },
-        NetEnds { commands: crx, pilot: prx, inbox: itx },
-    )
-}
-
-/// Something that wakes the UI (egui's `Context::request_repaint` in the app; a no-op in tests).
-pub type Waker = Arc<dyn Fn() + Send + Sync>;
+use crate::channels::{Inbound, NetEnds, PILOT_RATE_HZ, PilotFeed, PilotOut, Waker};
 
 /// Where the vehicle is.
 #[derive(Debug, Clone)]
@@ -119,6 +60,7 @@ fn start_embedded(
     opts.speed = speed;
     opts.vehicle_name = "embedded-sim".into();
     let vehicle = Vehicle::new(&cfg, seed);
+    opts.camera = airside::link::server::camera_info(&vehicle, &cfg);
     let server = airside::link::start(vehicle, VehicleHooks::default(), opts)
         .map_err(|e| format!("simulated vehicle: {e}"))?;
     let addr = server.local_addr();
@@ -200,29 +142,32 @@ pub async fn run_client(target: Target, mut ends: NetEnds, wake: Waker) {
     let mut telemetry = client.subscribe_telemetry();
     let mut notices = client.subscribe();
     let (results_tx, mut results) = mpsc::unbounded_channel::<(u64, CommandResult)>();
-    let mut pilot_open = true;
+    // The pilot's samples go out on their own timer, not on the UI's frames (see
+    // `crate::channels`); the task holds a handle on the client until it is stopped below.
+    let pacer = {
+        let client = client.clone();
+        tokio::spawn(pace_pilot(ends.pilot, move |p| client.pilot(p.sticks, p.manual).is_ok()))
+    };
     loop {
         tokio::select! {
             out = ends.commands.recv() => {
                 let Some(out) = out else { break };
-                // Each command waits for its result on its own task, so a slow answer never
+                // Handed to the link here, in the UI's order (a platform prior before the Land
+                // that needs it); each result is awaited on its own task, so a slow answer never
                 // holds the next command back.
-                let (client, tx) = (client.clone(), results_tx.clone());
+                let wait = client.submit(out.command);
+                let tx = results_tx.clone();
                 tokio::spawn(async move {
-                    let result = match client.command(out.command).await {
-                        Ok(r) => r,
-                        Err(e) => CommandResult::rejected(0, protocol::RejectCode::Timeout, format!("not sent: {e}")),
+                    let result = match wait {
+                        Ok(wait) => wait.await,
+                        Err(e) => Err(e),
                     };
+                    let result = result.unwrap_or_else(|e| {
+                        CommandResult::rejected(0, protocol::RejectCode::Timeout, format!("not sent: {e}"))
+                    });
                     let _ = tx.send((out.ticket, result));
                 });
             }
-            p = ends.pilot.recv(), if pilot_open => match p {
-                Some(p) => {
-                    let _ = client.pilot(p.sticks, p.manual);
-                }
-                // A closed pilot channel only means the UI flies no sticks.
-                None => pilot_open = false,
-            },
             r = results.recv() => {
                 if let Some((ticket, result)) = r
                     && !send(Inbound::CommandResult { ticket, result })
@@ -245,7 +190,72 @@ pub async fn run_client(target: Target, mut ends: NetEnds, wake: Waker) {
             },
         }
     }
+    pacer.abort();
+    let _ = pacer.await;
     if let Ok(c) = Arc::try_unwrap(client) {
         c.close().await;
+    }
+}
+
+/// Sends the pilot's latest sample through `send` every 1 / [`PILOT_RATE_HZ`] seconds while
+/// there is one (the pilot link is on), counting what `send` accepted in `feed.sent`. Runs
+/// until the UI's end of the channel is dropped. A late tick is skipped, not made up in a
+/// burst: the vehicle wants the newest sticks, not many old ones.
+pub async fn pace_pilot(mut feed: PilotFeed, mut send: impl FnMut(PilotOut) -> bool) {
+    let mut tick = tokio::time::interval(std::time::Duration::from_secs_f64(1.0 / PILOT_RATE_HZ));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    loop {
+        tokio::select! {
+            _ = tick.tick() => {
+                let sample = *feed.latest.borrow_and_update();
+                if let Some(p) = sample
+                    && send(p)
+                {
+                    feed.sent.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                }
+            }
+            // Only a dropped sender ends this; a new sample is picked up at the next tick.
+            changed = feed.latest.changed() => if changed.is_err() { return },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::{Arc, Mutex};
+    use std::time::Duration;
+
+    use super::*;
+    use crate::channels::channels;
+
+    /// The pacing runs on the network side's clock: one sample set once and never touched
+    /// again (a UI that stopped repainting) keeps going out at the pilot rate, unchanged.
+    #[test]
+    fn pilot_samples_keep_their_pace_without_the_ui() {
+        let (handle, ends) = channels();
+        let got = Arc::new(Mutex::new(Vec::new()));
+        let sink = got.clone();
+        let rt = tokio::runtime::Builder::new_current_thread().enable_time().build().unwrap();
+        let held = PilotOut { sticks: [0.3, -0.2, 0.1, 0.0], manual: true };
+        let sent = rt.block_on(async move {
+            let pacer = tokio::spawn(pace_pilot(ends.pilot, move |p| {
+                sink.lock().unwrap().push(p);
+                true
+            }));
+            tokio::time::sleep(Duration::from_millis(100)).await;
+            assert_eq!(handle.pilot.sent(), 0, "nothing is sent while the pilot link is off");
+            handle.pilot.set(Some(held));
+            tokio::time::sleep(Duration::from_millis(400)).await;
+            let sent = handle.pilot.sent();
+            // Dropping the UI's end stops the pacer.
+            drop(handle);
+            tokio::time::timeout(Duration::from_secs(1), pacer).await.unwrap().unwrap();
+            sent
+        });
+        let got = got.lock().unwrap();
+        assert_eq!(got.len() as u64, sent);
+        // 400 ms at 50 Hz is 20 samples; a loaded test machine may skip a few ticks.
+        assert!((12..=22).contains(&got.len()), "{} samples in 400 ms", got.len());
+        assert!(got.iter().all(|p| *p == held), "the held sticks, not centred ones");
     }
 }

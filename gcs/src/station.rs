@@ -11,8 +11,8 @@ use std::sync::Arc;
 use protocol::client::LinkStatus;
 use protocol::{CameraFrame, Event, EventKind, Telemetry, Welcome};
 
-use crate::link::Inbound;
-use crate::tracks::{Tracks, vision_in_world};
+use crate::channels::Inbound;
+use crate::tracks::Tracks;
 
 /// How many events and steps the station keeps for display.
 const EVENT_LOG: usize = 200;
@@ -210,7 +210,7 @@ impl Station {
         self.loss.on_seq(t.seq);
         self.last_heard_s = Some(now_s);
         self.latency_us = Some(wall_us as i64 - t.wall_time_us as i64);
-        self.tracks.ingest(&t);
+        self.tracks.ingest(&t, self.welcome.as_ref().and_then(|w| w.camera.as_ref()));
         self.commander = t.commander;
         self.latest = Some(t);
     }
@@ -223,8 +223,8 @@ impl Station {
     }
 
     fn on_event(&mut self, e: Event, now_s: f64) {
-        // The same words as the recordings' event log.
-        let (text, level) = airside::record::scene::event_text(&e);
+        // The same words as the recordings' event log: the protocol's one table.
+        let (text, level) = protocol::msg::event_text(&e);
         match &e.kind {
             EventKind::StepChanged { from_rh_m, to_rh_m } => {
                 if self.steps.len() == EVENT_LOG {
@@ -250,12 +250,10 @@ impl Station {
                     ),
                 });
                 if let Some((heli, platform, heading)) = pose {
-                    let dx = heli[0] - platform[0];
-                    let dy = heli[1] - platform[1];
-                    let (s, c) = heading.sin_cos();
+                    let [x, y, _] = protocol::msg::world_to_platform(heli, platform, heading);
                     self.touchdowns.push(Touchdown {
                         time_s: e.time_s,
-                        offset_in_platform_m: [c * dx + s * dy, -s * dx + c * dy],
+                        offset_in_platform_m: [x, y],
                         vz_mps: *vz_mps,
                         on_platform: *on_platform,
                     });
@@ -263,7 +261,7 @@ impl Station {
             }
             EventKind::Failsafe { .. } => self.alert(AlertKind::Vehicle, text.clone(), now_s),
             // A landing that gave up or was aborted: the operator must see why.
-            EventKind::ModeChanged { .. } if level == "WARN" => {
+            EventKind::ModeChanged { .. } if level == protocol::msg::LEVEL_WARN => {
                 self.alert(AlertKind::Vehicle, text.clone(), now_s)
             }
             EventKind::CommanderChanged { commander } => self.commander = *commander,
@@ -308,12 +306,5 @@ impl Station {
         let d: [f64; 3] =
             std::array::from_fn(|i| f64::from(g.pos_in_world_m[i] - v.pos_in_world_m[i]));
         Some(d)
-    }
-
-    /// The latest vision pose's camera position in the world, if the latest sample has one.
-    pub fn latest_vision_in_world(&self) -> Option<[f64; 3]> {
-        let t = self.latest.as_ref()?;
-        let v = t.vision.last()?;
-        Some(vision_in_world(v, t.state.platform_pos_in_world_m, t.state.platform_heading_rad))
     }
 }

@@ -248,22 +248,24 @@ impl Geometry {
     }
 }
 
-/// `world_from_body` from a position and Euler angles `[roll, pitch, yaw]` (ZYX).
-pub fn body_pose(pos: [f64; 3], euler_rad: [f64; 3]) -> Pose {
-    let r =
-        Rotation3::from_euler_angles(euler_rad[0] as f32, euler_rad[1] as f32, euler_rad[2] as f32);
+/// A pose from a wire position and a wire quaternion `[w, x, y, z]`.
+fn pose_of(pos: [f64; 3], wxyz: [f64; 4]) -> Pose {
+    let [w, x, y, z] = wxyz.map(|v| v as f32);
     Pose::from_parts(
         Translation3::new(pos[0] as f32, pos[1] as f32, pos[2] as f32),
-        UnitQuaternion::from_rotation_matrix(&r),
+        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z)),
     )
+}
+
+/// `world_from_body` from a position and Euler angles `[roll, pitch, yaw]` (ZYX, read as the
+/// protocol defines them: [`protocol::msg::world_from_body_wxyz`]).
+pub fn body_pose(pos: [f64; 3], euler_rad: [f64; 3]) -> Pose {
+    pose_of(pos, protocol::msg::world_from_body_wxyz(euler_rad))
 }
 
 /// `world_from_platform` from the platform position and heading about world z.
 pub fn platform_pose(pos: [f64; 3], heading_rad: f64) -> Pose {
-    Pose::from_parts(
-        Translation3::new(pos[0] as f32, pos[1] as f32, pos[2] as f32),
-        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), heading_rad as f32),
-    )
+    pose_of(pos, protocol::msg::world_from_platform_wxyz(heading_rad))
 }
 
 /// `world_from_camera` from a vision pose: `world_from_platform * platform_from_camera`.
@@ -272,22 +274,18 @@ pub fn camera_pose_from_vision(
     camera_in_platform_m: [f64; 3],
     wxyz: [f64; 4],
 ) -> Pose {
-    let q =
-        nalgebra::Quaternion::new(wxyz[0] as f32, wxyz[1] as f32, wxyz[2] as f32, wxyz[3] as f32);
-    let platform_from_camera = Pose::from_parts(
-        Translation3::new(
-            camera_in_platform_m[0] as f32,
-            camera_in_platform_m[1] as f32,
-            camera_in_platform_m[2] as f32,
-        ),
-        UnitQuaternion::from_quaternion(q),
-    );
-    world_from_platform * platform_from_camera
+    world_from_platform * pose_of(camera_in_platform_m, wxyz)
+}
+
+/// `body_from_camera` from the vehicle's `welcome`: its camera's mount.
+pub fn mount_pose(camera: &protocol::msg::CameraInfo) -> Pose {
+    pose_of(camera.camera_in_body_m, camera.body_from_camera_wxyz)
 }
 
 /// `world_from_camera` for a camera looking straight down from the body origin with the
 /// image's top towards the nose: camera z = body −z, camera x (right) = body −y, camera y
-/// (down) = body −x. Used when no vision pose says where the camera is.
+/// (down) = body −x. Used when neither a vision pose nor the vehicle's `welcome` says where the
+/// camera is (an older vehicle).
 pub fn downward_camera(world_from_body: &Pose) -> Pose {
     let m = nalgebra::Matrix3::new(0.0, -1.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, -1.0);
     let body_from_camera =
@@ -315,6 +313,28 @@ mod tests {
         }
         assert!(lo[2] > 2.7 && hi[2] < 3.3, "{lo:?} {hi:?}");
         assert!((lo[0] + hi[0]) / 2.0 > 9.0 && (lo[0] + hi[0]) / 2.0 < 11.0);
+    }
+
+    /// The frustum of a connected vehicle is drawn from its `welcome`: the mount the default
+    /// vehicle announces looks down with the nose at the image's top, as the guess for an older
+    /// vehicle does, from where the configuration puts the camera.
+    #[test]
+    fn the_announced_mount_is_the_configured_one() {
+        let mut cfg = airside::config::AirsideConfig::defaults().unwrap();
+        cfg.sim.camera_in_loop = true;
+        let vehicle = airside::runtime::Vehicle::new(&cfg, 1);
+        let info = airside::link::server::camera_info(&vehicle, &cfg).expect("a camera");
+        let body = body_pose([0.0, 0.0, 5.0], [0.0, 0.0, 0.0]);
+        let (cam, guess) = (body * mount_pose(&info), downward_camera(&body));
+        let axis = |p: &Pose, v: Vector3<f32>| p * v;
+        assert!(axis(&cam, Vector3::z()).dot(&axis(&guess, Vector3::z())) > 0.99);
+        assert!(axis(&cam, -Vector3::y()).dot(&axis(&guess, -Vector3::y())) > 0.99);
+        let at = cam * Point3::origin();
+        let want = cfg.camera.mount_position_m;
+        assert!(
+            (at.x - want[0] as f32).abs() < 1e-5 && (at.z - (5.0 + want[2] as f32)).abs() < 1e-5
+        );
+        assert!(info.hfov_rad() > 0.3 && info.hfov_rad() < 2.5, "{}", info.hfov_rad());
     }
 
     #[test]

@@ -3,8 +3,12 @@
 use std::time::{Duration, Instant};
 
 use super::*;
-use crate::codec::encode_frame;
-use crate::msg::{Command, Outcome};
+use crate::PROTOCOL_VERSION;
+use crate::codec::{ErrorCode, FrameDecoder, decode, encode, encode_frame};
+use crate::msg::{
+    Command, CommandRequest, CommandResult, Hello, Message, Outcome, PilotSticks, RejectCode,
+    Welcome,
+};
 
 /// A tiny deterministic generator (the tests must not depend on the platform's randomness).
 struct XorShift(u64);
@@ -38,6 +42,7 @@ impl FakeVehicle {
                         commander: self.authority.commander(),
                         last_command_id: self.ledger.highest(h.station_id),
                         features: Vec::new(),
+                        camera: None,
                     };
                     self.session.welcome(now, w);
                 }
@@ -435,7 +440,7 @@ mod fuzz {
             let mut s = ServerSession::new(now, Timing::default());
             let hello = encode_frame(&Message::Hello(Hello { version: PROTOCOL_VERSION, station_id: 3, station_name: "p".into() })).unwrap();
             s.handle_control(now, &hello);
-            s.welcome(now, Welcome { version: 1, vehicle_name: "v".into(), simulated: true, commander: None, last_command_id: 0, features: Vec::new() });
+            s.welcome(now, Welcome { version: 1, vehicle_name: "v".into(), simulated: true, commander: None, last_command_id: 0, features: Vec::new(), camera: None });
             s.handle_control(now, &tail);
             let mut framed = (tail.len() as u32).to_be_bytes().to_vec();
             framed.extend_from_slice(&tail);
