@@ -9,6 +9,10 @@ cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 bash scripts/check-features.sh
 bash scripts/check-flight-deps.sh
+# No import circles between the modules of any crate (tests included).
+for src in protocol/src airside/flight/src airside/src gcs/src tests/src; do
+    python3 scripts/module-cycles.py "$src" --tests
+done
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
 export HELILAND_GUI_TESTS=1
 export HELILAND_RERUN_TESTS=1

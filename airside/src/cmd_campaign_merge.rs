@@ -2,7 +2,7 @@
 //! campaign --shard K/N`) joined into the `runs.csv`, `summary.json`, `scatter.png` and
 //! `reports.cbor` one machine would have written, byte for byte: the runs are read whole from the
 //! shards' `reports.cbor` and written by the one-machine campaign's own
-//! [`write_outputs`](crate::cmd_campaign::write_outputs), so the statistics are those of the
+//! [`write_outputs`](crate::cmd_campaign_output::write_outputs), so the statistics are those of the
 //! merged runs and a column added to the reports reaches the merge without a change here.
 
 use std::path::PathBuf;
@@ -42,7 +42,7 @@ pub fn run(a: &MergeArgs) -> anyhow::Result<()> {
         );
     }
     let c = &merged.campaign;
-    let s = crate::cmd_campaign::write_outputs(&a.out, &merged.records, c, Shard::WHOLE)?;
+    let s = crate::cmd_campaign_output::write_outputs(&a.out, &merged.records, c, Shard::WHOLE)?;
     println!(
         "{} landings, profile {:?}, seeds {}..{}, merged from {} shards",
         s.runs,
@@ -51,7 +51,7 @@ pub fn run(a: &MergeArgs) -> anyhow::Result<()> {
         c.seed_base + c.runs - 1,
         shards.len()
     );
-    crate::cmd_campaign::print_summary(&s, None);
+    crate::cmd_campaign_output::print_summary(&s, None);
     println!(
         "  written: {}, {}, {}, {}",
         a.out.join("runs.csv").display(),

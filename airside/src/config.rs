@@ -14,13 +14,13 @@ use crate::control::landing::LandingConfig;
 use crate::control::low_level::ControlConfig;
 use crate::control::takeoff::TakeoffConfig;
 use crate::fusion::ekf::EkfConfig;
-use crate::runtime::PilotConfig;
+use crate::pilot::PilotConfig;
 use crate::sensors::camera::CameraConfig;
 use crate::sensors::compass::CompassConfig;
 use crate::sensors::gps::GpsConfig;
-use crate::sim::{
-    ContactConfig, GroundEffectConfig, HeliConfig, InitialConfig, PlatformConfig, SimConfig,
-    WindConfig,
+use crate::sim::config::{
+    ContactConfig, GroundEffectConfig, HeliConfig, InitialConfig, PlantConfig, PlatformConfig,
+    SimConfig, WindConfig,
 };
 
 /// The defaults, compiled in so the binary runs from anywhere.
@@ -52,6 +52,19 @@ pub struct AirsideConfig {
 }
 
 impl AirsideConfig {
+    /// The plant's tables: what the simulated world is built from.
+    pub fn plant(&self) -> PlantConfig<'_> {
+        PlantConfig {
+            sim: &self.sim,
+            heli: &self.heli,
+            wind: &self.wind,
+            ground_effect: &self.ground_effect,
+            contact: &self.contact,
+            platform: &self.platform,
+            initial: &self.initial,
+        }
+    }
+
     /// The compiled-in defaults.
     pub fn defaults() -> Result<Self, ConfigError> {
         Self::from_overlay_str(None)

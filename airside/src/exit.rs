@@ -73,6 +73,16 @@ impl Failure {
 static GRACEFUL: AtomicBool = AtomicBool::new(false);
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
+/// What the interrupt handler runs before it exits: the recorder's `finish_all`, set when the
+/// first recording opens (the recorder sits above this module; it registers itself here rather
+/// than this module calling up into it).
+static CLEANUP: OnceLock<fn()> = OnceLock::new();
+
+/// Has the interrupt handler run `cleanup` before it exits (the first one given wins).
+pub fn on_interrupt(cleanup: fn()) {
+    let _ = CLEANUP.set(cleanup);
+}
+
 /// Installs (once per process) the Ctrl-C / SIGTERM handler: it finishes every open recording
 /// and exits with status 130, unless [`stop_gracefully_on_interrupt`] was called, in which case
 /// the first interrupt only sets [`interrupted`] (a second one exits at once).
@@ -86,7 +96,9 @@ pub fn install_interrupt_handler() -> Result<(), String> {
                     return;
                 }
                 eprintln!("interrupted: finishing the recordings");
-                crate::record::sink::finish_all();
+                if let Some(cleanup) = CLEANUP.get() {
+                    cleanup();
+                }
                 std::process::exit(i32::from(Status::Interrupted.code()));
             })
             .map_err(|e| e.to_string())

@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 
 mod cmd_campaign;
 mod cmd_campaign_merge;
+mod cmd_campaign_output;
 mod cmd_campaign_status;
 mod cmd_fly;
 mod cmd_land;

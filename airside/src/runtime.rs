@@ -12,7 +12,7 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{AirsideConfig, ConfigError, check};
+use crate::config::AirsideConfig;
 use crate::control::assisted::{Assisted, AssistedConfig, GoTo, ReferenceShaper};
 use crate::control::landing::{
     ContactCyclic, Landing, LandingConfig, LandingOutput, LandingPhase, LandingStatus,
@@ -22,6 +22,7 @@ use crate::control::takeoff::{Takeoff, TakeoffConfig, TakeoffOutput, TakeoffPhas
 use crate::control::{Reference, Sticks};
 use crate::fusion::ekf::{BiasEkf, PaperEkf};
 use crate::fusion::{Estimator, NavState};
+use crate::pilot::PilotConfig;
 use crate::rng::{self, SimRng};
 use crate::sensors::VisionFix;
 use crate::sensors::camera::{CameraFrame, CameraSensor, Developing, Renderer};
@@ -63,20 +64,6 @@ pub enum Authority {
 pub struct PilotInput {
     pub sticks: Sticks,
     pub manual: bool,
-}
-
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PilotConfig {
-    /// Pilot sticks older than this fall back to centred sticks (the stabiliser holds attitude),
-    /// never to the last value.
-    pub stale_after_s: f64,
-}
-
-impl PilotConfig {
-    pub fn validate(&self, s: &str) -> Result<(), ConfigError> {
-        check::in_range(s, "stale_after_s", self.stale_after_s, 0.01, 10.0)
-    }
 }
 
 /// Why the vehicle refused a command.
@@ -324,7 +311,7 @@ impl Vehicle {
             failed: 0,
             since_search: 0,
         });
-        let world = World::new(cfg, rng::stream(seed, "world"));
+        let world = World::new(cfg.plant(), rng::stream(seed, "world"));
         let mut sensor_rng = rng::stream(seed, "sensors");
         let gps = Gps::new(&cfg.gps, &mut sensor_rng);
         let compass = Compass::new(&cfg.compass, &mut sensor_rng);

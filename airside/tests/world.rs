@@ -107,7 +107,7 @@ fn drop_test(
     seconds: f64,
 ) -> (f64, f64, World) {
     let c = cfg(overlay);
-    let mut w = World::new(&c, airside::rng::stream(1, "world"));
+    let mut w = World::new(c.plant(), airside::rng::stream(1, "world"));
     let x = w.truth().platform.pos_in_world_m;
     w.set_heli_state(HeliState {
         pos_in_world_m: Vector3::new(x.x, x.y, start_z),

@@ -18,6 +18,7 @@ pub mod control;
 pub mod frames;
 pub mod fusion;
 pub mod measure;
+pub mod pilot;
 #[cfg(test)]
 mod testkit;
 pub mod vision;

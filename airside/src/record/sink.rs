@@ -7,7 +7,13 @@ use std::sync::{Mutex, OnceLock};
 
 use re_sdk::{RecordingStream, RecordingStreamBuilder};
 
-use super::APP_ID;
+use super::layout;
+
+/// The Rerun application id of every heliland recording.
+pub const APP_ID: &str = "heliland";
+
+/// How long a flush may wait for a slow viewer before giving up.
+pub const FLUSH_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(5);
 
 /// Where a recording goes.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -72,7 +78,7 @@ impl Sink {
     pub fn open(&self, name: &str) -> Result<RecordingStream, RecordError> {
         let builder = RecordingStreamBuilder::new(APP_ID)
             .recording_name(name)
-            .with_blueprint(super::feed::blueprint());
+            .with_blueprint(layout::blueprint());
         let what = match self {
             Sink::Spawn => "spawn".to_string(),
             Sink::Connect(u) => format!("connect {u}"),
@@ -123,6 +129,7 @@ fn open_recordings() -> &'static Mutex<Vec<RecordingStream>> {
 }
 
 fn register_for_interrupt(rec: &RecordingStream) {
+    crate::exit::on_interrupt(finish_all);
     if let Ok(mut open) = open_recordings().lock() {
         open.retain(|r| r.ref_count() > 0);
         open.push(rec.clone_weak());
@@ -136,7 +143,7 @@ pub fn finish_all() {
         Err(_) => return,
     };
     for rec in open {
-        let _ = rec.flush_with_timeout(super::FLUSH_TIMEOUT);
+        let _ = rec.flush_with_timeout(FLUSH_TIMEOUT);
         rec.finalize_deferred_sinks();
     }
 }

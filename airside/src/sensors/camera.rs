@@ -37,10 +37,10 @@ use rand::{Rng, RngCore};
 use serde::Deserialize;
 
 use super::Sensor;
-use crate::config::{ConfigError, check};
 use crate::rng::SimRng;
 use crate::sim::{PlatformTruth, WorldTruth};
 use crate::vision::{CameraModel, FrameSource, Pattern, PixelRect};
+use flight::config::{ConfigError, check};
 
 /// `[camera]`: the mount and the image's look.
 #[derive(Debug, Clone, Deserialize)]

@@ -5,10 +5,10 @@ use rand_distr::{Distribution, StandardNormal};
 use serde::Deserialize;
 
 use super::{CompassReading, Sensor};
-use crate::config::{ConfigError, check};
 use crate::frames::{euler_of, wrap_pi};
 use crate::rng::SimRng;
 use crate::sim::WorldTruth;
+use flight::config::{ConfigError, check};
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -9,9 +9,9 @@ use rand_distr::{Distribution, StandardNormal};
 use serde::Deserialize;
 
 use super::{GpsFix, Sensor};
-use crate::config::{ConfigError, check};
 use crate::rng::SimRng;
 use crate::sim::WorldTruth;
+use flight::config::{ConfigError, check};
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -8,137 +8,25 @@
 //! Fixed-step physics (about 1 kHz, semi-implicit Euler). Time is an input; all randomness comes
 //! from the world's own seeded stream.
 
+pub mod config;
 mod heli;
+mod surface;
 mod wind;
 
-pub use heli::{ContactConfig, GroundEffectConfig, HeliConfig, HeliState, ground_effect_ratio};
-pub use wind::{Wind, WindConfig};
+pub use heli::{HeliState, ground_effect_ratio};
+pub use surface::{ContactState, PlatformTruth};
+pub use wind::Wind;
 
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::config::{ConfigError, check};
 use crate::control::Sticks;
-use crate::frames::{rot_z, world_from_body_euler};
+use crate::frames::world_from_body_euler;
 use crate::rng::SimRng;
-
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SimConfig {
-    /// Physics steps per second.
-    pub physics_rate_hz: f64,
-    /// Low-level control updates per second.
-    pub control_rate_hz: f64,
-    /// What the controllers fly on: the EKF (flight) or the simulated truth (to test the world
-    /// and the controllers alone).
-    pub estimator: EstimatorKind,
-    /// Whether the camera renders frames and the vision system reads them in the loop (off for
-    /// fast tests of the world and the controllers alone).
-    pub camera_in_loop: bool,
-}
-
-/// The `[sim] estimator` key.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum EstimatorKind {
-    Ekf,
-    Truth,
-}
-
-impl SimConfig {
-    pub fn validate(&self, s: &str) -> Result<(), ConfigError> {
-        check::in_range(s, "physics_rate_hz", self.physics_rate_hz, 100.0, 10_000.0)?;
-        check::in_range(s, "control_rate_hz", self.control_rate_hz, 10.0, self.physics_rate_hz)
-    }
-}
-
-/// Where the platform is, in the world.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PlatformConfig {
-    /// Board centre, world x/y.
-    pub position_m: [f64; 2],
-    /// Height of the board's top surface above the ground (0 = lying on the ground).
-    pub height_m: f64,
-    pub heading_deg: f64,
-    /// The board's size; the pattern file (`assets/platform.toml`) overrides it when loaded.
-    pub board_size_m: [f64; 2],
-}
-
-impl PlatformConfig {
-    pub fn validate(&self, s: &str) -> Result<(), ConfigError> {
-        check::all_finite(s, "position_m", &self.position_m)?;
-        check::in_range(s, "height_m", self.height_m, 0.0, 10.0)?;
-        check::finite(s, "heading_deg", self.heading_deg)?;
-        check::all_positive(s, "board_size_m", &self.board_size_m)
-    }
-}
-
-/// Where the helicopter starts.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct InitialConfig {
-    /// Centre of mass, world frame.
-    pub position_m: [f64; 3],
-    pub velocity_mps: [f64; 3],
-    pub yaw_deg: f64,
-}
-
-impl InitialConfig {
-    pub fn validate(&self, s: &str) -> Result<(), ConfigError> {
-        check::all_finite(s, "position_m", &self.position_m)?;
-        check::all_finite(s, "velocity_mps", &self.velocity_mps)?;
-        check::finite(s, "yaw_deg", self.yaw_deg)
-    }
-}
-
-/// The platform as it truly is.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-pub struct PlatformTruth {
-    /// Centre of the top surface, world frame.
-    pub pos_in_world_m: Vector3<f64>,
-    pub heading_rad: f64,
-    pub size_m: Vector2<f64>,
-}
-
-impl PlatformTruth {
-    /// Whether a world point's x/y lies over the board.
-    pub fn covers(&self, pos_in_world_m: &Vector3<f64>) -> bool {
-        let d = pos_in_world_m - self.pos_in_world_m;
-        let local = rot_z(-self.heading_rad) * Vector3::new(d.x, d.y, 0.0);
-        local.x.abs() <= 0.5 * self.size_m.x && local.y.abs() <= 0.5 * self.size_m.y
-    }
-
-    /// Height of the surface (board top or ground) under a world point.
-    pub fn surface_height_m(&self, pos_in_world_m: &Vector3<f64>) -> f64 {
-        if self.covers(pos_in_world_m) { self.pos_in_world_m.z } else { 0.0 }
-    }
-}
-
-/// Contact between the skids and the surface.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-pub struct ContactState {
-    /// Skid points touching the surface now (0 to 4).
-    pub points_in_contact: u8,
-    /// Whether any touching point is on the platform.
-    pub on_platform: bool,
-    /// First touchdown after being airborne, and the vertical speed then.
-    pub touchdown_at_s: Option<f64>,
-    pub touchdown_vz_mps: f64,
-    /// Time since all skid points have rested on the surface with the body nearly still.
-    pub settled_for_s: f64,
-    /// Time since the last skid left the surface (0 while touching).
-    pub airborne_for_s: f64,
-    /// Touchdowns so far (airborne to touching), bounces included.
-    pub touchdowns: u32,
-}
-
-impl ContactState {
-    /// Resting on the surface: all skids down and still for half a second.
-    pub fn settled(&self) -> bool {
-        self.settled_for_s >= 0.5
-    }
-}
+pub use config::{
+    ContactConfig, EstimatorKind, GroundEffectConfig, HeliConfig, InitialConfig, PlantConfig,
+    PlatformConfig, SimConfig, WindConfig,
+};
 
 /// Everything true about the world at one instant.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -167,14 +55,14 @@ pub struct World {
 
 impl World {
     /// A world from the configuration, with its own random stream.
-    pub fn new(cfg: &crate::config::AirsideConfig, mut rng: SimRng) -> Self {
-        let p = &cfg.platform;
+    pub fn new(cfg: PlantConfig<'_>, mut rng: SimRng) -> Self {
+        let p = cfg.platform;
         let platform = PlatformTruth {
             pos_in_world_m: Vector3::new(p.position_m[0], p.position_m[1], p.height_m),
             heading_rad: p.heading_deg.to_radians(),
             size_m: Vector2::new(p.board_size_m[0], p.board_size_m[1]),
         };
-        let i = &cfg.initial;
+        let i = cfg.initial;
         let state = HeliState {
             pos_in_world_m: Vector3::from(i.position_m),
             vel_in_world_mps: Vector3::from(i.velocity_mps),
@@ -182,13 +70,13 @@ impl World {
             ..HeliState::default()
         };
         let heli = heli::Helicopter::new(
-            &cfg.heli,
-            &cfg.ground_effect,
-            &cfg.contact,
+            cfg.heli,
+            cfg.ground_effect,
+            cfg.contact,
             state,
             cfg.sim.physics_rate_hz,
         );
-        let wind = Wind::new(&cfg.wind, &mut rng);
+        let wind = Wind::new(cfg.wind, &mut rng);
         let mut world = Self {
             heli,
             wind,

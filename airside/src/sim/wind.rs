@@ -3,32 +3,9 @@
 
 use nalgebra::Vector3;
 use rand_distr::{Distribution, StandardNormal};
-use serde::Deserialize;
 
-use crate::config::{ConfigError, check};
+use super::config::WindConfig;
 use crate::rng::SimRng;
-
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct WindConfig {
-    /// Mean wind the air moves with, world frame.
-    pub mean_mps: [f64; 3],
-    /// Standard deviation of the horizontal gusts, per axis.
-    pub gust_sigma_mps: f64,
-    /// Standard deviation of the vertical gusts.
-    pub gust_sigma_vertical_mps: f64,
-    /// Correlation time of the gusts.
-    pub gust_tau_s: f64,
-}
-
-impl WindConfig {
-    pub fn validate(&self, s: &str) -> Result<(), ConfigError> {
-        check::all_finite(s, "mean_mps", &self.mean_mps)?;
-        check::non_negative(s, "gust_sigma_mps", self.gust_sigma_mps)?;
-        check::non_negative(s, "gust_sigma_vertical_mps", self.gust_sigma_vertical_mps)?;
-        check::positive(s, "gust_tau_s", self.gust_tau_s)
-    }
-}
 
 /// The wind's state.
 #[derive(Debug, Clone)]
