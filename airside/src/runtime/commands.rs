@@ -1,0 +1,224 @@
+//! What the vehicle can be told, and the safety pilot's switch: each command checked against
+//! the mode and the authority (refused with a [`CommandError`] that says why), the pilot's
+//! sticks taken over at once and centred when they go stale.
+//!
+//! Frames: world ENU.
+
+use super::*;
+
+impl Vehicle {
+    pub(super) fn autonomous(&self) -> Result<(), CommandError> {
+        match self.authority {
+            Authority::Autonomous => Ok(()),
+            Authority::Manual => Err(CommandError::ManualControl),
+        }
+    }
+
+    pub(super) fn airborne(&self) -> Result<(), CommandError> {
+        self.autonomous()?;
+        if self.mode == Mode::Idle { Err(CommandError::OnGround) } else { Ok(()) }
+    }
+
+    /// Assisted mode: fly to `target` and hold there.
+    pub fn go_to(&mut self, target: GoTo) -> Result<(), CommandError> {
+        if !(target.pos_in_world_m.iter().all(|x| x.is_finite()) && target.yaw_rad.is_finite()) {
+            return Err(CommandError::Invalid("go-to position and heading must be finite".into()));
+        }
+        self.airborne()?;
+        self.enter_assisted();
+        self.assisted.go_to(target);
+        self.commanded = true;
+        Ok(())
+    }
+
+    /// Assisted hold where the helicopter is now (by the estimate).
+    pub fn hold(&mut self) -> Result<(), CommandError> {
+        self.airborne()?;
+        self.hold_here();
+        Ok(())
+    }
+
+    pub(super) fn hold_here(&mut self) {
+        let nav = self.estimator.estimate();
+        self.enter_assisted();
+        self.assisted.restart_from(nav.pos_in_world_m, nav.vel_in_world_mps);
+        self.assisted.go_to(GoTo { pos_in_world_m: nav.pos_in_world_m, yaw_rad: nav.euler_rad.z });
+    }
+
+    /// The approximate platform position given before the flight: the estimator starts its
+    /// platform states there.
+    pub fn set_platform_prior(
+        &mut self,
+        pos_in_world_m: Vector3<f64>,
+        heading_rad: f64,
+    ) -> Result<(), CommandError> {
+        if !(pos_in_world_m.iter().all(|x| x.is_finite()) && heading_rad.is_finite()) {
+            return Err(CommandError::Invalid(
+                "platform position and heading must be finite".into(),
+            ));
+        }
+        self.estimator.set_platform_prior(
+            pos_in_world_m,
+            heading_rad,
+            self.landing_cfg.prior_sigma_m,
+        );
+        Ok(())
+    }
+
+    /// Landing mode: Algorithm 2 from where the helicopter is. Refused without a platform
+    /// estimate: the landing would search around a placeholder.
+    pub fn land(&mut self) -> Result<(), CommandError> {
+        self.airborne()?;
+        if self.landing.is_some() {
+            return Ok(());
+        }
+        if !self.estimator.platform_known() {
+            return Err(CommandError::NoPlatform);
+        }
+        let mut shaper = ReferenceShaper::new(
+            &AssistedConfig {
+                max_speed_mps: self.landing_cfg.max_speed_mps,
+                max_accel_mps2: self.landing_cfg.max_accel_mps2,
+                max_descent_mps: self.landing_cfg.step_descent_mps,
+                ..self.assisted_cfg.clone()
+            },
+            self.reference.pos_in_world_m,
+        );
+        let platform = self.estimator.estimate().platform.pos_in_world_m;
+        shaper.reset(self.reference.pos_in_world_m - platform, self.reference.vel_in_world_mps);
+        let now = self.time_s();
+        self.takeoff = None;
+        self.landing = Some(ActiveLanding {
+            landing: Landing::new(&self.landing_cfg, now),
+            shaper,
+            yaw_rad: self.reference.yaw_rad,
+            last: None,
+        });
+        self.set_mode(Mode::Landing);
+        Ok(())
+    }
+
+    /// Abort a landing: climb back to the safe height above the platform, then hold.
+    pub fn abort(&mut self) -> Result<(), CommandError> {
+        self.autonomous()?;
+        if self.landing.is_none() {
+            return Err(CommandError::NotLanding);
+        }
+        let nav = self.estimator.estimate();
+        let safe_z = nav.platform.pos_in_world_m.z + self.landing_cfg.abort_height_m;
+        self.end_landing(LandingEndKind::Aborted, "aborted: climbing back to hold".into());
+        self.enter_assisted();
+        let p = nav.pos_in_world_m;
+        self.assisted.go_to(GoTo {
+            pos_in_world_m: Vector3::new(p.x, p.y, safe_z.max(p.z)),
+            yaw_rad: self.reference.yaw_rad,
+        });
+        self.events.push(VehicleEvent::Aborted { time_s: self.time_s() });
+        Ok(())
+    }
+
+    /// Autonomous take-off from the ground to `height_m` above it.
+    pub fn take_off(&mut self, height_m: f64) -> Result<(), CommandError> {
+        // A bad height is refused as such whatever the mode.
+        if !(height_m.is_finite() && height_m >= 0.5 && height_m <= self.takeoff_cfg.max_height_m) {
+            return Err(CommandError::Invalid(format!(
+                "take-off height {height_m} m: must be within [0.5, {}] m",
+                self.takeoff_cfg.max_height_m
+            )));
+        }
+        self.autonomous()?;
+        if self.mode != Mode::Idle {
+            return Err(CommandError::Airborne);
+        }
+        let nav = self.estimator.estimate();
+        let now = self.time_s();
+        let t = Takeoff::new(&self.takeoff_cfg, nav.pos_in_world_m, height_m, now);
+        let shaper = ReferenceShaper::new(
+            &AssistedConfig {
+                max_climb_mps: self.takeoff_cfg.climb_mps,
+                ..self.assisted_cfg.clone()
+            },
+            nav.pos_in_world_m,
+        );
+        self.reference = Reference::hold(nav.pos_in_world_m, nav.euler_rad.z);
+        self.takeoff = Some((t, shaper));
+        self.set_mode(Mode::TakingOff);
+        Ok(())
+    }
+
+    /// The safety pilot's receiver: sticks and the switch, received now.
+    pub fn pilot_input(&mut self, input: PilotInput) {
+        let now = self.time_s();
+        self.pilot = Some((input, now));
+        let wanted = if input.manual { Authority::Manual } else { Authority::Autonomous };
+        if wanted == self.authority {
+            return;
+        }
+        self.authority = wanted;
+        self.events.push(VehicleEvent::AuthorityChanged { time_s: now, authority: wanted });
+        match wanted {
+            Authority::Manual => {
+                // The switch wins at once: no landing or take-off carries on under the pilot.
+                self.end_landing(
+                    LandingEndKind::Superseded,
+                    "the safety pilot took control".into(),
+                );
+                self.takeoff = None;
+                self.low.reset();
+                self.set_mode(Mode::Manual);
+                self.sticks = self.pilot_sticks(now);
+            }
+            Authority::Autonomous => {
+                self.low.reset();
+                let nav = self.estimator.estimate();
+                let h = nav.rel_pos_m().z;
+                let on_ground = h < self.landing_cfg.landed_height_m
+                    && nav.vel_in_world_mps.norm() < self.landing_cfg.landed_speed_mps;
+                if on_ground {
+                    self.set_mode(Mode::Idle);
+                    self.sticks = idle_sticks();
+                } else {
+                    self.hold_here();
+                }
+            }
+        }
+    }
+
+    /// Vehicle seconds since the last pilot input (`None`: none yet).
+    pub fn pilot_age_s(&self) -> Option<f64> {
+        self.pilot.map(|(_, at)| self.time_s() - at)
+    }
+
+    /// The pilot's sticks if fresh, centred if stale.
+    pub(super) fn pilot_sticks(&self, now: f64) -> Sticks {
+        match self.pilot {
+            Some((p, at)) if now - at <= self.pilot_cfg.stale_after_s => p.sticks.clamped(),
+            _ => Sticks::CENTRED,
+        }
+    }
+
+    pub(super) fn set_mode(&mut self, mode: Mode) {
+        if self.mode != mode {
+            self.mode = mode;
+            self.events.push(VehicleEvent::ModeChanged { time_s: self.time_s(), mode });
+        }
+    }
+
+    pub(super) fn end_landing(&mut self, kind: LandingEndKind, reason: String) {
+        if let Some(a) = self.landing.take() {
+            self.last_landing = Some(a.landing.status().clone());
+            self.landing_end = Some(LandingEnd { time_s: self.time_s(), kind, reason });
+        }
+    }
+
+    pub(super) fn enter_assisted(&mut self) {
+        if self.mode != Mode::Assisted {
+            // Carry the flown reference over so the switch does not jerk the helicopter.
+            self.assisted
+                .restart_from(self.reference.pos_in_world_m, self.reference.vel_in_world_mps);
+        }
+        self.end_landing(LandingEndKind::Superseded, "a hold or go-to took over".into());
+        self.takeoff = None;
+        self.set_mode(Mode::Assisted);
+    }
+}

@@ -1,0 +1,205 @@
+//! The control tick (at the control rate): the high-level mode's reference (assisted, take-off,
+//! Algorithm 2's landing shaped relative to the estimated platform) through the low-level PIDs
+//! to the sticks.
+//!
+//! Frames: world ENU; the landing's reference relative to the estimated platform.
+
+use super::*;
+
+/// A change of the estimated helicopter-to-platform position this much larger than the
+/// estimated velocity explains, in one control tick, is the platform estimate jumping (the
+/// first sighting, a platform placed anew): the reference then stays where it is in the world
+/// and the shaper flies it over smoothly.
+const REL_JUMP_M: f64 = 0.03;
+
+impl Vehicle {
+    /// Collective the ground effect saves at the estimated rotor height.
+    pub(super) fn ground_effect_feedforward(&self, nav: &NavState) -> f64 {
+        if !self.rotor.ground_effect {
+            return 0.0;
+        }
+        let r = &self.rotor;
+        let surface = nav.platform.pos_in_world_m.z.max(0.0);
+        let h = nav.pos_in_world_m.z + r.hub_above_com_m - surface;
+        1.0 / ground_effect_ratio(h, r.radius_m, r.min_height_over_radius) - 1.0
+    }
+
+    /// The high- and low-level controllers, at the control rate.
+    pub(super) fn control(&mut self, nav: &NavState, now: f64) {
+        let dt = self.control_dt_s;
+        let firm = self.mode == Mode::Landing
+            && self
+                .landing
+                .as_ref()
+                .is_some_and(|a| a.landing.status().rh_m <= self.landing_cfg.firm_gains_below_rh_m);
+        self.low.use_landing_gains(firm);
+        match self.mode {
+            Mode::Idle => {
+                // Motor at idle: keep the integrators from winding up on the ground.
+                self.low.reset();
+                self.sticks = idle_sticks();
+            }
+            Mode::Assisted => {
+                self.reference = self.assisted.update(dt);
+                self.sticks = self.low.update(nav, &self.reference, dt);
+            }
+            Mode::TakingOff => self.control_takeoff(nav, now),
+            Mode::Landing => self.control_landing(nav, now),
+            // Only reached if the authority and the mode disagree: hold rather than fly blind.
+            Mode::Manual => self.hold_here(),
+        }
+    }
+
+    pub(super) fn control_takeoff(&mut self, nav: &NavState, now: f64) {
+        let dt = self.control_dt_s;
+        let ff = self.ground_effect_feedforward(nav);
+        let Some((takeoff, shaper)) = self.takeoff.as_mut() else {
+            self.hold_here();
+            return;
+        };
+        match takeoff.update(nav, now) {
+            TakeoffOutput::Open(sticks) => self.sticks = sticks,
+            TakeoffOutput::StartClimb { collective_preset } => {
+                self.low.reset();
+                self.low.preset_collective(collective_preset - ff);
+                shaper.reset(nav.pos_in_world_m, Vector3::zeros());
+                self.events.push(VehicleEvent::TookOff { time_s: now });
+            }
+            TakeoffOutput::Fly { target_in_world_m, .. } => {
+                let (p, v) = shaper.step(target_in_world_m, dt);
+                self.reference = Reference {
+                    pos_in_world_m: p,
+                    vel_in_world_mps: v,
+                    yaw_rad: self.reference.yaw_rad,
+                };
+                self.sticks = self.low.update_with_feedforward(nav, &self.reference, ff, dt);
+            }
+            TakeoffOutput::Done { target_in_world_m } => {
+                let yaw = self.reference.yaw_rad;
+                self.enter_assisted();
+                self.assisted.go_to(GoTo { pos_in_world_m: target_in_world_m, yaw_rad: yaw });
+                self.reference = self.assisted.update(dt);
+                self.sticks = self.low.update(nav, &self.reference, dt);
+            }
+        }
+    }
+
+    pub(super) fn control_landing(&mut self, nav: &NavState, now: f64) {
+        let dt = self.control_dt_s;
+        let Some(active) = self.landing.as_mut() else {
+            self.hold_here();
+            return;
+        };
+        let before = active.landing.status().steps.len();
+        let phase_before = active.landing.status().phase;
+        active.landing.set_collective(self.sticks.collective);
+        let out = active.landing.update(nav, nav.diagnostics.last_vision_s, now);
+        let st = active.landing.status();
+        let in_view = st.target_in_view;
+        for e in &st.steps[before..] {
+            self.events.push(VehicleEvent::Step {
+                time_s: e.time_s,
+                rh_from_m: e.rh_from_m,
+                rh_to_m: e.rh_to_m,
+            });
+        }
+        if in_view != self.target_in_view {
+            self.target_in_view = in_view;
+            self.events.push(if in_view {
+                VehicleEvent::TargetFound { time_s: now }
+            } else {
+                VehicleEvent::TargetLost { time_s: now }
+            });
+        }
+        match out {
+            LandingOutput::Fly { target_in_world_m, max_descent_mps } => {
+                let flare = st.flare;
+                let contact = st.ground_contact;
+                let platform = nav.platform.pos_in_world_m;
+                let rel = nav.pos_in_world_m - platform;
+                if let Some((last_platform, last_rel)) = active.last {
+                    let unexplained = rel - last_rel - nav.vel_in_world_mps * dt;
+                    if unexplained.norm() > REL_JUMP_M {
+                        let s = &mut active.shaper;
+                        let moved = platform - last_platform;
+                        let (p, v) = (s.position(), s.velocity());
+                        s.reset(p - moved, v);
+                    }
+                }
+                active.last = Some((platform, rel));
+                active.shaper.set_max_descent(max_descent_mps);
+                let (p, v) = active.shaper.step(target_in_world_m - platform, dt);
+                self.reference = Reference {
+                    pos_in_world_m: platform + p,
+                    vel_in_world_mps: v,
+                    yaw_rad: active.yaw_rad,
+                };
+                let previous = self.sticks.collective;
+                let c = &self.landing_cfg;
+                self.sticks = self.low.update(nav, &self.reference, dt);
+                if contact {
+                    let (roll, elevate) = match c.contact_cyclic {
+                        ContactCyclic::Track => (self.sticks.roll, self.sticks.elevate),
+                        ContactCyclic::Level => (0.0, 0.0),
+                        ContactCyclic::Trim => self.low.horizontal_trim(),
+                    };
+                    self.sticks.roll = roll;
+                    self.sticks.elevate = elevate;
+                }
+                if flare {
+                    let rate = if contact {
+                        c.flare_collective_rate_per_s.max(c.contact_collective_rate_per_s)
+                    } else {
+                        c.flare_collective_rate_per_s
+                    };
+                    let ramp = previous - rate * dt;
+                    self.sticks.collective = self.sticks.collective.min(previous).min(ramp);
+                }
+            }
+            LandingOutput::Idle => {
+                self.end_landing(LandingEndKind::Landed, "landed".into());
+                self.set_mode(Mode::Idle);
+                self.events.push(VehicleEvent::Landed { time_s: now });
+                self.low.reset();
+                self.sticks = idle_sticks();
+            }
+            LandingOutput::GiveUp => {
+                let c = &self.landing_cfg;
+                let went_around = st.go_arounds.len();
+                let back_rh = st.rh_m;
+                let reason = if phase_before == LandingPhase::Searching {
+                    format!(
+                        "gave up: the platform was not found within {} s; holding",
+                        c.search_give_up_s
+                    )
+                } else if matches!(phase_before, LandingPhase::Final | LandingPhase::GoAround) {
+                    format!(
+                        "gave up: the final push went wrong again after {} go-arounds (a drift \
+                         past {} m, or no vision fix for {} s); holding {back_rh} m above the \
+                         platform",
+                        went_around - 1,
+                        c.go_around.margin_m,
+                        c.go_around.vision_timeout_s,
+                    )
+                } else {
+                    format!(
+                        "gave up: the platform was out of view for more than {} s; holding",
+                        c.lost_give_up_s
+                    )
+                };
+                self.events.push(VehicleEvent::GaveUp { time_s: now, reason: reason.clone() });
+                self.end_landing(LandingEndKind::GaveUp, reason);
+                if went_around > 0 {
+                    // Out of go-arounds: hold where the last try began, not low over the board.
+                    self.enter_assisted();
+                    let target = nav.platform.pos_in_world_m + Vector3::new(0.0, 0.0, back_rh);
+                    self.assisted.go_to(GoTo { pos_in_world_m: target, yaw_rad: nav.euler_rad.z });
+                } else {
+                    self.hold_here();
+                }
+                self.reference = self.assisted.update(dt);
+                self.sticks = self.low.update(nav, &self.reference, dt);
+            }
+        }
+    }
+}
