@@ -1,0 +1,374 @@
+//! Tests of the landing mode: Algorithm 2's rules, the final push (flare, ground contact,
+//! go-around, commit), target loss and the search.
+//!
+//! Frames: world ENU; heights above the estimated platform.
+
+use nalgebra::{Vector2, Vector3};
+
+use super::search::expanding_square;
+use super::*;
+use crate::fusion::NavState;
+
+fn cfg() -> LandingConfig {
+    crate::testkit::default_section("landing")
+}
+
+/// An estimate `h` above the platform at horizontal offset `d`, moving at `s`.
+fn nav(d: f64, h: f64, s: f64) -> NavState {
+    let mut n = NavState::default();
+    n.platform.pos_in_world_m = Vector3::new(10.0, 5.0, 0.0);
+    n.pos_in_world_m = Vector3::new(10.0 + d, 5.0, h);
+    n.vel_in_world_mps = Vector3::new(s, 0.0, 0.0);
+    n
+}
+
+/// Drives the landing at 100 Hz with vision in view, the estimate at `rh` + `a_off`.
+fn settle_at(l: &mut Landing, t: &mut f64, d: f64, a_off: f64, s: f64) {
+    let rh = l.status().rh_m;
+    *t += 0.01;
+    l.update(&nav(d, rh + a_off, s), Some(*t), *t);
+}
+
+#[test]
+fn each_rule_fires_at_its_thresholds_and_not_before() {
+    let c = cfg();
+    let mut l = Landing::new(&c, 0.0);
+    let mut t = 0.0;
+    // Rule 1 at 5, 4, 3: blocked by each condition in turn, then fires.
+    for expect_from in [5.0, 4.0, 3.0] {
+        assert!((l.status().rh_m - expect_from).abs() < 1e-12);
+        settle_at(&mut l, &mut t, 0.75, 0.0, 0.0);
+        assert_eq!(l.status().blockers, vec![Blocker::Distance]);
+        settle_at(&mut l, &mut t, 0.5, 0.0, 0.25);
+        assert_eq!(l.status().blockers, vec![Blocker::Speed]);
+        settle_at(&mut l, &mut t, 0.5, 0.25, 0.1);
+        assert_eq!(l.status().blockers, vec![Blocker::HeightError]);
+        assert_eq!(l.status().next_rule, Some(0));
+        settle_at(&mut l, &mut t, 0.65, -0.15, 0.15);
+        assert!((l.status().rh_m - (expect_from - 1.0)).abs() < 1e-12, "{:?}", l.status());
+    }
+    // Rule 2 at 2.0 and 1.5: d < 0.5, s < 0.15.
+    for expect_from in [2.0, 1.5] {
+        assert!((l.status().rh_m - expect_from).abs() < 1e-12);
+        assert_eq!(l.status().next_rule, Some(1));
+        settle_at(&mut l, &mut t, 0.6, 0.0, 0.0);
+        assert_eq!(l.status().blockers, vec![Blocker::Distance]);
+        settle_at(&mut l, &mut t, 0.3, 0.0, 0.17);
+        assert_eq!(l.status().blockers, vec![Blocker::Speed]);
+        settle_at(&mut l, &mut t, 0.45, 0.1, 0.1);
+        assert!((l.status().rh_m - (expect_from - 0.5)).abs() < 1e-12, "{:?}", l.status());
+    }
+    // Rule 3 at 1.0: d < 0.2, s < 0.1, then rh = -3 and the final push.
+    assert_eq!(l.status().next_rule, Some(2));
+    settle_at(&mut l, &mut t, 0.25, 0.0, 0.0);
+    assert_eq!(l.status().blockers, vec![Blocker::Distance]);
+    settle_at(&mut l, &mut t, 0.05, 0.0, 0.12);
+    assert_eq!(l.status().blockers, vec![Blocker::Speed]);
+    settle_at(&mut l, &mut t, 0.05, 0.0, 0.05);
+    assert!((l.status().rh_m + 3.0).abs() < 1e-12);
+    assert_eq!(l.status().phase, LandingPhase::Final);
+    assert_eq!(l.status().next_rule, None);
+    let steps: Vec<(f64, f64)> =
+        l.status().steps.iter().map(|s| (s.rh_from_m, s.rh_to_m)).collect();
+    assert_eq!(
+        steps,
+        vec![(5.0, 4.0), (4.0, 3.0), (3.0, 2.0), (2.0, 1.5), (1.5, 1.0), (1.0, -3.0)]
+    );
+}
+
+#[test]
+fn final_phase_lands_when_down_and_still() {
+    let c = cfg();
+    let mut l = Landing::new(&c, 0.0);
+    let mut t = 0.0;
+    while l.status().phase != LandingPhase::Final {
+        settle_at(&mut l, &mut t, 0.0, 0.0, 0.0);
+        assert!(t < 10.0);
+    }
+    let mut out = LandingOutput::GiveUp;
+    for _ in 0..100 {
+        t += 0.01;
+        out = l.update(&nav(0.05, 0.2, 0.01), Some(t), t);
+    }
+    assert_eq!(out, LandingOutput::Idle);
+    assert_eq!(l.status().phase, LandingPhase::Landed);
+}
+
+/// Reaches the final push and enters the flare with the collective at `start`.
+fn into_flare(start: f64) -> (Landing, f64) {
+    let mut l = Landing::new(&cfg(), 0.0);
+    let mut t = 0.0;
+    while l.status().phase != LandingPhase::Final {
+        settle_at(&mut l, &mut t, 0.0, 0.0, 0.0);
+        assert!(t < 10.0);
+    }
+    l.set_collective(start);
+    t += 0.01;
+    l.update(&nav(0.0, 0.5, 0.0), None, t);
+    assert!(l.status().flare, "below the flare height in the final push");
+    (l, t)
+}
+
+#[test]
+fn thrust_short_of_the_weight_without_a_descent_is_ground_contact() {
+    // The height estimate has wandered to 0.7 m (above the landed height, above the flare
+    // height even): the flare stays latched, and a collective 0.3 below where the flare
+    // began with no vertical speed is the ground carrying the helicopter.
+    let (mut l, mut t) = into_flare(0.0);
+    let mut nav_up = nav(0.0, 0.7, 0.25);
+    nav_up.vel_in_world_mps = Vector3::new(0.25, 0.0, 0.02);
+    l.set_collective(-0.3);
+    let mut out = LandingOutput::GiveUp;
+    for _ in 0..100 {
+        t += 0.01;
+        out = l.update(&nav_up, None, t);
+        assert!(l.status().flare);
+    }
+    assert_eq!(out, LandingOutput::Idle);
+}
+
+#[test]
+fn thrust_cut_while_still_descending_is_not_landed() {
+    let (mut l, mut t) = into_flare(0.0);
+    let mut falling = nav(0.0, 0.4, 0.0);
+    falling.vel_in_world_mps = Vector3::new(0.0, 0.0, -0.5);
+    l.set_collective(-0.3);
+    for _ in 0..200 {
+        t += 0.01;
+        assert!(matches!(l.update(&falling, None, t), LandingOutput::Fly { .. }));
+    }
+    // A collective only slightly below the flare's start is not enough either.
+    let (mut l, mut t) = into_flare(0.0);
+    l.set_collective(-0.5 * cfg().landed_collective_drop);
+    let still = nav(0.0, 0.6, 0.4);
+    for _ in 0..200 {
+        t += 0.01;
+        assert!(matches!(l.update(&still, None, t), LandingOutput::Fly { .. }));
+    }
+}
+
+#[test]
+fn thrust_off_at_the_resting_height_is_contact_whatever_the_estimated_fall() {
+    // On the skids, with the camera blind: the filter takes the low collective for a fall
+    // and its vertical speed runs away, but the estimate is at the resting height and the
+    // thrust is off. That is ground contact, latched, and then the landing.
+    let c = cfg();
+    let (mut l, mut t) = into_flare(0.0);
+    l.set_collective(-2.0 * c.landed_collective_drop);
+    let mut sinking = nav(0.0, c.landed_height_m - 0.1, 0.0);
+    sinking.vel_in_world_mps = Vector3::new(0.0, 0.0, -3.0);
+    t += 0.01;
+    l.update(&sinking, None, t);
+    assert!(l.status().ground_contact);
+    let mut out = LandingOutput::GiveUp;
+    for _ in 0..100 {
+        t += 0.01;
+        out = l.update(&sinking, None, t);
+    }
+    assert_eq!(out, LandingOutput::Idle);
+    // Above the resting height the same fall is still a fall.
+    let (mut l, mut t) = into_flare(0.0);
+    l.set_collective(-2.0 * c.landed_collective_drop);
+    let mut falling = nav(0.0, c.landed_height_m + 0.1, 0.0);
+    falling.vel_in_world_mps = Vector3::new(0.0, 0.0, -3.0);
+    t += 0.01;
+    l.update(&falling, None, t);
+    assert!(!l.status().ground_contact);
+}
+
+/// Into the final push, the estimate over the centre at the last step's height.
+fn into_final() -> (Landing, f64) {
+    let mut l = Landing::new(&cfg(), 0.0);
+    let mut t = 0.0;
+    while l.status().phase != LandingPhase::Final {
+        settle_at(&mut l, &mut t, 0.0, 0.0, 0.0);
+        assert!(t < 10.0);
+    }
+    (l, t)
+}
+
+#[test]
+fn a_drift_above_the_decision_height_goes_around_and_the_last_one_holds() {
+    let c = cfg();
+    let ga = &c.go_around;
+    let (mut l, mut t) = into_final();
+    let back = l.status().steps.last().unwrap().rh_from_m;
+    for attempt in 1..=ga.max_attempts + 1 {
+        // Drifting at 0.3 m/s, 0.2 m off, 0.9 m up: predicted past the margin.
+        let mut n = nav(0.2, 0.9, 0.0);
+        n.vel_in_world_mps = Vector3::new(0.3, 0.0, -0.5);
+        t += 0.01;
+        let out = l.update(&n, Some(t), t);
+        assert_eq!(l.status().go_arounds.len(), attempt as usize);
+        assert_eq!(l.status().go_arounds[0].reason, GoAroundReason::Distance);
+        if attempt <= ga.max_attempts {
+            assert_eq!(l.status().phase, LandingPhase::GoAround);
+            match out {
+                LandingOutput::Fly { target_in_world_m, .. } => {
+                    assert!((target_in_world_m.z - back).abs() < 1e-12)
+                }
+                o => panic!("{o:?}"),
+            }
+            // Back up at the last step's height and over the centre: the rule fires again.
+            while l.status().phase != LandingPhase::Final {
+                settle_at(&mut l, &mut t, 0.0, 0.0, 0.0);
+            }
+        } else {
+            assert_eq!(out, LandingOutput::GiveUp);
+            assert_eq!(l.status().phase, LandingPhase::GaveUp);
+        }
+    }
+}
+
+#[test]
+fn below_the_decision_height_the_landing_commits() {
+    let c = cfg();
+    let (mut l, mut t) = into_final();
+    let mut n = nav(0.25, c.go_around.decision_height_m - 0.05, 0.0);
+    n.vel_in_world_mps = Vector3::new(0.3, 0.0, -0.5);
+    t += 0.01;
+    let out = l.update(&n, None, t);
+    assert!(l.status().go_arounds.is_empty(), "{:?}", l.status());
+    assert_eq!(l.status().phase, LandingPhase::Final);
+    match out {
+        LandingOutput::Fly { max_descent_mps, .. } => {
+            assert!((max_descent_mps - c.go_around.commit_descent_mps).abs() < 1e-12)
+        }
+        o => panic!("{o:?}"),
+    }
+}
+
+#[test]
+fn blind_above_the_decision_height_goes_around_and_a_still_push_does_not() {
+    let c = cfg();
+    let (mut l, mut t) = into_final();
+    let seen = t;
+    // Over the centre, still, with fresh fixes: no go-around.
+    for _ in 0..10 {
+        t += 0.01;
+        l.update(&nav(0.01, 0.95, 0.0), Some(t), t);
+    }
+    assert!(l.status().go_arounds.is_empty());
+    // No fix fused for longer than the timeout: go around.
+    t = seen + c.go_around.vision_timeout_s + 0.2;
+    l.update(&nav(0.01, 0.9, 0.0), Some(seen), t);
+    assert_eq!(l.status().phase, LandingPhase::GoAround);
+    assert_eq!(l.status().go_arounds[0].reason, GoAroundReason::VisionLost);
+    // Switched off, the same is the paper's committed push.
+    let mut off = cfg();
+    off.go_around.enabled = false;
+    let mut l = Landing::new(&off, 0.0);
+    let mut t = 0.0;
+    while l.status().phase != LandingPhase::Final {
+        settle_at(&mut l, &mut t, 0.0, 0.0, 0.0);
+    }
+    let mut n = nav(0.3, 0.9, 0.0);
+    n.vel_in_world_mps = Vector3::new(0.5, 0.0, -0.5);
+    l.update(&n, None, t + 1.0);
+    assert_eq!(l.status().phase, LandingPhase::Final);
+}
+
+#[test]
+fn no_step_without_the_target_in_view_above_commit_height() {
+    let c = cfg();
+    let mut l = Landing::new(&c, 0.0);
+    for k in 1..100 {
+        let t = f64::from(k) * 0.01;
+        l.update(&nav(0.0, 5.0, 0.0), None, t);
+    }
+    assert_eq!(l.status().phase, LandingPhase::Searching);
+    assert!((l.status().rh_m - 5.0).abs() < 1e-12);
+    assert_eq!(l.status().blockers, vec![Blocker::TargetNotInView]);
+}
+
+#[test]
+fn searching_flies_an_expanding_square_then_gives_up() {
+    let c = cfg();
+    let mut l = Landing::new(&c, 0.0);
+    let mut far = 0.0f64;
+    let mut t = 0.0;
+    let mut last = LandingOutput::Idle;
+    while t < c.search_give_up_s + 1.0 {
+        t += 0.1;
+        last = l.update(&nav(0.0, 5.0, 0.0), None, t);
+        if let LandingOutput::Fly { target_in_world_m, .. } = last {
+            far = far.max((target_in_world_m.xy() - Vector2::new(10.0, 5.0)).norm());
+        }
+    }
+    assert!(far > c.search_spacing_m, "searched only {far} m out");
+    assert_eq!(last, LandingOutput::GiveUp);
+    assert_eq!(l.status().phase, LandingPhase::GaveUp);
+}
+
+#[test]
+fn target_lost_above_commit_climbs_waits_and_resumes() {
+    let c = cfg();
+    let mut l = Landing::new(&c, 0.0);
+    let mut t = 0.0;
+    // Two steps down to rh = 3.
+    while l.status().rh_m > 3.5 {
+        settle_at(&mut l, &mut t, 0.0, 0.0, 0.0);
+    }
+    let last_seen = t;
+    t += c.target_timeout_s + 0.1;
+    let out = l.update(&nav(0.0, 3.0, 0.0), Some(last_seen), t);
+    assert_eq!(l.status().phase, LandingPhase::TargetLost);
+    let climbed = (3.0 + c.lost_climb_m).min(c.start_height_m);
+    assert!((l.status().rh_m - climbed).abs() < 1e-12, "{:?}", l.status());
+    match out {
+        LandingOutput::Fly { target_in_world_m, .. } => {
+            assert!((target_in_world_m.z - climbed).abs() < 1e-12)
+        }
+        o => panic!("{o:?}"),
+    }
+    // Seen again: the descent resumes from where it paused.
+    t += 1.0;
+    l.update(&nav(0.0, climbed, 0.0), Some(t), t);
+    assert_eq!(l.status().phase, LandingPhase::Descending);
+    assert!((l.status().rh_m - 3.0).abs() < 1e-12);
+}
+
+#[test]
+fn target_lost_too_long_gives_up() {
+    let c = cfg();
+    let mut l = Landing::new(&c, 0.0);
+    let mut t = 0.0;
+    settle_at(&mut l, &mut t, 0.0, 0.0, 0.0);
+    let seen = t;
+    let mut out = LandingOutput::Idle;
+    while t < seen + c.target_timeout_s + c.lost_give_up_s + 1.0 {
+        t += 0.05;
+        out = l.update(&nav(0.0, 4.0, 0.0), Some(seen), t);
+    }
+    assert_eq!(out, LandingOutput::GiveUp);
+    assert_eq!(l.status().phase, LandingPhase::GaveUp);
+}
+
+#[test]
+fn target_lost_below_commit_carries_on() {
+    let c = cfg();
+    let mut l = Landing::new(&c, 0.0);
+    let mut t = 0.0;
+    while l.status().rh_m > c.commit_height_m {
+        settle_at(&mut l, &mut t, 0.0, 0.0, 0.0);
+    }
+    let seen = t;
+    let rh = l.status().rh_m;
+    for _ in 0..200 {
+        t += 0.01;
+        let r = l.status().rh_m;
+        l.update(&nav(0.0, r, 0.0), Some(seen), t);
+    }
+    assert_ne!(l.status().phase, LandingPhase::TargetLost);
+    assert!(l.status().rh_m < rh, "kept descending on the estimate: {:?}", l.status());
+}
+
+#[test]
+fn expanding_square_grows() {
+    let a = expanding_square(0.0, 2.0, 1.0);
+    assert!(a.norm() < 1e-12);
+    let b = expanding_square(2.0, 2.0, 1.0);
+    assert!((b - Vector2::new(2.0, 0.0)).norm() < 1e-12);
+    let c = expanding_square(3.0, 2.0, 1.0);
+    assert!((c - Vector2::new(2.0, 1.0)).norm() < 1e-12);
+}
