@@ -6,7 +6,7 @@
 //! the first pixel spans 0..1, so an OpenCV pixel centre `u` is at `u + 0.5`.
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-use protocol::msg::{CameraFrame, Event, EventKind, ModeWire, SourceCountsWire, Vec3};
+use protocol::msg::{CameraFrame, SourceCountsWire, Vec3};
 use re_sdk_types::archetypes::{Boxes3D, Image, Pinhole, Transform3D};
 use re_sdk_types::components::FillMode;
 use re_sdk_types::datatypes::Quaternion;
@@ -228,50 +228,8 @@ pub fn vision_in_world(
     [p.x, p.y, p.z]
 }
 
-/// An event's text and its level (`WARN` for what an operator must notice).
-pub fn event_text(e: &Event) -> (String, &'static str) {
-    match &e.kind {
-        EventKind::ModeChanged { from, to, reason } if reason.is_empty() => {
-            (format!("mode {from:?} -> {to:?}"), "INFO")
-        }
-        // A landing that ended without landing is what an operator must notice.
-        EventKind::ModeChanged { from, to, reason } => (
-            format!("mode {from:?} -> {to:?}: {reason}"),
-            if *from == ModeWire::Landing && *to != ModeWire::Idle { "WARN" } else { "INFO" },
-        ),
-        // Steps go down. The reference climbs from below the platform only in a go-around of
-        // the final push, and from above it when the target is lost.
-        EventKind::StepChanged { from_rh_m, to_rh_m } if to_rh_m > from_rh_m => (
-            if *from_rh_m < 0.0 {
-                format!("go-around: the final push drifted off, climbing back to rh {to_rh_m:.2} m")
-            } else {
-                format!("climbing to rh {to_rh_m:.2} m to look for the platform")
-            },
-            "WARN",
-        ),
-        EventKind::StepChanged { from_rh_m, to_rh_m } => {
-            (format!("step rh {from_rh_m:.2} m -> {to_rh_m:.2} m"), "INFO")
-        }
-        EventKind::TargetLost => ("vision lost the platform".into(), "WARN"),
-        EventKind::TargetFound => ("vision found the platform".into(), "INFO"),
-        EventKind::Touchdown { vz_mps, on_platform } => (
-            format!(
-                "touchdown at {vz_mps:.2} m/s, {}",
-                if *on_platform { "on the platform" } else { "OFF the platform" }
-            ),
-            if *on_platform { "INFO" } else { "WARN" },
-        ),
-        EventKind::Failsafe { action } => (format!("failsafe: {action}"), "WARN"),
-        EventKind::CommanderChanged { commander } => (
-            match commander {
-                Some(id) => format!("command held by station {id:016x}"),
-                None => "nobody holds command".into(),
-            },
-            "INFO",
-        ),
-        EventKind::Unknown => ("an event of a kind this build does not know".into(), "INFO"),
-    }
-}
+/// The station's and the recordings' one event-text table (`protocol::msg::event_text`).
+pub use protocol::msg::event_text;
 
 #[cfg(test)]
 mod tests {
@@ -345,6 +303,7 @@ mod tests {
 
     #[test]
     fn events_have_text() {
+        use protocol::msg::{Event, EventKind};
         let e = Event { seq: 1, time_s: 2.0, kind: EventKind::TargetLost };
         assert_eq!(event_text(&e), ("vision lost the platform".into(), "WARN"));
     }
