@@ -677,7 +677,7 @@ fn replay_matches_on_time_fusion<const N: usize>() {
     let mut late = make();
     // On time: each fused at its valid time, in valid-time order, with the same 100 Hz predicts.
     let mut on_time = make();
-    #[allow(clippy::large_enum_variant)] // a test's recording, not a hot path
+    #[expect(clippy::large_enum_variant, reason = "a test's recording, not a hot path")]
     enum M {
         G(Timestamped<GpsFix>),
         C(Timestamped<CompassReading>),

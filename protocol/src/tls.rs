@@ -202,7 +202,7 @@ pub fn parse_fingerprint(s: &str) -> Result<[u8; 32], TlsError> {
 
 // rustls 0.23.48 deprecates the *ring* provider for lacking post-quantum key exchange; the
 // project uses *ring* on purpose (aws-lc-rs needs a long C build), see PROTOCOL.md.
-#[allow(deprecated)]
+#[expect(deprecated, reason = "ring on purpose, see the comment above")]
 fn provider() -> Arc<CryptoProvider> {
     Arc::new(rustls::crypto::ring::default_provider())
 }

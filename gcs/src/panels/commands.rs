@@ -313,7 +313,7 @@ fn parse_prior(fields: &[String; 3]) -> Result<Command, String> {
 }
 
 #[cfg(test)]
-#[allow(clippy::float_cmp, reason = "parsed literals compare exactly")]
+#[expect(clippy::float_cmp, reason = "parsed literals compare exactly")]
 mod tests {
     use super::*;
 

@@ -127,7 +127,10 @@ impl Renderer {
     /// [`Renderer::shade_edge_pixel`] for the 8 pixels of a block's row at once, stage by stage
     /// over fixed-length arrays so that each stage vectorises (the same operations per pixel,
     /// so the same values). For blocks with their own list of rectangles.
-    #[allow(clippy::too_many_arguments)]
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "the hot loop's inputs passed flat, so each stage vectorises"
+    )]
     #[inline]
     fn shade_edge_run(
         &self,

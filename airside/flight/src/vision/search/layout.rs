@@ -98,7 +98,10 @@ fn collect_matches(
     in_view
 }
 
-#[allow(clippy::too_many_arguments)]
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the search's buffers and tuning, borrowed for one call"
+)]
 pub(super) fn match_pattern(
     img: &Img<'_>,
     cam: &CameraModel,
@@ -178,7 +181,10 @@ pub(super) fn match_pattern(
 
 /// Refits a hypothesis with all its matches, re-matches under the fitted pose, and checks the fit
 /// and the dark board.
-#[allow(clippy::too_many_arguments)]
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the search's buffers and tuning, borrowed for one call"
+)]
 fn verify(
     img: &Img<'_>,
     cam: &CameraModel,
