@@ -409,6 +409,12 @@ impl Vehicle {
         self.mode == Mode::Idle
     }
 
+    /// How long without a fused vision fix the target counts as lost (`[landing]
+    /// target_timeout_s`).
+    pub fn target_timeout_s(&self) -> f64 {
+        self.landing_cfg.target_timeout_s
+    }
+
     /// Events since the last call.
     pub fn drain_events(&mut self) -> Vec<VehicleEvent> {
         std::mem::take(&mut self.events)

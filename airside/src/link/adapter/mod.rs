@@ -266,8 +266,6 @@ impl Default for FailsafePolicy {
 
 /// The most measurements of one kind a telemetry sample carries.
 pub const MAX_SAMPLES_PER_TELEMETRY: usize = 64;
-/// Vision fixes older than this mean the target is lost.
-pub const TARGET_LOST_AFTER_S: f64 = 1.0;
 
 fn v3(v: &Vector3<f64>) -> [f64; 3] {
     [v.x, v.y, v.z]
@@ -476,8 +474,10 @@ impl<H: LandingHooks> Adapter<H> {
         }
         self.prev_rh_m = rh;
 
-        let seen =
-            v.estimate().diagnostics.last_vision_s.is_some_and(|s| t - s <= TARGET_LOST_AFTER_S);
+        // The landing's own test of "in view" (`[landing] target_timeout_s`), so the link says
+        // the target is lost when the landing acts on it.
+        let timeout_s = v.target_timeout_s();
+        let seen = v.estimate().diagnostics.last_vision_s.is_some_and(|s| t - s <= timeout_s);
         if seen != self.prev_target_seen {
             let kind = if seen { EventKind::TargetFound } else { EventKind::TargetLost };
             out.push(self.event(t, kind));
