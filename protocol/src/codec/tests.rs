@@ -242,7 +242,7 @@ fn every_command_number_has_a_range() {
         Command::TakeOff { height_m: f64::NAN },
     ];
     for c in bad {
-        let e = c.check_ranges().unwrap_err();
+        let e = c.check_ranges().unwrap_err().to_string();
         assert!(e.contains("must be"), "{c:?}: {e}");
     }
 }

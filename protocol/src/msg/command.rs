@@ -69,28 +69,44 @@ pub mod limits {
     pub const MAX_TAKEOFF_M: f64 = 100.0;
 }
 
-fn check_position(what: &str, p: &Vec3) -> Result<(), String> {
+/// A command's number out of [`limits`]: the field, the value, and the range it must be in.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RangeError {
+    #[error(
+        "{field} {value:?}: must be finite with |x|, |y| <= {} m and {} <= z <= {} m",
+        limits::MAX_HORIZONTAL_M,
+        limits::MIN_Z_M,
+        limits::MAX_Z_M
+    )]
+    Position { field: &'static str, value: Vec3 },
+    #[error(
+        "{field} {value}: must be finite within [-{max:.6}, {max:.6}] rad (±2π)",
+        max = limits::MAX_ANGLE_RAD
+    )]
+    Angle { field: &'static str, value: f64 },
+    #[error(
+        "take_off height_m {value}: must be within [{}, {}] m",
+        limits::MIN_TAKEOFF_M,
+        limits::MAX_TAKEOFF_M
+    )]
+    TakeOffHeight { value: f64 },
+}
+
+fn check_position(field: &'static str, p: &Vec3) -> Result<(), RangeError> {
     use limits::*;
     let ok = p.iter().all(|v| v.is_finite())
         && p[0].abs() <= MAX_HORIZONTAL_M
         && p[1].abs() <= MAX_HORIZONTAL_M
         && (MIN_Z_M..=MAX_Z_M).contains(&p[2]);
-    if ok {
-        Ok(())
-    } else {
-        Err(format!(
-            "{what} {p:?}: must be finite with |x|, |y| <= {MAX_HORIZONTAL_M} m and \
-             {MIN_Z_M} <= z <= {MAX_Z_M} m"
-        ))
-    }
+    if ok { Ok(()) } else { Err(RangeError::Position { field, value: *p }) }
 }
 
-fn check_angle(what: &str, a: f64) -> Result<(), String> {
+fn check_angle(field: &'static str, a: f64) -> Result<(), RangeError> {
     let max = limits::MAX_ANGLE_RAD;
     if a.is_finite() && a.abs() <= max {
         Ok(())
     } else {
-        Err(format!("{what} {a}: must be finite within [-{max:.6}, {max:.6}] rad (±2π)"))
+        Err(RangeError::Angle { field, value: a })
     }
 }
 
@@ -101,7 +117,7 @@ impl Command {
     }
 
     /// Checks every number against [`limits`]; the error names the field and the value.
-    pub fn check_ranges(&self) -> Result<(), String> {
+    pub fn check_ranges(&self) -> Result<(), RangeError> {
         match self {
             Command::GoTo { pos_in_world_m, yaw_rad } => {
                 check_position("go_to pos_in_world_m", pos_in_world_m)?;
@@ -116,7 +132,7 @@ impl Command {
                 if height_m.is_finite() && (lo..=hi).contains(height_m) {
                     Ok(())
                 } else {
-                    Err(format!("take_off height_m {height_m}: must be within [{lo}, {hi}] m"))
+                    Err(RangeError::TakeOffHeight { value: *height_m })
                 }
             }
             Command::SetMode { .. }

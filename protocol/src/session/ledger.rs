@@ -84,6 +84,17 @@ impl CommandLedger {
     }
 }
 
+/// Why command authority was not handed over.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum AuthorityError {
+    /// `take_command` while another connected station holds it.
+    #[error("station {0:016x} holds command")]
+    HeldBy(u64),
+    /// `release_command` from a station that does not hold it.
+    #[error("station {0:016x} holds command, not this one")]
+    NotHolder(u64),
+}
+
 /// Which station holds command. One at a time; handed over explicitly.
 #[derive(Debug, Default, Clone, PartialEq, Eq)]
 pub struct Authority {
@@ -98,10 +109,10 @@ impl Authority {
     /// `take_command` from `station`. Granted when nobody holds command, the station already
     /// does, or the holder is not connected (`holder_connected` false). Returns whether the
     /// commander changed.
-    pub fn take(&mut self, station: u64, holder_connected: bool) -> Result<bool, String> {
+    pub fn take(&mut self, station: u64, holder_connected: bool) -> Result<bool, AuthorityError> {
         match self.commander {
             Some(h) if h == station => Ok(false),
-            Some(h) if holder_connected => Err(format!("station {h:016x} holds command")),
+            Some(h) if holder_connected => Err(AuthorityError::HeldBy(h)),
             _ => {
                 self.commander = Some(station);
                 Ok(true)
@@ -110,13 +121,13 @@ impl Authority {
     }
 
     /// `release_command` from `station`. Returns whether the commander changed.
-    pub fn release(&mut self, station: u64) -> Result<bool, String> {
+    pub fn release(&mut self, station: u64) -> Result<bool, AuthorityError> {
         match self.commander {
             Some(h) if h == station => {
                 self.commander = None;
                 Ok(true)
             }
-            Some(h) => Err(format!("station {h:016x} holds command, not this one")),
+            Some(h) => Err(AuthorityError::NotHolder(h)),
             None => Ok(false),
         }
     }

@@ -23,7 +23,7 @@ mod server;
 mod transmit;
 
 pub use client::{ClientEvent, ClientSession, MAX_UNI_STREAMS};
-pub use ledger::{Authority, CommandLedger, PilotFilter, PilotVerdict, Verdict};
+pub use ledger::{Authority, AuthorityError, CommandLedger, PilotFilter, PilotVerdict, Verdict};
 pub use liveness::Timing;
 pub use server::{ServerEvent, ServerSession};
 pub use transmit::{Channel, Transmit};

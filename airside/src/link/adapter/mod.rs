@@ -498,7 +498,7 @@ impl<H: LandingHooks> Adapter<H> {
     /// Applies one command (authority and dedupe are checked by the caller).
     pub fn apply(&mut self, v: &mut Vehicle, cmd: &Command) -> Result<(), Refusal> {
         // Every number in its range first (PROTOCOL.md §4.4), whatever the mode.
-        cmd.check_ranges().map_err(|e| (RejectCode::InvalidArgument, e))?;
+        cmd.check_ranges().map_err(|e| (RejectCode::InvalidArgument, e.to_string()))?;
         // The switch wins over every command that would move the helicopter, whatever the
         // hooks say.
         let moves = !matches!(

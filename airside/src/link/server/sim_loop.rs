@@ -194,7 +194,9 @@ impl<H: LandingHooks> SimLoop<H> {
                         authority_changed = changed;
                         CommandResult::accepted(id)
                     }
-                    Err(why) => CommandResult::rejected(id, RejectCode::NotCommander, why),
+                    Err(why) => {
+                        CommandResult::rejected(id, RejectCode::NotCommander, why.to_string())
+                    }
                 }
             }
             Command::ReleaseCommand => match self.authority.release(station) {
@@ -202,7 +204,7 @@ impl<H: LandingHooks> SimLoop<H> {
                     authority_changed = changed;
                     CommandResult::accepted(id)
                 }
-                Err(why) => CommandResult::rejected(id, RejectCode::NotCommander, why),
+                Err(why) => CommandResult::rejected(id, RejectCode::NotCommander, why.to_string()),
             },
             c if !self.authority.allows(station) => CommandResult::rejected(
                 id,
