@@ -9,10 +9,21 @@ cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 bash scripts/check-features.sh
 bash scripts/check-flight-deps.sh
-# No import circles between the modules of any crate (tests included).
+# No import circles between the modules of any crate (tests included); and the check can fail:
+# two modules that import each other are a circle.
 for src in protocol/src airside/flight/src airside/src gcs/src tests/src; do
     python3 scripts/module-cycles.py "$src" --tests
 done
+circle=$(mktemp -d)
+mkdir -p "$circle/src"
+printf 'pub mod a;\npub mod b;\n' >"$circle/src/lib.rs"
+printf 'use crate::b::B;\npub struct A;\n' >"$circle/src/a.rs"
+printf 'use crate::a::A;\npub struct B;\n' >"$circle/src/b.rs"
+if python3 scripts/module-cycles.py "$circle/src" >/dev/null; then
+    echo "test: module-cycles.py missed a circle" >&2
+    exit 1
+fi
+rm -rf "$circle"
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
 export HELILAND_GUI_TESTS=1
 export HELILAND_RERUN_TESTS=1
