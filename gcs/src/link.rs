@@ -253,7 +253,10 @@ mod tests {
             sent
         });
         let got = got.lock().unwrap();
-        assert_eq!(got.len() as u64, sent);
+        // The count was read before the UI's end was dropped: one more tick may have gone out
+        // before the pacer saw the drop.
+        let n = got.len() as u64;
+        assert!(n == sent || n == sent + 1, "{n} received, {sent} counted as sent");
         // 400 ms at 50 Hz is 20 samples; a loaded test machine may skip a few ticks.
         assert!((12..=22).contains(&got.len()), "{} samples in 400 ms", got.len());
         assert!(got.iter().all(|p| *p == held), "the held sticks, not centred ones");
