@@ -176,7 +176,10 @@ pub fn fuse<const N: usize>(
     cfg: &EkfConfig,
     gate: f64,
 ) -> Result<f64, FusionError> {
-    let first = gated_update(s, &innovation(s, fix, body_from_camera, cfg), gate, NAME);
+    // y and H depend on the mean alone, which the manoeuvre leaves as it is: one innovation
+    // serves both tries.
+    let inn = innovation(s, fix, body_from_camera, cfg);
+    let first = gated_update(s, &inn, gate, NAME);
     if !matches!(first, Err(FusionError::Gate { .. })) || cfg.vision_maneuver_jerk_psd <= 0.0 {
         return first;
     }
@@ -185,7 +188,6 @@ pub fn fuse<const N: usize>(
         let (q, window_s) = (cfg.vision_maneuver_jerk_psd, cfg.vision_maneuver_window_s);
         add_white_jerk(&mut trial.p, axis, q, window_s);
     }
-    let inn = innovation(&trial, fix, body_from_camera, cfg);
     match gated_update(&mut trial, &inn, gate, NAME) {
         Ok(nis) => {
             *s = trial;
