@@ -15,6 +15,7 @@ use crate::control::low_level::ControlConfig;
 use crate::control::takeoff::TakeoffConfig;
 use crate::fusion::ekf::EkfConfig;
 use crate::pilot::PilotConfig;
+use crate::sensors::ahrs::AhrsConfig;
 use crate::sensors::camera::CameraConfig;
 use crate::sensors::compass::CompassConfig;
 use crate::sensors::gps::GpsConfig;
@@ -42,6 +43,7 @@ pub struct AirsideConfig {
     pub initial: InitialConfig,
     pub gps: GpsConfig,
     pub compass: CompassConfig,
+    pub ahrs: AhrsConfig,
     pub camera: CameraConfig,
     pub vision: crate::vision::VisionLoopConfig,
     pub control: ControlConfig,
@@ -167,6 +169,7 @@ impl AirsideConfig {
         self.initial.validate("initial")?;
         self.gps.validate("gps")?;
         self.compass.validate("compass")?;
+        self.ahrs.validate("ahrs")?;
         self.camera.validate("camera")?;
         self.vision.validate("vision")?;
         self.control.validate("control")?;

@@ -753,14 +753,15 @@ fn first_fix_places_an_unknown_platform<const N: usize>() {
     assert!(rel_rms < 0.03 && head < 1f64.to_radians());
 }
 
-/// A prior 10 m off with a 0.3 m sigma gates vision out; after a second the platform is placed
-/// anew from the fixes and the hover is precise again.
+/// A prior 25 m off with a 0.3 m sigma (in the world; the 19-state filter adds the GPS bias's
+/// σ in its frame) gates vision out; after a second the platform is placed anew from the fixes
+/// and the hover is precise again.
 fn a_wrong_prior_is_recovered_from<const N: usize>() {
     let cfg = scenario_cfg("");
     let mut h = Harness::<N>::new(&cfg, 18, Box::new(|_| true));
     let plat = h.world.truth().platform;
     h.ekf.set_platform_prior(
-        plat.pos_in_world_m + Vector3::new(10.0, 0.0, 0.0),
+        plat.pos_in_world_m + Vector3::new(25.0, 0.0, 0.0),
         plat.heading_rad,
         0.3,
     );
@@ -773,11 +774,10 @@ fn a_wrong_prior_is_recovered_from<const N: usize>() {
         d.vision
     );
     if has_bias::<N>() {
-        // With the bias states the helicopter's world position is only as certain as the GPS
-        // bias (σ 1.5 m), so a platform 10 m off its 0.3 m prior is a large but not a gated
-        // disagreement: the first fixes pull the helicopter's world position and the bias
-        // estimate with it, the relative estimate is right at once, and the bias's mean
-        // reversion moves the platform towards the truth over its correlation time.
+        // With the bias states the platform placed anew from the fixes is in the world frame
+        // only as well as the bias is known (σ 1.5 m): the relative estimate is right at once,
+        // and the bias's mean reversion moves the platform towards the truth over its
+        // correlation time.
         let nav = h.ekf.estimate();
         let plat_err = (nav.platform.pos_in_world_m - plat.pos_in_world_m).xy().norm();
         println!(
@@ -787,9 +787,8 @@ fn a_wrong_prior_is_recovered_from<const N: usize>() {
             nav.gps_bias_m.unwrap_or_default().as_slice(),
             h.gps.bias_m().as_slice()
         );
-    } else {
-        assert!(d.vision.rejected_gate > 0);
     }
+    assert!(d.vision.rejected_gate > 0, "25 m off a 0.3 m prior must fail the gate first");
     assert!(rel_rms < 0.03, "relative RMS {rel_rms} m");
 }
 

@@ -2,7 +2,8 @@
 //! sensor (`airside::sensors`) or a real driver produces these; the estimator consumes them.
 //!
 //! Frames: GPS position and velocity in the world frame (ENU, metres); the compass reports yaw
-//! (counter-clockwise from east, radians); the vision pose is the camera in the platform frame
+//! (counter-clockwise from east, radians); the attitude reference reports roll and pitch (ZYX
+//! Euler, radians); the vision pose is the camera in the platform frame
 //! (OpenCV camera axes).
 
 use nalgebra::{Isometry3, Matrix6, Vector3};
@@ -26,6 +27,14 @@ pub struct GpsFix {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CompassReading {
     pub yaw_rad: f64,
+}
+
+/// An attitude reference's reading (the stabiliser's IMU, or an AHRS): the helicopter's roll
+/// and pitch, ZYX Euler angles in radians, as the gravity direction it tracks gives them.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct AttitudeReading {
+    pub roll_rad: f64,
+    pub pitch_rad: f64,
 }
 
 /// A pose from the vision system: the camera in the platform frame,

@@ -25,10 +25,13 @@ use crate::fusion::ekf::{BiasEkf, PaperEkf};
 use crate::pilot::PilotConfig;
 use crate::rng::{self, SimRng};
 use crate::sensors::VisionFix;
+use crate::sensors::ahrs::Ahrs;
 use crate::sensors::camera::{CameraFrame, CameraSensor, Developing, Renderer};
 use crate::sensors::compass::Compass;
 use crate::sensors::gps::Gps;
-use crate::sensors::{CompassReading, DelayLine, GpsFix, Timestamped, step_sensor};
+use crate::sensors::{
+    AttitudeReading, CompassReading, DelayLine, GpsFix, Timestamped, step_sensor,
+};
 use crate::sim::{EstimatorKind, World, WorldTruth, ground_effect_ratio};
 use crate::vision::{CameraModel, Method, Pattern, Vision, VisionOutput, VisionParams};
 use nalgebra::{Isometry3, Translation3};
@@ -161,6 +164,9 @@ pub struct Vehicle {
     compass: Compass,
     compass_line: DelayLine<CompassReading>,
     sensor_rng: SimRng,
+    /// The attitude reference, when the vehicle has one (`[ahrs] enabled`), with its own stream
+    /// so that having it changes no other sensor's draws.
+    ahrs: Option<(Ahrs, DelayLine<AttitudeReading>, SimRng)>,
     estimator: Navigator,
     estimator_kind: EstimatorKind,
     camera: Option<CameraRig>,
@@ -248,6 +254,11 @@ impl Vehicle {
         let mut sensor_rng = rng::stream(seed, "sensors");
         let gps = Gps::new(&cfg.gps, &mut sensor_rng);
         let compass = Compass::new(&cfg.compass, &mut sensor_rng);
+        let ahrs = cfg.ahrs.enabled.then(|| {
+            let mut g = rng::stream(seed, "ahrs");
+            let line = DelayLine::new(cfg.ahrs.rate_hz, cfg.ahrs.latency_s, 0.0007);
+            (Ahrs::new(&cfg.ahrs, &mut g), line, g)
+        });
         // The one switch between flying on the EKF and on the truth (`[sim] estimator`).
         let estimator = match cfg.sim.estimator {
             // The state dimension is a type parameter: `[ekf] gps_bias_states` picks it here.
@@ -275,6 +286,7 @@ impl Vehicle {
             gps,
             compass,
             sensor_rng,
+            ahrs,
             estimator,
             estimator_kind: cfg.sim.estimator,
             camera,
@@ -441,6 +453,11 @@ impl Vehicle {
         }
         if let Some(m) = &self.delivered.compass {
             self.estimator.fuse_compass(m);
+        }
+        if let Some((ahrs, line, g)) = &mut self.ahrs
+            && let Some(m) = step_sensor(ahrs, line, truth, now, g)
+        {
+            self.estimator.fuse_attitude(&m);
         }
 
         self.step_camera(now);

@@ -3,14 +3,16 @@
 //! modelled by delivering it later than that ([`DelayLine`]).
 //!
 //! Frames: GPS position and velocity in the world frame (ENU, metres); the compass reports yaw
-//! (counter-clockwise from east, radians); the vision pose is the camera in the platform frame;
+//! (counter-clockwise from east, radians); the attitude reference roll and pitch (`ahrs`); the
+//! vision pose is the camera in the platform frame;
 //! the camera renders an 8-bit grayscale image from its true pose (`camera`).
 
+pub mod ahrs;
 pub mod camera;
 pub mod compass;
 pub mod gps;
 
-pub use flight::measure::{CompassReading, GpsFix, Timestamped, VisionFix};
+pub use flight::measure::{AttitudeReading, CompassReading, GpsFix, Timestamped, VisionFix};
 
 use crate::rng::SimRng;
 use crate::sim::WorldTruth;

@@ -68,6 +68,8 @@ pub struct EkfConfig {
     pub vision_maneuver_jerk_psd: f64,
     pub vision_maneuver_window_s: f64,
     pub compass_noise_deg: f64,
+    /// 1σ of the attitude reference's roll and pitch, its unmodelled bias included.
+    pub attitude_noise_deg: f64,
     /// Floors under the vision covariance's diagonal: the pose solver's covariance is trusted
     /// only down to these.
     pub vision_noise_floor_m: f64,
@@ -75,6 +77,7 @@ pub struct EkfConfig {
     /// Chi-square innovation gates as probabilities (0.999 rejects one good fix in a thousand).
     pub gps_gate_probability: f64,
     pub compass_gate_probability: f64,
+    pub attitude_gate_probability: f64,
     pub vision_gate_probability: f64,
     /// How far back a late measurement can be fused; longer than the largest sensor latency.
     pub history_s: f64,
@@ -143,11 +146,13 @@ impl EkfConfig {
         check::in_range(s, "vision_maneuver_jerk_psd", self.vision_maneuver_jerk_psd, 0.0, 1e4)?;
         check::in_range(s, "vision_maneuver_window_s", self.vision_maneuver_window_s, 0.01, 5.0)?;
         check::positive(s, "compass_noise_deg", self.compass_noise_deg)?;
+        check::in_range(s, "attitude_noise_deg", self.attitude_noise_deg, 1e-3, 45.0)?;
         check::positive(s, "vision_noise_floor_m", self.vision_noise_floor_m)?;
         check::positive(s, "vision_noise_floor_deg", self.vision_noise_floor_deg)?;
         for (k, v) in [
             ("gps_gate_probability", self.gps_gate_probability),
             ("compass_gate_probability", self.compass_gate_probability),
+            ("attitude_gate_probability", self.attitude_gate_probability),
             ("vision_gate_probability", self.vision_gate_probability),
         ] {
             check::finite(s, k, v)?;

@@ -4,7 +4,8 @@
 //! paper's equation (1) is the flight estimator. (The simulator offers the truth as a baseline
 //! to fly on, `airside::truth`: it is no estimator, and nothing here can see it.)
 //!
-//! [`ekf::Ekf`] is the flight estimator; `gps`, `compass` and `vision` hold one aiding source each.
+//! [`ekf::Ekf`] is the flight estimator; `gps`, `compass`, `attitude` and `vision` hold one aiding
+//! source each.
 //!
 //! Frames: positions, velocities and accelerations in the world frame (ENU, metres); Euler angles
 //! ZYX `[roll, pitch, yaw]` and their rates in radians; the platform's position in the world frame
@@ -13,6 +14,7 @@
 //! filter estimates the bias and both positions are in the true world frame
 //! ([`NavState::gps_bias_m`]). The helicopter relative to the platform means the same in both.
 
+pub mod attitude;
 pub mod compass;
 pub mod ekf;
 pub mod ekf_config;
@@ -25,7 +27,7 @@ pub mod vision;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use crate::measure::{CompassReading, GpsFix, Timestamped, VisionFix};
+use crate::measure::{AttitudeReading, CompassReading, GpsFix, Timestamped, VisionFix};
 
 /// The estimated platform: where the helicopter should land.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -49,6 +51,9 @@ pub struct Diagnostics {
     pub gps: SourceCounts,
     pub compass: SourceCounts,
     pub vision: SourceCounts,
+    /// The attitude reference's readings (none when the vehicle has none).
+    #[serde(default)]
+    pub attitude: SourceCounts,
     /// Time of the last fused vision pose, if any.
     pub last_vision_s: Option<f64>,
     /// The last rejection, with its reason, for logs and the station.
@@ -94,6 +99,8 @@ pub trait Estimator: Send {
     fn fuse_gps(&mut self, m: &Timestamped<GpsFix>);
     fn fuse_compass(&mut self, m: &Timestamped<CompassReading>);
     fn fuse_vision(&mut self, m: &Timestamped<VisionFix>);
+    /// Roll and pitch from an attitude reference; estimators that do not use one ignore it.
+    fn fuse_attitude(&mut self, _m: &Timestamped<AttitudeReading>) {}
     /// The current estimate.
     fn estimate(&self) -> NavState;
     /// The `[roll, elevate, collective]` sticks the stabiliser gets from `now_s` on: a known

@@ -42,6 +42,15 @@ impl<const N: usize> Estimator for Ekf<N> {
         self.count(Source::Compass, &r);
     }
 
+    fn fuse_attitude(&mut self, m: &Timestamped<AttitudeReading>) {
+        let r = if finite_time(m.valid_at_s) {
+            self.fuse_attitude_at(m.valid_at_s, &m.value)
+        } else {
+            Err(FusionError::NotFinite(attitude::NAME))
+        };
+        self.count(Source::Attitude, &r);
+    }
+
     fn fuse_vision(&mut self, m: &Timestamped<VisionFix>) {
         let r = if finite_time(m.valid_at_s) {
             self.fuse_vision_at(m.valid_at_s, &m.value)

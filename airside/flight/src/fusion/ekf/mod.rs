@@ -31,7 +31,8 @@
 //! relative position untouched; the platform's own walk is small. Two additions keep an
 //! unobserved attitude bounded: the Euler rates and the roll and pitch angles decay towards zero
 //! with long time constants (a hovering helicopter is level on average); with vision at 30 Hz the
-//! decay is far below the measurement noise.
+//! decay is far below the measurement noise. An attitude reference (`attitude`, the stabiliser's
+//! IMU; not in the paper) observes roll and pitch directly when the vehicle has one.
 //!
 //! GPS-bias states (22): the bias is a first-order Gauss-Markov process per axis (stationary σ
 //! and correlation time `gps_bias_*`), the GPS measures `p + b`, and the helicopter's and the
@@ -44,7 +45,7 @@
 //!
 //! The process model is linear, so the prediction is exact and cheap: `F` is applied as row and
 //! column operations instead of a dense 19×19 product. The measurement models live in one module
-//! per source (`gps`, `compass`, `vision`): each keeps *when* to fuse (validity, gate, timeout)
+//! per source (`gps`, `compass`, `attitude`, `vision`): each keeps *when* to fuse (validity, gate, timeout)
 //! apart from *how* (h(x), H, R); this module holds the shared Joseph-form update.
 //!
 //! Latency: every measurement is fused at the time it is valid at. The filter keeps a short
@@ -55,8 +56,9 @@
 //! Recovery: a source gated out for longer than its reset time is believed over the filter. GPS
 //! resets the position with the platform (a satellite-set jump moves the GPS frame) and, if the
 //! velocity disagreed too, velocity and acceleration; with the bias states a position-only reset
-//! moves the bias instead (helicopter and platform stay where they are in the world). The compass turns the heading with the
-//! platform heading. Vision places the platform anew from the fix. GPS and compass resets are
+//! moves the bias instead (helicopter and platform stay where they are in the world). The compass
+//! turns the heading with the platform heading; the attitude reference sets roll and pitch.
+//! Vision places the platform anew from the fix. GPS, compass and attitude resets are
 //! events in the replay log, so late measurements replay across them. Placing the platform (and
 //! a prior) clears the history instead, so older measurements then count as stale.
 //!
@@ -70,10 +72,11 @@ use std::collections::VecDeque;
 use nalgebra::{Isometry3, Matrix3, Vector3};
 
 use super::{
-    Diagnostics, Estimator, NavState, PlatformEstimate, SourceCounts, compass, gps, vision,
+    Diagnostics, Estimator, NavState, PlatformEstimate, SourceCounts, attitude, compass, gps,
+    vision,
 };
 use crate::frames::wrap_pi;
-use crate::measure::{CompassReading, GpsFix, Timestamped, VisionFix};
+use crate::measure::{AttitudeReading, CompassReading, GpsFix, Timestamped, VisionFix};
 
 pub use super::ekf_config::EkfConfig;
 pub use super::process::{ProcessModel, add_white_jerk, predict, predict_until};
@@ -96,6 +99,7 @@ enum Event {
     GpsPos(Vector3<f64>),
     GpsVel(Vector3<f64>),
     Compass(CompassReading),
+    Attitude(AttitudeReading),
     Vision(Box<VisionFix>),
     /// The GPS frame jumped: helicopter and platform positions move together onto this GPS
     /// position, or with the bias states the bias takes the shift (unless the velocity disagreed
@@ -106,6 +110,8 @@ enum Event {
     },
     /// The compass disagreed for too long: the heading and the platform heading turn together.
     ResetToCompass(CompassReading),
+    /// The attitude reference disagreed for too long: roll and pitch are taken from it.
+    ResetToAttitude(AttitudeReading),
     /// New `[roll, elevate, collective]` sticks from this time on.
     Input([f64; 3]),
 }
@@ -115,6 +121,7 @@ enum Event {
 enum Source {
     Gps,
     Compass,
+    Attitude,
     Vision,
 }
 
@@ -137,6 +144,7 @@ pub struct Ekf<const N: usize = PAPER_N> {
     /// Start of the current run of gated-out GPS fixes.
     gps_gated_since_s: Option<f64>,
     compass_gated_since_s: Option<f64>,
+    attitude_gated_since_s: Option<f64>,
     vision_gated_since_s: Option<f64>,
     /// Whether the velocity was among the gated-out parts of the current run.
     gps_vel_gated: bool,
@@ -148,6 +156,7 @@ pub struct Ekf<const N: usize = PAPER_N> {
 pub struct Gates {
     pub gps: f64,
     pub compass: f64,
+    pub attitude: f64,
     pub vision: f64,
 }
 
@@ -158,6 +167,7 @@ impl<const N: usize> Ekf<N> {
         let gates = Gates {
             gps: chi2_quantile(gps::DIM, cfg.gps_gate_probability),
             compass: chi2_quantile(compass::DIM, cfg.compass_gate_probability),
+            attitude: chi2_quantile(attitude::DIM, cfg.attitude_gate_probability),
             vision: chi2_quantile(vision::DIM, cfg.vision_gate_probability),
         };
         // Only the two models exist: 19 states (paper) and 22 (with the GPS bias).
@@ -195,6 +205,7 @@ impl<const N: usize> Ekf<N> {
             platform_known: false,
             gps_gated_since_s: None,
             compass_gated_since_s: None,
+            attitude_gated_since_s: None,
             vision_gated_since_s: None,
             gps_vel_gated: false,
             diagnostics: Diagnostics::default(),
@@ -202,7 +213,9 @@ impl<const N: usize> Ekf<N> {
     }
 
     /// The approximate platform the landing mode is given before the flight: board centre in the
-    /// world frame, heading about world z, and how far off the position may be (1σ, metres).
+    /// world frame, heading about world z, and how far off the position may be (1σ, metres, in
+    /// the world; the 19-state filter adds the GPS bias's σ, since its platform is in the GPS's
+    /// frame).
     pub fn set_platform_prior(
         &mut self,
         pos_in_world_m: Vector3<f64>,
@@ -214,6 +227,18 @@ impl<const N: usize> Ekf<N> {
             return;
         }
         let hs = self.cfg.platform_prior_heading_sigma_deg.to_radians();
+        // The paper's filter keeps the platform in the GPS's biased frame: a prior given in the
+        // world frame is off there by the bias too, and saying less made the first fixes fail
+        // their gate (NIS 35 against 24) when the bias was large, until the pattern was lost.
+        let frame_var = |k: usize| {
+            if has_bias::<N>() {
+                0.0
+            } else if k < 2 {
+                self.cfg.gps_bias_sigma_horizontal_m.powi(2)
+            } else {
+                self.cfg.gps_bias_sigma_vertical_m.powi(2)
+            }
+        };
         let apply = |s: &mut FilterState<N>| {
             for k in 0..4 {
                 let i = idx::PLAT + k;
@@ -222,7 +247,7 @@ impl<const N: usize> Ekf<N> {
                     s.p[(j, i)] = 0.0;
                 }
                 s.x[i] = if k < 3 { pos_in_world_m[k] } else { wrap_pi(heading_rad) };
-                s.p[(i, i)] = if k < 3 { sigma_m * sigma_m } else { hs * hs };
+                s.p[(i, i)] = if k < 3 { sigma_m * sigma_m + frame_var(k) } else { hs * hs };
             }
         };
         apply(&mut self.state);
@@ -259,6 +284,7 @@ impl<const N: usize> Ekf<N> {
         let c: &mut SourceCounts = match src {
             Source::Gps => &mut self.diagnostics.gps,
             Source::Compass => &mut self.diagnostics.compass,
+            Source::Attitude => &mut self.diagnostics.attitude,
             Source::Vision => &mut self.diagnostics.vision,
         };
         match res {
@@ -286,6 +312,11 @@ impl<const N: usize> Ekf<N> {
             Event::GpsPos(z) => gps::fuse_pos(s, z, cfg, gates.gps).map(|_| ()),
             Event::GpsVel(z) => gps::fuse_vel(s, z, cfg, gates.gps).map(|_| ()),
             Event::Compass(m) => compass::fuse(s, m, cfg, gates.compass).map(|_| ()),
+            Event::Attitude(m) => attitude::fuse(s, m, cfg, gates.attitude).map(|_| ()),
+            Event::ResetToAttitude(m) => {
+                attitude::reset(s, m, cfg);
+                Ok(())
+            }
             Event::Vision(m) => vision::fuse(s, m, body_from_camera, cfg, gates.vision).map(|_| ()),
             Event::ResetToGps { fix, velocity_too } => {
                 let z = fix.pos_in_world_m;
@@ -503,6 +534,31 @@ impl<const N: usize> Ekf<N> {
         self.insert(t, Event::ResetToCompass(*m), compass::NAME)?;
         self.diagnostics.last_rejection = Some(format!(
             "compass: heading reset to the compass after {:.1} s gated out",
+            t - since
+        ));
+        Ok(())
+    }
+}
+
+impl<const N: usize> Ekf<N> {
+    fn fuse_attitude_at(&mut self, t: f64, m: &AttitudeReading) -> Result<(), FusionError> {
+        attitude::check(m)?;
+        if !self.is_ready() {
+            return Err(FusionError::NotInitialised(attitude::NAME));
+        }
+        let r = self.insert(t, Event::Attitude(*m), attitude::NAME);
+        if !matches!(r, Err(FusionError::Gate { .. })) {
+            self.attitude_gated_since_s = None;
+            return r;
+        }
+        let since = *self.attitude_gated_since_s.get_or_insert(t);
+        if t - since < self.cfg.gps_reset_after_s {
+            return r;
+        }
+        self.attitude_gated_since_s = None;
+        self.insert(t, Event::ResetToAttitude(*m), attitude::NAME)?;
+        self.diagnostics.last_rejection = Some(format!(
+            "attitude: roll and pitch reset to the reference after {:.1} s gated out",
             t - since
         ));
         Ok(())

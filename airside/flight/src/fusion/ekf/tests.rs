@@ -222,3 +222,63 @@ fn chi2_quantiles_match_tables() {
         assert!((got - q).abs() < 2e-3, "k {k} p {p}: {got} vs {q}");
     }
 }
+
+#[test]
+fn a_world_frame_prior_is_as_uncertain_in_the_gps_frame_as_the_bias_makes_it() {
+    let cfg = test_cfg();
+    let prior = Vector3::new(12.0, 6.0, 0.0);
+    let mut paper = PaperEkf::new(&cfg, Isometry3::identity());
+    paper.set_platform_prior(prior, 0.5, 2.0);
+    let mut bias = BiasEkf::new(&cfg, Isometry3::identity());
+    bias.set_platform_prior(prior, 0.5, 2.0);
+    let (h, v) = (cfg.gps_bias_sigma_horizontal_m, cfg.gps_bias_sigma_vertical_m);
+    for k in 0..3 {
+        let i = idx::PLAT + k;
+        let frame = if k < 2 { h * h } else { v * v };
+        // The 19-state platform lives in the GPS's biased frame; the 22-state one in the world.
+        assert!((paper.state().p[(i, i)] - (4.0 + frame)).abs() < 1e-12, "paper axis {k}");
+        assert!((bias.state().p[(i, i)] - 4.0).abs() < 1e-12, "bias axis {k}");
+        assert!((paper.state().x[i] - prior[k]).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn an_attitude_reference_holds_roll_and_pitch_through_a_long_prediction() {
+    let cfg = test_cfg();
+    let mut f = PaperEkf::new(&cfg, Isometry3::identity());
+    fn at<T>(t: f64, value: T) -> Timestamped<T> {
+        Timestamped { valid_at_s: t, value }
+    }
+    f.fuse_gps(&at(
+        0.0,
+        GpsFix { pos_in_world_m: Vector3::new(0.0, 0.0, 5.0), vel_in_world_mps: Vector3::zeros() },
+    ));
+    f.fuse_compass(&at(0.0, CompassReading { yaw_rad: 0.3 }));
+    assert!(f.is_ready());
+    // The helicopter is tilted 6° right and 3° nose down; the reference says so at 20 Hz.
+    let m = AttitudeReading { roll_rad: 6f64.to_radians(), pitch_rad: 3f64.to_radians() };
+    for k in 1..=100 {
+        let t = f64::from(k) * 0.05;
+        f.predict_to(t);
+        f.fuse_attitude(&at(t, m));
+    }
+    let n = f.estimate();
+    assert!((n.euler_rad.x.to_degrees() - 6.0).abs() < 0.2, "roll {}", n.euler_rad.x.to_degrees());
+    assert!((n.euler_rad.y.to_degrees() - 3.0).abs() < 0.2, "pitch {}", n.euler_rad.y.to_degrees());
+    // (The first comes at the time of the only snapshot, which holds no state before it: stale.)
+    let c = &n.diagnostics.attitude;
+    assert!(c.fused >= 99 && c.rejected_gate == 0, "{c:?}");
+    // A reading 40° away is refused at first, and taken once it has disagreed for longer than
+    // the reset time: the reference, not the estimate, is believed.
+    let far = AttitudeReading { roll_rad: -34f64.to_radians(), pitch_rad: 3f64.to_radians() };
+    f.fuse_attitude(&at(5.05, far));
+    assert_eq!(f.estimate().diagnostics.attitude.rejected_gate, 1);
+    let mut t = 5.05;
+    while t < 5.05 + cfg.gps_reset_after_s + 0.2 {
+        t += 0.05;
+        f.predict_to(t);
+        f.fuse_attitude(&at(t, far));
+    }
+    let roll = f.estimate().euler_rad.x.to_degrees();
+    assert!((roll + 34.0).abs() < 1.0, "roll after the reset {roll}");
+}
