@@ -10,6 +10,7 @@ use nalgebra::Vector2;
 use serde::Deserialize;
 
 use super::assisted::AssistedConfig;
+use super::disturbance::{DisturbanceConfig, DisturbanceObserver};
 use super::pid::{Pid, PidConfig};
 use super::{Reference, Sticks};
 use crate::config::{ConfigError, check};
@@ -40,6 +41,8 @@ pub struct ControlConfig {
     /// which go-tos and holds fly with, because gust drift in the final metre is most of the
     /// touchdown error.
     pub landing_horizontal: PidConfig,
+    /// The disturbance observer fed forward while the landing's gains fly.
+    pub disturbance: DisturbanceConfig,
     pub yaw: YawConfig,
     pub assisted: AssistedConfig,
 }
@@ -50,6 +53,7 @@ impl ControlConfig {
         self.elevate.validate(&format!("{s}.elevate"))?;
         self.collective.validate(&format!("{s}.collective"))?;
         self.landing_horizontal.validate(&format!("{s}.landing_horizontal"))?;
+        self.disturbance.validate(&format!("{s}.disturbance"))?;
         let y = format!("{s}.yaw");
         check::non_negative(&y, "kp", self.yaw.kp)?;
         check::in_range(&y, "output_limit", self.yaw.output_limit, 0.0, 1.0)?;
@@ -75,6 +79,10 @@ pub struct LowLevel {
     horizontal: (PidConfig, PidConfig),
     landing_horizontal: PidConfig,
     landing_gains: bool,
+    disturbance: DisturbanceObserver,
+    /// The `(roll, elevate)` feed-forward in the sticks now. On engaging, the integrators hand
+    /// over what it takes (and take it back on leaving), so the wind is not counted twice.
+    disturbance_ff: (f64, f64),
     collective: Pid,
     yaw: YawConfig,
     debug: LowLevelDebug,
@@ -88,6 +96,8 @@ impl LowLevel {
             horizontal: (cfg.roll, cfg.elevate),
             landing_horizontal: cfg.landing_horizontal,
             landing_gains: false,
+            disturbance: DisturbanceObserver::new(cfg.disturbance),
+            disturbance_ff: (0.0, 0.0),
             collective: Pid::new(cfg.collective),
             yaw: cfg.yaw.clone(),
             debug: LowLevelDebug::default(),
@@ -106,10 +116,25 @@ impl LowLevel {
             return;
         }
         self.landing_gains = on;
+        self.disturbance.reset();
+        self.hand_over_feedforward((0.0, 0.0));
         let (roll, elevate) =
             if on { (self.landing_horizontal, self.landing_horizontal) } else { self.horizontal };
         self.roll.set_config(roll);
         self.elevate.set_config(elevate);
+    }
+
+    /// Moves the disturbance feed-forward to `ff`, the integrators giving up (or taking back) the
+    /// same sticks: roll is the negated roll PID, elevate the elevate PID.
+    fn hand_over_feedforward(&mut self, ff: (f64, f64)) {
+        let (dr, de) = (ff.0 - self.disturbance_ff.0, ff.1 - self.disturbance_ff.1);
+        if dr != 0.0 {
+            self.roll.set_integral(self.roll.integral() + dr);
+        }
+        if de != 0.0 {
+            self.elevate.set_integral(self.elevate.integral() - de);
+        }
+        self.disturbance_ff = ff;
     }
 
     /// Roll and elevate sticks of the horizontal integrators alone: the trim they hold against
@@ -149,8 +174,25 @@ impl LowLevel {
 
         // Nose down (elevate > 0) accelerates forward; banking right (roll > 0) moves right, so
         // an error to the left asks for negative roll.
-        let elevate = self.elevate.update(e_h.x, ev_h.x, dt_s);
-        let roll = -self.roll.update(e_h.y, ev_h.y, dt_s);
+        let ff = if self.landing_gains && self.disturbance.enabled() {
+            let engaging = self.disturbance.accel_heading_mps2().is_none();
+            let ff = self.disturbance.update(nav, dt_s);
+            if engaging {
+                // Bumpless: what the integrators held against the wind, the observer now holds
+                // (before the PIDs run, so this very update already shares it out).
+                self.hand_over_feedforward(ff);
+            }
+            self.disturbance_ff = ff;
+            Some(ff)
+        } else {
+            None
+        };
+        let mut elevate = self.elevate.update(e_h.x, ev_h.x, dt_s);
+        let mut roll = -self.roll.update(e_h.y, ev_h.y, dt_s);
+        if let Some((roll_ff, elevate_ff)) = ff {
+            roll += roll_ff;
+            elevate += elevate_ff;
+        }
         let collective = self.collective.update(e.z, ev.z, dt_s) + collective_ff;
 
         let mut yaw_err = wrap_pi(reference.yaw_rad - yaw);
@@ -166,5 +208,64 @@ impl LowLevel {
             collective_integral: self.collective.integral(),
         };
         Sticks { roll, elevate, collective, yaw: yaw_stick }.clamped()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testkit::default_section;
+    use nalgebra::Vector3;
+
+    fn low(disturbance: bool) -> LowLevel {
+        let mut cfg: ControlConfig = default_section("control");
+        cfg.disturbance =
+            DisturbanceConfig { enabled: disturbance, fraction: 1.0, ..cfg.disturbance };
+        LowLevel::new(&cfg)
+    }
+
+    /// Holding 1 cm behind the reference, level, heading east, pushed by `push` m/s² forward.
+    fn nav(push: f64) -> NavState {
+        NavState {
+            pos_in_world_m: Vector3::new(-0.01, 0.0, 1.0),
+            acc_in_world_mps2: Vector3::new(push, 0.0, 0.0),
+            ..NavState::default()
+        }
+    }
+
+    #[test]
+    fn the_observer_engages_without_a_bump_and_then_meets_a_push_before_the_error_grows() {
+        let reference = Reference::hold(Vector3::new(0.0, 0.0, 1.0), 0.0);
+        let (mut with, mut without) = (low(true), low(false));
+        for l in [&mut with, &mut without] {
+            // Winds the elevate integrator on the hold's gains, then switches to the landing's.
+            for _ in 0..2000 {
+                l.update(&nav(0.0), &reference, 0.01);
+            }
+            l.use_landing_gains(true);
+        }
+        // Engaging while tilted 3° nose down and not accelerating: the tilt holds against a
+        // headwind, which the observer now cancels; the integrators hand it over, same sticks.
+        let tilted = NavState { euler_rad: Vector3::new(0.0, 3f64.to_radians(), 0.0), ..nav(0.0) };
+        let a = with.update(&tilted, &reference, 0.01);
+        let b = without.update(&tilted, &reference, 0.01);
+        assert!((a.elevate - b.elevate).abs() < 1e-12 && (a.roll - b.roll).abs() < 1e-12);
+        assert!(
+            with.disturbance_ff.1 > 0.1,
+            "the observer holds the headwind: {:?}",
+            with.disturbance_ff
+        );
+        // Now level and pushed forward at 1 m/s² (nothing in the tilt explains it): the observer
+        // turns from the headwind's nose down to nose up over its time constant (0.3 s); the
+        // PID alone has no new error to answer yet.
+        let (ff0, a0, b0) = (with.disturbance_ff.1, a.elevate, b.elevate);
+        let (mut a, mut b) = (a, b);
+        for _ in 0..300 {
+            a = with.update(&nav(1.0), &reference, 0.01);
+            b = without.update(&nav(1.0), &reference, 0.01);
+        }
+        let want = -(1.0f64 / 9.81).atan() / 20f64.to_radians() - ff0;
+        let got = (a.elevate - a0) - (b.elevate - b0);
+        assert!((got - want).abs() < 0.01, "{got} against {want}");
     }
 }

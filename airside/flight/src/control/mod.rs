@@ -6,6 +6,7 @@
 //! the helicopter's heading, y to its left, z up).
 
 pub mod assisted;
+pub mod disturbance;
 pub mod landing;
 pub mod low_level;
 pub mod pid;
