@@ -76,10 +76,11 @@ fn fly_with(overlay: &str, gust_mps: f64, gust_at_h_m: f64, gust_s: f64) -> Flow
 fn a_gust_in_the_final_push_turns_the_landing_back_and_it_lands_on_the_board_after() {
     // Without the go-around this gust carries the helicopter over the edge: the test's gust is
     // one that matters.
-    let blind = fly(false, 8.0, 0.95, 2.5);
+    // (9 m/s: since the disturbance observer, the low level alone holds 8 m/s on the board.)
+    let blind = fly(false, 9.0, 0.95, 2.5);
     assert!(blind.touched_off_board, "the gust should push a committed landing off: {blind:?}");
 
-    let f = fly(true, 8.0, 0.95, 2.5);
+    let f = fly(true, 9.0, 0.95, 2.5);
     assert!(f.go_arounds >= 1, "{f:?}");
     assert!(!f.touched_off_board, "{f:?}");
     assert!(f.landed_on_board, "landed on the board once the gust had passed: {f:?}");
