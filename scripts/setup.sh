@@ -6,6 +6,8 @@
 #   Vulkan) and for screenshots;
 # - the Python rerun-sdk of the rerun crate's version, whose `rerun rrd verify` and
 #   `rerun rrd print` read recordings the way the viewer does;
+# - pymavlink, the independent MAVLink implementation the MAVLink end-to-end test drives the
+#   vehicle with (tests/mavlink/);
 # - Slurm (slurmctld, slurmd, its commands) and munge, for the campaign launcher's test, which
 #   starts a private single-node cluster of its own (scripts/slurm-local.sh). On a machine with
 #   systemd the packages also enable system services of their own; the test does not use them.
@@ -14,6 +16,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 RERUN_SDK_VERSION=0.36.3
+PYMAVLINK_VERSION=2.4.50
 
 need_apt=()
 command -v xvfb-run >/dev/null 2>&1 || need_apt+=(xvfb xauth)
@@ -38,4 +41,9 @@ fi
 if ! python3 -c "import rerun, sys; sys.exit(0 if rerun.__version__ == '$RERUN_SDK_VERSION' else 1)" 2>/dev/null; then
     echo "setup: installing the Python rerun-sdk==$RERUN_SDK_VERSION"
     python3 -m pip install -q "rerun-sdk==$RERUN_SDK_VERSION"
+fi
+
+if ! python3 -c "import importlib.metadata as m, sys; sys.exit(0 if m.version('pymavlink') == '$PYMAVLINK_VERSION' else 1)" 2>/dev/null; then
+    echo "setup: installing pymavlink==$PYMAVLINK_VERSION"
+    python3 -m pip install -q "pymavlink==$PYMAVLINK_VERSION"
 fi

@@ -29,6 +29,11 @@ export HELILAND_GUI_TESTS=1
 export HELILAND_RERUN_TESTS=1
 cargo test --workspace --all-targets --locked --features gcs/gamepad
 
+# MAVLink end to end with an independent implementation (pymavlink, from setup.sh): the
+# `airside` binary the test build above made (its integration tests need it), over loopback,
+# signed; about a minute at the test's default speed x2.
+python3 tests/mavlink/test_mavlink.py "${CARGO_TARGET_DIR:-target}/debug/airside"
+
 # The fresh-machine path of `cargo run --release -p gcs`: its default build links no system
 # library found through pkg-config (libudev-sys, which the gamepad feature brings, is not in its
 # graph), and it builds with pkg-config made to fail and no .pc file to find. In the dev profile,

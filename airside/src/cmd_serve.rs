@@ -55,6 +55,17 @@ pub struct ServeArgs {
     /// take-off (`gcs headless --takeoff H`); by default the vehicle starts hovering there.
     #[arg(long)]
     on_ground: bool,
+    /// Also speak MAVLink 2 on UDP (MAVLINK.md): `udpin:HOST:PORT` listens there,
+    /// `udpout:HOST:PORT` sends to a ground station listening there. Off unless given.
+    #[arg(long, value_name = "ADDR")]
+    mavlink: Option<airside::mavlink::MavlinkAddr>,
+    /// The vehicle's MAVLink system id.
+    #[arg(long, default_value_t = 1, requires = "mavlink")]
+    mavlink_sysid: u8,
+    /// Obey unsigned MAVLink frames too (only on a loopback address). By default a frame is
+    /// obeyed only when signed with the key in `AUTH_DIR/mavlink.key`.
+    #[arg(long, requires = "mavlink")]
+    mavlink_insecure: bool,
 }
 
 pub fn run(a: &ServeArgs) -> anyhow::Result<()> {
@@ -83,6 +94,28 @@ pub fn run(a: &ServeArgs) -> anyhow::Result<()> {
     let vehicle_id = protocol::tls::vehicle_identity(&a.auth_dir)?;
     println!("vehicle certificate SHA-256: {}", protocol::tls::fingerprint_hex(&vehicle_id.cert));
     let tls = protocol::tls::server_config_from_dir(&a.auth_dir)?;
+    let mavlink = match a.mavlink {
+        Some(addr) => {
+            let (key, created) = airside::mavlink::load_or_create_key(&a.auth_dir)?;
+            if created {
+                println!(
+                    "created the MAVLink signing key {} (give it to the ground stations, MAVLINK.md)",
+                    a.auth_dir.join(airside::mavlink::KEY_FILE).display()
+                );
+            }
+            let o = airside::mavlink::MavlinkOptions {
+                addr,
+                system_id: a.mavlink_sysid,
+                key,
+                insecure: a.mavlink_insecure,
+                heartbeat_timeout: airside::mavlink::DEFAULT_HEARTBEAT_TIMEOUT,
+                cfg: cfg.clone(),
+            };
+            o.validate()?;
+            Some(o)
+        }
+        None => None,
+    };
     let mut opts = ServeOptions::new(a.listen, tls);
     opts.speed = a.speed;
     opts.failsafe = FailsafePolicy {
@@ -108,9 +141,32 @@ pub fn run(a: &ServeArgs) -> anyhow::Result<()> {
         let server = link::start(vehicle, VehicleHooks::default(), opts)
             .map_err(|e| Failure::io(e.to_string()))?;
         println!("listening on {} (speed x{})", server.local_addr(), a.speed);
+        let mavlink = match mavlink {
+            Some(o) => {
+                let (addr, insecure) = (o.addr, o.insecure);
+                let h = airside::mavlink::start(o, server.port())
+                    .await
+                    .map_err(|e| Failure::io(e.to_string()))?;
+                println!(
+                    "mavlink on {} ({addr:?}), {}",
+                    h.local_addr,
+                    if insecure {
+                        "unsigned commands allowed (loopback)"
+                    } else {
+                        "signed commands only"
+                    }
+                );
+                Some(h)
+            }
+            None => None,
+        };
         let end = a.duration.map(|d| tokio::time::Instant::now() + Duration::from_secs_f64(d));
         while !airside::exit::interrupted() && end.is_none_or(|t| tokio::time::Instant::now() < t) {
             tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+        if let Some(h) = mavlink {
+            println!("{}", h.stats.summary());
+            h.shutdown().await;
         }
         server.shutdown().await;
         if airside::exit::interrupted() {

@@ -49,6 +49,8 @@ pub struct AirsideConfig {
     pub takeoff: TakeoffConfig,
     pub pilot: PilotConfig,
     pub ekf: EkfConfig,
+    /// Where the world's origin is on the Earth (MAVLink's geodetic positions).
+    pub geo: crate::geo::GeoConfig,
 }
 
 impl AirsideConfig {
@@ -174,6 +176,7 @@ impl AirsideConfig {
         self.takeoff.validate("takeoff")?;
         self.pilot.validate("pilot")?;
         self.ekf.validate("ekf")?;
+        self.geo.validate("geo")?;
         Ok(())
     }
 }
@@ -375,6 +378,13 @@ mod tests {
         let chain = format!("{:#}", anyhow::Error::new(e));
         assert_eq!(chain.matches("No such file").count(), 1, "{chain}");
         assert!(chain.contains("/nonexistent/heliland.toml"), "{chain}");
+    }
+
+    #[test]
+    fn a_bad_geodetic_origin_is_named() {
+        let e = AirsideConfig::from_overlay_str(Some(("t.toml", "[geo]\norigin_lat_deg = 95.0\n")))
+            .unwrap_err();
+        assert!(e.to_string().contains("geo.origin_lat_deg"), "{e}");
     }
 
     #[test]

@@ -23,7 +23,9 @@ pub mod exit;
 pub mod flight_plan;
 #[cfg(test)]
 mod fusion_scenarios;
+pub mod geo;
 pub mod link;
+pub mod mavlink;
 pub mod mission;
 pub mod record;
 pub mod rng;

@@ -9,4 +9,4 @@ pub use adapter::{
     Adapter, AssistedFailsafe, FailsafePolicy, LandingFailsafe, LandingHooks, Refusal,
     VehicleHooks, refusal,
 };
-pub use server::{ServeOptions, ServerHandle, Stats, start};
+pub use server::{LocalStation, ServeOptions, ServerHandle, StationPort, Stats, start};

@@ -24,10 +24,12 @@ use crate::link::adapter::{Adapter, LandingHooks};
 use crate::runtime::Vehicle;
 
 mod conn;
+mod port;
 mod shared;
 mod sim_loop;
 
 use conn::serve_connection;
+pub use port::{LocalStation, StationPort};
 use shared::*;
 pub use shared::{Applied, Closed, ServeError, ServeOptions, ServerHandle, Stats};
 use sim_loop::SimLoop;
@@ -93,6 +95,7 @@ pub fn start<H: LandingHooks>(
         .map_err(ServeError::Thread)?;
     let ep = endpoint.clone();
     let max = opts.max_connections;
+    let handle_shared = shared.clone();
     tokio::spawn(async move {
         let active = Arc::new(AtomicU64::new(0));
         while let Some(incoming) = ep.accept().await {
@@ -108,5 +111,5 @@ pub fn start<H: LandingHooks>(
             });
         }
     });
-    Ok(ServerHandle { addr, stop, sim: Some(sim), endpoint, stats })
+    Ok(ServerHandle { addr, stop, sim: Some(sim), endpoint, stats, shared: handle_shared })
 }

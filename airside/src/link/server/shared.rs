@@ -120,6 +120,7 @@ pub struct ServerHandle {
     pub(super) sim: Option<std::thread::JoinHandle<()>>,
     pub(super) endpoint: quinn::Endpoint,
     pub stats: Arc<Stats>,
+    pub(super) shared: Arc<Shared>,
 }
 
 impl ServerHandle {
@@ -164,6 +165,12 @@ pub(super) struct Shared {
     pub(super) stats: Arc<Stats>,
     pub(super) timing: Timing,
     pub(super) next_conn: AtomicU64,
+}
+
+impl std::fmt::Debug for Shared {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Shared")
+    }
 }
 
 impl Shared {

@@ -1,0 +1,171 @@
+//! The parameter protocol: the vehicle's configuration as MAVLink parameters (names within
+//! MAVLink's 16 characters, the mapping in [`TABLE`] and MAVLINK.md), read-only but for the
+//! endpoint's own values, which are safe to change in flight.
+//!
+//! Why so few can be set: a configuration value is read by the vehicle when it builds its parts
+//! (the estimator, the controllers); changing one under a running vehicle would fly a
+//! configuration nobody validated as a whole. The endpoint's heartbeat timeout is read on every
+//! check and is validated here, as the TOML config would be.
+
+use crate::config::AirsideConfig;
+
+/// One parameter: its MAVLink name, the TOML key it shows, and its value.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Param {
+    pub name: &'static str,
+    pub key: &'static str,
+    pub value: f32,
+    /// The range a `PARAM_SET` may move it within (`None`: read-only).
+    pub settable: Option<(f32, f32)>,
+}
+
+/// The heartbeat timeout's parameter (the only one the endpoint owns).
+pub const HEARTBEAT_TIMEOUT: &str = "MAV_HB_TMO_S";
+
+type Get = fn(&AirsideConfig) -> f64;
+
+/// MAVLink name, TOML key, value.
+pub const TABLE: &[(&str, &str, Get)] = &[
+    ("SIM_PHYS_HZ", "sim.physics_rate_hz", |c| c.sim.physics_rate_hz),
+    ("SIM_CTRL_HZ", "sim.control_rate_hz", |c| c.sim.control_rate_hz),
+    ("SIM_CAMERA", "sim.camera_in_loop", |c| f64::from(u8::from(c.sim.camera_in_loop))),
+    ("HELI_MASS_KG", "heli.mass_kg", |c| c.heli.mass_kg),
+    ("HELI_TILT_DEG", "heli.max_tilt_deg", |c| c.heli.max_tilt_deg),
+    ("PLAT_X_M", "platform.position_m[0]", |c| c.platform.position_m[0]),
+    ("PLAT_Y_M", "platform.position_m[1]", |c| c.platform.position_m[1]),
+    ("PLAT_HDG_DEG", "platform.heading_deg", |c| c.platform.heading_deg),
+    ("GPS_RATE_HZ", "gps.rate_hz", |c| c.gps.rate_hz),
+    ("GPS_LATENCY_S", "gps.latency_s", |c| c.gps.latency_s),
+    ("GPS_NOISE_H_M", "gps.noise_horizontal_m", |c| c.gps.noise_horizontal_m),
+    ("GPS_NOISE_V_M", "gps.noise_vertical_m", |c| c.gps.noise_vertical_m),
+    ("CMP_RATE_HZ", "compass.rate_hz", |c| c.compass.rate_hz),
+    ("CAM_RATE_HZ", "camera.rate_hz", |c| c.camera.rate_hz),
+    ("CAM_LATENCY_S", "camera.latency_s", |c| c.camera.latency_s),
+    ("LND_START_H_M", "landing.start_height_m", |c| c.landing.start_height_m),
+    ("LND_MAX_SPD_MPS", "landing.max_speed_mps", |c| c.landing.max_speed_mps),
+    ("LND_TGT_TMO_S", "landing.target_timeout_s", |c| c.landing.target_timeout_s),
+    ("TKO_CLIMB_MPS", "takeoff.climb_mps", |c| c.takeoff.climb_mps),
+    ("TKO_MAX_H_M", "takeoff.max_height_m", |c| c.takeoff.max_height_m),
+    ("PIL_STALE_S", "pilot.stale_after_s", |c| c.pilot.stale_after_s),
+    ("GEO_LAT_DEG", "geo.origin_lat_deg", |c| c.geo.origin_lat_deg),
+    ("GEO_LON_DEG", "geo.origin_lon_deg", |c| c.geo.origin_lon_deg),
+    ("GEO_ALT_M", "geo.origin_alt_m", |c| c.geo.origin_alt_m),
+];
+
+/// The range of [`HEARTBEAT_TIMEOUT`], seconds: at least a few of the ground stations' 1 Hz
+/// heartbeats, at most a minute.
+pub const HEARTBEAT_TIMEOUT_RANGE_S: (f32, f32) = (2.0, 60.0);
+
+/// Why a `PARAM_SET` was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SetError {
+    #[error("no parameter {0}")]
+    Unknown(String),
+    #[error("{0} is read-only in flight (set `{1}` in the TOML configuration)")]
+    ReadOnly(String, &'static str),
+    #[error("{name} = {value}: must be within [{lo}, {hi}]")]
+    OutOfRange { name: String, value: f32, lo: f32, hi: f32 },
+}
+
+/// The parameters of a configuration, with the endpoint's heartbeat timeout last.
+#[derive(Debug, Clone)]
+pub struct Params {
+    list: Vec<Param>,
+}
+
+impl Params {
+    pub fn new(cfg: &AirsideConfig, heartbeat_timeout_s: f32) -> Self {
+        let mut list: Vec<Param> = TABLE
+            .iter()
+            .map(|&(name, key, get)| Param { name, key, value: get(cfg) as f32, settable: None })
+            .collect();
+        list.push(Param {
+            name: HEARTBEAT_TIMEOUT,
+            key: "--mavlink heartbeat timeout",
+            value: heartbeat_timeout_s,
+            settable: Some(HEARTBEAT_TIMEOUT_RANGE_S),
+        });
+        Self { list }
+    }
+
+    pub fn len(&self) -> usize {
+        self.list.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.list.is_empty()
+    }
+
+    pub fn get(&self, index: usize) -> Option<&Param> {
+        self.list.get(index)
+    }
+
+    /// The index and parameter of a name.
+    pub fn find(&self, name: &str) -> Option<(usize, &Param)> {
+        self.list.iter().enumerate().find(|(_, p)| p.name == name)
+    }
+
+    pub fn value(&self, name: &str) -> Option<f32> {
+        self.find(name).map(|(_, p)| p.value)
+    }
+
+    /// `PARAM_SET`: the new value in force, or why not (the old value stays).
+    pub fn set(&mut self, name: &str, value: f32) -> Result<(usize, &Param), SetError> {
+        let (i, p) = self.find(name).ok_or_else(|| SetError::Unknown(name.to_string()))?;
+        let Some((lo, hi)) = p.settable else {
+            return Err(SetError::ReadOnly(name.to_string(), p.key));
+        };
+        // NaN fails both comparisons.
+        if !(value >= lo && value <= hi) {
+            return Err(SetError::OutOfRange { name: name.to_string(), value, lo, hi });
+        }
+        self.list[i].value = value;
+        Ok((i, &self.list[i]))
+    }
+}
+
+/// A parameter name from MAVLink's 16-byte field (NUL-padded, or all 16 used).
+pub fn name_of(raw: &[u8]) -> String {
+    let end = raw.iter().position(|&b| b == 0).unwrap_or(raw.len());
+    String::from_utf8_lossy(&raw[..end]).into_owned()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> Params {
+        Params::new(&AirsideConfig::defaults().unwrap(), 5.0)
+    }
+
+    #[test]
+    fn names_fit_and_are_unique() {
+        let p = params();
+        for i in 0..p.len() {
+            let a = p.get(i).unwrap();
+            assert!(a.name.len() <= 16 && a.name.is_ascii(), "{}", a.name);
+            assert_eq!(p.find(a.name).unwrap().0, i, "{} twice", a.name);
+        }
+    }
+
+    #[test]
+    fn values_are_the_configuration() {
+        let p = params();
+        assert_eq!(p.value("TKO_MAX_H_M"), Some(100.0));
+        assert_eq!(p.value("PLAT_X_M"), Some(12.0));
+        assert_eq!(p.value("SIM_CAMERA"), Some(1.0));
+    }
+
+    #[test]
+    fn only_the_timeout_is_set_and_only_in_range() {
+        let mut p = params();
+        assert!(matches!(p.set("TKO_MAX_H_M", 10.0), Err(SetError::ReadOnly(..))));
+        assert!(matches!(p.set("NOPE", 1.0), Err(SetError::Unknown(_))));
+        assert!(matches!(p.set(HEARTBEAT_TIMEOUT, f32::NAN), Err(SetError::OutOfRange { .. })));
+        assert!(matches!(p.set(HEARTBEAT_TIMEOUT, 0.5), Err(SetError::OutOfRange { .. })));
+        assert_eq!(p.value(HEARTBEAT_TIMEOUT), Some(5.0));
+        assert!((p.set(HEARTBEAT_TIMEOUT, 8.0).unwrap().1.value - 8.0).abs() < 1e-6);
+        assert_eq!(name_of(b"MAV_HB_TMO_S\0\0\0\0"), HEARTBEAT_TIMEOUT);
+        assert_eq!(name_of(b"ABCDEFGHIJKLMNOP"), "ABCDEFGHIJKLMNOP");
+    }
+}

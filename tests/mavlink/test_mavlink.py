@@ -1,0 +1,363 @@
+#!/usr/bin/env python3
+"""End to end over MAVLink with an independent implementation (pymavlink, pinned in
+scripts/setup.sh): `airside serve --mavlink udpin:...` on loopback, signing on.
+
+What it checks (issue 20's "done when"): the heartbeat, positions that agree with each other and
+with the geodetic origin, the parameters listed, take-off / go-to / land commanded and
+acknowledged, EXTENDED_SYS_STATE ending on the ground on the platform; unsigned, wrongly signed
+and replayed commands change nothing and are counted (SYS_STATUS errors_count1..3); bad
+parameters are refused; a malformed-frame fuzz over UDP leaves the vehicle flying.
+
+Usage: test_mavlink.py [AIRSIDE_BINARY]  (default: target/debug/airside under the repository;
+CARGO_TARGET_DIR is honoured). Ends with a line "N passed, N failed".
+"""
+
+import math
+import os
+import random
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+os.environ["MAVLINK20"] = "1"
+from pymavlink import mavutil  # noqa: E402
+
+mavutil.set_dialect("common")
+mav = mavutil.mavlink
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+SPEED = float(os.environ.get("MAVLINK_TEST_SPEED", "2"))
+# The platform's prior as `gcs --land` sends it (world ENU metres): 13 m east, 5 m north.
+PRIOR_EN = (13.0, 5.0)
+
+results = []
+
+
+def check(name, ok, detail=""):
+    results.append((name, bool(ok)))
+    print(f"{'ok  ' if ok else 'FAIL'} {name}{': ' + str(detail) if detail else ''}", flush=True)
+    return ok
+
+
+def free_udp_port():
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+class Station:
+    """A pymavlink ground station: a signed (or not) link to the vehicle with its own thread
+    reading every message into the latest-by-type table."""
+
+    def __init__(self, port, key, system, heartbeats=True):
+        self.m = mavutil.mavlink_connection(
+            f"udpout:127.0.0.1:{port}", source_system=system, source_component=190,
+            dialect="common")
+        if key is not None:
+            self.m.setup_signing(key, sign_outgoing=True)
+        self.latest = {}
+        self.seen = {}
+        self.texts = []
+        self.acks = []
+        self.params = {}
+        self.lock = threading.Lock()
+        self.stop = False
+        self.heartbeats = heartbeats
+        self.reader = threading.Thread(target=self._read, daemon=True)
+        self.reader.start()
+        self.beater = threading.Thread(target=self._beat, daemon=True)
+        self.beater.start()
+
+    def _beat(self):
+        while not self.stop:
+            if self.heartbeats:
+                self.heartbeat()
+            time.sleep(1.0)
+
+    def heartbeat(self):
+        self.m.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+
+    def _read(self):
+        while not self.stop:
+            msg = self.m.recv_match(blocking=True, timeout=0.2)
+            if msg is None:
+                continue
+            t = msg.get_type()
+            if t == "BAD_DATA":
+                continue
+            with self.lock:
+                self.latest[t] = msg
+                self.seen[t] = self.seen.get(t, 0) + 1
+                if t == "STATUSTEXT":
+                    self.texts.append(msg.text)
+                elif t == "COMMAND_ACK":
+                    self.acks.append(msg)
+                elif t == "PARAM_VALUE":
+                    self.params[msg.param_id] = (msg.param_value, msg.param_count)
+
+    def get(self, t):
+        with self.lock:
+            return self.latest.get(t)
+
+    def wait(self, cond, timeout):
+        end = time.time() + timeout
+        while time.time() < end:
+            with self.lock:
+                r = cond(self)
+            if r:
+                return r
+            time.sleep(0.05)
+        return None
+
+    def command_long(self, cmd, p):
+        with self.lock:
+            n = len(self.acks)
+        self.m.mav.command_long_send(1, 1, cmd, 0, *p)
+        return n
+
+    def ack_after(self, n, cmd, timeout=5.0):
+        def find(s):
+            for a in s.acks[n:]:
+                if a.command == cmd:
+                    return a
+            return None
+        return self.wait(find, timeout)
+
+    def close(self):
+        self.stop = True
+        self.reader.join(timeout=2)
+        self.m.close()
+
+
+def geo_to_world(lat, lon, lat0, lon0):
+    """The vehicle's tangent plane (airside/src/geo.rs), for checking only."""
+    a, e2 = 6378137.0, 6.69437999014e-3
+    s = math.sin(math.radians(lat0))
+    w = 1 - e2 * s * s
+    m_lat = a * (1 - e2) / (w * math.sqrt(w))
+    m_lon = a / math.sqrt(w) * math.cos(math.radians(lat0))
+    return (math.radians(lon - lon0) * m_lon, math.radians(lat - lat0) * m_lat)
+
+
+def world_to_geo(x, y, lat0, lon0):
+    a, e2 = 6378137.0, 6.69437999014e-3
+    s = math.sin(math.radians(lat0))
+    w = 1 - e2 * s * s
+    m_lat = a * (1 - e2) / (w * math.sqrt(w))
+    m_lon = a / math.sqrt(w) * math.cos(math.radians(lat0))
+    return (lat0 + math.degrees(y / m_lat), lon0 + math.degrees(x / m_lon))
+
+
+def main():
+    target = os.environ.get("CARGO_TARGET_DIR", os.path.join(ROOT, "target"))
+    binary = sys.argv[1] if len(sys.argv) > 1 else os.path.join(target, "debug", "airside")
+    auth = tempfile.mkdtemp(prefix="heliland-mavlink-")
+    port = free_udp_port()
+    quic = free_udp_port()
+    log = open(os.path.join(auth, "serve.log"), "w+")
+    proc = subprocess.Popen(
+        [binary, "serve", "--listen", f"127.0.0.1:{quic}", "--auth-dir", auth, "--on-ground",
+         "--speed", str(SPEED), "--duration", "170", "--mavlink", f"udpin:127.0.0.1:{port}"],
+        stdout=log, stderr=subprocess.STDOUT, cwd=ROOT)
+    stations = []
+    started = time.time()
+    try:
+        key_path = os.path.join(auth, "mavlink.key")
+        for _ in range(200):
+            if os.path.exists(key_path) and os.path.getsize(key_path) >= 64:
+                break
+            time.sleep(0.05)
+        text = open(key_path).read().strip()
+        check("mavlink.key is 64 hex digits, mode 0600",
+              len(text) == 64 and int(text, 16) >= 0 and (os.stat(key_path).st_mode & 0o777) == 0o600)
+        key = bytes.fromhex(text)
+        log.seek(0)
+        check("the key is printed nowhere", text not in log.read())
+
+        gcs = Station(port, key, 255)
+        stations.append(gcs)
+        hb = gcs.wait(lambda s: s.latest.get("HEARTBEAT"), 15)
+        check("heartbeat seen", hb is not None)
+        if hb is None:
+            return
+        check("helicopter, idle, standby",
+              hb.type == mav.MAV_TYPE_HELICOPTER and hb.custom_mode == 0
+              and hb.system_status == mav.MAV_STATE_STANDBY, hb)
+        check("the vehicle's frames are signed", hb.get_signed())
+
+        # Parameters.
+        gcs.m.mav.param_request_list_send(1, 1)
+        full = gcs.wait(lambda s: s.params and len(s.params) == next(iter(s.params.values()))[1], 10)
+        check("parameters listed", full, f"{len(gcs.params)} parameters")
+        lat0 = gcs.params.get("GEO_LAT_DEG", (None,))[0]
+        lon0 = gcs.params.get("GEO_LON_DEG", (None,))[0]
+        check("TKO_MAX_H_M is [takeoff] max_height_m", gcs.params.get("TKO_MAX_H_M", (0,))[0] == 100.0)
+        gcs.m.mav.param_set_send(1, 1, b"TKO_MAX_H_M", 5.0, mav.MAV_PARAM_TYPE_REAL32)
+        gcs.m.mav.param_set_send(1, 1, b"MAV_HB_TMO_S", 6.0, mav.MAV_PARAM_TYPE_REAL32)
+        ok = gcs.wait(lambda s: s.params.get("MAV_HB_TMO_S", (0,))[0] == 6.0, 5)
+        check("PARAM_SET: the settable key answers its new value, a read-only one its old",
+              ok and gcs.params["TKO_MAX_H_M"][0] == 100.0)
+
+        # Positions: global and local agree with each other and with the origin.
+        gp = gcs.wait(lambda s: s.latest.get("GLOBAL_POSITION_INT"), 5)
+        lp = gcs.wait(lambda s: s.latest.get("LOCAL_POSITION_NED"), 5)
+        ok = gp is not None and lp is not None and lat0 is not None
+        if ok:
+            e, n = geo_to_world(gp.lat / 1e7, gp.lon / 1e7, lat0, lon0)
+            ok = abs(n - lp.x) < 0.5 and abs(e - lp.y) < 0.5 and abs(gp.relative_alt / 1000 + lp.z) < 0.5
+            check("GLOBAL_POSITION_INT and LOCAL_POSITION_NED agree", ok,
+                  f"global e,n = {e:.2f},{n:.2f}; local n,e = {lp.x:.2f},{lp.y:.2f}")
+        else:
+            check("positions streamed", False)
+        check("GPS_RAW_INT, ATTITUDE, SYS_STATUS, EXTENDED_SYS_STATE, HOME_POSITION streamed",
+              gcs.wait(lambda s: all(t in s.latest for t in (
+                  "GPS_RAW_INT", "ATTITUDE", "SYS_STATUS", "EXTENDED_SYS_STATE", "HOME_POSITION")), 5))
+
+        # Refused: unsigned, wrongly signed, replayed. None may move the vehicle.
+        before = gcs.get("SYS_STATUS")
+        unsigned = Station(port, None, 254, heartbeats=False)
+        wrong = Station(port, bytes(32), 253, heartbeats=False)
+        stations += [unsigned, wrong]
+        for s in (unsigned, wrong):
+            s.heartbeat()
+            s.command_long(mav.MAV_CMD_NAV_TAKEOFF, [0, 0, 0, 0, 0, 0, 5])
+        # A replay: the bytes of a signed command sent again (its timestamp is then old).
+        msg = mav.MAVLink_command_long_message(1, 1, mav.MAV_CMD_NAV_LOITER_UNLIM, 0, 0, 0, 0, 0, 0, 0, 0)
+        gcs.m.mav.send(msg)
+        replay = msg.get_msgbuf()
+        raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        for _ in range(3):
+            raw.sendto(replay, ("127.0.0.1", port))
+        time.sleep(2.0)
+        after = gcs.wait(lambda s: s.latest.get("SYS_STATUS")
+                         if s.latest["SYS_STATUS"].errors_count3 > before.errors_count3 else None, 5)
+        check("unsigned, wrongly signed and replayed frames are counted",
+              after is not None and after.errors_count1 >= before.errors_count1 + 2
+              and after.errors_count2 >= before.errors_count2 + 2
+              and after.errors_count3 >= before.errors_count3 + 3,
+              after and (after.errors_count1, after.errors_count2, after.errors_count3))
+        check("... and get no answer", not unsigned.acks and not wrong.acks)
+        hb = gcs.get("HEARTBEAT")
+        check("... and change nothing", hb.custom_mode == 0, hb.custom_mode)
+        for s in (unsigned, wrong):
+            s.close()
+
+        # Bad parameters.
+        for h in (float("nan"), 500.0):
+            n = gcs.command_long(mav.MAV_CMD_NAV_TAKEOFF, [0, 0, 0, 0, 0, 0, h])
+            a = gcs.ack_after(n, mav.MAV_CMD_NAV_TAKEOFF)
+            check(f"take-off to {h} m is denied", a is not None and a.result == mav.MAV_RESULT_DENIED, a)
+        n = gcs.command_long(mav.MAV_CMD_DO_FLIGHTTERMINATION, [1, 0, 0, 0, 0, 0, 0])
+        a = gcs.ack_after(n, mav.MAV_CMD_DO_FLIGHTTERMINATION)
+        check("an unsupported command is answered UNSUPPORTED",
+              a is not None and a.result == mav.MAV_RESULT_UNSUPPORTED, a)
+        n = gcs.command_long(mav.MAV_CMD_REQUEST_MESSAGE, [mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0])
+        a = gcs.ack_after(n, mav.MAV_CMD_REQUEST_MESSAGE)
+        check("REQUEST_MESSAGE AUTOPILOT_VERSION", a is not None and a.result == mav.MAV_RESULT_ACCEPTED
+              and gcs.wait(lambda s: s.latest.get("AUTOPILOT_VERSION"), 3))
+
+        # Take-off.
+        n = gcs.command_long(mav.MAV_CMD_NAV_TAKEOFF, [0, 0, 0, float("nan"), 0, 0, 5.0])
+        a = gcs.ack_after(n, mav.MAV_CMD_NAV_TAKEOFF)
+        check("take-off to 5 m accepted", a is not None and a.result == mav.MAV_RESULT_ACCEPTED, a)
+        up = gcs.wait(lambda s: s.latest["HEARTBEAT"].custom_mode == 2
+                      and s.latest["LOCAL_POSITION_NED"].z < -4.0, 60 / SPEED + 10)
+        check("took off and holds at 5 m (assisted)", up, gcs.get("LOCAL_POSITION_NED"))
+        ext = gcs.get("EXTENDED_SYS_STATE")
+        check("EXTENDED_SYS_STATE in the air", ext.landed_state == mav.MAV_LANDED_STATE_IN_AIR, ext)
+
+        # Fuzz: noise, cut frames, bit flips and unknown ids from a stranger.
+        rng = random.Random(20)
+        good = mav.MAVLink_command_long_message(1, 1, mav.MAV_CMD_NAV_LAND, 0, 0, 0, 0, 0, 0, 0, 0)
+        fz = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=77, dialect="common")
+        fz.mav.send(good)
+        frame = bytearray(good.get_msgbuf())
+        before = gcs.get("SYS_STATUS")
+        for i in range(600):
+            kind = i % 4
+            if kind == 0:
+                d = bytes(rng.getrandbits(8) for _ in range(rng.randint(1, 300)))
+            elif kind == 1:
+                d = bytes(frame[: rng.randint(1, len(frame) - 1)])
+            elif kind == 2:
+                f = bytearray(frame)
+                f[rng.randrange(len(f))] ^= 1 << rng.randrange(8)
+                d = bytes(f)
+            else:
+                f = bytearray(frame)
+                f[0] = 0xFD
+                f[7:10] = bytes([rng.getrandbits(8), 0xEE, 0xEE])
+                d = bytes(f)
+            raw.sendto(d, ("127.0.0.1", port))
+        fz.close()
+        time.sleep(1.5)
+        hb = gcs.get("HEARTBEAT")
+        lp = gcs.get("LOCAL_POSITION_NED")
+        st = gcs.get("SYS_STATUS")
+        check("the fuzz leaves the vehicle flying its hold",
+              proc.poll() is None and hb.custom_mode == 2 and lp.z < -4.0, (hb.custom_mode, lp.z))
+        check("... and is counted", st.errors_count4 > before.errors_count4 + 100,
+              st.errors_count4 - before.errors_count4)
+
+        # Go-to (COMMAND_INT, relative altitude) above the platform's prior.
+        lat, lon = world_to_geo(PRIOR_EN[0], PRIOR_EN[1], lat0, lon0)
+        with gcs.lock:
+            n = len(gcs.acks)
+        gcs.m.mav.command_int_send(1, 1, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mav.MAV_CMD_DO_REPOSITION,
+                                   0, 0, -1, 0, 0, float("nan"), int(lat * 1e7), int(lon * 1e7), 5.0)
+        a = gcs.ack_after(n, mav.MAV_CMD_DO_REPOSITION)
+        check("go-to accepted", a is not None and a.result == mav.MAV_RESULT_ACCEPTED, a)
+        there = gcs.wait(lambda s: abs(s.latest["LOCAL_POSITION_NED"].x - PRIOR_EN[1]) < 1.0
+                         and abs(s.latest["LOCAL_POSITION_NED"].y - PRIOR_EN[0]) < 1.0, 40 / SPEED + 10)
+        check("flew there", there, gcs.get("LOCAL_POSITION_NED"))
+
+        # Land, with the platform's prior as the command's position.
+        n = gcs.command_long(mav.MAV_CMD_NAV_LAND, [0, 0, 0, float("nan"), lat, lon, 0])
+        a = gcs.ack_after(n, mav.MAV_CMD_NAV_LAND)
+        check("land accepted", a is not None and a.result == mav.MAV_RESULT_ACCEPTED, a)
+        check("landing (EXTENDED_SYS_STATE)", gcs.wait(
+            lambda s: s.latest["EXTENDED_SYS_STATE"].landed_state == mav.MAV_LANDED_STATE_LANDING, 5))
+        check("LANDING_TARGET from the vision fixes", gcs.wait(
+            lambda s: "LANDING_TARGET" in s.latest and s.latest["LANDING_TARGET"].position_valid == 1,
+            30 / SPEED + 10), gcs.get("LANDING_TARGET"))
+        down = gcs.wait(lambda s: s.latest["EXTENDED_SYS_STATE"].landed_state
+                        == mav.MAV_LANDED_STATE_ON_GROUND, 150 / SPEED + 10)
+        check("EXTENDED_SYS_STATE ends on the ground", down)
+        touch = [t for t in gcs.texts if "touchdown" in t]
+        check("touchdown on the platform (STATUSTEXT)", touch and "on the platform" in touch[-1], touch)
+        hb = gcs.get("HEARTBEAT")
+        check("idle, standby", hb.custom_mode == 0 and hb.system_status == mav.MAV_STATE_STANDBY, hb)
+    finally:
+        for s in stations:
+            s.stop = True
+        if proc.poll() is None:
+            proc.send_signal(2)
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+        log.seek(0)
+        out = log.read()
+        summary = [line for line in out.splitlines() if line.startswith("mavlink:")]
+        print("vehicle:", summary[-1] if summary else out[-2000:])
+        print(f"wall time {time.time() - started:.1f} s at speed x{SPEED}")
+        shutil.rmtree(auth, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    try:
+        main()
+    except Exception as e:  # a crash of the test is a failure, with its trace
+        import traceback
+        traceback.print_exc()
+        check("the test ran to its end", False, e)
+    passed = sum(1 for _, ok in results if ok)
+    failed = len(results) - passed
+    print(f"{passed} passed, {failed} failed")
+    sys.exit(1 if failed or not results else 0)
