@@ -99,8 +99,10 @@ pub fn run(a: &ServeArgs) -> anyhow::Result<()> {
             let (key, created) = airside::mavlink::load_or_create_key(&a.auth_dir)?;
             if created {
                 println!(
-                    "created the MAVLink signing key {} (give it to the ground stations, MAVLINK.md)",
-                    a.auth_dir.join(airside::mavlink::KEY_FILE).display()
+                    "created the MAVLink signing key {} and its passphrase {} (for the ground \
+                     stations: MAVLINK.md)",
+                    a.auth_dir.join(airside::mavlink::KEY_FILE).display(),
+                    a.auth_dir.join(airside::mavlink::PASSPHRASE_FILE).display()
                 );
             }
             let o = airside::mavlink::MavlinkOptions {

@@ -12,6 +12,7 @@ Usage: test_mavlink.py [AIRSIDE_BINARY]  (default: target/debug/airside under th
 CARGO_TARGET_DIR is honoured). Ends with a line "N passed, N failed".
 """
 
+import hashlib
 import math
 import os
 import random
@@ -177,8 +178,12 @@ def main():
         check("mavlink.key is 64 hex digits, mode 0600",
               len(text) == 64 and int(text, 16) >= 0 and (os.stat(key_path).st_mode & 0o777) == 0o600)
         key = bytes.fromhex(text)
+        passphrase = open(os.path.join(auth, "mavlink.passphrase")).read().strip()
+        check("the key is the SHA-256 of mavlink.passphrase (MAVProxy's `signing key`)",
+              hashlib.sha256(passphrase.encode()).digest() == key)
         log.seek(0)
-        check("the key is printed nowhere", text not in log.read())
+        printed = log.read()
+        check("neither is printed", text not in printed and passphrase not in printed)
 
         gcs = Station(port, key, 255)
         stations.append(gcs)
@@ -199,8 +204,8 @@ def main():
         lon0 = gcs.params.get("GEO_LON_DEG", (None,))[0]
         check("TKO_MAX_H_M is [takeoff] max_height_m", gcs.params.get("TKO_MAX_H_M", (0,))[0] == 100.0)
         gcs.m.mav.param_set_send(1, 1, b"TKO_MAX_H_M", 5.0, mav.MAV_PARAM_TYPE_REAL32)
-        gcs.m.mav.param_set_send(1, 1, b"MAV_HB_TMO_S", 6.0, mav.MAV_PARAM_TYPE_REAL32)
-        ok = gcs.wait(lambda s: s.params.get("MAV_HB_TMO_S", (0,))[0] == 6.0, 5)
+        gcs.m.mav.param_set_send(1, 1, b"MAV_HB_TMO_S", 3.0, mav.MAV_PARAM_TYPE_REAL32)
+        ok = gcs.wait(lambda s: s.params.get("MAV_HB_TMO_S", (0,))[0] == 3.0, 5)
         check("PARAM_SET: the settable key answers its new value, a read-only one its old",
               ok and gcs.params["TKO_MAX_H_M"][0] == 100.0)
 
@@ -304,6 +309,18 @@ def main():
               proc.poll() is None and hb.custom_mode == 2 and lp.z < -4.0, (hb.custom_mode, lp.z))
         check("... and is counted", st.errors_count4 > before.errors_count4 + 100,
               st.errors_count4 - before.errors_count4)
+
+        # Link loss: the commander's heartbeats stop (MAV_HB_TMO_S, set to 3 s above); the vehicle
+        # holds (the server's failsafe, as for a QUIC station) and says so. Then they resume.
+        gcs.heartbeats = False
+        fs = gcs.wait(lambda s: any("failsafe" in t for t in s.texts), 10)
+        gcs.heartbeats = True
+        gcs.heartbeat()
+        check("heartbeats stopped: the link-loss failsafe holds", fs,
+              [t for t in gcs.texts if "failsafe" in t])
+        check("... and the station is heard again", gcs.wait(
+            lambda s: s.latest["HEARTBEAT"].system_status == mav.MAV_STATE_CRITICAL
+            or s.latest["HEARTBEAT"].custom_mode == 2, 5))
 
         # Go-to (COMMAND_INT, relative altitude) above the platform's prior.
         lat, lon = world_to_geo(PRIOR_EN[0], PRIOR_EN[1], lat0, lon0)

@@ -37,6 +37,10 @@ const COMPONENT: u8 = 1;
 /// component), apart from the QUIC stations' random 64-bit ids.
 const STATION_BASE: u64 = 0x4d41_564c_0000_0000;
 
+/// Streams and events go on to a station for this long after its last authenticated frame
+/// (longer than the heartbeat timeout: a station whose uplink failed still sees the failsafe).
+const AUDIENCE_WINDOW: Duration = Duration::from_secs(30);
+
 /// The station id of a MAVLink ground station.
 pub fn station_id(system: u32, component: u8) -> u64 {
     STATION_BASE | (u64::from(system & 0xff) << 8) | u64::from(component)
@@ -192,13 +196,12 @@ impl Endpoint {
     /// Where streams and events go: the `udpout` address, and every station heard lately.
     fn audience(&self) -> Vec<SocketAddr> {
         let now = Instant::now();
-        let timeout = self.heartbeat_timeout();
         let mut out: Vec<SocketAddr> = Vec::new();
         if let MavlinkAddr::Out(a) = self.opts.addr {
             out.push(a);
         }
         for p in self.peers.values() {
-            if now.duration_since(p.last_frame) <= timeout && !out.contains(&p.addr) {
+            if now.duration_since(p.last_frame) <= AUDIENCE_WINDOW && !out.contains(&p.addr) {
                 out.push(p.addr);
             }
         }
@@ -320,6 +323,10 @@ impl Endpoint {
 
     fn on_result(&mut self, station: u64, r: &CommandResult) {
         let Some(mut p) = self.pending.remove(&(station, r.id)) else { return };
+        if r.is_accepted() && p.rest.is_empty() {
+            // A station commands again: the failsafe's emergency is over.
+            self.failsafe = false;
+        }
         if r.is_accepted()
             && let Some(next) = p.rest.pop_front()
         {

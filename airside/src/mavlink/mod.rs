@@ -29,4 +29,4 @@ pub use options::{
     DEFAULT_HEARTBEAT_TIMEOUT, MavlinkAddr, MavlinkError, MavlinkHandle, MavlinkOptions,
     MavlinkStats,
 };
-pub use signing::{KEY_FILE, KeyError, SecretKey, load_or_create_key};
+pub use signing::{KEY_FILE, KeyError, PASSPHRASE_FILE, SecretKey, load_or_create_key};

@@ -15,6 +15,9 @@ use rand::RngCore;
 
 /// The key's file in the auth directory, beside the TLS identities.
 pub const KEY_FILE: &str = "mavlink.key";
+/// The passphrase the key was made from (the key is its SHA-256), for the ground stations that
+/// take a passphrase rather than a key (MAVProxy's `signing key`, QGroundControl).
+pub const PASSPHRASE_FILE: &str = "mavlink.passphrase";
 
 /// The incompatibility flag of a signed frame.
 pub const IFLAG_SIGNED: u8 = 0x01;
@@ -55,6 +58,14 @@ impl SecretKey {
         Some(Self(out))
     }
 
+    /// The key of a passphrase, as MAVProxy and QGroundControl make it: its SHA-256.
+    pub fn from_passphrase(passphrase: &str) -> Self {
+        let d = ring::digest::digest(&ring::digest::SHA256, passphrase.as_bytes());
+        let mut out = [0u8; 32];
+        out.copy_from_slice(d.as_ref());
+        Self(out)
+    }
+
     /// 64 lowercase hex digits (for the key file only: never printed).
     pub fn to_hex(&self) -> String {
         self.0.iter().map(|b| format!("{b:02x}")).collect()
@@ -70,8 +81,9 @@ pub enum KeyError {
     Malformed(PathBuf),
 }
 
-/// The key in `dir`, created (random, mode 0600) when there is none. Returns it and whether it
-/// was created now.
+/// The key in `dir`, created when there is none: a random passphrase (32 hex digits, 128 bits)
+/// in [`PASSPHRASE_FILE`] and its SHA-256 in [`KEY_FILE`], both mode 0600. Returns the key and
+/// whether it was created now. A key file written by hand (with no passphrase) is used as it is.
 pub fn load_or_create_key(dir: &Path) -> Result<(SecretKey, bool), KeyError> {
     let path = dir.join(KEY_FILE);
     let io = |error| KeyError::Io { path: path.clone(), error };
@@ -83,23 +95,31 @@ pub fn load_or_create_key(dir: &Path) -> Result<(SecretKey, bool), KeyError> {
         }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
             std::fs::create_dir_all(dir).map_err(io)?;
-            let mut bytes = [0u8; 32];
+            let mut bytes = [0u8; 16];
             // ThreadRng is a CSPRNG seeded from the operating system.
             rand::rng().fill_bytes(&mut bytes);
-            let key = SecretKey(bytes);
-            let mut o = std::fs::OpenOptions::new();
-            o.write(true).create_new(true);
-            #[cfg(unix)]
-            {
-                use std::os::unix::fs::OpenOptionsExt;
-                o.mode(0o600);
-            }
-            let mut f = o.open(&path).map_err(io)?;
-            f.write_all(format!("{}\n", key.to_hex()).as_bytes()).map_err(io)?;
+            let passphrase: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
+            let key = SecretKey::from_passphrase(&passphrase);
+            write_secret(&dir.join(PASSPHRASE_FILE), &passphrase)?;
+            write_secret(&path, &key.to_hex())?;
             Ok((key, true))
         }
         Err(e) => Err(io(e)),
     }
+}
+
+/// Writes a new file readable by its owner only.
+fn write_secret(path: &Path, text: &str) -> Result<(), KeyError> {
+    let io = |error| KeyError::Io { path: path.to_path_buf(), error };
+    let mut o = std::fs::OpenOptions::new();
+    o.write(true).create_new(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        o.mode(0o600);
+    }
+    let mut f = o.open(path).map_err(io)?;
+    f.write_all(format!("{text}\n").as_bytes()).map_err(io)
 }
 
 /// The signing clock now: 10 µs units since 2015-01-01 00:00 UTC.
@@ -279,6 +299,8 @@ mod tests {
             let mode = std::fs::metadata(dir.join(KEY_FILE)).unwrap().permissions().mode();
             assert_eq!(mode & 0o777, 0o600);
         }
+        let pass = std::fs::read_to_string(dir.join(PASSPHRASE_FILE)).unwrap();
+        assert_eq!(SecretKey::from_passphrase(pass.trim()), k, "the key is the passphrase's");
         let (again, created) = load_or_create_key(&dir).unwrap();
         assert!(!created);
         assert_eq!(k, again);
@@ -286,6 +308,13 @@ mod tests {
         std::fs::write(dir.join(KEY_FILE), "not a key\n").unwrap();
         assert!(matches!(load_or_create_key(&dir), Err(KeyError::Malformed(_))));
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// The key of a passphrase is its SHA-256 (the FIPS 180-2 vector of "abc").
+    #[test]
+    fn a_passphrase_key_is_its_sha256() {
+        let k = SecretKey::from_passphrase("abc");
+        assert_eq!(k.to_hex(), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
     }
 
     #[test]
