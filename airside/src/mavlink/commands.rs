@@ -166,7 +166,7 @@ fn temporarily(reason: &str) -> Plan {
 /// no meaning, a take-off above `[takeoff] max_height_m`), and again by the vehicle.
 #[expect(
     deprecated,
-    reason = "MAVProxy still asks for AUTOPILOT_VERSION with REQUEST_AUTOPILOT_CAPABILITIES"
+    reason = "MAVProxy still asks with REQUEST_AUTOPILOT_CAPABILITIES and GET_HOME_POSITION"
 )]
 pub fn plan(c: &Cmd, ctx: &Context<'_>) -> Plan {
     let [p1, p2, _p3, p4] = c.params;
@@ -247,6 +247,7 @@ pub fn plan(c: &Cmd, ctx: &Context<'_>) -> Plan {
         MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => {
             Plan::RequestMessage(AUTOPILOT_VERSION_DATA_ID)
         }
+        MavCmd::MAV_CMD_GET_HOME_POSITION => Plan::RequestMessage(HOME_POSITION_DATA_ID),
         MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
             if !((0.0..=16_777_215.0).contains(&p1) && p2.is_finite() && p2 >= -1.0) {
                 return refuse("SET_MESSAGE_INTERVAL: a message id and an interval (µs, -1 or 0)");
@@ -258,6 +259,7 @@ pub fn plan(c: &Cmd, ctx: &Context<'_>) -> Plan {
 }
 
 const AUTOPILOT_VERSION_DATA_ID: u32 = <AUTOPILOT_VERSION_DATA as mavlink::MessageData>::ID;
+const HOME_POSITION_DATA_ID: u32 = <HOME_POSITION_DATA as mavlink::MessageData>::ID;
 
 /// `SET_POSITION_TARGET_GLOBAL_INT` as a go-to: only a position (with or without a yaw) is
 /// followed; velocity, acceleration and rate targets are not.
