@@ -73,6 +73,41 @@ fn bad_arguments_exit_2() {
     fails_with(&["fly", "--seed", "abc"], None, "abc");
 }
 
+/// `--mavlink`: a bad address, the insecure mode off loopback and a system id of 0 are bad input,
+/// refused before anything is served; the insecure mode on loopback is not.
+#[test]
+fn bad_mavlink_options_exit_2() {
+    let dir = scratch("mavlink");
+    let auth = dir.join("auth");
+    let auth = auth.to_str().unwrap();
+    let serve = |extra: &[&str]| {
+        let mut a =
+            vec!["serve", "--listen", "127.0.0.1:0", "--duration", "0.5", "--auth-dir", auth];
+        a.extend_from_slice(extra);
+        a.into_iter().map(String::from).collect::<Vec<_>>()
+    };
+    let strs = |v: &[String]| v.iter().map(String::as_str).collect::<Vec<_>>().join(" ");
+    for (extra, needle) in [
+        (&["--mavlink", "tcp:127.0.0.1:5760"][..], "udpin:HOST:PORT"),
+        (&["--mavlink", "udpin:0.0.0.0:0", "--mavlink-insecure"][..], "loopback"),
+        (&["--mavlink", "udpin:127.0.0.1:0", "--mavlink-sysid", "0"][..], "--mavlink-sysid"),
+        (&["--mavlink-insecure"][..], "--mavlink"),
+    ] {
+        let args = serve(extra);
+        let out = airside().args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{}: {err}", strs(&args));
+        assert!(err.contains(needle), "{}: expected `{needle}` in {err}", strs(&args));
+    }
+    let args = serve(&["--mavlink", "udpin:127.0.0.1:0", "--mavlink-insecure"]);
+    let out = airside().args(&args).output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}: {}", strs(&args), String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("unsigned commands allowed (loopback)"), "{stdout}");
+    let key = std::fs::read_to_string(dir.join("auth").join("mavlink.key")).unwrap();
+    assert!(!stdout.contains(key.trim()), "the key is printed nowhere");
+}
+
 fn scratch(tag: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("airside-status-{tag}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);

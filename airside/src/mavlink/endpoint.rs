@@ -376,7 +376,8 @@ impl Endpoint {
             };
             if let Some(c) = counter {
                 bump(c);
-                if !self.opts.insecure || verdict == Verdict::Replayed {
+                // Insecure mode lets unsigned frames through, never forged or replayed ones.
+                if !(self.opts.insecure && verdict == Verdict::Unsigned) {
                     continue;
                 }
             }

@@ -63,7 +63,7 @@ pub struct MavlinkOptions {
     /// The vehicle's system id (component 1, the autopilot).
     pub system_id: u8,
     pub key: SecretKey,
-    /// Obey unsigned (and wrongly signed) frames too; only on loopback.
+    /// Obey unsigned frames too (never wrongly signed or replayed ones); only on loopback.
     pub insecure: bool,
     /// A commanding station is lost when no heartbeat of it arrived for this long (wall time).
     pub heartbeat_timeout: Duration,
