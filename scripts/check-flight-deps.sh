@@ -5,7 +5,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 tree=$(cargo tree --locked -p flight -e normal,build,dev --prefix none | awk '{print $1}' | sort -u)
-bad=$(grep -xE 'airside|gcs|protocol|rand|rand_.*|re_.*|rerun|tokio|quinn|eframe|egui.*|wgpu.*|ctrlc' \
+bad=$(grep -xE 'airside|gcs|protocol|recorder|rand|rand_.*|re_.*|rerun|tokio|quinn|eframe|egui.*|wgpu.*|ctrlc' \
     <<<"$tree" || true)
 if [ -n "$bad" ]; then
     echo "check-flight-deps: the flight crate depends on:" $bad >&2

@@ -9,9 +9,10 @@ cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 bash scripts/check-features.sh
 bash scripts/check-flight-deps.sh
+bash scripts/check-recorder-deps.sh
 # No import circles between the modules of any crate (tests included); and the check can fail:
 # two modules that import each other are a circle.
-for src in protocol/src airside/flight/src airside/src gcs/src tests/src; do
+for src in protocol/src airside/flight/src airside/record/src airside/src gcs/src tests/src; do
     python3 scripts/module-cycles.py "$src" --tests
 done
 circle=$(mktemp -d)
@@ -44,3 +45,14 @@ fi
 PKG_CONFIG=false PKG_CONFIG_PATH=/nonexistent PKG_CONFIG_LIBDIR=/nonexistent \
     cargo build --locked -p gcs
 echo "test: the station builds with the system's -dev packages hidden"
+
+# The station without its embedded vehicle (`--no-default-features`: it connects to a vehicle
+# elsewhere) links neither the simulator nor the flight stack, and builds.
+nosim=$(cargo tree --locked -p gcs --no-default-features -e normal,build --prefix none |
+    awk '{print $1}' | grep -xE 'airside|flight' || true)
+if [ -n "$nosim" ]; then
+    echo "test: the station without the embedded feature still links:" $nosim >&2
+    exit 1
+fi
+cargo build --locked -p gcs --no-default-features
+echo "test: the station builds without the embedded vehicle, on protocol and the recorder"

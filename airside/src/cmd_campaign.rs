@@ -154,7 +154,7 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
             )
         })?;
         // Fail before flying when the folder cannot take files.
-        airside::record::Sink::Save(rrd_path(dir, a.seed_base)).check()?;
+        recorder::Sink::Save(rrd_path(dir, a.seed_base)).check()?;
     }
     let (mut reports_file, kept) =
         ReportsWriter::open(&a.out, &Header::new(campaign.clone(), shard), a.resume)?;

@@ -1,14 +1,15 @@
 //! `airside land`: one whole landing, headless, with everything in the loop; `--rrd F` records it
-//! for the Rerun viewer (see `airside::record`).
+//! for the Rerun viewer (see `airside::record` and the `recorder` crate).
 
 use std::path::{Path, PathBuf};
 
 use airside::campaign::{Profile, draw_run};
 use airside::config::AirsideConfig;
 use airside::mission::{LandingReport, LandingRun, Outcome, run_landing};
-use airside::record::{self, Recorder, Scene, Sink, feed::VehicleFeed};
+use airside::record::VehicleFeed;
 use anyhow::Context;
 use clap::Args;
+use recorder::{Recorder, Sink};
 
 #[derive(Debug, Args)]
 pub struct LandArgs {
@@ -84,8 +85,8 @@ pub fn record_landing(
     );
     let sink = Sink::Save(path.to_path_buf());
     sink.check()?;
-    record::sink::finish_on_interrupt()?;
-    let scene = Scene::from_config(&run.cfg).context("setting up the recording")?;
+    recorder::sink::finish_on_interrupt()?;
+    let scene = airside::describe::scene(&run.cfg).context("setting up the recording")?;
     let name = format!("landing seed {}", run.seed);
     let recorder = Recorder::open(&sink, &name, scene)?;
     let mut feed = VehicleFeed::new(recorder, downscale);

@@ -104,7 +104,8 @@ pub fn run(a: &ServeArgs) -> anyhow::Result<()> {
     airside::exit::stop_gracefully_on_interrupt();
     rt.block_on(async {
         let vehicle = Vehicle::new(&cfg, a.seed);
-        let opts = ServeOptions { camera: link::server::camera_info(&vehicle, &cfg), ..opts };
+        let mut opts = opts;
+        link::server::describe_vehicle(&mut opts, &vehicle, &cfg);
         let server = link::start(vehicle, VehicleHooks::default(), opts)
             .map_err(|e| Failure::io(e.to_string()))?;
         println!("listening on {} (speed x{})", server.local_addr(), a.speed);

@@ -5,7 +5,9 @@
 //! crate holds the plant it flies in: the simulated world (`sim`), the sensors that sample it
 //! (`sensors`), the truth as a baseline to fly on (`truth`) and the vision evaluation against the
 //! truth (`vision_eval`); the vehicle loop that ties plant and flight stack together (`runtime`);
-//! the QUIC link (`link`); `record` writes Rerun recordings of what crosses the link; scored
+//! the QUIC link (`link`); `record` feeds the `recorder` crate's Rerun recorder from a vehicle
+//! in this process, `describe` is what the vehicle says about itself (to a station's `welcome`,
+//! to a recording's scene); scored
 //! runs and campaigns (`mission`, `campaign`, `shard`, `flight_plan`); `stats` holds the one
 //! percentile every report uses. On a real helicopter only `sim`, `sensors` and `truth` would be
 //! replaced, by the drivers.
@@ -19,7 +21,10 @@ pub use flight::{control, frames, fusion, pilot, vision};
 
 pub mod campaign;
 pub mod config;
-pub mod exit;
+pub mod describe;
+/// The exit statuses of `airside` and `gcs` and their Ctrl-C handler (in the recorder's crate,
+/// which both binaries link).
+pub use recorder::exit;
 pub mod flight_plan;
 #[cfg(test)]
 mod fusion_scenarios;

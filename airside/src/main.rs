@@ -52,8 +52,8 @@ enum Command {
 /// failure for an error of the operating system, else bad input (the argument checks).
 fn status_of(e: &anyhow::Error) -> Status {
     use airside::config::ConfigError;
-    use airside::record::RecordError;
     use airside::vision::{CameraModelError, PatternError};
+    use recorder::RecordError;
     // A `Failure` given as context (`with_context(|| Failure::..)`) or returned.
     if let Some(f) =
         e.downcast_ref::<Failure>().or_else(|| e.chain().find_map(|c| c.downcast_ref::<Failure>()))

@@ -85,7 +85,7 @@ fn a_recorded_landing_verifies_and_has_every_documented_entity() {
     assert!(v.status.success(), "rrd verify: {}", String::from_utf8_lossy(&v.stderr));
 
     let rows = rows_per_entity(&rrd);
-    let missing: Vec<&str> = airside::record::paths::ALL
+    let missing: Vec<&str> = recorder::paths::ALL
         .iter()
         .copied()
         .filter(|p| rows.get(*p).copied().unwrap_or(0) == 0)
@@ -93,7 +93,7 @@ fn a_recorded_landing_verifies_and_has_every_documented_entity() {
     assert!(missing.is_empty(), "entities without data: {missing:?}; found {rows:?}");
     // Telemetry at 50 Hz of vehicle time: the pose has a row per sample.
     let time_s = report["sim_time_s"].as_f64().unwrap();
-    let poses = rows[airside::record::paths::HELI] as f64;
+    let poses = rows[recorder::paths::HELI] as f64;
     assert!(poses > 40.0 * time_s, "{poses} poses in {time_s} s");
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -122,7 +122,7 @@ fn a_killed_landing_leaves_a_readable_prefix() {
     let v = verify(&rrd, false);
     assert!(v.status.success(), "rrd verify of the prefix: {}", String::from_utf8_lossy(&v.stderr));
     let rows = rows_per_entity(&rrd);
-    assert!(rows.get(airside::record::paths::HELI).is_some_and(|n| *n > 0), "{rows:?}");
+    assert!(rows.get(recorder::paths::HELI).is_some_and(|n| *n > 0), "{rows:?}");
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -1,7 +1,8 @@
 //! The windowed station: an eframe app that lays the panels out around the 3D view. Each pass
 //! runs in two steps, as eframe 0.37's `App` has them: [`StationApp::logic`] drains the link's
 //! inbox (never waiting on it), streams what it receives to Rerun (`--rerun`, through
-//! `airside::record`, the same recorder the headless commands use) and samples the pilot's
+//! the `recorder` crate, the same recorder the headless commands use, its scene drawn from the
+//! connected vehicle's `welcome`) and samples the pilot's
 //! inputs; [`StationApp::show`] only draws. eframe also runs the logic step while the window is
 //! hidden and something asks for a repaint (the link thread does on every item). The command
 //! line is [`crate::cli`], the `--screenshot` step [`crate::screenshot`].
@@ -13,10 +14,10 @@
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use airside::config::AirsideConfig;
-use airside::record::{RecordError, Recorder, Scene, Sink};
 use eframe::egui::{self, RichText};
+use protocol::client::LinkStatus;
 use protocol::{Command, ModeRequest};
+use recorder::{RecordError, Recorder, Scene, Sink};
 
 use crate::channels::{self, Inbound, LinkHandle, Waker};
 use crate::link::{self, LinkSetup};
@@ -28,7 +29,7 @@ use crate::panels::pilot::{PilotPanel, control_text};
 use crate::panels::plots::{PlotsPanel, TouchdownPlot};
 use crate::panels::telemetry::TelemetryPanel;
 use crate::scene::SceneView;
-use crate::scene::pattern::Pattern;
+use crate::scene::pattern::{NOT_DESCRIBED, Pattern};
 use crate::scene::render::{DEPTH_BITS, SceneRenderer};
 use crate::screenshot::Screenshot;
 use crate::station::{Station, wall_clock_us};
@@ -107,9 +108,16 @@ impl StationApp {
         }
     }
 
+    /// The recording's scene, once a vehicle has described itself.
+    pub fn recording_scene(&self) -> Option<&Scene> {
+        self.recorder.as_ref().map(Recorder::scene)
+    }
+
     fn record(&mut self, item: &Inbound, wall_us: u64) {
         let Some(r) = &mut self.recorder else { return };
         match item {
+            // The scene is the connected vehicle's, drawn anew if another one answers.
+            Inbound::Status(LinkStatus::Connected(w)) => r.set_scene(Scene::from_welcome(w)),
             Inbound::Telemetry(t) => r.log_telemetry(t),
             Inbound::Event(e) => r.log_event(e, Some(wall_us)),
             Inbound::Camera(f) => r.log_camera(f, Some(wall_us)),
@@ -299,12 +307,9 @@ pub fn run(opts: RunOptions) -> Result<(), RunError> {
     let recorder = match &opts.rerun {
         None => None,
         Some(sink) => {
-            let cfg = AirsideConfig::defaults()
-                .map_err(|e| RecordError::Open { what: "scene".into(), message: e.to_string() })?;
-            let scene = Scene::from_config(&cfg)
-                .map_err(|e| RecordError::Open { what: "scene".into(), message: e.to_string() })?;
-            airside::record::sink::finish_on_interrupt()?;
-            Some(Recorder::open(sink, "heliland station", scene)?)
+            recorder::sink::finish_on_interrupt()?;
+            // Nothing of the vehicle is drawn until its `welcome` describes it.
+            Some(Recorder::open(sink, "heliland station", Scene::default())?)
         }
     };
     let (handle, ends) = channels::channels();
@@ -341,7 +346,7 @@ pub fn run(opts: RunOptions) -> Result<(), RunError> {
                 }
                 None => false,
             };
-            let mut app = StationApp::new(handle, Pattern::vehicle_default(), has_wgpu)
+            let mut app = StationApp::new(handle, Err(NOT_DESCRIBED.into()), has_wgpu)
                 .with_screenshot(shot_for_app)
                 .with_recorder(recorder);
             // A gamepad is optional: without one (or without the input subsystem) the keys fly.

@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use airside::record::{RecordError, Sink};
+use recorder::{RecordError, Sink};
 
 use crate::app::{RunError, RunOptions, run};
 use crate::link::LinkSetup;
@@ -15,7 +15,8 @@ use crate::screenshot::ScreenshotPlan;
 #[derive(Debug, Clone, clap::Args)]
 pub struct StationArgs {
     /// A vehicle elsewhere (`airside serve --listen`); without it an embedded simulated
-    /// vehicle is started on loopback.
+    /// vehicle is started on loopback (in a station built with the `embedded` feature, the
+    /// default).
     #[arg(long, requires = "auth_dir")]
     pub connect: Option<std::net::SocketAddr>,
     /// Directory holding operator.crt, operator.key and the pinned vehicle.crt (with --connect).
@@ -70,17 +71,24 @@ pub enum ArgsError {
     Speed(f64),
     #[error(transparent)]
     Rerun(RecordError),
+    #[error(
+        "this station was built without the embedded vehicle (feature `embedded`): give --connect and --auth-dir"
+    )]
+    NoEmbedded,
     #[error(transparent)]
     Run(#[from] RunError),
 }
 
 impl ArgsError {
-    /// The process exit status ([`airside::exit`]): 2 for bad input (arguments, an unwritable
+    /// The process exit status ([`recorder::exit`]): 2 for bad input (arguments, an unwritable
     /// recording), 3 when the window, the link thread, the recording or the screenshot failed.
     pub fn exit_code(&self) -> u8 {
-        use airside::exit::Status;
+        use recorder::exit::Status;
         match self {
-            ArgsError::After(_) | ArgsError::Speed(_) | ArgsError::Rerun(_) => Status::BadInput,
+            ArgsError::After(_)
+            | ArgsError::Speed(_)
+            | ArgsError::Rerun(_)
+            | ArgsError::NoEmbedded => Status::BadInput,
             ArgsError::Run(RunError::Record(
                 RecordError::Unwritable { .. }
                 | RecordError::BadUrl { .. }
@@ -109,7 +117,8 @@ pub fn run_from_args(a: &StationArgs) -> Result<(), ArgsError> {
     };
     let setup = match (a.connect, &a.auth_dir) {
         (Some(addr), Some(dir)) => LinkSetup::Remote { addr, auth_dir: dir.clone() },
-        _ => LinkSetup::Embedded { seed: a.seed, speed: a.speed },
+        _ if cfg!(feature = "embedded") => LinkSetup::Embedded { seed: a.seed, speed: a.speed },
+        _ => return Err(ArgsError::NoEmbedded),
     };
     let land_on_connect = a.land.then(|| (a.platform_prior.0, a.platform_prior.1.to_radians()));
     let rerun = match &a.rerun {

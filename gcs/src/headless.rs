@@ -55,7 +55,7 @@ pub struct HeadlessArgs {
 }
 
 /// How a run ended; [`HeadlessError::exit_code`] gives the process exit status (the convention
-/// of [`airside::exit`]).
+/// of [`recorder::exit`]).
 #[derive(Debug, thiserror::Error)]
 pub enum HeadlessError {
     #[error("{0}")]
@@ -81,7 +81,7 @@ impl HeadlessError {
     /// the timeout), 2 bad arguments or identities, 3 the vehicle unreachable, the link lost or
     /// the output unwritable.
     pub fn exit_code(&self) -> u8 {
-        use airside::exit::Status;
+        use recorder::exit::Status;
         match self {
             HeadlessError::BadArgs(_) | HeadlessError::Auth(_) => Status::BadInput,
             HeadlessError::Rejected { .. }

@@ -8,10 +8,6 @@ use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use airside::config::AirsideConfig;
-use airside::link::{ServeOptions, ServerHandle, VehicleHooks};
-use airside::runtime::Vehicle;
-
 use protocol::CommandResult;
 use protocol::client::{Client, ClientOptions, Notice};
 use tokio::sync::{broadcast, mpsc};
@@ -26,9 +22,16 @@ pub enum LinkSetup {
     Remote { addr: SocketAddr, auth_dir: PathBuf },
     /// A simulated vehicle in this process (the code of `airside serve`: the same
     /// `airside::link::start` with the same `VehicleHooks`) on a loopback port, with throw-away
-    /// identities made at start.
+    /// identities made at start. Only in a station built with the `embedded` feature (the
+    /// default); without it the link reports a fatal error.
     Embedded { seed: u64, speed: f64 },
 }
+
+/// The embedded vehicle's server, stopped when the link ends.
+#[cfg(feature = "embedded")]
+type EmbeddedServer = airside::link::ServerHandle;
+#[cfg(not(feature = "embedded"))]
+type EmbeddedServer = std::convert::Infallible;
 
 /// The TLS configuration and address of a remote vehicle.
 fn remote_target(
@@ -42,10 +45,14 @@ fn remote_target(
 
 /// Starts the embedded vehicle on 127.0.0.1 (any free port) and returns its address and the
 /// station's TLS configuration pinned to it. Must run inside a tokio runtime.
+#[cfg(feature = "embedded")]
 fn start_embedded(
     seed: u64,
     speed: f64,
-) -> Result<(ServerHandle, SocketAddr, quinn::ClientConfig), String> {
+) -> Result<(EmbeddedServer, SocketAddr, quinn::ClientConfig), String> {
+    use airside::config::AirsideConfig;
+    use airside::link::{ServeOptions, VehicleHooks};
+    use airside::runtime::Vehicle;
     use protocol::tls;
     let cfg =
         AirsideConfig::defaults().map_err(|e| format!("simulated vehicle configuration: {e}"))?;
@@ -60,11 +67,30 @@ fn start_embedded(
     opts.speed = speed;
     opts.vehicle_name = "embedded-sim".into();
     let vehicle = Vehicle::new(&cfg, seed);
-    opts.camera = airside::link::server::camera_info(&vehicle, &cfg);
+    airside::link::server::describe_vehicle(&mut opts, &vehicle, &cfg);
     let server = airside::link::start(vehicle, VehicleHooks::default(), opts)
         .map_err(|e| format!("simulated vehicle: {e}"))?;
     let addr = server.local_addr();
     Ok((server, addr, client_tls))
+}
+
+#[cfg(feature = "embedded")]
+async fn stop_embedded(s: EmbeddedServer) {
+    s.shutdown().await;
+}
+
+#[cfg(not(feature = "embedded"))]
+async fn stop_embedded(s: EmbeddedServer) {
+    match s {}
+}
+
+/// Without the `embedded` feature there is no simulated vehicle to start.
+#[cfg(not(feature = "embedded"))]
+fn start_embedded(
+    _seed: u64,
+    _speed: f64,
+) -> Result<(EmbeddedServer, SocketAddr, quinn::ClientConfig), String> {
+    Err("this station was built without the embedded vehicle (feature `embedded`)".into())
 }
 
 /// Starts the link in a background thread with its own tokio runtime and returns at once
@@ -105,7 +131,7 @@ pub fn spawn_link(
             };
             run_client(Target { addr, tls, station_name }, ends, wake).await;
             if let Some(s) = server {
-                s.shutdown().await;
+                stop_embedded(s).await;
             }
         });
     })

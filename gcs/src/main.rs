@@ -15,7 +15,7 @@ use gcs::headless::{Goal, HeadlessArgs, Until, parse_point, parse_prior};
     name = "gcs",
     version,
     about = "The operator's ground control station",
-    after_help = airside::exit::HELP
+    after_help = recorder::exit::HELP
 )]
 struct Cli {
     #[command(subcommand)]
@@ -31,7 +31,7 @@ enum Cmd {
     Headless(Headless),
 }
 
-/// `gcs headless`'s statuses, the convention of `airside::exit` applied to a scripted flight.
+/// `gcs headless`'s statuses, the convention of `recorder::exit` applied to a scripted flight.
 const HEADLESS_EXIT: &str = "Exit status: 0 the goals reached (with --until landed: landed); \
     1 not reached: a command the vehicle rejected, a landing that gave up or was aborted, or \
     --timeout; 2 bad arguments, unreadable or refused identities (--auth-dir); 3 the vehicle \
@@ -91,7 +91,7 @@ fn goals(m: &ArgMatches, h: &Headless) -> Vec<Goal> {
 
 fn main() -> ExitCode {
     // Ctrl-C ends the station with 130, after finishing a Rerun recording (`--rerun`).
-    if let Err(e) = airside::exit::install_interrupt_handler() {
+    if let Err(e) = recorder::exit::install_interrupt_handler() {
         eprintln!("gcs: cannot install the Ctrl-C handler: {e}");
     }
     let matches = match Cli::command().try_get_matches() {
@@ -147,7 +147,7 @@ fn main() -> ExitCode {
             Ok(rt) => rt,
             Err(e) => {
                 eprintln!("gcs: cannot start the tokio runtime: {e}");
-                return ExitCode::from(airside::exit::Status::Failed.code());
+                return ExitCode::from(recorder::exit::Status::Failed.code());
             }
         };
     let stdout = std::io::stdout();

@@ -3,6 +3,9 @@
 //! command, and a Go to pressed in the window comes back accepted. The UI only ever polls its
 //! inbox, so every step of the harness returns at once whatever the network does.
 
+// The embedded simulated vehicle (or airside's server) is only in a station built with it.
+#![cfg(feature = "embedded")]
+
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 

@@ -6,6 +6,9 @@
 //! Needs xvfb-run and mesa-vulkan-drivers (scripts/gui-setup.sh installs them); runs only when
 //! `HELILAND_GUI_TESTS=1`, which scripts/test.sh sets after the setup succeeds.
 
+// The embedded simulated vehicle (or airside's server) is only in a station built with it.
+#![cfg(feature = "embedded")]
+
 use std::path::PathBuf;
 use std::process::Command;
 

@@ -1,5 +1,7 @@
 //! `gcs headless` as a process: exit codes and JSON lines, against an in-process vehicle.
 
+// The embedded simulated vehicle (or airside's server) is only in a station built with it.
+#![cfg(feature = "embedded")]
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::net::SocketAddr;

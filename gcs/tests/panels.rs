@@ -131,6 +131,8 @@ fn welcome() -> protocol::Welcome {
         last_command_id: 0,
         features: Vec::new(),
         camera: None,
+        platform: None,
+        airframe: None,
     }
 }
 
@@ -393,4 +395,46 @@ fn land_says_what_is_missing_without_a_platform() {
     harness.run();
     harness.get_by_label_contains("no platform to land on");
     harness.get_by_label("Set prior");
+}
+
+/// The station's Rerun scene is the connected vehicle's: its `welcome` sets it (not airside's
+/// defaults), and a vehicle whose camera sits elsewhere gets its own mount (the frustum hangs
+/// from it) when it answers instead. Its pattern is what the 3D view draws too.
+#[test]
+fn the_recording_and_the_view_follow_the_vehicles_welcome() {
+    use recorder::{Recorder, Scene, paths};
+    let (handle, net) = channels();
+    let (rec, _storage) = recorder::sink::memory("station").unwrap();
+    let mut app = StationApp::new(handle, Err(gcs::scene::pattern::NOT_DESCRIBED.into()), false)
+        .with_recorder(Some(Recorder::new(rec, Scene::default())));
+    assert_eq!(app.recording_scene(), Some(&Scene::default()));
+
+    let first = protocol::fixtures::welcome_full();
+    net.inbox.send(Inbound::Status(LinkStatus::Connected(first.clone()))).unwrap();
+    app.drain_inbox();
+    assert_eq!(app.recording_scene(), Some(&Scene::from_welcome(&first)));
+    let mount = |app: &StationApp| {
+        let scene = app.recording_scene().unwrap();
+        scene.static_entities().into_iter().find(|(p, _)| *p == paths::CAMERA).map(|(_, e)| e)
+    };
+    let first_mount = mount(&app);
+    assert!(first_mount.is_some());
+
+    let mut second = first.clone();
+    if let Some(c) = &mut second.camera {
+        c.camera_in_body_m = [0.25, 0.05, -0.3];
+    }
+    net.inbox.send(Inbound::Status(LinkStatus::Connected(second.clone()))).unwrap();
+    app.drain_inbox();
+    assert_eq!(app.recording_scene(), Some(&Scene::from_welcome(&second)));
+    assert_ne!(mount(&app), first_mount);
+
+    // The 3D view draws the welcome's pattern instead of the stand-in.
+    let mut view = gcs::scene::SceneView::new(Err(gcs::scene::pattern::NOT_DESCRIBED.into()));
+    let mut st = Station::default();
+    st.ingest(Inbound::Status(LinkStatus::Connected(second.clone())), 0.0, 0);
+    st.ingest(Inbound::Telemetry(Arc::new(gcs::fixtures::telemetry(500))), 0.1, 0);
+    let mut g = gcs::scene::geometry::Geometry::default();
+    view.build(&st, &mut g);
+    assert_eq!(view.pattern(), &Pattern::from_platform(second.platform.as_ref().unwrap()));
 }

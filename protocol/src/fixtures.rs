@@ -4,9 +4,67 @@
 //! Frames and units: as in [`crate::msg`].
 
 use crate::msg::{
-    ControlWire, EstimatorDiagnostics, GpsSample, LandingStep, ModeWire, ReferenceWire,
-    SourceCountsWire, StateEstimate, Telemetry, TrueState, VisionSample,
+    AirframeInfo, CameraInfo, ControlWire, EstimatorDiagnostics, FEATURE_PILOT, FEATURE_TAKE_OFF,
+    GpsSample, LandingStep, ModeWire, PlatformInfo, RectangleInfo, ReferenceWire, SourceCountsWire,
+    StateEstimate, Telemetry, TrueState, VisionSample, Welcome,
 };
+
+/// A 640 x 480 camera 0.12 m below the body origin, looking straight down with the image's
+/// top towards the nose (camera x = body -y, camera y = body -x).
+pub fn camera() -> CameraInfo {
+    CameraInfo {
+        width_px: 640,
+        height_px: 480,
+        fx_px: 500.0,
+        fy_px: 500.0,
+        cx_px: 319.5,
+        cy_px: 239.5,
+        camera_in_body_m: [0.0, 0.0, -0.12],
+        body_from_camera_wxyz: [
+            0.0,
+            -std::f64::consts::FRAC_1_SQRT_2,
+            std::f64::consts::FRAC_1_SQRT_2,
+            0.0,
+        ],
+    }
+}
+
+/// A board of 1.2 m x 1.0 m with two rectangles.
+pub fn platform() -> PlatformInfo {
+    PlatformInfo {
+        board_size_m: [1.2, 1.0],
+        rectangles: vec![
+            RectangleInfo { center_m: [-0.3, 0.2], size_m: [0.2, 0.3] },
+            RectangleInfo { center_m: [0.35, -0.25], size_m: [0.25, 0.2] },
+        ],
+    }
+}
+
+/// A small helicopter.
+pub fn airframe() -> AirframeInfo {
+    AirframeInfo {
+        skid_half_length_m: 0.35,
+        skid_half_width_m: 0.2,
+        skid_drop_m: 0.3,
+        rotor_radius_m: 0.9,
+        rotor_hub_above_com_m: 0.35,
+    }
+}
+
+/// A welcome with every optional part filled in.
+pub fn welcome_full() -> Welcome {
+    Welcome {
+        version: crate::PROTOCOL_VERSION,
+        vehicle_name: "heliland-sim".into(),
+        simulated: true,
+        commander: Some(7),
+        last_command_id: 3,
+        features: vec![FEATURE_PILOT.into(), FEATURE_TAKE_OFF.into()],
+        camera: Some(camera()),
+        platform: Some(platform()),
+        airframe: Some(airframe()),
+    }
+}
 
 /// An estimate with every field set.
 pub fn state() -> StateEstimate {

@@ -5,7 +5,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use protocol::codec::{decode, encode};
-use protocol::fixtures::{telemetry_full, telemetry_minimal};
+use protocol::fixtures::{telemetry_full, telemetry_minimal, welcome_full};
 use protocol::msg::*;
 
 const CDDL: &str = include_str!("../heliland.cddl");
@@ -24,29 +24,7 @@ fn event(kind: EventKind) -> Message {
 fn every_message() -> Vec<Message> {
     let mut all = vec![
         Message::Hello(Hello { version: 1, station_id: 7, station_name: "s".into() }),
-        Message::Welcome(Welcome {
-            version: 1,
-            vehicle_name: "heliland-sim".into(),
-            simulated: true,
-            commander: Some(7),
-            last_command_id: 3,
-            features: vec![FEATURE_PILOT.into(), FEATURE_TAKE_OFF.into()],
-            camera: Some(CameraInfo {
-                width_px: 640,
-                height_px: 480,
-                fx_px: 500.0,
-                fy_px: 500.0,
-                cx_px: 319.5,
-                cy_px: 239.5,
-                camera_in_body_m: [0.0, 0.0, -0.12],
-                body_from_camera_wxyz: [
-                    0.0,
-                    -std::f64::consts::FRAC_1_SQRT_2,
-                    std::f64::consts::FRAC_1_SQRT_2,
-                    0.0,
-                ],
-            }),
-        }),
+        Message::Welcome(welcome_full()),
         Message::Heartbeat(Heartbeat { seq: 5, sent_ms: 1000, echo_of: None, echo_sent_ms: None }),
         Message::Heartbeat(Heartbeat {
             seq: 0,
@@ -226,6 +204,8 @@ fn vector_messages() -> Vec<Message> {
             last_command_id: 0,
             features: vec![FEATURE_PILOT.into()],
             camera: None,
+            platform: None,
+            airframe: None,
         }),
         Message::Heartbeat(Heartbeat { seq: 5, sent_ms: 1000, echo_of: None, echo_sent_ms: None }),
         command(2, Command::GoTo { pos_in_world_m: [3.0, 2.0, 6.0], yaw_rad: None }),

@@ -319,6 +319,7 @@ mod tests {
     /// vehicle announces looks down with the nose at the image's top, as the guess for an older
     /// vehicle does, from where the configuration puts the camera.
     #[test]
+    #[cfg(feature = "embedded")]
     fn the_announced_mount_is_the_configured_one() {
         let mut cfg = airside::config::AirsideConfig::defaults().unwrap();
         cfg.sim.camera_in_loop = true;

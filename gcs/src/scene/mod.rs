@@ -28,6 +28,7 @@ pub const MAX_PATH_POINTS: usize = 2000;
 /// Horizontal field of view of the drawn frustum when the vehicle's `welcome` has no camera
 /// (an older vehicle).
 const FALLBACK_HFOV_RAD: f32 = 1.05;
+/// The rotor radius drawn when the vehicle's `welcome` has no airframe (an older vehicle).
 const ROTOR_RADIUS_M: f32 = 0.67;
 
 /// The orbit camera.
@@ -138,6 +139,8 @@ pub struct SceneView {
     pub layers: Layers,
     pattern: Pattern,
     pattern_note: Option<String>,
+    /// The vehicle's description `pattern` was drawn from, once one gave it.
+    described: Option<protocol::msg::PlatformInfo>,
     /// Reused between frames so building the geometry allocates nothing once warm.
     scratch: Geometry,
     path: Vec<[f32; 3]>,
@@ -159,14 +162,31 @@ impl SceneView {
             layers: Layers::default(),
             pattern,
             pattern_note,
+            described: None,
             scratch: Geometry::default(),
             path: Vec::new(),
             framed: false,
         }
     }
 
+    /// Draws the pattern the connected vehicle describes in its `welcome`, once it does.
+    fn follow_vehicle_pattern(&mut self, station: &Station) {
+        let Some(p) = station.welcome.as_ref().and_then(|w| w.platform.as_ref()) else { return };
+        if self.described.as_ref() != Some(p) {
+            self.pattern = Pattern::from_platform(p);
+            self.pattern_note = None;
+            self.described = Some(p.clone());
+        }
+    }
+
+    /// The pattern drawn on the platform.
+    pub fn pattern(&self) -> &Pattern {
+        &self.pattern
+    }
+
     /// Builds this frame's geometry from the station into `out`.
     pub fn build(&mut self, station: &Station, out: &mut Geometry) {
+        self.follow_vehicle_pattern(station);
         out.clear();
         out.grid([self.camera.target[0], self.camera.target[1]], 40);
         let Some(t) = &station.latest else { return };
@@ -178,7 +198,13 @@ impl SceneView {
             out.platform(&world_from_platform, &self.pattern, false);
         }
         let world_from_body = body_pose(s.pos_in_world_m, s.euler_rad);
-        out.helicopter(&world_from_body, ROTOR_RADIUS_M, false);
+        // The connected vehicle's rotor (its `welcome`); an older vehicle's is guessed.
+        let rotor_m = station
+            .welcome
+            .as_ref()
+            .and_then(|w| w.airframe.as_ref())
+            .map_or(ROTOR_RADIUS_M, |a| a.rotor_radius_m as f32);
+        out.helicopter(&world_from_body, rotor_m, false);
         if self.layers.ghosts
             && let Some(truth) = &t.truth
         {
@@ -187,7 +213,7 @@ impl SceneView {
                 &self.pattern,
                 true,
             );
-            out.helicopter(&body_pose(truth.pos_in_world_m, truth.euler_rad), ROTOR_RADIUS_M, true);
+            out.helicopter(&body_pose(truth.pos_in_world_m, truth.euler_rad), rotor_m, true);
         }
         if self.layers.frustum {
             // The connected vehicle's camera (its `welcome`); an older vehicle's is guessed.
@@ -273,6 +299,7 @@ impl SceneView {
     }
 
     pub fn ui(&mut self, ui: &mut egui::Ui, station: &Station) {
+        self.follow_vehicle_pattern(station);
         self.controls(ui);
         if let Some(note) = &self.pattern_note {
             ui.label(

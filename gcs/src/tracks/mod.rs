@@ -15,10 +15,10 @@
 //! - `track`: one track and its decimation ([`Track`]);
 //! - here: the station's set of tracks ([`Tracks`], [`TrackKind`]) fed by telemetry.
 //!
-//! The one track buffer of the station. `airside::record` keeps a second, on purpose: a short
-//! line strip (points thinned to a fixed spacing in time, a few thousand at most) that it
-//! re-logs whole to Rerun as it grows; it never plots, decimates or looks back 30 minutes, and
-//! this one never re-logs. What they share is the telemetry they are fed from and how a vision
+//! The one track buffer of the station. The recorder (crate `recorder`) keeps a second, on
+//! purpose: a short line strip (points thinned to a fixed spacing in time, a few thousand at
+//! most) that it re-logs whole to Rerun as it grows; it never plots, decimates or looks back 30
+//! minutes, and this one never re-logs. What they share is the telemetry they are fed from and how a vision
 //! pose becomes a world point ([`protocol::msg::platform_to_world`]).
 
 mod ring;
@@ -186,9 +186,11 @@ mod tests {
         );
     }
 
-    /// With the vehicle's mount, the station's vision point is the recordings' (airside's
-    /// `record::scene::vision_in_world`, on nalgebra): one fact, the same number on both sides.
+    /// With the vehicle's mount, the station's vision point is the recordings' (the
+    /// recorder's `Scene::vision_in_world`) and the vehicle's own (its configured mount, on
+    /// nalgebra): one fact, the same number on every side.
     #[test]
+    #[cfg(feature = "embedded")]
     fn vision_through_the_mount_is_the_recordings_point() {
         let mut cfg = airside::config::AirsideConfig::defaults().unwrap();
         cfg.sim.camera_in_loop = true;
@@ -207,13 +209,26 @@ mod tests {
         };
         let (platform, heading) = ([10.0, 5.0, 0.5], 0.7);
         let ours = vision_in_world(&v, platform, heading, Some(&info));
-        let theirs = airside::record::scene::vision_in_world(
+        let scene = recorder::Scene { camera: Some(info.clone()), ..Default::default() };
+        let recorded = scene.vision_in_world(
             v.camera_in_platform_m,
             v.platform_from_camera_wxyz,
             platform,
             heading,
-            &cfg.camera.body_from_camera(),
         );
-        assert!(ours.iter().zip(&theirs).all(|(a, b)| (a - b).abs() < 1e-9), "{ours:?} {theirs:?}");
+        let world_from_body = nalgebra::Isometry3::from_parts(
+            nalgebra::Translation3::from(nalgebra::Vector3::from(platform)),
+            nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), heading),
+        ) * nalgebra::Isometry3::from_parts(
+            nalgebra::Translation3::from(nalgebra::Vector3::from(v.camera_in_platform_m)),
+            q,
+        ) * cfg.camera.body_from_camera().inverse();
+        let t = world_from_body.translation.vector;
+        for theirs in [recorded, [t.x, t.y, t.z]] {
+            assert!(
+                ours.iter().zip(&theirs).all(|(a, b)| (a - b).abs() < 1e-9),
+                "{ours:?} {theirs:?}"
+            );
+        }
     }
 }

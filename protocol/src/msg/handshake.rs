@@ -37,6 +37,14 @@ pub struct Welcome {
     /// older vehicles and from vehicles without a camera (not written when `None`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub camera: Option<CameraInfo>,
+    /// The platform pattern the vehicle looks for, so a station draws the board it lands on;
+    /// absent from older vehicles (not written when `None`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub platform: Option<PlatformInfo>,
+    /// The helicopter's size, so a station draws it to scale; absent from older vehicles (not
+    /// written when `None`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub airframe: Option<AirframeInfo>,
 }
 
 /// A vehicle's camera as a pinhole (full-resolution image, OpenCV axes: x right, y down, z
@@ -81,6 +89,37 @@ impl CameraInfo {
     pub fn hfov_rad(&self) -> f64 {
         2.0 * (f64::from(self.width_px) / (2.0 * self.fx_px)).atan()
     }
+}
+
+/// The platform's pattern in the platform frame (origin at the board centre, x/y on the board,
+/// z up; the heading turns it about world z): a dark board and the white rectangles on it,
+/// axis-aligned, metres.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlatformInfo {
+    /// The board's size along platform x and y.
+    pub board_size_m: [f64; 2],
+    pub rectangles: Vec<RectangleInfo>,
+}
+
+/// One white rectangle of the pattern: its centre and size along platform x and y, metres.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RectangleInfo {
+    pub center_m: [f64; 2],
+    pub size_m: [f64; 2],
+}
+
+/// The helicopter's size in its body frame (FLU, origin at the centre of mass), metres: what
+/// a station needs to draw it, not a model to fly.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AirframeInfo {
+    /// Half the skids' length (along x) and half the distance between them (along y).
+    pub skid_half_length_m: f64,
+    pub skid_half_width_m: f64,
+    /// How far the skids are below the centre of mass.
+    pub skid_drop_m: f64,
+    pub rotor_radius_m: f64,
+    /// How far the rotor hub is above the centre of mass.
+    pub rotor_hub_above_com_m: f64,
 }
 
 /// A `welcome.features` entry: the vehicle takes `pilot` datagrams.

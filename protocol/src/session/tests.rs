@@ -43,6 +43,8 @@ impl FakeVehicle {
                         last_command_id: self.ledger.highest(h.station_id),
                         features: Vec::new(),
                         camera: None,
+                        platform: None,
+                        airframe: None,
                     };
                     self.session.welcome(now, w);
                 }
@@ -440,7 +442,7 @@ mod fuzz {
             let mut s = ServerSession::new(now, Timing::default());
             let hello = encode_frame(&Message::Hello(Hello { version: PROTOCOL_VERSION, station_id: 3, station_name: "p".into() })).unwrap();
             s.handle_control(now, &hello);
-            s.welcome(now, Welcome { version: 1, vehicle_name: "v".into(), simulated: true, commander: None, last_command_id: 0, features: Vec::new(), camera: None });
+            s.welcome(now, Welcome { version: 1, vehicle_name: "v".into(), simulated: true, commander: None, last_command_id: 0, features: Vec::new(), camera: None, platform: None, airframe: None });
             s.handle_control(now, &tail);
             let mut framed = (tail.len() as u32).to_be_bytes().to_vec();
             framed.extend_from_slice(&tail);

@@ -35,19 +35,16 @@ use sim_loop::SimLoop;
 /// The vehicle's camera for `welcome` (`None` without a camera in the loop): the intrinsics the
 /// vehicle renders and sees with, the mount of its configuration.
 pub fn camera_info(vehicle: &Vehicle, cfg: &AirsideConfig) -> Option<CameraInfo> {
-    let c = vehicle.camera_renderer()?.camera();
-    let mount = cfg.camera.body_from_camera();
-    let (t, q) = (mount.translation.vector, mount.rotation);
-    Some(CameraInfo {
-        width_px: c.width_px,
-        height_px: c.height_px,
-        fx_px: c.fx_px,
-        fy_px: c.fy_px,
-        cx_px: c.cx_px,
-        cy_px: c.cy_px,
-        camera_in_body_m: [t.x, t.y, t.z],
-        body_from_camera_wxyz: [q.w, q.i, q.j, q.k],
-    })
+    crate::describe::vehicle(vehicle, cfg).camera
+}
+
+/// Has `welcome` describe `vehicle`: its camera, the pattern it looks for, its airframe
+/// ([`crate::describe::vehicle`]).
+pub fn describe_vehicle(opts: &mut ServeOptions, vehicle: &Vehicle, cfg: &AirsideConfig) {
+    let d = crate::describe::vehicle(vehicle, cfg);
+    opts.camera = d.camera;
+    opts.platform = d.platform;
+    opts.airframe = d.airframe;
 }
 
 /// Starts serving `vehicle` (inside a tokio runtime). Returns once the socket is bound.

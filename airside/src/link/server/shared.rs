@@ -7,7 +7,8 @@ use std::sync::{Arc, Mutex};
 
 use protocol::codec::ErrorCode;
 use protocol::msg::{
-    CameraInfo, Command, CommandRequest, CommandResult, Event, PilotSticks, Welcome,
+    AirframeInfo, CameraInfo, Command, CommandRequest, CommandResult, Event, PilotSticks,
+    PlatformInfo, Welcome,
 };
 use protocol::session::Timing;
 use tokio::sync::{broadcast, mpsc};
@@ -33,6 +34,10 @@ pub struct ServeOptions {
     pub max_connections: usize,
     /// The camera `welcome` describes ([`camera_info`]); `None` sends none.
     pub camera: Option<CameraInfo>,
+    /// The platform pattern and the airframe `welcome` describes ([`super::describe_vehicle`]);
+    /// `None` sends none.
+    pub platform: Option<PlatformInfo>,
+    pub airframe: Option<AirframeInfo>,
 }
 
 impl ServeOptions {
@@ -50,6 +55,8 @@ impl ServeOptions {
             ledger_stations: 64,
             max_connections: 64,
             camera: None,
+            platform: None,
+            airframe: None,
         }
     }
 }

@@ -135,6 +135,8 @@ impl<H: LandingHooks> SimLoop<H> {
                     last_command_id: self.ledger.highest(station),
                     features: vec![FEATURE_PILOT.into(), FEATURE_TAKE_OFF.into()],
                     camera: self.opts.camera.clone(),
+                    platform: self.opts.platform.clone(),
+                    airframe: self.opts.airframe.clone(),
                 };
                 let _ = reply.send(FromSim::Welcome(w));
                 self.conns.insert(conn, ConnInfo { station, reply });

@@ -1,4 +1,4 @@
-//! Feeding a recorder from a vehicle in the same process (`airside land`, `airside campaign`):
+//! Feeding the recorder from a vehicle in the same process (`airside land`, `airside campaign`):
 //! the link adapter builds the very messages the station would receive (telemetry at the link's
 //! 50 Hz of vehicle time, events, camera frames), and the recorder logs them. Also the viewer
 //! layout (blueprint) every recording is opened with.
@@ -12,14 +12,17 @@
 //! same pixels a whole-frame develop on the simulation's thread gives. The hand-over is a bounded
 //! queue: a recorder that falls behind slows the simulation rather than lose data.
 //!
-//! Frames: as in [`super`]; times are vehicle seconds.
+//! The recorder itself is the `recorder` crate's, which knows the vehicle only through the
+//! protocol; its scene is [`crate::describe::scene`].
+//!
+//! Frames: as in `recorder`; times are vehicle seconds.
 
 use std::sync::mpsc;
 use std::thread::JoinHandle;
 
 use protocol::{Event, Telemetry};
+use recorder::Recorder;
 
-use super::Recorder;
 use crate::link::adapter::{self, Adapter, Wired};
 use crate::runtime::Vehicle;
 use crate::sensors::camera::{CameraFrame, Renderer};
@@ -167,5 +170,57 @@ impl VehicleFeed {
                 wall,
             });
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::AirsideConfig;
+
+    /// A tapped frame developed on another renderer (the recording thread's clone) has the
+    /// pixels the vehicle's own whole-frame develop gives, and tapping changes nothing else.
+    #[test]
+    fn a_tapped_frame_develops_into_the_whole_frame() {
+        let cfg = AirsideConfig::defaults().expect("defaults");
+        let mut whole = Vehicle::new(&cfg, 2);
+        whole.set_camera_complete_every(1);
+        let mut tapped = Vehicle::new(&cfg, 2);
+        tapped.set_camera_complete_every(0);
+        tapped.set_camera_tap_every(1);
+        let mut renderer = tapped.camera_renderer().expect("a camera").clone();
+        let mut frames = 0;
+        for _ in 0..600 {
+            whole.step();
+            tapped.step();
+            assert_eq!(whole.truth().heli.pos_in_world_m, tapped.truth().heli.pos_in_world_m);
+            if let Some(mut f) = tapped.take_tapped_frame() {
+                let w = whole.last_camera().expect("the same frame, developed whole");
+                assert_eq!(w.valid_at_s.to_bits(), f.valid_at_s.to_bits());
+                assert!(w.value.complete);
+                renderer.develop(&mut f.value, None);
+                assert!(f.value.is_complete());
+                assert!(f.value.image().as_raw() == w.value.image.as_raw(), "pixels differ");
+                frames += 1;
+            }
+        }
+        assert!(frames >= 10, "{frames} frames");
+    }
+
+    #[test]
+    fn a_landing_logs_to_memory_without_errors() {
+        let (rec, storage) = recorder::sink::memory("test").expect("a memory stream");
+        let cfg = AirsideConfig::defaults().expect("defaults");
+        let scene = crate::describe::scene(&cfg).expect("scene");
+        let mut feed = VehicleFeed::new(Recorder::new(rec, scene), 1);
+        let mut v = Vehicle::new(&cfg, 2);
+        v.set_camera_tap_every(1);
+        for _ in 0..600 {
+            v.step();
+            feed.observe(&mut v, 0);
+        }
+        let mut recorder = feed.into_recorder();
+        recorder.flush().expect("flush");
+        assert!(!storage.take().is_empty());
     }
 }

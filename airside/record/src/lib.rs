@@ -1,7 +1,9 @@
-//! Rerun recordings: one recorder, fed by the messages that cross the link (`protocol::msg`),
-//! so the station (`gcs --rerun …`) and the headless commands (`airside land --rrd F`,
-//! `airside campaign --rrd DIR`) write the same entities. README has the table of entity paths;
-//! [`paths`] holds them.
+//! Rerun recordings: one recorder, fed by the messages that cross the link (`protocol::msg`)
+//! and a scene description (the vehicle's camera, pattern and airframe, as its `welcome` gives
+//! them), so the station (`gcs --rerun …`) and the headless commands (`airside land --rrd F`,
+//! `airside campaign --rrd DIR`) write the same entities. It knows the vehicle only through the
+//! protocol: no simulator, no flight stack. README has the table of entity paths; [`paths`]
+//! holds them.
 //!
 //! Frames: the recording's world is the vehicle's world frame, ENU metres with z up, declared
 //! with `ViewCoordinates::RIGHT_HAND_Z_UP` at [`paths::WORLD`]. The helicopter's transform maps
@@ -16,202 +18,39 @@
 //! the wall clock (the vehicle's for telemetry, the recorder's for the rest).
 //!
 //! The mapping from messages to archetypes is in [`scene`] (pure functions); this module keeps
-//! the stream, the tracks and the timing.
+//! the stream, the tracks and the timing. [`exit`] is the exit-status convention of both
+//! binaries and the Ctrl-C handler that finishes the open recordings: here, below both, because
+//! the station has it without the simulator.
 
-pub mod feed;
+mod columns;
+pub mod exit;
 mod layout;
 pub mod paths;
 pub mod scene;
 pub mod sink;
-
-use std::collections::VecDeque;
+mod stream;
+mod track;
 
 use protocol::msg::{CameraFrame, Event, Telemetry};
 use re_sdk::RecordingStream;
 use re_sdk::log::TimeColumn;
-use re_sdk_types::archetypes::{
-    Image, LineStrips3D, Pinhole, Points2D, Points3D, Scalars, TextLog, Transform3D,
-    ViewCoordinates,
-};
-use re_sdk_types::datatypes::Quaternion;
+use re_sdk_types::archetypes::{Image, LineStrips3D, Pinhole, Points2D, Points3D, TextLog};
 
-pub use scene::Scene;
+pub use scene::{Scene, Static};
 pub use sink::{APP_ID, FLUSH_TIMEOUT, RecordError, Sink};
+pub use stream::{SIM_TIME, WALL_TIME};
+pub use track::TRACK_POINTS;
 
-/// Vehicle time, seconds (a duration timeline).
-pub const SIM_TIME: &str = "sim_time";
-/// The wall clock (a timestamp timeline).
-pub const WALL_TIME: &str = "wall_time";
+use columns::TelemetryColumns;
+use stream::ok;
+use track::Track;
 
-/// Tracks keep at most this many points each (older ones drop out of the drawn strip).
-pub const TRACK_POINTS: usize = 3000;
-/// Track points closer in vehicle time than this are merged (one kept).
-const TRACK_SPACING_S: f64 = 0.1;
 /// Tracks are re-logged whole at most this often (vehicle time): each log replaces the strip.
 const TRACK_LOG_PERIOD_S: f64 = 0.5;
 
 /// Telemetry samples kept before they are sent as columns, by default (the station's live view:
 /// a tenth of a second at the link's 50 Hz); see [`Recorder::set_telemetry_batch`].
 pub const TELEMETRY_BATCH: usize = 5;
-
-/// What one telemetry entity holds per sample.
-#[derive(Debug, Clone, Copy)]
-enum Kind {
-    /// A Transform3D: translation and rotation quaternion (x, y, z, w).
-    Pose,
-    /// Scalars, this many per sample.
-    Scalars(usize),
-}
-
-/// The samples of one telemetry entity not sent yet: its times and values, sent as one chunk
-/// (`send_columns`) instead of a `log` call each.
-#[derive(Debug)]
-struct Series {
-    path: &'static str,
-    kind: Kind,
-    sim_s: Vec<f64>,
-    /// The wall time of every sample, or of none.
-    wall_s: Vec<f64>,
-    values: Vec<f64>,
-}
-
-impl Series {
-    fn new(path: &'static str, kind: Kind) -> Self {
-        Self { path, kind, sim_s: Vec::new(), wall_s: Vec::new(), values: Vec::new() }
-    }
-
-    fn push(&mut self, rec: &RecordingStream, sim_s: f64, wall_s: Option<f64>, values: &[f64]) {
-        // One chunk has a wall time for every row or for none.
-        if !self.sim_s.is_empty() && wall_s.is_some() != (self.wall_s.len() == self.sim_s.len()) {
-            self.send(rec);
-        }
-        self.sim_s.push(sim_s);
-        self.wall_s.extend(wall_s);
-        self.values.extend_from_slice(values);
-    }
-
-    fn push_pose(
-        &mut self,
-        rec: &RecordingStream,
-        sim_s: f64,
-        wall_s: Option<f64>,
-        (t, q): ([f32; 3], Quaternion),
-    ) {
-        let [x, y, z, w] = q.0;
-        let v = [t[0], t[1], t[2], x, y, z, w].map(f64::from);
-        self.push(rec, sim_s, wall_s, &v);
-    }
-
-    fn send(&mut self, rec: &RecordingStream) {
-        let n = self.sim_s.len();
-        if n == 0 {
-            return;
-        }
-        let mut times = vec![TimeColumn::new_duration_secs(SIM_TIME, self.sim_s.drain(..))];
-        if self.wall_s.len() == n {
-            times
-                .push(TimeColumn::new_timestamp_secs_since_epoch(WALL_TIME, self.wall_s.drain(..)));
-        }
-        self.wall_s.clear();
-        let values = std::mem::take(&mut self.values);
-        let r = match self.kind {
-            Kind::Pose => {
-                let t = values.chunks_exact(7).map(|v| [v[0] as f32, v[1] as f32, v[2] as f32]);
-                let q = values.chunks_exact(7).map(|v| {
-                    Quaternion::from_xyzw([v[3] as f32, v[4] as f32, v[5] as f32, v[6] as f32])
-                });
-                Transform3D::update_fields()
-                    .with_many_translation(t)
-                    .with_many_quaternion(q)
-                    .columns_of_unit_batches()
-                    .map_err(re_sdk::RecordingStreamError::from)
-                    .and_then(|c| rec.send_columns(self.path, times, c))
-            }
-            Kind::Scalars(k) => Scalars::update_fields()
-                .with_scalars(values)
-                .columns(std::iter::repeat_n(k, n))
-                .map_err(re_sdk::RecordingStreamError::from)
-                .and_then(|c| rec.send_columns(self.path, times, c)),
-        };
-        ok(r);
-    }
-}
-
-/// The telemetry entities, sent as columns.
-#[derive(Debug)]
-struct TelemetryColumns {
-    heli: Series,
-    platform: Series,
-    true_heli: Series,
-    true_platform: Series,
-    landing: [Series; 4],
-    innovation_gps: Series,
-    innovation_vision: Series,
-    gating: [Series; 3],
-    /// Samples since the last send.
-    pending: usize,
-}
-
-impl TelemetryColumns {
-    fn new() -> Self {
-        Self {
-            heli: Series::new(paths::HELI, Kind::Pose),
-            platform: Series::new(paths::PLATFORM, Kind::Pose),
-            true_heli: Series::new(paths::TRUE_HELI, Kind::Pose),
-            true_platform: Series::new(paths::TRUE_PLATFORM, Kind::Pose),
-            landing: [paths::LANDING_RH, paths::LANDING_D, paths::LANDING_S, paths::LANDING_A]
-                .map(|p| Series::new(p, Kind::Scalars(1))),
-            innovation_gps: Series::new(paths::INNOVATION_GPS, Kind::Scalars(3)),
-            innovation_vision: Series::new(paths::INNOVATION_VISION, Kind::Scalars(3)),
-            gating: [paths::GATING_GPS, paths::GATING_COMPASS, paths::GATING_VISION]
-                .map(|p| Series::new(p, Kind::Scalars(3))),
-            pending: 0,
-        }
-    }
-
-    fn send(&mut self, rec: &RecordingStream) {
-        self.pending = 0;
-        for s in [
-            &mut self.heli,
-            &mut self.platform,
-            &mut self.true_heli,
-            &mut self.true_platform,
-            &mut self.innovation_gps,
-            &mut self.innovation_vision,
-        ]
-        .into_iter()
-        .chain(&mut self.landing)
-        .chain(&mut self.gating)
-        {
-            s.send(rec);
-        }
-    }
-}
-
-/// A bounded, decimated track of world positions.
-#[derive(Debug, Clone, Default)]
-struct Track {
-    points: VecDeque<[f32; 3]>,
-    last_s: Option<f64>,
-    dirty: bool,
-}
-
-impl Track {
-    fn push(&mut self, time_s: f64, p: [f64; 3]) {
-        if self.last_s.is_some_and(|t| time_s - t < TRACK_SPACING_S && time_s >= t) {
-            return;
-        }
-        if !p.iter().all(|x| x.is_finite()) {
-            return;
-        }
-        if self.points.len() == TRACK_POINTS {
-            self.points.pop_front();
-        }
-        self.points.push_back(p.map(|x| x as f32));
-        self.last_s = Some(time_s);
-        self.dirty = true;
-    }
-}
 
 /// The recorder: a Rerun stream, the scene's static parts, and the tracks it re-logs.
 #[derive(Debug)]
@@ -265,14 +104,32 @@ impl Recorder {
         &self.rec
     }
 
+    /// The scene the static entities were drawn from.
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// Draws the static entities anew from `scene` (the station on connecting to a vehicle:
+    /// its `welcome` describes it); nothing is logged when the scene is the one drawn already.
+    pub fn set_scene(&mut self, scene: Scene) {
+        if scene == self.scene {
+            return;
+        }
+        self.scene = scene;
+        // The pinhole is the camera's: the next image logs the new one.
+        self.pinhole_downscale = None;
+        self.log_static();
+    }
+
     fn log_static(&self) {
         let rec = &self.rec;
-        ok(rec.log_static(paths::WORLD, &ViewCoordinates::RIGHT_HAND_Z_UP()));
-        ok(rec.log_static(paths::HELI_BODY, &scene::helicopter_boxes(&self.scene, false)));
-        ok(rec.log_static(paths::TRUE_HELI_BODY, &scene::helicopter_boxes(&self.scene, true)));
-        ok(rec.log_static(paths::CAMERA, &scene::isometry(&self.scene.body_from_camera)));
-        ok(rec.log_static(paths::PLATFORM_PATTERN, &scene::pattern_boxes(&self.scene.pattern)));
-        ok(rec.log_static(paths::TRUE_PLATFORM_BOARD, &scene::board_outline(&self.scene.pattern)));
+        for (path, entity) in self.scene.static_entities() {
+            ok(match &entity {
+                Static::View(v) => rec.log_static(path, v),
+                Static::Boxes(b) => rec.log_static(path, b),
+                Static::Transform(t) => rec.log_static(path, t),
+            });
+        }
     }
 
     fn set_time(&mut self, sim_s: f64, wall_us: Option<u64>) {
@@ -334,12 +191,11 @@ impl Recorder {
             .vision
             .iter()
             .map(|v| {
-                scene::vision_in_world(
+                self.scene.vision_in_world(
                     v.camera_in_platform_m,
                     v.platform_from_camera_wxyz,
                     s.platform_pos_in_world_m,
                     s.platform_heading_rad,
-                    &self.scene.body_from_camera,
                 )
             })
             .collect();
@@ -418,9 +274,11 @@ impl Recorder {
 
     fn log_image(&mut self, f: &CameraFrame, image: Image, wall_us: Option<u64>) {
         self.set_time(f.time_s, wall_us);
-        if self.pinhole_downscale != Some(f.downscale) {
+        if self.pinhole_downscale != Some(f.downscale)
+            && let Some(camera) = &self.scene.camera
+        {
             self.pinhole_downscale = Some(f.downscale);
-            let pinhole: Pinhole = scene::pinhole(&self.scene.camera, f.downscale);
+            let pinhole: Pinhole = scene::pinhole(camera, f.downscale);
             ok(self.rec.log(paths::CAMERA_IMAGE, &pinhole));
         }
         // An image is a chunk of its own: the batcher would only copy it into a bigger one.
@@ -467,41 +325,9 @@ impl Recorder {
     }
 }
 
-/// Logging only fails on serialisation of our own well-formed values; a recording must never
-/// stop the flight, so such an error is reported once per kind on stderr and dropped.
-fn ok(r: Result<(), re_sdk::RecordingStreamError>) {
-    if let Err(e) = r {
-        use std::sync::atomic::{AtomicBool, Ordering};
-        static REPORTED: AtomicBool = AtomicBool::new(false);
-        if !REPORTED.swap(true, Ordering::Relaxed) {
-            eprintln!("recording: an entity was not logged: {e}");
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn tracks_decimate_and_stay_bounded() {
-        let mut t = Track::default();
-        for k in 0..(TRACK_POINTS * 20) {
-            t.push(k as f64 * 0.02, [k as f64, 0.0, 1.0]);
-        }
-        assert_eq!(t.points.len(), TRACK_POINTS);
-        // 0.02 s apart, one kept per 0.1 s: every fifth (sixth where rounding falls short).
-        let a = t.points[0][0];
-        let b = t.points[1][0];
-        assert!((5.0..=6.0).contains(&(b - a)), "{a} {b}");
-    }
-
-    #[test]
-    fn non_finite_points_are_dropped() {
-        let mut t = Track::default();
-        t.push(0.0, [f64::NAN, 0.0, 0.0]);
-        assert!(t.points.is_empty());
-    }
 
     #[test]
     fn every_path_is_under_a_documented_root() {
@@ -516,50 +342,45 @@ mod tests {
         }
     }
 
-    /// A tapped frame developed on another renderer (the recording thread's clone) has the
-    /// pixels the vehicle's own whole-frame develop gives, and tapping changes nothing else.
+    /// A scene set anew is drawn anew (the station's on connecting), the same one is not.
     #[test]
-    fn a_tapped_frame_develops_into_the_whole_frame() {
-        let cfg = crate::config::AirsideConfig::defaults().expect("defaults");
-        let mut whole = crate::runtime::Vehicle::new(&cfg, 2);
-        whole.set_camera_complete_every(1);
-        let mut tapped = crate::runtime::Vehicle::new(&cfg, 2);
-        tapped.set_camera_complete_every(0);
-        tapped.set_camera_tap_every(1);
-        let mut renderer = tapped.camera_renderer().expect("a camera").clone();
-        let mut frames = 0;
-        for _ in 0..600 {
-            whole.step();
-            tapped.step();
-            assert_eq!(whole.truth().heli.pos_in_world_m, tapped.truth().heli.pos_in_world_m);
-            if let Some(mut f) = tapped.take_tapped_frame() {
-                let w = whole.last_camera().expect("the same frame, developed whole");
-                assert_eq!(w.valid_at_s.to_bits(), f.valid_at_s.to_bits());
-                assert!(w.value.complete);
-                renderer.develop(&mut f.value, None);
-                assert!(f.value.is_complete());
-                assert!(f.value.image().as_raw() == w.value.image.as_raw(), "pixels differ");
-                frames += 1;
-            }
-        }
-        assert!(frames >= 10, "{frames} frames");
+    fn the_recorder_takes_the_scene_of_the_vehicle() {
+        let (rec, storage) = sink::memory("test").expect("a memory stream");
+        let mut r = Recorder::new(rec, Scene::default());
+        let scene = Scene::from_welcome(&protocol::fixtures::welcome_full());
+        r.set_scene(scene.clone());
+        assert_eq!(r.scene(), &scene);
+        r.flush().expect("flush");
+        assert!(!storage.take().is_empty());
+        r.set_scene(scene);
+        r.flush().expect("flush");
+        assert!(storage.take().is_empty(), "the same scene logs nothing");
     }
 
     #[test]
-    fn a_landing_logs_to_memory_without_errors() {
-        let rec = re_sdk::RecordingStreamBuilder::new(APP_ID).memory();
-        let (rec, storage) = rec.expect("a memory stream");
-        let cfg = crate::config::AirsideConfig::defaults().expect("defaults");
-        let scene = Scene::from_config(&cfg).expect("scene");
-        let mut feed = feed::VehicleFeed::new(Recorder::new(rec, scene), 1);
-        let mut v = crate::runtime::Vehicle::new(&cfg, 2);
-        v.set_camera_tap_every(1);
-        for _ in 0..600 {
-            v.step();
-            feed.observe(&mut v, 0);
+    fn telemetry_events_and_frames_log_without_errors() {
+        let (rec, storage) = sink::memory("test").expect("a memory stream");
+        let mut r = Recorder::new(rec, Scene::from_welcome(&protocol::fixtures::welcome_full()));
+        r.set_telemetry_batch(3);
+        for k in 0..10 {
+            let mut t = protocol::fixtures::telemetry_full();
+            t.time_s = 0.02 * f64::from(k);
+            r.log_telemetry(&t);
         }
-        let mut recorder = feed.into_recorder();
-        recorder.flush().expect("flush");
+        let e = Event { seq: 1, time_s: 0.1, kind: protocol::EventKind::TargetLost };
+        r.log_event(&e, None);
+        let f = CameraFrame {
+            seq: 1,
+            time_s: 0.1,
+            width_px: 2,
+            height_px: 1,
+            gray8: vec![0, 255],
+            downscale: 2,
+            corners_px: vec![[0.5, 0.25]],
+        };
+        r.log_camera(&f, Some(1));
+        r.log_note(0.2, "done");
+        r.finish().expect("finish");
         assert!(!storage.take().is_empty());
     }
 }

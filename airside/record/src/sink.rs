@@ -101,6 +101,16 @@ impl Sink {
     }
 }
 
+/// A recording kept in memory, and what it holds (for tests).
+pub fn memory(
+    name: &str,
+) -> Result<(RecordingStream, re_sdk::sink::MemorySinkStorage), RecordError> {
+    RecordingStreamBuilder::new(APP_ID)
+        .recording_name(name)
+        .memory()
+        .map_err(|e| RecordError::Open { what: "memory".into(), message: e.to_string() })
+}
+
 fn check_url(url: &str) -> Result<(), RecordError> {
     match url.parse::<re_sdk::external::re_uri::RedapUri>() {
         Ok(re_sdk::external::re_uri::RedapUri::Proxy(_)) => Ok(()),

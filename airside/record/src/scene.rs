@@ -1,19 +1,21 @@
 //! The mapping from the link's messages to Rerun archetypes, as pure functions: poses, the
-//! helicopter's and the platform's boxes, the pinhole, images and corners, event text.
+//! helicopter's and the platform's boxes, the pinhole, images and corners, event text; and the
+//! scene's static part ([`Scene`], what the vehicle says about itself in its `welcome`).
 //!
 //! Frames: world ENU metres (z up); body FLU; platform frame (board centre, z up, rotated by the
 //! heading about world z); camera OpenCV axes (Rerun's `RDF`). Image coordinates are Rerun's:
-//! the first pixel spans 0..1, so an OpenCV pixel centre `u` is at `u + 0.5`.
+//! the first pixel spans 0..1, so an OpenCV pixel centre `u` is at `u + 0.5`. Rotations are
+//! read from the wire by `protocol::msg::pose`, the one reading every side uses.
 
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-use protocol::msg::{CameraFrame, SourceCountsWire, Vec3};
-use re_sdk_types::archetypes::{Boxes3D, Image, Pinhole, Transform3D};
+use protocol::msg::{
+    AirframeInfo, CameraFrame, CameraInfo, PlatformInfo, SourceCountsWire, Vec3, Welcome, Wxyz,
+    body_in_world_from_vision, world_from_body_wxyz, world_from_platform_wxyz,
+};
+use re_sdk_types::archetypes::{Boxes3D, Image, Pinhole, Transform3D, ViewCoordinates};
 use re_sdk_types::components::FillMode;
 use re_sdk_types::datatypes::Quaternion;
 
-use crate::config::AirsideConfig;
-use crate::frames::world_from_body_euler;
-use crate::vision::{CameraModel, CameraModelError, Pattern, PatternError};
+use crate::paths;
 
 /// Colours (RGBA) of the recording's entities.
 pub const GPS_COLOR: u32 = 0xE0_40_40_FF;
@@ -33,52 +35,86 @@ pub const LINE_RADIUS_M: f32 = 0.015;
 const PAINT_M: f32 = 0.002;
 const BOARD_THICKNESS_M: f32 = 0.02;
 
-/// What the static part of a recording is drawn from.
-#[derive(Debug, Clone)]
+/// What the static part of a recording is drawn from: the vehicle's description of itself, as
+/// its `welcome` gives it (a recording made beside the vehicle builds the same from its
+/// configuration). A part the vehicle did not describe is not drawn.
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Scene {
-    pub pattern: Pattern,
-    pub camera: CameraModel,
-    /// The camera mount: `p_body = body_from_camera * p_camera`.
-    pub body_from_camera: Isometry3<f64>,
-    /// Skids: half length (x), half width (y), drop below the centre of mass (m).
-    pub skid_half_length_m: f64,
-    pub skid_half_width_m: f64,
-    pub skid_drop_m: f64,
-    pub rotor_radius_m: f64,
-    pub rotor_hub_above_com_m: f64,
-}
-
-/// Why the scene could not be set up.
-#[derive(Debug, thiserror::Error)]
-pub enum SceneError {
-    #[error(transparent)]
-    Pattern(#[from] PatternError),
-    #[error(transparent)]
-    Camera(#[from] CameraModelError),
+    /// The camera's pinhole and its mount on the body.
+    pub camera: Option<CameraInfo>,
+    /// The platform's pattern.
+    pub platform: Option<PlatformInfo>,
+    /// The helicopter's size.
+    pub airframe: Option<AirframeInfo>,
 }
 
 impl Scene {
-    /// The compiled-in pattern and camera with the configuration's mount and helicopter sizes.
-    pub fn from_config(cfg: &AirsideConfig) -> Result<Self, SceneError> {
-        Ok(Self {
-            pattern: Pattern::default_pattern()?,
-            camera: CameraModel::default_camera()?,
-            body_from_camera: cfg.camera.body_from_camera(),
-            skid_half_length_m: cfg.heli.skid_half_length_m,
-            skid_half_width_m: cfg.heli.skid_half_width_m,
-            skid_drop_m: cfg.heli.skid_drop_m,
-            rotor_radius_m: cfg.heli.rotor_radius_m,
-            rotor_hub_above_com_m: cfg.heli.rotor_hub_above_com_m,
-        })
+    /// The scene of the vehicle that sent `w`.
+    pub fn from_welcome(w: &Welcome) -> Self {
+        Self {
+            camera: w.camera.clone(),
+            platform: w.platform.clone(),
+            airframe: w.airframe.clone(),
+        }
     }
+
+    /// The static entities of this scene: where each goes and what it is. What the vehicle did
+    /// not describe is left out.
+    pub fn static_entities(&self) -> Vec<(&'static str, Static)> {
+        let mut out = vec![(paths::WORLD, Static::View(ViewCoordinates::RIGHT_HAND_Z_UP()))];
+        if let Some(a) = &self.airframe {
+            out.push((paths::HELI_BODY, Static::Boxes(helicopter_boxes(a, false))));
+            out.push((paths::TRUE_HELI_BODY, Static::Boxes(helicopter_boxes(a, true))));
+        }
+        if let Some(c) = &self.camera {
+            out.push((paths::CAMERA, Static::Transform(mount(c))));
+        }
+        if let Some(p) = &self.platform {
+            out.push((paths::PLATFORM_PATTERN, Static::Boxes(pattern_boxes(p))));
+            out.push((paths::TRUE_PLATFORM_BOARD, Static::Boxes(board_outline(p))));
+        }
+        out
+    }
+
+    /// The helicopter's position (the body origin) in the world from one vision pose, through
+    /// the estimated platform pose and the camera's mount; without a described camera, the
+    /// camera's own position.
+    pub fn vision_in_world(
+        &self,
+        camera_in_platform_m: Vec3,
+        platform_from_camera_wxyz: Wxyz,
+        platform_pos_in_world_m: Vec3,
+        platform_heading_rad: f64,
+    ) -> Vec3 {
+        let (t, q) = self.camera.as_ref().map_or(([0.0; 3], [1.0, 0.0, 0.0, 0.0]), |c| {
+            (c.camera_in_body_m, c.body_from_camera_wxyz)
+        });
+        body_in_world_from_vision(
+            camera_in_platform_m,
+            platform_from_camera_wxyz,
+            platform_pos_in_world_m,
+            platform_heading_rad,
+            t,
+            q,
+        )
+    }
+}
+
+/// One static entity of a scene.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Static {
+    View(ViewCoordinates),
+    Boxes(Boxes3D),
+    Transform(Transform3D),
 }
 
 fn f3(v: Vec3) -> [f32; 3] {
     v.map(|x| x as f32)
 }
 
-fn quat(q: &UnitQuaternion<f64>) -> Quaternion {
-    Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32])
+fn quat(q: Wxyz) -> Quaternion {
+    let [w, x, y, z] = q.map(|v| v as f32);
+    Quaternion::from_xyzw([x, y, z, w])
 }
 
 /// `world_from_body` from a position and ZYX Euler angles `[roll, pitch, yaw]`.
@@ -89,8 +125,7 @@ pub fn pose(pos_in_world_m: Vec3, euler_rad: Vec3) -> Transform3D {
 
 /// [`pose`] as translation and rotation, for columns of poses.
 pub fn pose_parts(pos_in_world_m: Vec3, euler_rad: Vec3) -> ([f32; 3], Quaternion) {
-    let q = world_from_body_euler(euler_rad[0], euler_rad[1], euler_rad[2]);
-    (f3(pos_in_world_m), quat(&q))
+    (f3(pos_in_world_m), quat(world_from_body_wxyz(euler_rad)))
 }
 
 /// `world_from_platform`: the board centre, rotated by the heading about world z.
@@ -101,21 +136,16 @@ pub fn platform_pose(pos_in_world_m: Vec3, heading_rad: f64) -> Transform3D {
 
 /// [`platform_pose`] as translation and rotation, for columns of poses.
 pub fn platform_pose_parts(pos_in_world_m: Vec3, heading_rad: f64) -> ([f32; 3], Quaternion) {
-    let q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), heading_rad);
-    (f3(pos_in_world_m), quat(&q))
+    (f3(pos_in_world_m), quat(world_from_platform_wxyz(heading_rad)))
 }
 
-/// An isometry as a transform (the camera mount).
-pub fn isometry(iso: &Isometry3<f64>) -> Transform3D {
-    let t = iso.translation.vector;
-    Transform3D::from_translation_rotation(
-        [t.x as f32, t.y as f32, t.z as f32],
-        quat(&iso.rotation),
-    )
+/// The camera's mount as a transform, `body_from_camera`.
+pub fn mount(c: &CameraInfo) -> Transform3D {
+    Transform3D::from_translation_rotation(f3(c.camera_in_body_m), quat(c.body_from_camera_wxyz))
 }
 
 /// The helicopter in its body frame: fuselage, tail boom, two skids and the rotor disc.
-pub fn helicopter_boxes(s: &Scene, truth: bool) -> Boxes3D {
+pub fn helicopter_boxes(s: &AirframeInfo, truth: bool) -> Boxes3D {
     let (l, w, drop) =
         (s.skid_half_length_m as f32, s.skid_half_width_m as f32, s.skid_drop_m as f32);
     let r = s.rotor_radius_m as f32;
@@ -138,13 +168,13 @@ pub fn helicopter_boxes(s: &Scene, truth: bool) -> Boxes3D {
 pub type BoxSpec = ([f32; 3], [f32; 3], u32);
 
 /// The board (dark) and its white rectangles, in the platform frame (top of the board at z = 0).
-pub fn pattern_box_specs(p: &Pattern) -> Vec<BoxSpec> {
+pub fn pattern_box_specs(p: &PlatformInfo) -> Vec<BoxSpec> {
     let [bw, bh] = p.board_size_m.map(|x| x as f32);
     let mut boxes =
         vec![([0.0, 0.0, -BOARD_THICKNESS_M / 2.0], [bw, bh, BOARD_THICKNESS_M], BOARD_COLOR)];
     for r in &p.rectangles {
         boxes.push((
-            [r.center_m.x as f32, r.center_m.y as f32, PAINT_M / 2.0],
+            [r.center_m[0] as f32, r.center_m[1] as f32, PAINT_M / 2.0],
             [r.size_m[0] as f32, r.size_m[1] as f32, PAINT_M],
             WHITE_COLOR,
         ));
@@ -153,7 +183,7 @@ pub fn pattern_box_specs(p: &Pattern) -> Vec<BoxSpec> {
 }
 
 /// [`pattern_box_specs`] as solid boxes.
-pub fn pattern_boxes(p: &Pattern) -> Boxes3D {
+pub fn pattern_boxes(p: &PlatformInfo) -> Boxes3D {
     let specs = pattern_box_specs(p);
     Boxes3D::from_centers_and_sizes(specs.iter().map(|b| b.0), specs.iter().map(|b| b.1))
         .with_colors(specs.iter().map(|b| b.2))
@@ -161,14 +191,14 @@ pub fn pattern_boxes(p: &Pattern) -> Boxes3D {
 }
 
 /// The true board as a wireframe, so it shows through the estimated one where they differ.
-pub fn board_outline(p: &Pattern) -> Boxes3D {
+pub fn board_outline(p: &PlatformInfo) -> Boxes3D {
     let [bw, bh] = p.board_size_m.map(|x| x as f32);
     Boxes3D::from_centers_and_sizes([[0.0, 0.0, 0.0]], [[bw, bh, BOARD_THICKNESS_M]])
         .with_colors([TRUTH_COLOR])
 }
 
 /// The pinhole of an image reduced by `downscale` (1: full resolution).
-pub fn pinhole(c: &CameraModel, downscale: u32) -> Pinhole {
+pub fn pinhole(c: &CameraInfo, downscale: u32) -> Pinhole {
     let k = f64::from(downscale.max(1));
     let (fx, fy) = ((c.fx_px / k) as f32, (c.fy_px / k) as f32);
     let (cx, cy) = (((c.cx_px + 0.5) / k) as f32, ((c.cy_px + 0.5) / k) as f32);
@@ -206,71 +236,34 @@ pub fn rejections(c: &SourceCountsWire) -> [f64; 3] {
     [c.rejected_gate as f64, c.rejected_invalid as f64, c.rejected_stale as f64]
 }
 
-/// The helicopter's position (centre of mass) in the world from one vision pose, through the
-/// estimated platform pose and the camera mount.
-pub fn vision_in_world(
-    camera_in_platform_m: Vec3,
-    platform_from_camera_wxyz: [f64; 4],
-    platform_pos_in_world_m: Vec3,
-    platform_heading_rad: f64,
-    body_from_camera: &Isometry3<f64>,
-) -> [f64; 3] {
-    let [w, x, y, z] = platform_from_camera_wxyz;
-    let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
-    let platform_from_camera =
-        Isometry3::from_parts(Translation3::from(Vector3::from(camera_in_platform_m)), q);
-    let world_from_platform = Isometry3::from_parts(
-        Translation3::from(Vector3::from(platform_pos_in_world_m)),
-        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), platform_heading_rad),
-    );
-    let world_from_body = world_from_platform * platform_from_camera * body_from_camera.inverse();
-    let p = world_from_body.translation.vector;
-    [p.x, p.y, p.z]
-}
-
 /// The station's and the recordings' one event-text table (`protocol::msg::event_text`).
 pub use protocol::msg::event_text;
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn cfg() -> AirsideConfig {
-        AirsideConfig::defaults().expect("defaults")
-    }
+    use protocol::fixtures;
 
     #[test]
     fn vision_of_a_camera_straight_above_the_centre_is_the_helicopter_above_it() {
-        let cfg = cfg();
-        let body_from_camera = cfg.camera.body_from_camera();
+        let scene = Scene { camera: Some(fixtures::camera()), ..Scene::default() };
         // Level helicopter at yaw 0 over the platform centre, 3 m up: the camera is at the
-        // mount below the centre of mass, with platform_from_camera = world_from_body * mount.
-        let heli = Vector3::new(0.0, 0.0, 3.0);
-        let world_from_body =
-            Isometry3::from_parts(Translation3::from(heli), UnitQuaternion::identity());
-        let platform_from_camera = world_from_body * body_from_camera;
-        let t = platform_from_camera.translation.vector;
-        let q = platform_from_camera.rotation;
-        let p = vision_in_world(
-            [t.x, t.y, t.z],
-            [q.w, q.i, q.j, q.k],
-            [0.0; 3],
-            0.0,
-            &body_from_camera,
-        );
-        for k in 0..3 {
-            assert!((p[k] - heli[k]).abs() < 1e-9, "{p:?}");
+        // mount below it, turned as the mount turns it (world = platform = body axes here).
+        let c = fixtures::camera();
+        let t = c.camera_in_body_m;
+        let camera = [t[0], t[1], 3.0 + t[2]];
+        let p = scene.vision_in_world(camera, c.body_from_camera_wxyz, [0.0; 3], 0.0);
+        for (k, want) in [0.0, 0.0, 3.0].iter().enumerate() {
+            assert!((p[k] - want).abs() < 1e-9, "{p:?}");
         }
-        // A platform moved and turned moves the answer with it.
-        let p2 = vision_in_world(
-            [t.x, t.y, t.z],
-            [q.w, q.i, q.j, q.k],
-            [10.0, 5.0, 0.5],
-            std::f64::consts::FRAC_PI_2,
-            &body_from_camera,
-        );
-        assert!((p2[0] - 10.0).abs() < 1e-9 && (p2[1] - 5.0).abs() < 1e-9, "{p2:?}");
-        assert!((p2[2] - 3.5).abs() < 1e-9);
+        // A platform moved moves the answer with it.
+        let p2 = scene.vision_in_world(camera, c.body_from_camera_wxyz, [10.0, 5.0, 0.5], 0.0);
+        for (k, want) in [10.0, 5.0, 3.5].iter().enumerate() {
+            assert!((p2[k] - want).abs() < 1e-9, "{p2:?}");
+        }
+        // Without a described camera, the camera's own position.
+        let bare = Scene::default().vision_in_world(camera, c.body_from_camera_wxyz, [0.0; 3], 0.0);
+        assert_eq!(bare.map(f64::to_bits), camera.map(f64::to_bits));
     }
 
     #[test]
@@ -292,13 +285,49 @@ mod tests {
 
     #[test]
     fn the_pattern_is_one_board_and_its_rectangles() {
-        let p = Pattern::default_pattern().expect("pattern");
+        let p = fixtures::platform();
         let b = pattern_box_specs(&p);
         assert_eq!(b.len(), 1 + p.rectangles.len());
         // The board is dark and under z = 0; the rectangles white and on top of it.
         assert_eq!(b[0].2, BOARD_COLOR);
         assert!(b[0].0[2] < 0.0 && b[1..].iter().all(|r| r.0[2] > 0.0 && r.2 == WHITE_COLOR));
         let _ = pattern_boxes(&p);
+    }
+
+    /// The scene is the welcome's: a vehicle whose camera sits elsewhere gets another mount
+    /// (the frustum hangs from it), one with another pattern other boxes; what a welcome leaves
+    /// out is not drawn.
+    #[test]
+    fn the_scene_follows_the_welcome() {
+        let w = fixtures::welcome_full();
+        let scene = Scene::from_welcome(&w);
+        let entity = |s: &Scene, path: &str| {
+            s.static_entities().into_iter().find(|(p, _)| *p == path).map(|(_, e)| e)
+        };
+        let mut moved = w.clone();
+        if let Some(c) = &mut moved.camera {
+            c.camera_in_body_m = [0.2, 0.0, -0.3];
+        }
+        let moved = Scene::from_welcome(&moved);
+        assert!(entity(&scene, paths::CAMERA).is_some());
+        assert_ne!(entity(&scene, paths::CAMERA), entity(&moved, paths::CAMERA));
+        assert_eq!(
+            entity(&scene, paths::PLATFORM_PATTERN),
+            entity(&moved, paths::PLATFORM_PATTERN)
+        );
+        let mut other = w.clone();
+        if let Some(p) = &mut other.platform {
+            p.board_size_m = [2.0, 2.0];
+        }
+        let other = Scene::from_welcome(&other);
+        assert_ne!(
+            entity(&scene, paths::PLATFORM_PATTERN),
+            entity(&other, paths::PLATFORM_PATTERN)
+        );
+        let bare =
+            Scene::from_welcome(&Welcome { camera: None, platform: None, airframe: None, ..w });
+        let paths: Vec<&str> = bare.static_entities().iter().map(|(p, _)| *p).collect();
+        assert_eq!(paths, [paths::WORLD]);
     }
 
     #[test]
