@@ -191,7 +191,7 @@ impl Station {
                 self.link.ever_connected = true;
                 self.link.connections += 1;
                 self.commander = w.commander;
-                self.welcome = Some(w);
+                self.welcome = Some(*w);
                 LinkView::Connected
             }
             LinkStatus::Lost { reason, auth_refused, .. } => {

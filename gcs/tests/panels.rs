@@ -141,7 +141,7 @@ fn loss_and_reconnection_raise_alerts_that_expire() {
     use gcs::station::{ALERT_SECONDS, AlertKind};
     let mut st = Station::default();
     st.ingest(Inbound::Status(LinkStatus::Connecting { attempt: 1 }), 0.0, 0);
-    st.ingest(Inbound::Status(LinkStatus::Connected(welcome())), 0.5, 0);
+    st.ingest(Inbound::Status(LinkStatus::Connected(Box::new(welcome()))), 0.5, 0);
     assert!(st.alerts.is_empty(), "a first connection is no news");
     st.ingest(
         Inbound::Status(LinkStatus::Lost {
@@ -166,7 +166,7 @@ fn loss_and_reconnection_raise_alerts_that_expire() {
     let lost_for = st.link_lost_for_s(10.0 + 5.0 * ALERT_SECONDS).unwrap();
     assert!((lost_for - 5.0 * ALERT_SECONDS).abs() < 1e-9, "{lost_for}");
     // Back: the loss alert gives way to the reconnection's, which expires as alerts do.
-    st.ingest(Inbound::Status(LinkStatus::Connected(welcome())), 60.0, 0);
+    st.ingest(Inbound::Status(LinkStatus::Connected(Box::new(welcome()))), 60.0, 0);
     assert_eq!(st.alerts.iter().map(|a| a.kind).collect::<Vec<_>>(), [AlertKind::Reconnected]);
     assert!(st.link_lost_for_s(60.0).is_none());
     st.expire_alerts(60.0 + ALERT_SECONDS + 0.1);
@@ -178,7 +178,7 @@ fn loss_and_reconnection_raise_alerts_that_expire() {
 fn the_top_bar_shows_a_link_loss_while_it_lasts() {
     let (handle, net) = channels();
     let app = StationApp::new(handle, Ok(Pattern::fallback()), false);
-    net.inbox.send(Inbound::Status(LinkStatus::Connected(welcome()))).unwrap();
+    net.inbox.send(Inbound::Status(LinkStatus::Connected(Box::new(welcome())))).unwrap();
     net.inbox
         .send(Inbound::Status(LinkStatus::Lost {
             reason: "timed out".into(),
@@ -410,7 +410,7 @@ fn the_recording_and_the_view_follow_the_vehicles_welcome() {
     assert_eq!(app.recording_scene(), Some(&Scene::default()));
 
     let first = protocol::fixtures::welcome_full();
-    net.inbox.send(Inbound::Status(LinkStatus::Connected(first.clone()))).unwrap();
+    net.inbox.send(Inbound::Status(LinkStatus::Connected(Box::new(first.clone())))).unwrap();
     app.drain_inbox();
     assert_eq!(app.recording_scene(), Some(&Scene::from_welcome(&first)));
     let mount = |app: &StationApp| {
@@ -424,7 +424,7 @@ fn the_recording_and_the_view_follow_the_vehicles_welcome() {
     if let Some(c) = &mut second.camera {
         c.camera_in_body_m = [0.25, 0.05, -0.3];
     }
-    net.inbox.send(Inbound::Status(LinkStatus::Connected(second.clone()))).unwrap();
+    net.inbox.send(Inbound::Status(LinkStatus::Connected(Box::new(second.clone())))).unwrap();
     app.drain_inbox();
     assert_eq!(app.recording_scene(), Some(&Scene::from_welcome(&second)));
     assert_ne!(mount(&app), first_mount);
@@ -432,7 +432,7 @@ fn the_recording_and_the_view_follow_the_vehicles_welcome() {
     // The 3D view draws the welcome's pattern instead of the stand-in.
     let mut view = gcs::scene::SceneView::new(Err(gcs::scene::pattern::NOT_DESCRIBED.into()));
     let mut st = Station::default();
-    st.ingest(Inbound::Status(LinkStatus::Connected(second.clone())), 0.0, 0);
+    st.ingest(Inbound::Status(LinkStatus::Connected(Box::new(second.clone()))), 0.0, 0);
     st.ingest(Inbound::Telemetry(Arc::new(gcs::fixtures::telemetry(500))), 0.1, 0);
     let mut g = gcs::scene::geometry::Geometry::default();
     view.build(&st, &mut g);

@@ -133,7 +133,7 @@ impl Driver {
         let mut lost = None;
         while let Some(ev) = self.session.poll_event() {
             match ev {
-                ClientEvent::Connected(w) => self.set_status(LinkStatus::Connected(w)),
+                ClientEvent::Connected(w) => self.set_status(LinkStatus::Connected(Box::new(w))),
                 ClientEvent::CommandResult(r) => {
                     for tx in self.waiting.remove(&r.id).unwrap_or_default() {
                         let _ = tx.send(r.clone());

@@ -101,7 +101,7 @@ impl Client {
         let wait = async {
             loop {
                 match &*rx.borrow_and_update() {
-                    LinkStatus::Connected(w) => return Ok(w.clone()),
+                    LinkStatus::Connected(w) => return Ok(Welcome::clone(w)),
                     LinkStatus::Lost { reason, auth_refused: true, .. } => {
                         return Err(ClientError::AuthRefused(reason.clone()));
                     }

@@ -44,16 +44,12 @@ impl ClientOptions {
 #[derive(Debug, Clone, PartialEq)]
 pub enum LinkStatus {
     /// Trying; `attempt` counts from 1 since the last established link.
-    Connecting {
-        attempt: u32,
-    },
-    Connected(Welcome),
+    Connecting { attempt: u32 },
+    /// The vehicle's `welcome` (boxed: it is most of the enum's size, and statuses are copied
+    /// about far more often than a link is established).
+    Connected(Box<Welcome>),
     /// The last attempt or connection ended; retrying after a backoff.
-    Lost {
-        reason: String,
-        code: Option<u32>,
-        auth_refused: bool,
-    },
+    Lost { reason: String, code: Option<u32>, auth_refused: bool },
     /// [`Client::close`] was called.
     Closed,
 }

@@ -200,7 +200,7 @@ pub(super) async fn serve_connection(incoming: quinn::Incoming, shared: Arc<Shar
             },
             r = replies.recv() => match r {
                 Some(FromSim::Welcome(w)) => {
-                    session.welcome(Instant::now().into_std(), w);
+                    session.welcome(Instant::now().into_std(), *w);
                     writers.push(spawn_writer(conn.clone(), shared.telemetry.subscribe()));
                     writers.push(spawn_writer(conn.clone(), shared.camera.subscribe()));
                 }

@@ -159,7 +159,8 @@ pub(super) enum ToSim {
 }
 
 pub(super) enum FromSim {
-    Welcome(Welcome),
+    /// Boxed: it is most of the enum's size, and sent once per connection.
+    Welcome(Box<Welcome>),
     Result(CommandResult),
 }
 

@@ -138,7 +138,7 @@ impl<H: LandingHooks> SimLoop<H> {
                     platform: self.opts.platform.clone(),
                     airframe: self.opts.airframe.clone(),
                 };
-                let _ = reply.send(FromSim::Welcome(w));
+                let _ = reply.send(FromSim::Welcome(Box::new(w)));
                 self.conns.insert(conn, ConnInfo { station, reply });
             }
             ToSim::Command { conn, station, req } => {
