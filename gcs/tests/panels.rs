@@ -131,6 +131,8 @@ fn welcome() -> protocol::Welcome {
         last_command_id: 0,
         features: Vec::new(),
         camera: None,
+        platform: None,
+        airframe: None,
     }
 }
 
@@ -139,7 +141,7 @@ fn loss_and_reconnection_raise_alerts_that_expire() {
     use gcs::station::{ALERT_SECONDS, AlertKind};
     let mut st = Station::default();
     st.ingest(Inbound::Status(LinkStatus::Connecting { attempt: 1 }), 0.0, 0);
-    st.ingest(Inbound::Status(LinkStatus::Connected(welcome())), 0.5, 0);
+    st.ingest(Inbound::Status(LinkStatus::Connected(Box::new(welcome()))), 0.5, 0);
     assert!(st.alerts.is_empty(), "a first connection is no news");
     st.ingest(
         Inbound::Status(LinkStatus::Lost {
@@ -164,7 +166,7 @@ fn loss_and_reconnection_raise_alerts_that_expire() {
     let lost_for = st.link_lost_for_s(10.0 + 5.0 * ALERT_SECONDS).unwrap();
     assert!((lost_for - 5.0 * ALERT_SECONDS).abs() < 1e-9, "{lost_for}");
     // Back: the loss alert gives way to the reconnection's, which expires as alerts do.
-    st.ingest(Inbound::Status(LinkStatus::Connected(welcome())), 60.0, 0);
+    st.ingest(Inbound::Status(LinkStatus::Connected(Box::new(welcome()))), 60.0, 0);
     assert_eq!(st.alerts.iter().map(|a| a.kind).collect::<Vec<_>>(), [AlertKind::Reconnected]);
     assert!(st.link_lost_for_s(60.0).is_none());
     st.expire_alerts(60.0 + ALERT_SECONDS + 0.1);
@@ -176,7 +178,7 @@ fn loss_and_reconnection_raise_alerts_that_expire() {
 fn the_top_bar_shows_a_link_loss_while_it_lasts() {
     let (handle, net) = channels();
     let app = StationApp::new(handle, Ok(Pattern::fallback()), false);
-    net.inbox.send(Inbound::Status(LinkStatus::Connected(welcome()))).unwrap();
+    net.inbox.send(Inbound::Status(LinkStatus::Connected(Box::new(welcome())))).unwrap();
     net.inbox
         .send(Inbound::Status(LinkStatus::Lost {
             reason: "timed out".into(),
@@ -393,4 +395,46 @@ fn land_says_what_is_missing_without_a_platform() {
     harness.run();
     harness.get_by_label_contains("no platform to land on");
     harness.get_by_label("Set prior");
+}
+
+/// The station's Rerun scene is the connected vehicle's: its `welcome` sets it (not airside's
+/// defaults), and a vehicle whose camera sits elsewhere gets its own mount (the frustum hangs
+/// from it) when it answers instead. Its pattern is what the 3D view draws too.
+#[test]
+fn the_recording_and_the_view_follow_the_vehicles_welcome() {
+    use recorder::{Recorder, Scene, paths};
+    let (handle, net) = channels();
+    let (rec, _storage) = recorder::sink::memory("station").unwrap();
+    let mut app = StationApp::new(handle, Err(gcs::scene::pattern::NOT_DESCRIBED.into()), false)
+        .with_recorder(Some(Recorder::new(rec, Scene::default())));
+    assert_eq!(app.recording_scene(), Some(&Scene::default()));
+
+    let first = protocol::fixtures::welcome_full();
+    net.inbox.send(Inbound::Status(LinkStatus::Connected(Box::new(first.clone())))).unwrap();
+    app.drain_inbox();
+    assert_eq!(app.recording_scene(), Some(&Scene::from_welcome(&first)));
+    let mount = |app: &StationApp| {
+        let scene = app.recording_scene().unwrap();
+        scene.static_entities().into_iter().find(|(p, _)| *p == paths::CAMERA).map(|(_, e)| e)
+    };
+    let first_mount = mount(&app);
+    assert!(first_mount.is_some());
+
+    let mut second = first.clone();
+    if let Some(c) = &mut second.camera {
+        c.camera_in_body_m = [0.25, 0.05, -0.3];
+    }
+    net.inbox.send(Inbound::Status(LinkStatus::Connected(Box::new(second.clone())))).unwrap();
+    app.drain_inbox();
+    assert_eq!(app.recording_scene(), Some(&Scene::from_welcome(&second)));
+    assert_ne!(mount(&app), first_mount);
+
+    // The 3D view draws the welcome's pattern instead of the stand-in.
+    let mut view = gcs::scene::SceneView::new(Err(gcs::scene::pattern::NOT_DESCRIBED.into()));
+    let mut st = Station::default();
+    st.ingest(Inbound::Status(LinkStatus::Connected(Box::new(second.clone()))), 0.0, 0);
+    st.ingest(Inbound::Telemetry(Arc::new(gcs::fixtures::telemetry(500))), 0.1, 0);
+    let mut g = gcs::scene::geometry::Geometry::default();
+    view.build(&st, &mut g);
+    assert_eq!(view.pattern(), &Pattern::from_platform(second.platform.as_ref().unwrap()));
 }
