@@ -19,7 +19,7 @@ fn main() {
     let base = AirsideConfig::load(cfg.as_deref()).unwrap();
     let (run, _) = draw_run(&base, profile, seed, 0.0);
     let mut next = 0.0;
-    let report = run_landing(&run, |v| {
+    let report = run_landing(&run, |v, _| {
         let t = v.time_s();
         if t + 1e-9 < next {
             return;

@@ -60,7 +60,7 @@ fn main() {
         let (mut fix6, mut fix3) = (Vec::new(), Vec::new());
         let mut last_fix_s = f64::NEG_INFINITY;
         let mut tick = 0u64;
-        let report = run_landing(&run, |v| {
+        let report = run_landing(&run, |v, _| {
             tick += 1;
             let tr = v.truth();
             let wb = Isometry3::from_parts(

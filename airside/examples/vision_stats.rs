@@ -34,7 +34,7 @@ fn main() {
     for seed in base..base + runs {
         let (run, _) = draw_run(&cfg, Profile::Default, seed, 0.0);
         let mut last_t = f64::NAN;
-        run_landing(&run, |v| {
+        run_landing(&run, |v, _| {
             let Some(c) = v.last_camera() else { return };
             if c.valid_at_s.to_bits() == last_t.to_bits() {
                 return;

@@ -220,7 +220,7 @@ pub fn run(a: &CampaignArgs) -> anyhow::Result<()> {
                     let t0 = std::time::Instant::now();
                     let (run, cond) = draw_run(base, a.profile, seed, a.model_spread);
                     let report = match &a.rrd {
-                        None => Ok(run_landing(&run, |_| {})),
+                        None => Ok(run_landing(&run, |_, _| {})),
                         Some(dir) => crate::cmd_land::record_landing(
                             &run,
                             &rrd_path(dir, run.seed),

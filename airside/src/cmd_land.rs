@@ -47,7 +47,7 @@ pub fn run(a: &LandArgs) -> anyhow::Result<()> {
     let base = AirsideConfig::load(a.config.as_deref()).context("loading the configuration")?;
     let (run, _conditions) = draw_run(&base, a.profile, a.seed, a.model_spread);
     let report = match &a.rrd {
-        None => run_landing(&run, |_| {}),
+        None => run_landing(&run, |_, _| {}),
         Some(path) => record_landing(&run, path, a.rrd_camera_every, a.rrd_camera_downscale)?,
     };
     if a.json {
@@ -91,7 +91,7 @@ pub fn record_landing(
     let mut feed = VehicleFeed::new(recorder, downscale);
     // The recording develops and logs one frame in `camera_every` on its own thread.
     let run = LandingRun { camera_tap_every: camera_every, ..run.clone() };
-    let report = run_landing(&run, |v| feed.observe(v, wall_clock_us()));
+    let report = run_landing(&run, |v, events| feed.observe(v, events, wall_clock_us()));
     let note = format!(
         "seed {}: {:?}, error {:.3} m, {:.1} s",
         report.seed, report.outcome, report.error_m, report.time_s

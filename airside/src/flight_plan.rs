@@ -73,6 +73,8 @@ pub fn fly(cfg: &AirsideConfig, seed: u64, plan: &FlightPlan) -> FlySummary {
     let steps = (plan.duration_s / v.world().dt_s()).round() as u64;
     for _ in 0..steps {
         v.step();
+        // Scored on the truth and the estimate: the events only must not pile up.
+        v.drain_events();
         let t = v.time_s();
         let truth = v.truth();
         max_tilt = max_tilt.max(tilt_of(&truth.heli.world_from_body));

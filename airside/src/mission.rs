@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::AirsideConfig;
 use crate::control::landing::{LandingPhase, StepEvent};
 use crate::frames::tilt_of;
-use crate::runtime::{LandingEndKind, Vehicle};
+use crate::runtime::{LandingEndKind, Vehicle, VehicleEvent};
 
 /// The platform position the landing is given before the flight (metres off, as GPS is).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -135,8 +135,12 @@ const CRASH_TILT_DEG: f64 = 60.0;
 /// Touchdown speed past which the landing gear would break.
 const CRASH_TOUCHDOWN_MPS: f64 = 2.5;
 
-/// Flies the landing; `observe` sees the vehicle after every physics tick (recordings).
-pub fn run_landing(run: &LandingRun, mut observe: impl FnMut(&mut Vehicle)) -> LandingReport {
+/// Flies the landing; `observe` sees the vehicle after every physics tick with the events of
+/// that tick (recordings). The report is scored on the truth: the events are the observer's.
+pub fn run_landing(
+    run: &LandingRun,
+    mut observe: impl FnMut(&mut Vehicle, &[VehicleEvent]),
+) -> LandingReport {
     let mut v = Vehicle::new(&run.cfg, run.seed);
     v.set_camera_complete_every(0);
     v.set_camera_tap_every(run.camera_tap_every);
@@ -145,7 +149,8 @@ pub fn run_landing(run: &LandingRun, mut observe: impl FnMut(&mut Vehicle)) -> L
     let steps_hover = (run.hover_before_s / v.world().dt_s()).round() as u64;
     for _ in 0..steps_hover {
         v.step();
-        observe(&mut v);
+        let events = v.drain_events();
+        observe(&mut v, &events);
     }
     let t_land = v.time_s();
     let land_ok = prior_ok && v.land().is_ok();
@@ -155,7 +160,8 @@ pub fn run_landing(run: &LandingRun, mut observe: impl FnMut(&mut Vehicle)) -> L
     let mut contact_at: Option<nalgebra::Vector2<f64>> = None;
     while land_ok && v.time_s() - t_land < run.max_time_s {
         v.step();
-        observe(&mut v);
+        let events = v.drain_events();
+        observe(&mut v, &events);
         let final_now = v.landing_status().is_some_and(|s| s.phase == LandingPhase::Final);
         if final_now && !in_final {
             let t = v.truth();

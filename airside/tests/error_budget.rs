@@ -10,7 +10,7 @@ use airside::mission::{Outcome, run_landing};
 fn land(overlay: &str, seed: u64) -> airside::mission::LandingReport {
     let base = AirsideConfig::from_overlay_str(Some(("test", overlay))).unwrap();
     let (run, _) = draw_run(&base, Profile::Default, seed, 0.0);
-    run_landing(&run, |_| {})
+    run_landing(&run, |_, _| {})
 }
 
 #[test]

@@ -362,15 +362,13 @@ async fn landing_commands_state_and_camera_frames_go_through_the_hooks() {
     relay.down.store(false, Ordering::Relaxed);
     let (mut camera, mut mode_changed, mut action) = (false, false, None);
     let _ = tokio::time::timeout(Duration::from_secs(10), async {
-        while action.is_none() || !camera || !mode_changed {
+        while action.is_none() || !camera {
             match notices.recv().await {
                 Ok(Notice::Camera(f)) => {
                     camera |= f.gray8.len() == 16 * 12 && f.corners_px.len() == 2
                 }
                 Ok(Notice::Event(e)) => match e.kind {
-                    EventKind::ModeChanged { to: protocol::msg::ModeWire::Landing, .. } => {
-                        mode_changed = true
-                    }
+                    EventKind::ModeChanged { .. } => mode_changed = true,
                     EventKind::Failsafe { action: a } => action = Some(a),
                     _ => {}
                 },
@@ -380,8 +378,10 @@ async fn landing_commands_state_and_camera_frames_go_through_the_hooks() {
     })
     .await;
     assert!(camera, "camera frames reach the stations");
-    assert!(mode_changed, "a mode_changed event");
     assert_eq!(action.as_deref(), Some("landing continues"));
+    // The events are the vehicle's own (its autopilot's): a landing the hooks stand in for
+    // shows in telemetry's mode, but the vehicle never changed mode, so no event says it did.
+    assert!(!mode_changed, "a mode_changed event the vehicle did not make");
     a.close().await;
     watcher.close().await;
     server.shutdown().await;

@@ -10,11 +10,11 @@ use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 use heliland_tests::link::{raw_connect, serve, serve_adjusted, station};
-use protocol::client::Client;
+use protocol::client::{Client, Notice};
 use protocol::codec::{encode, encode_frame};
 use protocol::msg::{
-    Command, CommandRequest, ControlWire, Hello, Message, ModeWire, PilotSticks, RejectCode,
-    Telemetry,
+    Command, CommandRequest, ControlWire, Event, EventKind, Hello, Message, ModeWire, PilotSticks,
+    RejectCode, Telemetry,
 };
 
 const T: Duration = Duration::from_secs(20);
@@ -48,9 +48,11 @@ async fn take_off_go_to_and_land_over_the_link_with_no_hand_on_the_sticks() {
     // The samples are read as they come: a mission is more telemetry than the channel holds, and
     // a receiver read only at the end would have lagged past the take-off.
     let mut samples = watcher.subscribe_telemetry();
+    let mut notices = watcher.subscribe();
     let (stop, mut stopped) = tokio::sync::oneshot::channel::<()>();
     let watch = tokio::spawn(async move {
         let (mut took_off, mut max_z, mut sticks_untouched) = (false, 0.0f64, true);
+        let (mut events, mut touchdown_at_s) = (Vec::new(), None);
         loop {
             tokio::select! {
                 _ = &mut stopped => break,
@@ -58,15 +60,22 @@ async fn take_off_go_to_and_land_over_the_link_with_no_hand_on_the_sticks() {
                     Ok(t) => {
                         sticks_untouched &= t.control == ControlWire::Computer;
                         took_off |= t.mode == ModeWire::TakingOff;
-                        max_z = max_z.max(t.truth.as_ref().unwrap().pos_in_world_m[2]);
+                        let truth = t.truth.as_ref().unwrap();
+                        max_z = max_z.max(truth.pos_in_world_m[2]);
+                        touchdown_at_s = touchdown_at_s.or(truth.touchdown_at_s);
                     }
                     // Skipped samples on a busy machine: the take-off lasts many of them.
                     Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
                     Err(tokio::sync::broadcast::error::RecvError::Closed) => break,
                 },
+                n = notices.recv() => match n {
+                    Ok(Notice::Event(e)) => events.push(e),
+                    Ok(_) | Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
+                    Err(tokio::sync::broadcast::error::RecvError::Closed) => break,
+                },
             }
         }
-        (took_off, max_z, sticks_untouched)
+        (took_off, max_z, sticks_untouched, events, touchdown_at_s)
     });
 
     let args = gcs::headless::HeadlessArgs {
@@ -84,7 +93,7 @@ async fn take_off_go_to_and_land_over_the_link_with_no_hand_on_the_sticks() {
     gcs::headless::run(&args, std::io::sink()).await.unwrap();
 
     let _ = stop.send(());
-    let (took_off, max_z, sticks_untouched) = watch.await.unwrap();
+    let (took_off, max_z, sticks_untouched, events, touchdown_at_s) = watch.await.unwrap();
     assert!(sticks_untouched, "nobody touched the sticks");
     assert!(took_off, "telemetry showed the take-off");
     assert!(max_z > 4.5, "climbed to {max_z:.2} m");
@@ -92,10 +101,39 @@ async fn take_off_go_to_and_land_over_the_link_with_no_hand_on_the_sticks() {
     let t = telemetry_until(&watcher, T, |t| t.landed).await;
     let truth = t.truth.clone().unwrap();
     assert!(truth.on_platform, "landed on the platform");
+    check_mission_events(&events, touchdown_at_s.or(truth.touchdown_at_s));
     let e = heliland_tests::link::landing_error_m(&truth);
     assert!(e < 0.3, "landing error {e:.3} m");
     watcher.close().await;
     server.shutdown().await;
+}
+
+/// The events a station heard during the mission: each at the vehicle time it happened, in
+/// order: the modes one after the other from the ground to the landing's end, the target found
+/// before the first step, one touchdown on the platform at the moment the skids touched.
+fn check_mission_events(events: &[Event], touchdown_at_s: Option<f64>) {
+    assert!(events.windows(2).all(|w| w[0].seq < w[1].seq), "seq increases");
+    assert!(events.windows(2).all(|w| w[0].time_s <= w[1].time_s), "in the order they happened");
+    let modes: Vec<(ModeWire, ModeWire, &str)> = events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::ModeChanged { from, to, reason } => Some((*from, *to, reason.as_str())),
+            _ => None,
+        })
+        .collect();
+    assert!(modes.windows(2).all(|w| w[0].1 == w[1].0), "one mode after the other: {modes:?}");
+    assert_eq!(modes.first().map(|m| (m.0, m.1)), Some((ModeWire::Idle, ModeWire::TakingOff)));
+    assert!(modes.contains(&(ModeWire::Assisted, ModeWire::Landing, "")), "{modes:?}");
+    assert_eq!(modes.last(), Some(&(ModeWire::Landing, ModeWire::Idle, "landed")));
+    let at = |f: fn(&EventKind) -> bool| events.iter().find(|e| f(&e.kind)).map(|e| e.time_s);
+    let found = at(|k| matches!(k, EventKind::TargetFound)).expect("the target found");
+    let step = at(|k| matches!(k, EventKind::StepChanged { .. })).expect("a step");
+    assert!(found <= step, "a step needs the target in view: found {found}, step {step}");
+    let touchdowns: Vec<&Event> =
+        events.iter().filter(|e| matches!(e.kind, EventKind::Touchdown { .. })).collect();
+    assert_eq!(touchdowns.len(), 1, "{touchdowns:?}");
+    assert!(matches!(touchdowns[0].kind, EventKind::Touchdown { on_platform: true, .. }));
+    assert_eq!(Some(touchdowns[0].time_s), touchdown_at_s, "the tick the skids touched");
 }
 
 /// A take-off is refused in the air (wrong mode) and for a bad height (invalid argument).

@@ -21,7 +21,7 @@ use protocol::{Event, Telemetry};
 
 use super::Recorder;
 use crate::link::adapter::{self, Adapter, Wired};
-use crate::runtime::Vehicle;
+use crate::runtime::{Vehicle, VehicleEvent};
 use crate::sensors::camera::{CameraFrame, Renderer};
 
 /// What the simulation hands to the recording thread, with the wall clock (µs since the epoch).
@@ -130,17 +130,18 @@ impl VehicleFeed {
         let _ = self.tx.send(m);
     }
 
-    /// Call after every vehicle step; `wall_us` is the wall clock, microseconds since the epoch.
-    /// Takes the vehicle's tapped camera frame, if there is one.
-    pub fn observe(&mut self, v: &mut Vehicle, wall_us: u64) {
-        self.adapter.after_step(v);
+    /// Call after every vehicle step with the events drained from it; `wall_us` is the wall
+    /// clock, microseconds since the epoch. Takes the vehicle's tapped camera frame, if there is
+    /// one.
+    pub fn observe(&mut self, v: &mut Vehicle, events: &[VehicleEvent], wall_us: u64) {
+        self.adapter.after_step(v, events);
         let t = v.time_s();
         let wall = (wall_us > 0).then_some(wall_us);
         if self.next_telemetry_s.is_none_or(|n| t + 1e-9 >= n) {
             let period = 1.0 / protocol::TELEMETRY_RATE_HZ;
             self.next_telemetry_s =
                 Some(self.next_telemetry_s.map_or(t, |n| n.max(t - period)) + period);
-            for e in self.adapter.events(v) {
+            for e in self.adapter.events() {
                 self.send(Msg::Event(e, wall));
             }
             let tel = self.adapter.telemetry(v, None, 0, wall_us);

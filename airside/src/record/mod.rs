@@ -556,7 +556,8 @@ mod tests {
         v.set_camera_tap_every(1);
         for _ in 0..600 {
             v.step();
-            feed.observe(&mut v, 0);
+            let events = v.drain_events();
+            feed.observe(&mut v, &events, 0);
         }
         let mut recorder = feed.into_recorder();
         recorder.flush().expect("flush");

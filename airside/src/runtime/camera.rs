@@ -87,10 +87,8 @@ impl Vehicle {
         }
         // Track from the estimate while the target was seen lately; otherwise search the image.
         let nav = self.estimator.estimate();
-        let recent = nav
-            .diagnostics
-            .last_vision_s
-            .is_some_and(|t| frame.valid_at_s - t <= self.landing_cfg.target_timeout_s);
+        let recent =
+            self.landing_cfg.target_in_view(nav.diagnostics.last_vision_s, frame.valid_at_s);
         let age_s = (nav.time_s - frame.valid_at_s).max(0.0);
         let prior = recent.then(|| Self::vision_prior(&nav, &rig.body_from_camera, age_s));
         // A frame the vision system cannot read is dropped; the vehicle flies on.

@@ -6,6 +6,9 @@
 
 use super::*;
 
+/// Why the mode changed when the safety pilot's switch went to manual.
+const MANUAL_REASON: &str = "the safety pilot took control";
+
 impl Vehicle {
     pub(super) fn autonomous(&self) -> Result<(), CommandError> {
         match self.authority {
@@ -113,7 +116,6 @@ impl Vehicle {
             pos_in_world_m: Vector3::new(p.x, p.y, safe_z.max(p.z)),
             yaw_rad: self.reference.yaw_rad,
         });
-        self.events.push(VehicleEvent::Aborted { time_s: self.time_s() });
         Ok(())
     }
 
@@ -155,14 +157,11 @@ impl Vehicle {
             return;
         }
         self.authority = wanted;
-        self.events.push(VehicleEvent::AuthorityChanged { time_s: now, authority: wanted });
+        self.push_event(now, VehicleEventKind::AuthorityChanged { authority: wanted });
         match wanted {
             Authority::Manual => {
                 // The switch wins at once: no landing or take-off carries on under the pilot.
-                self.end_landing(
-                    LandingEndKind::Superseded,
-                    "the safety pilot took control".into(),
-                );
+                self.end_landing(LandingEndKind::Superseded, MANUAL_REASON.into());
                 self.takeoff = None;
                 self.low.reset();
                 self.set_mode(Mode::Manual);
@@ -199,8 +198,17 @@ impl Vehicle {
 
     pub(super) fn set_mode(&mut self, mode: Mode) {
         if self.mode != mode {
-            self.mode = mode;
-            self.events.push(VehicleEvent::ModeChanged { time_s: self.time_s(), mode });
+            // Every way out of a landing ends it first, with its reason.
+            let reason = match &self.landing_end {
+                Some(end) if self.mode == Mode::Landing => end.reason.clone(),
+                _ if mode == Mode::Manual => MANUAL_REASON.to_string(),
+                _ => String::new(),
+            };
+            let from = std::mem::replace(&mut self.mode, mode);
+            self.push_event(
+                self.time_s(),
+                VehicleEventKind::ModeChanged { from, to: mode, reason },
+            );
         }
     }
 

@@ -63,7 +63,7 @@ impl Vehicle {
                 self.low.reset();
                 self.low.preset_collective(collective_preset - ff);
                 shaper.reset(nav.pos_in_world_m, Vector3::zeros());
-                self.events.push(VehicleEvent::TookOff { time_s: now });
+                self.push_event(now, VehicleEventKind::TookOff);
             }
             TakeoffOutput::Fly { target_in_world_m, .. } => {
                 let (p, v) = shaper.step(target_in_world_m, dt);
@@ -90,26 +90,14 @@ impl Vehicle {
             self.hold_here();
             return;
         };
-        let before = active.landing.status().steps.len();
+        let rh_before = active.landing.status().rh_m;
         let phase_before = active.landing.status().phase;
         active.landing.set_collective(self.sticks.collective);
         let out = active.landing.update(nav, nav.diagnostics.last_vision_s, now);
         let st = active.landing.status();
-        let in_view = st.target_in_view;
-        for e in &st.steps[before..] {
-            self.events.push(VehicleEvent::Step {
-                time_s: e.time_s,
-                rh_from_m: e.rh_from_m,
-                rh_to_m: e.rh_to_m,
-            });
-        }
-        if in_view != self.target_in_view {
-            self.target_in_view = in_view;
-            self.events.push(if in_view {
-                VehicleEvent::TargetFound { time_s: now }
-            } else {
-                VehicleEvent::TargetLost { time_s: now }
-            });
+        if (st.rh_m - rh_before).abs() > 1e-9 {
+            let kind = VehicleEventKind::StepChanged { from_rh_m: rh_before, to_rh_m: st.rh_m };
+            self.events.push(VehicleEvent { time_s: now, kind });
         }
         match out {
             LandingOutput::Fly { target_in_world_m, max_descent_mps } => {
@@ -159,7 +147,6 @@ impl Vehicle {
             LandingOutput::Idle => {
                 self.end_landing(LandingEndKind::Landed, "landed".into());
                 self.set_mode(Mode::Idle);
-                self.events.push(VehicleEvent::Landed { time_s: now });
                 self.low.reset();
                 self.sticks = idle_sticks();
             }
@@ -187,7 +174,6 @@ impl Vehicle {
                         c.lost_give_up_s
                     )
                 };
-                self.events.push(VehicleEvent::GaveUp { time_s: now, reason: reason.clone() });
                 self.end_landing(LandingEndKind::GaveUp, reason);
                 if went_around > 0 {
                     // Out of go-arounds: hold where the last try began, not low over the board.

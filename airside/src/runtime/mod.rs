@@ -97,20 +97,37 @@ pub enum CommandError {
     Invalid(String),
 }
 
-/// Something that happened, for logs, telemetry events and reports.
+/// Something that happened, when (vehicle seconds): the one record of the vehicle's events.
+/// Pushed where it happens (a command, the pilot's switch, the control tick, the skids'
+/// contact) and drained by whoever steps the vehicle ([`Vehicle::drain_events`]): the link and
+/// the recordings convert them into the protocol's events (`link::adapter::wire_event`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VehicleEvent {
+    pub time_s: f64,
+    pub kind: VehicleEventKind,
+}
+
+/// What happened.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
-pub enum VehicleEvent {
-    ModeChanged { time_s: f64, mode: Mode },
-    AuthorityChanged { time_s: f64, authority: Authority },
-    Step { time_s: f64, rh_from_m: f64, rh_to_m: f64 },
-    TargetFound { time_s: f64 },
-    TargetLost { time_s: f64 },
-    Touchdown { time_s: f64, vz_mps: f64 },
-    Landed { time_s: f64 },
-    TookOff { time_s: f64 },
-    GaveUp { time_s: f64, reason: String },
-    Aborted { time_s: f64 },
+pub enum VehicleEventKind {
+    /// The mode changed; `reason` says why when it was not a command: a landing's end
+    /// ([`LandingEnd::reason`]) or the safety pilot's switch. Empty otherwise.
+    ModeChanged { from: Mode, to: Mode, reason: String },
+    /// The safety pilot's switch moved.
+    AuthorityChanged { authority: Authority },
+    /// The landing's reference height above the platform changed: a step of Algorithm 2, the
+    /// climb on target loss and the return from it, a go-around.
+    StepChanged { from_rh_m: f64, to_rh_m: f64 },
+    /// A vision fix within `[landing] target_timeout_s` (the landing's own test), in any mode.
+    TargetFound,
+    /// None for longer than `[landing] target_timeout_s`.
+    TargetLost,
+    /// The skids met a surface after a flight: the vertical speed then (negative down) and
+    /// whether a skid touching is on the platform.
+    Touchdown { vz_mps: f64, on_platform: bool },
+    /// The take-off's spool-up ended and the climb began.
+    TookOff,
 }
 
 /// How a landing ended.
@@ -204,8 +221,10 @@ pub struct Vehicle {
     authority: Authority,
     pilot: Option<(PilotInput, f64)>,
     events: Vec<VehicleEvent>,
+    /// Whether the target counted as in view at the last control tick.
     target_in_view: bool,
-    touchdowns_reported: u32,
+    /// The first touchdown of the flight last reported (the plant's skid contact).
+    touchdown_seen_s: Option<f64>,
     sticks: Sticks,
     reference: Reference,
     control_every: u64,
@@ -320,7 +339,7 @@ impl Vehicle {
             pilot: None,
             events: Vec::new(),
             target_in_view: false,
-            touchdowns_reported: 0,
+            touchdown_seen_s: None,
             sticks: if on_ground { idle_sticks() } else { Sticks::CENTRED },
             reference: Reference::hold(start, yaw),
             control_every,
@@ -421,15 +440,25 @@ impl Vehicle {
         self.mode == Mode::Idle
     }
 
-    /// How long without a fused vision fix the target counts as lost (`[landing]
-    /// target_timeout_s`).
-    pub fn target_timeout_s(&self) -> f64 {
-        self.landing_cfg.target_timeout_s
-    }
-
-    /// Events since the last call.
+    /// The events since the last call, in the order they happened. Whoever steps the vehicle
+    /// calls it after every step (and after commands), so the queue holds one tick's worth.
     pub fn drain_events(&mut self) -> Vec<VehicleEvent> {
         std::mem::take(&mut self.events)
+    }
+
+    pub(super) fn push_event(&mut self, time_s: f64, kind: VehicleEventKind) {
+        self.events.push(VehicleEvent { time_s, kind });
+    }
+
+    /// The target found / lost events, from the landing's test of in view, at a control tick.
+    fn note_target(&mut self, last_vision_s: Option<f64>, now: f64) {
+        let in_view = self.landing_cfg.target_in_view(last_vision_s, now);
+        if in_view != self.target_in_view {
+            self.target_in_view = in_view;
+            let kind =
+                if in_view { VehicleEventKind::TargetFound } else { VehicleEventKind::TargetLost };
+            self.push_event(now, kind);
+        }
     }
 
     /// One physics tick.
@@ -461,37 +490,42 @@ impl Vehicle {
         }
 
         self.step_camera(now);
+        // The skids' contact: the first touchdown of a flight (bounces are not new ones).
         let contact = self.world.truth().contact;
-        if contact.touchdowns > self.touchdowns_reported {
-            self.touchdowns_reported = contact.touchdowns;
-            self.events
-                .push(VehicleEvent::Touchdown { time_s: now, vz_mps: contact.touchdown_vz_mps });
+        if contact.touchdown_at_s.is_some() && contact.touchdown_at_s != self.touchdown_seen_s {
+            let kind = VehicleEventKind::Touchdown {
+                vz_mps: contact.touchdown_vz_mps,
+                on_platform: contact.on_platform,
+            };
+            self.push_event(now, kind);
         }
+        self.touchdown_seen_s = contact.touchdown_at_s;
 
         self.tick += 1;
         if self.tick.is_multiple_of(self.control_every) {
             self.estimator.predict_to(now);
-            if self.authority == Authority::Autonomous {
-                if self.estimator.ready() {
-                    let nav = self.estimator.estimate();
-                    if std::mem::take(&mut self.awaiting_estimate) && self.mode == Mode::Assisted {
-                        // Fly from where the estimate says the helicopter is; hold there unless
-                        // a go-to came first.
-                        self.assisted.restart_from(nav.pos_in_world_m, nav.vel_in_world_mps);
-                        if !self.commanded {
-                            let here = GoTo {
-                                pos_in_world_m: nav.pos_in_world_m,
-                                yaw_rad: nav.euler_rad.z,
-                            };
-                            self.assisted.go_to(here);
-                        }
+            let autonomous = self.authority == Authority::Autonomous;
+            if autonomous && self.estimator.ready() {
+                let nav = self.estimator.estimate();
+                if std::mem::take(&mut self.awaiting_estimate) && self.mode == Mode::Assisted {
+                    // Fly from where the estimate says the helicopter is; hold there unless a
+                    // go-to came first.
+                    self.assisted.restart_from(nav.pos_in_world_m, nav.vel_in_world_mps);
+                    if !self.commanded {
+                        let here =
+                            GoTo { pos_in_world_m: nav.pos_in_world_m, yaw_rad: nav.euler_rad.z };
+                        self.assisted.go_to(here);
                     }
-                    self.control(&nav, now);
-                } else if self.mode != Mode::Idle {
+                }
+                self.note_target(nav.diagnostics.last_vision_s, now);
+                self.control(&nav, now);
+            } else {
+                if autonomous && self.mode != Mode::Idle {
                     // Nothing to fly on yet (the first GPS fix is still in flight): the
                     // stabiliser holds attitude with centred sticks.
                     self.sticks = Sticks::CENTRED;
                 }
+                self.note_target(self.estimator.estimate().diagnostics.last_vision_s, now);
             }
         }
         if self.authority == Authority::Manual {

@@ -20,7 +20,9 @@ use crate::control::assisted::GoTo;
 use crate::control::landing::Blocker;
 use crate::frames::euler_of;
 use crate::fusion::{NavState, SourceCounts};
-use crate::runtime::{Authority, CommandError, Mode, PilotInput, Vehicle};
+use crate::runtime::{
+    Authority, CommandError, Mode, PilotInput, Vehicle, VehicleEvent, VehicleEventKind,
+};
 
 /// Why a command was refused: the code the station gets and a reason it can show.
 pub type Refusal = (RejectCode, String);
@@ -280,6 +282,39 @@ fn counts(c: &SourceCounts) -> SourceCountsWire {
     }
 }
 
+/// The protocol's name of a mode.
+pub fn wire_mode(mode: Mode) -> ModeWire {
+    match mode {
+        Mode::Assisted => ModeWire::Assisted,
+        Mode::Landing => ModeWire::Landing,
+        Mode::Idle => ModeWire::Idle,
+        Mode::TakingOff => ModeWire::TakingOff,
+        Mode::Manual => ModeWire::Manual,
+    }
+}
+
+/// The protocol's event for a vehicle event (the one conversion; time and `seq` go around it).
+/// `None` for what the link says otherwise: the switch in telemetry's `control` and the mode
+/// change it causes, the take-off's climb in the mode.
+pub fn wire_event(e: &VehicleEventKind) -> Option<EventKind> {
+    Some(match e {
+        VehicleEventKind::ModeChanged { from, to, reason } => EventKind::ModeChanged {
+            from: wire_mode(*from),
+            to: wire_mode(*to),
+            reason: reason.clone(),
+        },
+        VehicleEventKind::StepChanged { from_rh_m, to_rh_m } => {
+            EventKind::StepChanged { from_rh_m: *from_rh_m, to_rh_m: *to_rh_m }
+        }
+        VehicleEventKind::TargetFound => EventKind::TargetFound,
+        VehicleEventKind::TargetLost => EventKind::TargetLost,
+        VehicleEventKind::Touchdown { vz_mps, on_platform } => {
+            EventKind::Touchdown { vz_mps: *vz_mps, on_platform: *on_platform }
+        }
+        VehicleEventKind::AuthorityChanged { .. } | VehicleEventKind::TookOff => return None,
+    })
+}
+
 /// The link's view of the vehicle: builds telemetry and events, applies commands.
 #[derive(Debug)]
 pub struct Adapter<H> {
@@ -288,12 +323,8 @@ pub struct Adapter<H> {
     vision: Vec<VisionSample>,
     telemetry_seq: u64,
     event_seq: u64,
-    prev_mode: Option<ModeWire>,
-    prev_rh_m: Option<f64>,
-    prev_target_seen: bool,
-    prev_touchdown: Option<f64>,
-    /// The time of the last landing end already told (its reason goes with the mode change).
-    prev_landing_end_s: Option<f64>,
+    /// The vehicle's events handed over and not sent yet, with their times.
+    pending: Vec<(f64, EventKind)>,
 }
 
 impl<H: LandingHooks> Adapter<H> {
@@ -304,11 +335,7 @@ impl<H: LandingHooks> Adapter<H> {
             vision: Vec::new(),
             telemetry_seq: 0,
             event_seq: 0,
-            prev_mode: None,
-            prev_rh_m: None,
-            prev_target_seen: false,
-            prev_touchdown: None,
-            prev_landing_end_s: None,
+            pending: Vec::new(),
         }
     }
 
@@ -320,8 +347,10 @@ impl<H: LandingHooks> Adapter<H> {
         &mut self.hooks
     }
 
-    /// Call after every [`Vehicle::step`]: collects the measurements for the tracks.
-    pub fn after_step(&mut self, v: &Vehicle) {
+    /// Call after every [`Vehicle::step`] with the events drained from it: collects the
+    /// measurements for the tracks and the events to send.
+    pub fn after_step(&mut self, v: &Vehicle, events: &[VehicleEvent]) {
+        self.queue_events(events);
         if let Some(m) = &v.delivered().gps
             && self.gps.len() < MAX_SAMPLES_PER_TELEMETRY
         {
@@ -342,13 +371,7 @@ impl<H: LandingHooks> Adapter<H> {
         if self.hooks.is_landing(v) {
             return ModeWire::Landing;
         }
-        match v.mode() {
-            Mode::Assisted => ModeWire::Assisted,
-            Mode::Landing => ModeWire::Landing,
-            Mode::Idle => ModeWire::Idle,
-            Mode::TakingOff => ModeWire::TakingOff,
-            Mode::Manual => ModeWire::Manual,
-        }
+        wire_mode(v.mode())
     }
 
     /// Who flies now, as telemetry reports it.
@@ -444,55 +467,17 @@ impl<H: LandingHooks> Adapter<H> {
         self.event(v.time_s(), kind)
     }
 
-    /// The events since the last call, found by comparing the vehicle's state with the last.
-    pub fn events(&mut self, v: &Vehicle) -> Vec<Event> {
-        let t = v.time_s();
-        let mut out = Vec::new();
-        let mode = self.mode(v);
-        // A landing that ended since the last call says why with the mode change it causes.
-        let ended = v.landing_end().filter(|e| Some(e.time_s) != self.prev_landing_end_s);
-        if let Some(e) = ended {
-            self.prev_landing_end_s = Some(e.time_s);
-        }
-        if let Some(prev) = self.prev_mode
-            && prev != mode
-        {
-            let reason = match ended {
-                Some(e) if prev == ModeWire::Landing => e.reason.clone(),
-                _ if mode == ModeWire::Manual => "the safety pilot took control".to_string(),
-                _ => String::new(),
-            };
-            out.push(self.event(t, EventKind::ModeChanged { from: prev, to: mode, reason }));
-        }
-        self.prev_mode = Some(mode);
+    /// Hands over events drained from the vehicle (after a step, or after commands between
+    /// steps); [`Self::events`] sends them.
+    pub fn queue_events(&mut self, events: &[VehicleEvent]) {
+        self.pending.extend(events.iter().filter_map(|e| Some((e.time_s, wire_event(&e.kind)?))));
+    }
 
-        let rh = self.hooks.landing_step(v).map(|s| s.rh_m);
-        if let (Some(a), Some(b)) = (self.prev_rh_m, rh)
-            && (a - b).abs() > 1e-9
-        {
-            out.push(self.event(t, EventKind::StepChanged { from_rh_m: a, to_rh_m: b }));
-        }
-        self.prev_rh_m = rh;
-
-        // The landing's own test of "in view" (`[landing] target_timeout_s`), so the link says
-        // the target is lost when the landing acts on it.
-        let timeout_s = v.target_timeout_s();
-        let seen = v.estimate().diagnostics.last_vision_s.is_some_and(|s| t - s <= timeout_s);
-        if seen != self.prev_target_seen {
-            let kind = if seen { EventKind::TargetFound } else { EventKind::TargetLost };
-            out.push(self.event(t, kind));
-        }
-        self.prev_target_seen = seen;
-
-        let c = v.truth().contact;
-        if c.touchdown_at_s.is_some() && c.touchdown_at_s != self.prev_touchdown {
-            out.push(self.event(
-                t,
-                EventKind::Touchdown { vz_mps: c.touchdown_vz_mps, on_platform: c.on_platform },
-            ));
-        }
-        self.prev_touchdown = c.touchdown_at_s;
-        out
+    /// The protocol events of the vehicle events handed over since the last call, in order,
+    /// each at the time it happened.
+    pub fn events(&mut self) -> Vec<Event> {
+        let pending = std::mem::take(&mut self.pending);
+        pending.into_iter().map(|(t, kind)| self.event(t, kind)).collect()
     }
 
     /// Applies one command (authority and dedupe are checked by the caller).

@@ -43,14 +43,17 @@ fn commands_get_the_codes_of_the_spec() {
 fn a_give_up_is_an_event_with_its_reason_and_landing_goes_null() {
     let mut v = blind(1.0);
     let mut a = Adapter::new(Wired::default());
-    let _ = a.events(&v);
+    a.queue_events(&v.drain_events());
+    let _ = a.events();
     let prior = Command::SetPlatformPrior { pos_in_world_m: [40.0, 40.0, 0.0], heading_rad: 0.0 };
     a.apply(&mut v, &prior).unwrap();
     a.apply(&mut v, &Command::SetMode { mode: ModeRequest::Landing }).unwrap();
-    let mut events = a.events(&v);
+    a.queue_events(&v.drain_events());
+    let mut events = a.events();
     assert!(a.telemetry(&v, None, 1, 0).landing.is_some(), "landing: the state while landing");
     v.run_for(3.0);
-    events.extend(a.events(&v));
+    a.queue_events(&v.drain_events());
+    events.extend(a.events());
     let reason = events.iter().find_map(|e| match &e.kind {
         EventKind::ModeChanged { from: ModeWire::Landing, to: ModeWire::Assisted, reason } => {
             Some(reason.clone())
@@ -73,4 +76,62 @@ fn camera_frames_are_downscaled_once_each() {
     assert!(hooks.camera_frame(&v).is_none(), "the same frame is not sent twice");
     v.run_for(0.1);
     assert_eq!(hooks.camera_frame(&v).map(|f| f.seq), Some(2));
+}
+
+/// The link's events of a whole landing are the vehicle's, each at the tick it happened: every
+/// step of Algorithm 2 with its time and heights, the target lost the control tick after
+/// `[landing] target_timeout_s` (here not the default) went by without a fix, one touchdown
+/// at the tick the skids touched, and the landing's end with its reason.
+#[test]
+fn a_landings_link_events_are_the_vehicles_at_their_ticks() {
+    let mut base = AirsideConfig::defaults().unwrap();
+    base.landing.target_timeout_s = 0.7;
+    let (run, _) = crate::campaign::draw_run(&base, crate::campaign::Profile::Default, 1001, 0.0);
+    let timeout_s = run.cfg.landing.target_timeout_s;
+    let control_s = 1.0 / run.cfg.sim.control_rate_hz;
+    let tick_s = 1.0 / run.cfg.sim.physics_rate_hz;
+    let mut a = Adapter::new(Wired::default());
+    let mut events = Vec::new();
+    let mut touchdown_at_s = None;
+    let mut lost_checked = 0;
+    let mut steps = Vec::new();
+    let report = crate::mission::run_landing(&run, |v, drained| {
+        a.after_step(v, drained);
+        let t = v.time_s();
+        for e in a.events() {
+            // This tick's, or a command's between the last step and this one.
+            assert!(e.time_s <= t && t - e.time_s <= tick_s + 1e-9, "{t}: {e:?}");
+            if e.kind == EventKind::TargetLost {
+                let last = v.estimate().diagnostics.last_vision_s.expect("seen before");
+                assert!(t - last > timeout_s && t - last <= timeout_s + control_s + 1e-9, "{t}");
+                lost_checked += 1;
+            }
+            events.push(e);
+        }
+        touchdown_at_s = touchdown_at_s.or(v.truth().contact.touchdown_at_s);
+        if let Some(st) = v.landing_status() {
+            steps.clone_from(&st.steps);
+        }
+    });
+    assert_eq!(report.outcome, crate::mission::Outcome::Landed, "{report:?}");
+    assert!(lost_checked > 0, "the camera loses the board in the final push: {events:?}");
+    let changed: Vec<(f64, f64, f64)> = events
+        .iter()
+        .filter_map(|e| match e.kind {
+            EventKind::StepChanged { from_rh_m, to_rh_m } => Some((e.time_s, from_rh_m, to_rh_m)),
+            _ => None,
+        })
+        .collect();
+    for s in &steps {
+        assert!(changed.contains(&(s.time_s, s.rh_from_m, s.rh_to_m)), "{s:?} in {changed:?}");
+    }
+    let touchdowns: Vec<&Event> =
+        events.iter().filter(|e| matches!(e.kind, EventKind::Touchdown { .. })).collect();
+    assert_eq!(touchdowns.len(), 1, "{touchdowns:?}");
+    assert_eq!(Some(touchdowns[0].time_s), touchdown_at_s);
+    let last_mode = events.iter().rev().find_map(|e| match &e.kind {
+        EventKind::ModeChanged { from, to, reason } => Some((*from, *to, reason.clone())),
+        _ => None,
+    });
+    assert_eq!(last_mode, Some((ModeWire::Landing, ModeWire::Idle, "landed".to_string())));
 }

@@ -66,7 +66,8 @@ impl<H: LandingHooks> SimLoop<H> {
             }
             for _ in 0..due.min(max_steps_per_pass) {
                 self.vehicle.step();
-                self.adapter.after_step(&self.vehicle);
+                let events = self.vehicle.drain_events();
+                self.adapter.after_step(&self.vehicle, &events);
             }
             self.shared.stats.ticks.fetch_add(due.min(max_steps_per_pass), Ordering::Relaxed);
             self.shared
@@ -101,10 +102,26 @@ impl<H: LandingHooks> SimLoop<H> {
         self.conns.len() as u32
     }
 
-    pub(super) fn publish_telemetry(&mut self) {
-        for e in self.adapter.events(&self.vehicle) {
+    /// Sends the vehicle's events so far (those of the steps, and those the commands, the
+    /// pilot's switch or a failsafe caused since), in the order they happened.
+    pub(super) fn send_events(&mut self) {
+        let events = self.vehicle.drain_events();
+        self.adapter.queue_events(&events);
+        for e in self.adapter.events() {
             let _ = self.shared.events.send(e);
         }
+    }
+
+    /// An event of the server's own (failsafe, commander). The caller sends the vehicle's
+    /// events first, so the stream stays in the order things happened.
+    pub(super) fn send_server_event(&mut self, kind: EventKind) {
+        let e = self.adapter.make_event(&self.vehicle, kind);
+        let _ = self.shared.events.send(e);
+    }
+
+    pub(super) fn publish_telemetry(&mut self) {
+        // Before the telemetry that shows what they did.
+        self.send_events();
         let t = self.adapter.telemetry(
             &self.vehicle,
             self.authority.commander(),
@@ -162,10 +179,12 @@ impl<H: LandingHooks> SimLoop<H> {
                 if self.authority.commander() == Some(info.station)
                     && !self.station_connected(info.station)
                 {
+                    // What happened before the link was lost, then the failsafe, then (at the
+                    // next send) what the failsafe made the vehicle do.
+                    self.send_events();
                     let action = self.adapter.failsafe(&mut self.vehicle, self.opts.failsafe);
                     self.shared.stats.failsafes.fetch_add(1, Ordering::Relaxed);
-                    let e = self.adapter.make_event(&self.vehicle, EventKind::Failsafe { action });
-                    let _ = self.shared.events.send(e);
+                    self.send_server_event(EventKind::Failsafe { action });
                 }
             }
         }
@@ -231,11 +250,10 @@ impl<H: LandingHooks> SimLoop<H> {
         };
         self.ledger.record(station, result.clone());
         if authority_changed {
-            let e = self.adapter.make_event(
-                &self.vehicle,
-                EventKind::CommanderChanged { commander: self.authority.commander() },
-            );
-            let _ = self.shared.events.send(e);
+            self.send_events();
+            self.send_server_event(EventKind::CommanderChanged {
+                commander: self.authority.commander(),
+            });
         }
         result
     }

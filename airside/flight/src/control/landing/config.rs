@@ -112,6 +112,13 @@ pub struct LandingConfig {
 }
 
 impl LandingConfig {
+    /// Whether the target is in view at `now_s`: a vision fix was fused within
+    /// `target_timeout_s`. The one test of it: the landing steps on it, the camera tracks
+    /// while it holds, and the target found / lost events say when it changes.
+    pub fn target_in_view(&self, last_vision_s: Option<f64>, now_s: f64) -> bool {
+        last_vision_s.is_some_and(|t| now_s - t <= self.target_timeout_s)
+    }
+
     pub fn validate(&self, s: &str) -> Result<(), ConfigError> {
         check::in_range(s, "start_height_m", self.start_height_m, 0.5, 50.0)?;
         check::rule(

@@ -98,7 +98,7 @@ impl Landing {
         let d = Vector2::new(rel.x, rel.y).norm();
         let s = nav.vel_in_world_mps.norm();
         let h = rel.z;
-        let in_view = last_vision_s.is_some_and(|t| now_s - t <= cfg.target_timeout_s);
+        let in_view = cfg.target_in_view(last_vision_s, now_s);
         self.seen_once |= in_view;
 
         let st = &mut self.status;
