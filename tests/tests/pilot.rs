@@ -52,7 +52,7 @@ async fn take_off_go_to_and_land_over_the_link_with_no_hand_on_the_sticks() {
     let (stop, mut stopped) = tokio::sync::oneshot::channel::<()>();
     let watch = tokio::spawn(async move {
         let (mut took_off, mut max_z, mut sticks_untouched) = (false, 0.0f64, true);
-        let (mut events, mut touchdown_at_s) = (Vec::new(), None);
+        let mut events = Vec::new();
         loop {
             tokio::select! {
                 _ = &mut stopped => break,
@@ -60,9 +60,7 @@ async fn take_off_go_to_and_land_over_the_link_with_no_hand_on_the_sticks() {
                     Ok(t) => {
                         sticks_untouched &= t.control == ControlWire::Computer;
                         took_off |= t.mode == ModeWire::TakingOff;
-                        let truth = t.truth.as_ref().unwrap();
-                        max_z = max_z.max(truth.pos_in_world_m[2]);
-                        touchdown_at_s = touchdown_at_s.or(truth.touchdown_at_s);
+                        max_z = max_z.max(t.truth.as_ref().unwrap().pos_in_world_m[2]);
                     }
                     // Skipped samples on a busy machine: the take-off lasts many of them.
                     Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
@@ -75,7 +73,7 @@ async fn take_off_go_to_and_land_over_the_link_with_no_hand_on_the_sticks() {
                 },
             }
         }
-        (took_off, max_z, sticks_untouched, events, touchdown_at_s)
+        (took_off, max_z, sticks_untouched, events)
     });
 
     let args = gcs::headless::HeadlessArgs {
@@ -93,7 +91,7 @@ async fn take_off_go_to_and_land_over_the_link_with_no_hand_on_the_sticks() {
     gcs::headless::run(&args, std::io::sink()).await.unwrap();
 
     let _ = stop.send(());
-    let (took_off, max_z, sticks_untouched, events, touchdown_at_s) = watch.await.unwrap();
+    let (took_off, max_z, sticks_untouched, events) = watch.await.unwrap();
     assert!(sticks_untouched, "nobody touched the sticks");
     assert!(took_off, "telemetry showed the take-off");
     assert!(max_z > 4.5, "climbed to {max_z:.2} m");
@@ -101,7 +99,7 @@ async fn take_off_go_to_and_land_over_the_link_with_no_hand_on_the_sticks() {
     let t = telemetry_until(&watcher, T, |t| t.landed).await;
     let truth = t.truth.clone().unwrap();
     assert!(truth.on_platform, "landed on the platform");
-    check_mission_events(&events, touchdown_at_s.or(truth.touchdown_at_s));
+    check_mission_events(&events, truth.touchdown_at_s);
     let e = heliland_tests::link::landing_error_m(&truth);
     assert!(e < 0.3, "landing error {e:.3} m");
     watcher.close().await;
@@ -110,7 +108,9 @@ async fn take_off_go_to_and_land_over_the_link_with_no_hand_on_the_sticks() {
 
 /// The events a station heard during the mission: each at the vehicle time it happened, in
 /// order: the modes one after the other from the ground to the landing's end, the target found
-/// before the first step, one touchdown on the platform at the moment the skids touched.
+/// before the first step, one touchdown after the take-off, on the platform, at the moment the
+/// skids touched (`touchdown_at_s`, the truth's of the landing). (The skids settling at the
+/// start, from 0.22 m, is a touchdown too, before the station connected or not.)
 fn check_mission_events(events: &[Event], touchdown_at_s: Option<f64>) {
     assert!(events.windows(2).all(|w| w[0].seq < w[1].seq), "seq increases");
     assert!(events.windows(2).all(|w| w[0].time_s <= w[1].time_s), "in the order they happened");
@@ -129,8 +129,11 @@ fn check_mission_events(events: &[Event], touchdown_at_s: Option<f64>) {
     let found = at(|k| matches!(k, EventKind::TargetFound)).expect("the target found");
     let step = at(|k| matches!(k, EventKind::StepChanged { .. })).expect("a step");
     assert!(found <= step, "a step needs the target in view: found {found}, step {step}");
-    let touchdowns: Vec<&Event> =
-        events.iter().filter(|e| matches!(e.kind, EventKind::Touchdown { .. })).collect();
+    let took_off = at(|k| matches!(k, EventKind::ModeChanged { to: ModeWire::TakingOff, .. }));
+    let touchdowns: Vec<&Event> = events
+        .iter()
+        .filter(|e| matches!(e.kind, EventKind::Touchdown { .. }) && Some(e.time_s) > took_off)
+        .collect();
     assert_eq!(touchdowns.len(), 1, "{touchdowns:?}");
     assert!(matches!(touchdowns[0].kind, EventKind::Touchdown { on_platform: true, .. }));
     assert_eq!(Some(touchdowns[0].time_s), touchdown_at_s, "the tick the skids touched");
