@@ -10,6 +10,7 @@ use serde::Deserialize;
 
 pub use flight::config::{ConfigError, check, place};
 
+use crate::autopilot::{AutopilotConfig, RotorGeometry};
 use crate::control::landing::LandingConfig;
 use crate::control::low_level::ControlConfig;
 use crate::control::takeoff::TakeoffConfig;
@@ -64,6 +65,26 @@ impl AirsideConfig {
             contact: &self.contact,
             platform: &self.platform,
             initial: &self.initial,
+        }
+    }
+
+    /// The flight stack's tables: what the autopilot is built from.
+    pub fn autopilot(&self) -> AutopilotConfig {
+        AutopilotConfig {
+            control: self.control.clone(),
+            landing: self.landing.clone(),
+            takeoff: self.takeoff.clone(),
+            vision: self.vision,
+            pilot: self.pilot.clone(),
+            rotor: RotorGeometry {
+                radius_m: self.heli.rotor_radius_m,
+                hub_above_com_m: self.heli.rotor_hub_above_com_m,
+                min_height_over_radius: self.ground_effect.min_height_over_radius,
+                ground_effect: self.ground_effect.enabled,
+            },
+            body_from_camera: self.camera.body_from_camera(),
+            step_rate_hz: self.sim.physics_rate_hz,
+            control_rate_hz: self.sim.control_rate_hz,
         }
     }
 

@@ -15,7 +15,7 @@
 //! OpenCV axes (x right, y down, z optical axis); platform frame = board centre, z up, rotated by
 //! the platform heading about world z.
 
-pub use flight::{control, frames, fusion, pilot, vision};
+pub use flight::{autopilot, control, frames, fusion, pilot, vision};
 
 pub mod campaign;
 pub mod config;

@@ -1,59 +1,16 @@
 //! The truth as a baseline to fly on (`[sim] estimator = "truth"`): the simulator's exact state
-//! where the flight stack would have its estimate, for tests of the world and the controllers
-//! alone. It is no estimator and the flight stack cannot see it: the vehicle hands it the truth
-//! each tick ([`TruthEstimator::observe`]); to the controllers it is one more [`Estimator`].
+//! as a navigation state, where the flight stack would have its estimate, for tests of the
+//! world and the controllers alone. It is no estimator that peeks: the vehicle hands the
+//! autopilot this state whole each tick (`flight::autopilot::NavSource::External`, as an INS
+//! would), and the flight estimator never sees it.
 //!
 //! Frames: as the estimate's (world ENU, Euler ZYX).
 
 use flight::frames::euler_of;
-use flight::fusion::{Diagnostics, Estimator, NavState, PlatformEstimate};
-use flight::measure::{CompassReading, GpsFix, Timestamped, VisionFix};
+use flight::fusion::{Diagnostics, NavState, PlatformEstimate};
 use nalgebra::Vector3;
 
 use crate::sim::WorldTruth;
-
-/// Passes the simulated truth through as the estimate.
-#[derive(Debug, Clone)]
-pub struct TruthEstimator {
-    state: Option<NavState>,
-    diagnostics: Diagnostics,
-}
-
-impl TruthEstimator {
-    pub fn new() -> Self {
-        Self { state: None, diagnostics: Diagnostics::default() }
-    }
-
-    /// The truth of this tick, the estimate from now on.
-    pub fn observe(&mut self, truth: &WorldTruth) {
-        self.state = Some(nav_from_truth(truth));
-    }
-}
-
-impl Default for TruthEstimator {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
-impl Estimator for TruthEstimator {
-    fn predict_to(&mut self, _now_s: f64) {}
-    fn fuse_gps(&mut self, _m: &Timestamped<GpsFix>) {
-        self.diagnostics.gps.fused += 1;
-    }
-    fn fuse_compass(&mut self, _m: &Timestamped<CompassReading>) {
-        self.diagnostics.compass.fused += 1;
-    }
-    fn fuse_vision(&mut self, m: &Timestamped<VisionFix>) {
-        self.diagnostics.vision.fused += 1;
-        self.diagnostics.last_vision_s = Some(m.valid_at_s);
-    }
-    fn estimate(&self) -> NavState {
-        let mut s = self.state.clone().unwrap_or_else(|| nav_from_truth(&WorldTruth::default()));
-        s.diagnostics = self.diagnostics.clone();
-        s
-    }
-}
 
 /// The exact state, as a perfect estimator would report it.
 pub fn nav_from_truth(truth: &WorldTruth) -> NavState {

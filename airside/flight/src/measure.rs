@@ -50,3 +50,12 @@ pub struct VisionFix {
     pub corners: usize,
     pub reprojection_rms_px: f64,
 }
+
+/// What the skids' contact sensor (weight on skids) reports when they meet a surface after a
+/// flight: the vertical speed then (world z, negative down) and whether the surface is the
+/// platform. Bounces within a landing are not new touchdowns.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Touchdown {
+    pub vz_mps: f64,
+    pub on_platform: bool,
+}

@@ -1,8 +1,8 @@
-//! The camera in the loop: the simulated camera's frames through their delay line into the
-//! vision system, the vision's prior taken from the estimate back to the exposure, and the
-//! frames kept for those who look (the station, a recording).
+//! The camera in the loop: the simulated camera's frames through their delay line to the
+//! autopilot (whose perception policy decides what the vision reads of them), and the frames
+//! kept for those who look (the station, a recording).
 //!
-//! Frames: the camera pose in the platform frame (OpenCV camera axes); world ENU.
+//! Frames: the camera's true pose in the world (ENU) at the exposure; images in OpenCV pixels.
 
 use super::*;
 
@@ -15,29 +15,6 @@ impl Vehicle {
     /// Why the camera is not in the loop although `[sim] camera_in_loop` asked for it.
     pub fn camera_error(&self) -> Option<&str> {
         self.camera_error.as_deref()
-    }
-
-    /// The prior pose for the vision system (camera in the platform frame) from the estimate.
-    /// The estimate is `age_s` newer than the frame: the prior is taken back along the estimated
-    /// motion to when the frame was exposed (at 2 m/s and 30 °/s the 40 ms of camera latency are
-    /// 10 px at 5 m, more than tracking's corner walk forgives).
-    pub(super) fn vision_prior(
-        nav: &NavState,
-        body_from_camera: &Isometry3<f64>,
-        age_s: f64,
-    ) -> Isometry3<f64> {
-        let world_from_platform = Isometry3::from_parts(
-            Translation3::from(nav.platform.pos_in_world_m),
-            nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, nav.platform.heading_rad),
-        );
-        let e = nav.euler_rad - nav.euler_rate_radps * age_s;
-        let pos = nav.pos_in_world_m - nav.vel_in_world_mps * age_s
-            + nav.acc_in_world_mps2 * (0.5 * age_s * age_s);
-        let world_from_body = Isometry3::from_parts(
-            Translation3::from(pos),
-            nalgebra::UnitQuaternion::from_euler_angles(e.x, e.y, e.z),
-        );
-        world_from_platform.inverse() * world_from_body * body_from_camera
     }
 
     /// Which delivered frames are developed whole, for those who look at the images: every
@@ -70,7 +47,7 @@ impl Vehicle {
         self.camera.as_ref().map(|rig| rig.sensor.renderer())
     }
 
-    /// Camera frames delivered now go through the vision system; fixes go to the estimator.
+    /// Camera frames delivered now go to the autopilot (its vision and estimator).
     pub(super) fn step_camera(&mut self, now: f64) {
         self.delivered.camera = None;
         let Some(rig) = self.camera.as_mut() else { return };
@@ -85,41 +62,12 @@ impl Vehicle {
         {
             rig.sensor.recycle(img);
         }
-        // Track from the estimate while the target was seen lately; otherwise search the image.
-        let nav = self.estimator.estimate();
-        let recent =
-            self.landing_cfg.target_in_view(nav.diagnostics.last_vision_s, frame.valid_at_s);
-        let age_s = (nav.time_s - frame.valid_at_s).max(0.0);
-        let prior = recent.then(|| Self::vision_prior(&nav, &rig.body_from_camera, age_s));
-        // A frame the vision system cannot read is dropped; the vehicle flies on.
-        // With a prior (a fix within the target timeout) every frame is read, and searched around
-        // the board if tracking fails. The whole-image search is throttled while frames keep
-        // failing; without a prior the frame is read only when it is due.
-        let search_whole = self.vision_cfg.search_now(rig.failed, rig.since_search);
-        let read = prior.is_some() || search_whole;
-        let output = if read {
-            let out = rig
-                .vision
-                .process_frame(
-                    &mut Developing {
-                        renderer: rig.sensor.renderer_mut(),
-                        frame: &mut frame.value,
-                    },
-                    prior.as_ref(),
-                    search_whole,
-                )
-                .unwrap_or_default();
-            if out.diagnostics.method == Some(Method::Search) {
-                rig.since_search = 0;
-            } else {
-                rig.since_search += 1;
-            }
-            out
-        } else {
-            rig.since_search += 1;
-            VisionOutput::default()
-        };
-        rig.failed = if output.fix.is_some() { 0 } else { rig.failed.saturating_add(1) };
+        // The autopilot's perception policy decides what of the frame the vision reads; only
+        // those pixels are rendered.
+        let developing =
+            &mut Developing { renderer: rig.sensor.renderer_mut(), frame: &mut frame.value };
+        let perceived =
+            self.autopilot.camera_frame(frame.valid_at_s, developing).unwrap_or_default();
         self.frames_delivered += 1;
         let every = self.camera_complete_every;
         if every > 0 && (self.frames_delivered - 1).is_multiple_of(every) {
@@ -130,19 +78,13 @@ impl Vehicle {
             self.tapped_frame =
                 Some(Timestamped { valid_at_s: frame.valid_at_s, value: frame.value.clone() });
         }
-        if let Some(fix) = output.fix {
-            self.estimator.fuse_vision(&Timestamped::<VisionFix> {
-                valid_at_s: frame.valid_at_s,
-                value: fix,
-            });
-        }
         let delivery = Timestamped {
             valid_at_s: frame.valid_at_s,
             value: CameraDelivery {
                 complete: frame.value.is_complete(),
                 image: Arc::new(frame.value.into_image()),
-                vision: output,
-                had_prior: prior.is_some(),
+                vision: perceived.vision,
+                had_prior: perceived.had_prior,
             },
         };
         self.last_camera = Some(delivery.clone());

@@ -10,6 +10,7 @@
 pub mod ahrs;
 pub mod camera;
 pub mod compass;
+pub mod contact;
 pub mod gps;
 
 pub use flight::measure::{AttitudeReading, CompassReading, GpsFix, Timestamped, VisionFix};

@@ -18,17 +18,9 @@ use crate::frames::euler_of;
 
 pub const GRAVITY_MPS2: f64 = 9.81;
 
-/// Cheeseman-Bennett ground effect: T_IGE / T_OGE = 1 / (1 - (R / 4z)²), with the height
-/// clamped to `min_height_over_radius · R` where the formula stops holding.
-pub fn ground_effect_ratio(
-    rotor_height_m: f64,
-    rotor_radius_m: f64,
-    min_height_over_radius: f64,
-) -> f64 {
-    let z = rotor_height_m.max(min_height_over_radius * rotor_radius_m);
-    let r = rotor_radius_m / (4.0 * z);
-    1.0 / (1.0 - r * r)
-}
+/// The ground effect's formula is the flight stack's model of it (its take-off feed-forward
+/// uses the same).
+pub use flight::control::ground_effect::ground_effect_ratio;
 
 /// The helicopter's rigid-body state.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

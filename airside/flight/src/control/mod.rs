@@ -7,6 +7,7 @@
 
 pub mod assisted;
 pub mod disturbance;
+pub mod ground_effect;
 pub mod landing;
 pub mod low_level;
 pub mod pid;

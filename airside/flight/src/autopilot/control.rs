@@ -5,6 +5,9 @@
 //! Frames: world ENU; the landing's reference relative to the estimated platform.
 
 use super::*;
+use crate::control::ground_effect::ground_effect_ratio;
+use crate::control::landing::{ContactCyclic, LandingOutput, LandingPhase};
+use crate::control::takeoff::TakeoffOutput;
 
 /// A change of the estimated helicopter-to-platform position this much larger than the
 /// estimated velocity explains, in one control tick, is the platform estimate jumping (the
@@ -12,7 +15,7 @@ use super::*;
 /// and the shaper flies it over smoothly.
 const REL_JUMP_M: f64 = 0.03;
 
-impl Vehicle {
+impl Autopilot {
     /// Collective the ground effect saves at the estimated rotor height.
     pub(super) fn ground_effect_feedforward(&self, nav: &NavState) -> f64 {
         if !self.rotor.ground_effect {
@@ -97,6 +100,7 @@ impl Vehicle {
         let st = active.landing.status();
         if (st.rh_m - rh_before).abs() > 1e-9 {
             let kind = VehicleEventKind::StepChanged { from_rh_m: rh_before, to_rh_m: st.rh_m };
+            // `self.push_event` would borrow all of `self`, the landing's status is borrowed.
             self.events.push(VehicleEvent { time_s: now, kind });
         }
         match out {
