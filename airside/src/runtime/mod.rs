@@ -190,11 +190,6 @@ impl Vehicle {
         &mut self.world
     }
 
-    /// The flight side: modes, estimate, controllers, events.
-    pub fn autopilot(&self) -> &Autopilot {
-        &self.autopilot
-    }
-
     pub fn estimate(&self) -> NavState {
         self.autopilot.estimate()
     }
