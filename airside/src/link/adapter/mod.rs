@@ -1,9 +1,11 @@
-//! The one place where protocol commands meet [`Vehicle`] methods and where telemetry is built
-//! from the vehicle's getters.
+//! The one place where protocol commands meet [`Vehicle`] methods, where telemetry is built
+//! from the vehicle's getters, and where the vehicle's events (its autopilot's, drained by
+//! whoever steps it and handed over here) become the protocol's ([`wire_event`]).
 //!
 //! The landing mode, the platform prior and the vision outputs go through [`LandingHooks`]:
 //! [`Wired`] connects them to the vehicle, and test doubles can stand in for it. Everything
-//! else is wired to the vehicle directly.
+//! else is wired to the vehicle directly. The events are the vehicle's only: a hook that stands
+//! in for the landing shows in telemetry's mode but makes no `mode_changed`.
 //!
 //! Frames: world ENU metres, Euler ZYX radians, vision poses as the camera in the platform
 //! frame; see `protocol::msg`.
