@@ -1,12 +1,17 @@
-//! What the vehicle can be told, and the safety pilot's switch: each command checked against
+//! What the autopilot can be told, and the safety pilot's switch: each command checked against
 //! the mode and the authority (refused with a [`CommandError`] that says why), the pilot's
-//! sticks taken over at once and centred when they go stale.
+//! sticks taken over at once and centred when they go stale. Each command comes with the time
+//! it is given at.
 //!
 //! Frames: world ENU.
 
 use super::*;
+use crate::control::landing::Landing;
 
-impl Vehicle {
+/// Why the mode changed when the safety pilot's switch went to manual.
+const MANUAL_REASON: &str = "the safety pilot took control";
+
+impl Autopilot {
     pub(super) fn autonomous(&self) -> Result<(), CommandError> {
         match self.authority {
             Authority::Autonomous => Ok(()),
@@ -20,7 +25,8 @@ impl Vehicle {
     }
 
     /// Assisted mode: fly to `target` and hold there.
-    pub fn go_to(&mut self, target: GoTo) -> Result<(), CommandError> {
+    pub fn go_to(&mut self, target: GoTo, now_s: f64) -> Result<(), CommandError> {
+        self.time_s = now_s;
         if !(target.pos_in_world_m.iter().all(|x| x.is_finite()) && target.yaw_rad.is_finite()) {
             return Err(CommandError::Invalid("go-to position and heading must be finite".into()));
         }
@@ -32,14 +38,15 @@ impl Vehicle {
     }
 
     /// Assisted hold where the helicopter is now (by the estimate).
-    pub fn hold(&mut self) -> Result<(), CommandError> {
+    pub fn hold(&mut self, now_s: f64) -> Result<(), CommandError> {
+        self.time_s = now_s;
         self.airborne()?;
         self.hold_here();
         Ok(())
     }
 
     pub(super) fn hold_here(&mut self) {
-        let nav = self.estimator.estimate();
+        let nav = self.nav.estimate();
         self.enter_assisted();
         self.assisted.restart_from(nav.pos_in_world_m, nav.vel_in_world_mps);
         self.assisted.go_to(GoTo { pos_in_world_m: nav.pos_in_world_m, yaw_rad: nav.euler_rad.z });
@@ -57,22 +64,19 @@ impl Vehicle {
                 "platform position and heading must be finite".into(),
             ));
         }
-        self.estimator.set_platform_prior(
-            pos_in_world_m,
-            heading_rad,
-            self.landing_cfg.prior_sigma_m,
-        );
+        self.nav.set_platform_prior(pos_in_world_m, heading_rad, self.landing_cfg.prior_sigma_m);
         Ok(())
     }
 
     /// Landing mode: Algorithm 2 from where the helicopter is. Refused without a platform
     /// estimate: the landing would search around a placeholder.
-    pub fn land(&mut self) -> Result<(), CommandError> {
+    pub fn land(&mut self, now_s: f64) -> Result<(), CommandError> {
+        self.time_s = now_s;
         self.airborne()?;
         if self.landing.is_some() {
             return Ok(());
         }
-        if !self.estimator.platform_known() {
+        if !self.nav.platform_known() {
             return Err(CommandError::NoPlatform);
         }
         let mut shaper = ReferenceShaper::new(
@@ -84,9 +88,9 @@ impl Vehicle {
             },
             self.reference.pos_in_world_m,
         );
-        let platform = self.estimator.estimate().platform.pos_in_world_m;
+        let platform = self.nav.estimate().platform.pos_in_world_m;
         shaper.reset(self.reference.pos_in_world_m - platform, self.reference.vel_in_world_mps);
-        let now = self.time_s();
+        let now = self.time_s;
         self.takeoff = None;
         self.landing = Some(ActiveLanding {
             landing: Landing::new(&self.landing_cfg, now),
@@ -99,12 +103,13 @@ impl Vehicle {
     }
 
     /// Abort a landing: climb back to the safe height above the platform, then hold.
-    pub fn abort(&mut self) -> Result<(), CommandError> {
+    pub fn abort(&mut self, now_s: f64) -> Result<(), CommandError> {
+        self.time_s = now_s;
         self.autonomous()?;
         if self.landing.is_none() {
             return Err(CommandError::NotLanding);
         }
-        let nav = self.estimator.estimate();
+        let nav = self.nav.estimate();
         let safe_z = nav.platform.pos_in_world_m.z + self.landing_cfg.abort_height_m;
         self.end_landing(LandingEndKind::Aborted, "aborted: climbing back to hold".into());
         self.enter_assisted();
@@ -113,12 +118,12 @@ impl Vehicle {
             pos_in_world_m: Vector3::new(p.x, p.y, safe_z.max(p.z)),
             yaw_rad: self.reference.yaw_rad,
         });
-        self.events.push(VehicleEvent::Aborted { time_s: self.time_s() });
         Ok(())
     }
 
     /// Autonomous take-off from the ground to `height_m` above it.
-    pub fn take_off(&mut self, height_m: f64) -> Result<(), CommandError> {
+    pub fn take_off(&mut self, height_m: f64, now_s: f64) -> Result<(), CommandError> {
+        self.time_s = now_s;
         // A bad height is refused as such whatever the mode.
         if !(height_m.is_finite() && height_m >= 0.5 && height_m <= self.takeoff_cfg.max_height_m) {
             return Err(CommandError::Invalid(format!(
@@ -130,8 +135,8 @@ impl Vehicle {
         if self.mode != Mode::Idle {
             return Err(CommandError::Airborne);
         }
-        let nav = self.estimator.estimate();
-        let now = self.time_s();
+        let nav = self.nav.estimate();
+        let now = self.time_s;
         let t = Takeoff::new(&self.takeoff_cfg, nav.pos_in_world_m, height_m, now);
         let shaper = ReferenceShaper::new(
             &AssistedConfig {
@@ -146,23 +151,21 @@ impl Vehicle {
         Ok(())
     }
 
-    /// The safety pilot's receiver: sticks and the switch, received now.
-    pub fn pilot_input(&mut self, input: PilotInput) {
-        let now = self.time_s();
+    /// The safety pilot's receiver: sticks and the switch, received at `now_s`.
+    pub fn pilot_input(&mut self, input: PilotInput, now_s: f64) {
+        self.time_s = now_s;
+        let now = now_s;
         self.pilot = Some((input, now));
         let wanted = if input.manual { Authority::Manual } else { Authority::Autonomous };
         if wanted == self.authority {
             return;
         }
         self.authority = wanted;
-        self.events.push(VehicleEvent::AuthorityChanged { time_s: now, authority: wanted });
+        self.push_event(now, VehicleEventKind::AuthorityChanged { authority: wanted });
         match wanted {
             Authority::Manual => {
                 // The switch wins at once: no landing or take-off carries on under the pilot.
-                self.end_landing(
-                    LandingEndKind::Superseded,
-                    "the safety pilot took control".into(),
-                );
+                self.end_landing(LandingEndKind::Superseded, MANUAL_REASON.into());
                 self.takeoff = None;
                 self.low.reset();
                 self.set_mode(Mode::Manual);
@@ -170,7 +173,7 @@ impl Vehicle {
             }
             Authority::Autonomous => {
                 self.low.reset();
-                let nav = self.estimator.estimate();
+                let nav = self.nav.estimate();
                 let h = nav.rel_pos_m().z;
                 let on_ground = h < self.landing_cfg.landed_height_m
                     && nav.vel_in_world_mps.norm() < self.landing_cfg.landed_speed_mps;
@@ -184,11 +187,6 @@ impl Vehicle {
         }
     }
 
-    /// Vehicle seconds since the last pilot input (`None`: none yet).
-    pub fn pilot_age_s(&self) -> Option<f64> {
-        self.pilot.map(|(_, at)| self.time_s() - at)
-    }
-
     /// The pilot's sticks if fresh, centred if stale.
     pub(super) fn pilot_sticks(&self, now: f64) -> Sticks {
         match self.pilot {
@@ -199,15 +197,21 @@ impl Vehicle {
 
     pub(super) fn set_mode(&mut self, mode: Mode) {
         if self.mode != mode {
-            self.mode = mode;
-            self.events.push(VehicleEvent::ModeChanged { time_s: self.time_s(), mode });
+            // Every way out of a landing ends it first, with its reason.
+            let reason = match &self.landing_end {
+                Some(end) if self.mode == Mode::Landing => end.reason.clone(),
+                _ if mode == Mode::Manual => MANUAL_REASON.to_string(),
+                _ => String::new(),
+            };
+            let from = std::mem::replace(&mut self.mode, mode);
+            self.push_event(self.time_s, VehicleEventKind::ModeChanged { from, to: mode, reason });
         }
     }
 
     pub(super) fn end_landing(&mut self, kind: LandingEndKind, reason: String) {
         if let Some(a) = self.landing.take() {
             self.last_landing = Some(a.landing.status().clone());
-            self.landing_end = Some(LandingEnd { time_s: self.time_s(), kind, reason });
+            self.landing_end = Some(LandingEnd { time_s: self.time_s, kind, reason });
         }
     }
 
