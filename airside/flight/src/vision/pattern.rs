@@ -154,10 +154,14 @@ impl Pattern {
         })
     }
 
-    /// A validated pattern; the error message names the bad rectangle (numbered from 1, in file
-    /// order) or key.
-    pub fn new(board_size_m: [f64; 2], rectangles: Vec<Rectangle>) -> Result<Self, String> {
-        Self::checked(board_size_m, rectangles).map_err(|p| p.message)
+    /// A validated pattern built in code; the error names the bad rectangle (numbered from 1, in
+    /// the order given) or key.
+    pub fn new(board_size_m: [f64; 2], rectangles: Vec<Rectangle>) -> Result<Self, PatternError> {
+        Self::checked(board_size_m, rectangles).map_err(|p| PatternError::Invalid {
+            origin: "(built in code)".into(),
+            at: None,
+            message: p.message,
+        })
     }
 
     fn checked(board_size_m: [f64; 2], rectangles: Vec<Rectangle>) -> Result<Self, Problem> {
@@ -302,6 +306,18 @@ mod tests {
         assert!(p.board_size_m.iter().all(|s| (s - 1.2).abs() < 1e-12));
         assert!(p.rectangles.len() >= 8);
         assert!(p.dark_points_m.len() > 50);
+    }
+
+    #[test]
+    fn a_pattern_built_in_code_is_checked_as_a_file_is() {
+        let ok = Pattern::default_pattern().unwrap();
+        let again = Pattern::new(ok.board_size_m, ok.rectangles.clone()).unwrap();
+        assert_eq!(again.rectangles.len(), ok.rectangles.len());
+        let e = Pattern::new([1.2, 1.2], Vec::new()).unwrap_err();
+        assert!(matches!(e, PatternError::Invalid { .. }));
+        assert!(e.to_string().contains("no [[rectangle]]"), "{e}");
+        let big = Pattern::new([2.0, 1.0], ok.rectangles).unwrap_err();
+        assert!(big.to_string().contains("board_size_m"), "{big}");
     }
 
     #[test]

@@ -45,11 +45,11 @@ pub fn refusal(e: &CommandError) -> Refusal {
 pub trait LandingHooks: Send + 'static {
     /// `set_mode landing`: start a landing from the current platform estimate.
     fn land(&mut self, _v: &mut Vehicle) -> Result<(), Refusal> {
-        Err((RejectCode::Unsupported, "the landing mode is not wired into the link".into()))
+        Err((RejectCode::Unsupported, "this vehicle has no landing mode".into()))
     }
     /// `abort`: stop a landing, climb back and hold.
     fn abort(&mut self, _v: &mut Vehicle) -> Result<(), Refusal> {
-        Err((RejectCode::Unsupported, "abort is not wired into the link".into()))
+        Err((RejectCode::Unsupported, "this vehicle has no landing to abort".into()))
     }
     /// `set_platform_prior`: the approximate platform pose a landing starts from.
     fn set_platform_prior(
@@ -58,7 +58,7 @@ pub trait LandingHooks: Send + 'static {
         _pos_in_world_m: Vector3<f64>,
         _heading_rad: f64,
     ) -> Result<(), Refusal> {
-        Err((RejectCode::Unsupported, "the platform prior is not wired into the link".into()))
+        Err((RejectCode::Unsupported, "this vehicle takes no platform prior".into()))
     }
     /// Whether a landing is in progress (the link-loss failsafe depends on it).
     fn is_landing(&self, _v: &Vehicle) -> bool {
