@@ -1,4 +1,8 @@
 //! A bounded, decimated track of world positions (ENU metres), re-logged whole as a strip.
+//!
+//! Why not the station's `gcs::tracks`: those keep 30 minutes at the full 50 Hz with their times,
+//! for the live view's zoom and its GPS-against-vision comparison; a Rerun strip is re-sent whole
+//! each time it grows, so this one keeps at most [`TRACK_POINTS`], 0.1 s apart, and no times.
 
 use std::collections::VecDeque;
 
