@@ -273,6 +273,9 @@ impl Autopilot {
     /// The skids' contact sensor: they met a surface after a flight.
     pub fn touchdown(&mut self, m: &Timestamped<Touchdown>) {
         let Touchdown { vz_mps, on_platform } = m.value;
+        if let Some(active) = self.landing.as_mut() {
+            active.landing.note_touchdown();
+        }
         self.push_event(m.valid_at_s, VehicleEventKind::Touchdown { vz_mps, on_platform });
     }
 

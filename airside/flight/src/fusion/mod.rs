@@ -34,6 +34,9 @@ use crate::measure::{AttitudeReading, CompassReading, GpsFix, Timestamped, Visio
 pub struct PlatformEstimate {
     pub pos_in_world_m: Vector3<f64>,
     pub heading_rad: f64,
+    /// The platform's velocity: zero from an estimator whose model holds the platform still.
+    #[serde(default)]
+    pub vel_in_world_mps: Vector3<f64>,
 }
 
 /// Counts of what an estimator did with each source's measurements.

@@ -88,6 +88,12 @@ pub struct LandingConfig {
     /// yet no descent: the ground carries the helicopter). Counts instead of the horizontal
     /// speed, which GPS noise shakes once the camera is too close to see the pattern.
     pub landed_collective_drop: f64,
+    /// The skids carry a contact sensor (weight on skids) whose touchdown the autopilot is told
+    /// of: ground contact in the flare then waits for it. Without one the estimate's rules alone
+    /// decide, and the height estimate, which the camera no longer corrects this low, can put
+    /// the skids on the deck while they are still a hand's breadth above it: the contact's fast
+    /// collective then drops the helicopter the rest of the way.
+    pub contact_sensor: bool,
     /// The cyclic once the flare sees ground contact (thrust short of the weight without a
     /// descent, or resting low and still): the position loop would chase a position the camera
     /// can no longer see, and a tilt slides a helicopter that barely presses on the board.

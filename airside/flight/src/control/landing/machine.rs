@@ -33,6 +33,8 @@ pub struct Landing {
     /// The collective stick given last, and where it was when the flare began.
     collective: Option<f64>,
     flare_collective: Option<f64>,
+    /// The skids' contact sensor reported a touchdown during this landing.
+    skids_touched: bool,
     last_s: Option<f64>,
 }
 
@@ -65,6 +67,7 @@ impl Landing {
             seen_once: false,
             collective: None,
             flare_collective: None,
+            skids_touched: false,
             last_s: None,
         }
     }
@@ -74,6 +77,11 @@ impl Landing {
         if collective.is_finite() {
             self.collective = Some(collective);
         }
+    }
+
+    /// The skids' contact sensor reported a touchdown during this landing.
+    pub fn note_touchdown(&mut self) {
+        self.skids_touched = true;
     }
 
     pub fn status(&self) -> &LandingStatus {
@@ -298,7 +306,9 @@ impl Landing {
             // too close to see, the filter takes the low collective for a fall the GPS is too
             // slow to deny, and its descent runs on through the board for a second or more.
             let sunk = st.flare && thrust_off && h < cfg.landed_height_m;
-            let down = (v.z.abs() < cfg.landed_speed_mps && (resting || thrust_off)) || sunk;
+            let skids = !cfg.contact_sensor || self.skids_touched;
+            let down =
+                skids && ((v.z.abs() < cfg.landed_speed_mps && (resting || thrust_off)) || sunk);
             // Latched: once on the skids the cyclic stays off the position loop, which would
             // rock the helicopter from skid to skid after a wandering estimate.
             st.ground_contact = st.ground_contact || (st.flare && down);

@@ -85,6 +85,7 @@ fn final_phase_lands_when_down_and_still() {
         settle_at(&mut l, &mut t, 0.0, 0.0, 0.0);
         assert!(t < 10.0);
     }
+    l.note_touchdown();
     let mut out = LandingOutput::GiveUp;
     for _ in 0..100 {
         t += 0.01;
@@ -106,7 +107,47 @@ fn into_flare(start: f64) -> (Landing, f64) {
     t += 0.01;
     l.update(&nav(0.0, 0.5, 0.0), None, t);
     assert!(l.status().flare, "below the flare height in the final push");
+    // The estimate's contact rules below act once the skids' sensor has felt the deck.
+    l.note_touchdown();
     (l, t)
+}
+
+#[test]
+fn with_a_contact_sensor_the_estimate_alone_is_not_ground_contact() {
+    // The windy tail (seed 205874): thrust off and the estimate at the resting height while the
+    // skids are still 0.13 m above the deck. Contact waits for the sensor; without one fitted
+    // the estimate decides, as before.
+    for fitted in [true, false] {
+        let mut c = cfg();
+        c.contact_sensor = fitted;
+        let mut l = Landing::new(&c, 0.0);
+        let mut t = 0.0;
+        while l.status().phase != LandingPhase::Final {
+            settle_at(&mut l, &mut t, 0.0, 0.0, 0.0);
+            assert!(t < 10.0);
+        }
+        l.set_collective(0.0);
+        t += 0.01;
+        l.update(&nav(0.0, 0.5, 0.0), None, t);
+        assert!(l.status().flare);
+        l.set_collective(-2.0 * c.landed_collective_drop);
+        let resting = nav(0.0, c.landed_height_m - 0.05, 0.0);
+        for _ in 0..100 {
+            t += 0.01;
+            l.update(&resting, None, t);
+        }
+        assert_eq!(l.status().ground_contact, !fitted, "sensor fitted: {fitted}");
+        assert_eq!(l.status().phase == LandingPhase::Landed, !fitted);
+        if fitted {
+            l.note_touchdown();
+            for _ in 0..100 {
+                t += 0.01;
+                l.update(&resting, None, t);
+            }
+            assert!(l.status().ground_contact);
+            assert_eq!(l.status().phase, LandingPhase::Landed);
+        }
+    }
 }
 
 #[test]

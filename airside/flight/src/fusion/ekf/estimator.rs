@@ -81,6 +81,8 @@ impl<const N: usize> Estimator for Ekf<N> {
             platform: PlatformEstimate {
                 pos_in_world_m: v3(idx::PLAT),
                 heading_rad: s.x[idx::PLAT_YAW],
+                // The filter's platform is a slow random walk: it has no velocity state.
+                vel_in_world_mps: Vector3::zeros(),
             },
             pos_std_m: sd3(idx::POS),
             rel_pos_std_m: Vector3::new(
