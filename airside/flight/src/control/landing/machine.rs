@@ -242,7 +242,11 @@ impl Landing {
 
         // The flare latches: once the camera is too close to see, the height estimate runs on
         // GPS and may wander back above the flare height; the collective must not come back up.
-        st.flare = st.phase == LandingPhase::Final && (st.flare || h < cfg.flare_height_m);
+        // The skids' sensor feeling the deck in the final push is the flare and ground contact
+        // at once, wherever the height estimate is.
+        let felt = cfg.contact_sensor && self.skids_touched;
+        st.flare =
+            st.phase == LandingPhase::Final && (st.flare || felt || h < cfg.flare_height_m);
         if !st.flare {
             self.flare_collective = None;
         } else if self.flare_collective.is_none() {
@@ -310,8 +314,9 @@ impl Landing {
             let down =
                 skids && ((v.z.abs() < cfg.landed_speed_mps && (resting || thrust_off)) || sunk);
             // Latched: once on the skids the cyclic stays off the position loop, which would
-            // rock the helicopter from skid to skid after a wandering estimate.
-            st.ground_contact = st.ground_contact || (st.flare && down);
+            // rock the helicopter from skid to skid after a wandering estimate, and the weight
+            // goes onto them before the wind slides a helicopter that barely presses on the deck.
+            st.ground_contact = st.ground_contact || (st.flare && (down || felt));
             self.landed_for_s = if down { self.landed_for_s + dt } else { 0.0 };
             if self.landed_for_s >= cfg.landed_hold_s {
                 st.phase = LandingPhase::Landed;

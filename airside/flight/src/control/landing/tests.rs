@@ -96,8 +96,11 @@ fn final_phase_lands_when_down_and_still() {
 }
 
 /// Reaches the final push and enters the flare with the collective at `start`.
+/// Without the skids' contact sensor: the tests of the estimate's own contact rules.
 fn into_flare(start: f64) -> (Landing, f64) {
-    let mut l = Landing::new(&cfg(), 0.0);
+    let mut c = cfg();
+    c.contact_sensor = false;
+    let mut l = Landing::new(&c, 0.0);
     let mut t = 0.0;
     while l.status().phase != LandingPhase::Final {
         settle_at(&mut l, &mut t, 0.0, 0.0, 0.0);
@@ -107,8 +110,6 @@ fn into_flare(start: f64) -> (Landing, f64) {
     t += 0.01;
     l.update(&nav(0.0, 0.5, 0.0), None, t);
     assert!(l.status().flare, "below the flare height in the final push");
-    // The estimate's contact rules below act once the skids' sensor has felt the deck.
-    l.note_touchdown();
     (l, t)
 }
 
@@ -139,15 +140,38 @@ fn with_a_contact_sensor_the_estimate_alone_is_not_ground_contact() {
         assert_eq!(l.status().ground_contact, !fitted, "sensor fitted: {fitted}");
         assert_eq!(l.status().phase == LandingPhase::Landed, !fitted);
         if fitted {
+            // The sensor's touchdown is ground contact at once; landed once the estimate agrees.
             l.note_touchdown();
+            t += 0.01;
+            l.update(&resting, None, t);
+            assert!(l.status().ground_contact);
             for _ in 0..100 {
                 t += 0.01;
                 l.update(&resting, None, t);
             }
-            assert!(l.status().ground_contact);
             assert_eq!(l.status().phase, LandingPhase::Landed);
         }
     }
+}
+
+#[test]
+fn the_skids_felt_in_the_final_push_are_contact_wherever_the_height_estimate_is() {
+    // The estimate says 0.8 m, above the flare height, with the skids on the deck (a GPS-run
+    // height off by a hand's breadth and more): the flare and contact latch at once.
+    let mut l = Landing::new(&cfg(), 0.0);
+    let mut t = 0.0;
+    while l.status().phase != LandingPhase::Final {
+        settle_at(&mut l, &mut t, 0.0, 0.0, 0.0);
+        assert!(t < 10.0);
+    }
+    t += 0.01;
+    l.update(&nav(0.0, 0.8, 0.0), Some(t), t);
+    assert!(!l.status().flare && !l.status().ground_contact);
+    l.note_touchdown();
+    t += 0.01;
+    l.update(&nav(0.0, 0.8, 0.0), Some(t), t);
+    assert!(l.status().flare && l.status().ground_contact);
+    assert_eq!(l.status().go_arounds.len(), 0);
 }
 
 #[test]
