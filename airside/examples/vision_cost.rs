@@ -24,6 +24,7 @@ fn main() {
         pos_in_world_m: Vector3::zeros(),
         heading_rad: 0.0,
         size_m: Vector2::from(pat.board_size_m),
+        ..PlatformTruth::default()
     };
     let look = ImageLook { noise_sigma: 8.0, brightness: 0.7, ..ImageLook::default() };
     let mut renderer = Renderer::new(cam, pat.clone(), look, 1);

@@ -56,6 +56,7 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         pos_in_world_m: Vector3::zeros(),
         heading_rad: 0.0,
         size_m: Vector2::from(pattern.board_size_m),
+        ..PlatformTruth::default()
     };
     let mut renderer = Renderer::new(camera, pattern, cfg.camera.look(), a.seed);
     let mut img = renderer.blank_image();

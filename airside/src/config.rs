@@ -24,6 +24,7 @@ use crate::sim::config::{
     ContactConfig, GroundEffectConfig, HeliConfig, InitialConfig, PlantConfig, PlatformConfig,
     SimConfig, WindConfig,
 };
+use crate::sim::truck::TruckConfig;
 
 /// The defaults, compiled in so the binary runs from anywhere.
 pub const DEFAULT_TOML: &str = include_str!("../../assets/airside.toml");
@@ -42,6 +43,8 @@ pub struct AirsideConfig {
     pub contact: ContactConfig,
     pub platform: PlatformConfig,
     pub initial: InitialConfig,
+    /// The vehicle the platform rides on (off: the platform stands still).
+    pub truck: TruckConfig,
     pub gps: GpsConfig,
     pub compass: CompassConfig,
     pub ahrs: AhrsConfig,
@@ -67,6 +70,7 @@ impl AirsideConfig {
             contact: &self.contact,
             platform: &self.platform,
             initial: &self.initial,
+            truck: &self.truck,
         }
     }
 
@@ -190,6 +194,7 @@ impl AirsideConfig {
         self.contact.validate("contact")?;
         self.platform.validate("platform")?;
         self.initial.validate("initial")?;
+        self.truck.validate("truck")?;
         self.gps.validate("gps")?;
         self.compass.validate("compass")?;
         self.ahrs.validate("ahrs")?;

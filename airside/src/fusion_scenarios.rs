@@ -99,7 +99,7 @@ struct Harness<const N: usize = PAPER_N> {
 
 impl<const N: usize> Harness<N> {
     fn new(cfg: &AirsideConfig, seed: u64, vision_on: Box<dyn Fn(f64) -> bool>) -> Self {
-        let world = World::new(cfg.plant(), rng::stream(seed, "world"));
+        let world = World::new(cfg.plant(), seed);
         let mut sensor_rng = rng::stream(seed, "sensors");
         let gps = Gps::new(&cfg.gps, &mut sensor_rng);
         let compass = Compass::new(&cfg.compass, &mut sensor_rng);

@@ -3,7 +3,8 @@
 //! centre once settled. What `airside land` runs and each run of a campaign.
 //!
 //! Frames: world ENU; the landing offset is reported in world axes (east, north) from the
-//! platform centre.
+//! platform centre. On a moving platform (`[truck]`) the landing is also scored in the deck's
+//! frame (board centre, x along the truck's heading, tilted with the deck): [`DeckScore`].
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -12,6 +13,7 @@ use crate::config::AirsideConfig;
 use crate::control::landing::{LandingPhase, StepEvent};
 use crate::frames::tilt_of;
 use crate::runtime::{LandingEndKind, Vehicle, VehicleEvent};
+use crate::sim::WorldTruth;
 
 /// The platform position the landing is given before the flight (metres off, as GPS is).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -82,6 +84,77 @@ pub struct LandingReport {
     /// Where the touchdown error came from (NaN fields when the skids never touched).
     #[serde(default)]
     pub budget: ErrorBudget,
+    /// The landing in the deck's frame: error, deck-relative touchdown speeds, slide, tip.
+    #[serde(default)]
+    pub deck: DeckScore,
+}
+
+/// The landing scored in the deck's frame, as a moving platform must be (for a still one the
+/// same figures in the board's axes). NaN fields where there was nothing to measure.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DeckScore {
+    /// Distance from the helicopter's centre to the board's centre in the deck's plane, at the
+    /// end (once at rest, when it landed).
+    pub error_m: f64,
+    /// Speed relative to the deck at the first skid contact: along the deck's normal (positive
+    /// down) and in its plane.
+    pub touchdown_vertical_mps: f64,
+    pub touchdown_horizontal_mps: f64,
+    /// How far the helicopter moved over the deck from the first contact to the end.
+    pub slide_m: f64,
+    /// It slid: moved more than [`SLID_M`] over the deck after the first contact.
+    pub slid: bool,
+    /// It tipped over (tilt past the crash limit).
+    pub tipped: bool,
+}
+
+impl Default for DeckScore {
+    fn default() -> Self {
+        Self {
+            error_m: f64::NAN,
+            touchdown_vertical_mps: f64::NAN,
+            touchdown_horizontal_mps: f64::NAN,
+            slide_m: f64::NAN,
+            slid: false,
+            tipped: false,
+        }
+    }
+}
+
+/// A slide over the deck longer than this after the first contact is scored as one: a
+/// touchdown with the deck's velocity rests within a few centimetres of where it touched.
+pub const SLID_M: f64 = 0.05;
+
+/// Follows a landing in the deck's frame: where the helicopter first touched, and the score at
+/// the end.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct DeckTracker {
+    contact_in_deck_m: Option<Vector3<f64>>,
+}
+
+impl DeckTracker {
+    /// Call after every step; notes the first skid contact.
+    pub fn observe(&mut self, truth: &WorldTruth) {
+        if self.contact_in_deck_m.is_none() && truth.contact.touchdown_at_s.is_some() {
+            self.contact_in_deck_m = Some(truth.platform.to_deck(&truth.heli.pos_in_world_m));
+        }
+    }
+
+    /// The score at the end of the landing.
+    pub fn score(&self, truth: &WorldTruth, tipped: bool) -> DeckScore {
+        let now = truth.platform.to_deck(&truth.heli.pos_in_world_m);
+        let c = &truth.contact;
+        let touched = c.touchdown_at_s.is_some();
+        let slide_m = self.contact_in_deck_m.map_or(f64::NAN, |at| (now - at).xy().norm());
+        DeckScore {
+            error_m: now.xy().norm(),
+            touchdown_vertical_mps: if touched { -c.touchdown_vz_mps } else { f64::NAN },
+            touchdown_horizontal_mps: if touched { c.touchdown_horizontal_mps } else { f64::NAN },
+            slide_m,
+            slid: slide_m > SLID_M,
+            tipped,
+        }
+    }
 }
 
 /// The touchdown error split by where it came from, horizontal, world frame, taken at the first
@@ -158,6 +231,8 @@ pub fn run_landing(
     let mut budget = ErrorBudget::default();
     let mut in_final = false;
     let mut contact_at: Option<nalgebra::Vector2<f64>> = None;
+    let mut deck = DeckTracker::default();
+    let mut tipped = false;
     while land_ok && v.time_s() - t_land < run.max_time_s {
         v.step();
         let events = v.drain_events();
@@ -172,9 +247,11 @@ pub fn run_landing(
             contact_at = Some(budget_now(&v, &mut budget));
         }
         let t = v.truth();
+        deck.observe(t);
         let tilt = tilt_of(&t.heli.world_from_body).to_degrees();
         max_tilt = max_tilt.max(tilt);
         if tilt > CRASH_TILT_DEG {
+            tipped = true;
             outcome = Outcome::Crashed;
             break;
         }
@@ -236,6 +313,7 @@ pub fn run_landing(
         sim_time_s: v.time_s(),
         go_arounds,
         budget,
+        deck: deck.score(t, tipped),
     }
 }
 

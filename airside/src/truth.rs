@@ -25,8 +25,8 @@ pub fn nav_from_truth(truth: &WorldTruth) -> NavState {
         platform: PlatformEstimate {
             pos_in_world_m: truth.platform.pos_in_world_m,
             heading_rad: truth.platform.heading_rad,
-            // The platform stands still in this world.
-            vel_in_world_mps: Vector3::zeros(),
+            // Zero for a still platform; the deck's on a truck.
+            vel_in_world_mps: truth.platform.vel_in_world_mps,
         },
         pos_std_m: Vector3::zeros(),
         rel_pos_std_m: Vector3::zeros(),

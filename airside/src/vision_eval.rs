@@ -101,6 +101,7 @@ fn world_platform(rng: &mut SimRng, pattern: &Pattern) -> PlatformTruth {
         ),
         heading_rad: rng.random_range(-std::f64::consts::PI..std::f64::consts::PI),
         size_m: Vector2::from(pattern.board_size_m),
+        ..PlatformTruth::default()
     }
 }
 

@@ -68,6 +68,7 @@ fn platform_at_origin(pat: &Pattern) -> PlatformTruth {
         pos_in_world_m: Vector3::zeros(),
         heading_rad: 0.0,
         size_m: Vector2::from(pat.board_size_m),
+        ..PlatformTruth::default()
     }
 }
 
@@ -255,6 +256,7 @@ fn the_camera_sensor_renders_what_the_vision_reads() {
             pos_in_world_m: Vector3::new(12.0, 6.0, 0.0),
             heading_rad: 0.5,
             size_m: Vector2::from(pat.board_size_m),
+            ..PlatformTruth::default()
         },
         ..WorldTruth::default()
     };

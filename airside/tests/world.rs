@@ -107,7 +107,7 @@ fn drop_test(
     seconds: f64,
 ) -> (f64, f64, World) {
     let c = cfg(overlay);
-    let mut w = World::new(c.plant(), airside::rng::stream(1, "world"));
+    let mut w = World::new(c.plant(), 1);
     let x = w.truth().platform.pos_in_world_m;
     w.set_heli_state(HeliState {
         pos_in_world_m: Vector3::new(x.x, x.y, start_z),
@@ -175,4 +175,92 @@ fn same_seed_same_run_other_seed_other_run() {
     let c2 = bits(run(12));
     assert_eq!(a, b, "same seed must give a bit-identical run");
     assert_ne!(a, c2, "another seed must give another run");
+}
+
+/// A truck driving east on a straight road at `speed_mps`, braking at `decel_mps2` from
+/// `brake_at_s` (never, if that is past the test), in still air.
+fn truck_cfg(speed_mps: f64, brake_at_s: f64, decel_mps2: f64) -> AirsideConfig {
+    cfg(&format!(
+        "[truck]\nenabled = true\npath = [[5000.0, 0.0]]\nstart_m = [0.0, 0.0]\n\
+         start_heading_deg = 0.0\n[truck.speed]\nkind = \"brake\"\nspeed_mps = {speed_mps}\n\
+         at_s = {brake_at_s}\ndecel_mps2 = {decel_mps2}\n"
+    ))
+}
+
+/// A world with the helicopter set on the deck, level with it, its skids `gap_m` above the deck
+/// (negative: pressed into it, resting from the start), moving with the deck plus `rel_vel_mps`
+/// (deck-relative, world axes) and the motor off.
+fn set_down_on_deck(c: &AirsideConfig, gap_m: f64, rel_vel_mps: Vector3<f64>) -> World {
+    let mut w = World::new(c.plant(), 1);
+    let p = w.truth().platform;
+    let q = nalgebra::UnitQuaternion::from_euler_angles(p.roll_rad, p.pitch_rad, p.heading_rad);
+    let pos = p.pos_in_world_m + p.normal() * (c.heli.skid_drop_m + gap_m);
+    w.set_heli_state(HeliState {
+        pos_in_world_m: pos,
+        vel_in_world_mps: p.velocity_at(&pos) + rel_vel_mps,
+        world_from_body: q,
+        ..HeliState::default()
+    });
+    w
+}
+
+const MOTOR_OFF: Sticks = Sticks { collective: -1.0, ..Sticks::CENTRED };
+
+#[test]
+fn a_helicopter_at_rest_on_a_moving_deck_is_carried_with_it_through_braking() {
+    // 10 m/s, then braking at 3 m/s^2 (below friction's 0.6 g) from 2 s to a stop at 5.3 s.
+    let c = truck_cfg(10.0, 2.0, 3.0);
+    // On the deck, 1 mm into it. The world starts with hover thrust, which lifts it a little
+    // (ground effect) until the rotor has run down: it is at rest on the deck from 0.5 s.
+    let mut w = set_down_on_deck(&c, -0.001, Vector3::zeros());
+    let mut start = None;
+    let mut max_rel_speed: f64 = 0.0;
+    for _ in 0..(7.0 / w.dt_s()) as usize {
+        w.step(MOTOR_OFF);
+        let t = w.truth();
+        let rel = t.heli.vel_in_world_mps - t.platform.velocity_at(&t.heli.pos_in_world_m);
+        if t.time_s >= 0.5 {
+            start.get_or_insert(t.platform.to_deck(&t.heli.pos_in_world_m));
+            max_rel_speed = max_rel_speed.max(rel.xy().norm());
+        }
+    }
+    let start = start.unwrap();
+    let t = w.truth();
+    let moved = (t.platform.to_deck(&t.heli.pos_in_world_m) - start).xy().norm();
+    eprintln!(
+        "carried: truck at {:.2} m/s after {:.1} m, helicopter moved {moved:.3} m over the deck, \
+         max deck-relative speed {max_rel_speed:.3} m/s, {:?}",
+        t.platform.vel_in_world_mps.x, t.platform.pos_in_world_m.x, t.contact
+    );
+    assert!(t.platform.vel_in_world_mps.x.abs() < 1e-9, "the truck has stopped");
+    // 20 m at 10 m/s, then 16.7 m braking.
+    assert!((t.platform.pos_in_world_m.x - 36.67).abs() < 0.05, "the truck drove");
+    assert!(t.contact.on_platform && t.contact.points_in_contact == 4, "{:?}", t.contact);
+    assert!(t.contact.settled(), "{:?}", t.contact);
+    // Regularised friction creeps at F / (mu N) * slip speed under the air's drag (the truck
+    // drives through still air), and the vibration rocks it on its skids: centimetres, not the
+    // metres a slip would give.
+    assert!(moved < 0.02, "slipped {moved} m over the deck");
+    assert!(max_rel_speed < 0.05, "slipping at {max_rel_speed} m/s");
+}
+
+#[test]
+fn set_down_with_sideways_speed_on_a_moving_deck_it_slides_and_the_score_says_so() {
+    let c = truck_cfg(10.0, 1e4, 1.0);
+    // 1 m/s to the truck's left, relative to the deck.
+    let mut w = set_down_on_deck(&c, 0.002, Vector3::new(0.0, 1.0, 0.0));
+    let mut deck = airside::mission::DeckTracker::default();
+    for _ in 0..(4.0 / w.dt_s()) as usize {
+        w.step(MOTOR_OFF);
+        deck.observe(w.truth());
+    }
+    let t = w.truth();
+    let score = deck.score(t, false);
+    eprintln!("sideways 1 m/s: {score:?}, contact {:?}", t.contact);
+    // The air's drag acts on it while the thrust decays before the skids touch.
+    assert!((score.touchdown_horizontal_mps - 1.0).abs() < 0.1, "{score:?}");
+    assert!(score.touchdown_vertical_mps.abs() < 0.5, "{score:?}");
+    assert!(score.slid, "{score:?}");
+    // Coulomb friction stops 1 m/s in about v^2 / (2 mu g) = 8.5 cm; the tilt and the air add.
+    assert!(score.slide_m > 0.06 && score.slide_m < 0.3, "{score:?}");
 }

@@ -129,7 +129,7 @@ impl Vehicle {
             }
             None => (None, None),
         };
-        let world = World::new(cfg.plant(), rng::stream(seed, "world"));
+        let world = World::new(cfg.plant(), seed);
         let mut sensor_rng = rng::stream(seed, "sensors");
         let gps = Gps::new(&cfg.gps, &mut sensor_rng);
         let compass = Compass::new(&cfg.compass, &mut sensor_rng);

@@ -3,7 +3,8 @@
 //! within a landing are not new touchdowns (the world starts a new flight after two seconds in
 //! the air). Unlike the other sensors it has no rate: it reports when contact begins.
 //!
-//! Frames: the vertical speed along world z (ENU, negative down).
+//! Frames: the vertical speed relative to the surface touched, along its normal (world z for the
+//! ground and a still board, the deck's normal on a truck; negative down).
 
 use flight::measure::Touchdown;
 

@@ -93,6 +93,7 @@ fn record(seed: u64) -> RunRecord {
             sim_time_s: 24.5,
             go_arounds: 0,
             budget: crate::mission::ErrorBudget::default(),
+            deck: crate::mission::DeckScore::default(),
         },
         conditions,
     }

@@ -1,5 +1,5 @@
 //! The plant's configuration: `[sim]`, `[heli]`, `[ground_effect]`, `[contact]`, `[wind]`,
-//! `[platform]` and `[initial]`, each with its validation. A leaf: the loader
+//! `[platform]`, `[initial]` (and `[truck]`, in [`super::truck`]), each with its validation. A leaf: the loader
 //! (`airside::config`) composes these with the flight stack's tables.
 //!
 //! Frames: world ENU, metres; angles in degrees where the key says so (`_deg`).
@@ -208,4 +208,5 @@ pub struct PlantConfig<'a> {
     pub contact: &'a ContactConfig,
     pub platform: &'a PlatformConfig,
     pub initial: &'a InitialConfig,
+    pub truck: &'a super::truck::TruckConfig,
 }

@@ -267,8 +267,9 @@ impl Helicopter {
         s.world_from_body *= UnitQuaternion::from_scaled_axis(s.rate_in_body_radps * dt);
     }
 
-    /// Spring-damper normal force and regularised Coulomb friction at each skid point; also
-    /// updates touchdown detection.
+    /// Spring-damper normal force and regularised Coulomb friction at each skid point, both in
+    /// the frame of the surface touched (the deck's, moving and tilted, over the board; the
+    /// still ground elsewhere); also updates touchdown detection.
     fn contact_forces(
         &mut self,
         platform: &PlatformTruth,
@@ -286,24 +287,40 @@ impl Helicopter {
             let r_world = q * r_body;
             let p = self.state.pos_in_world_m + r_world;
             let over_board = platform.covers(&p);
-            let surface = if over_board { platform.pos_in_world_m.z } else { 0.0 };
-            let depth = surface - p.z;
+            let (depth, n, v_surface) = if over_board {
+                (platform.depth_below_deck_m(&p), platform.normal(), platform.velocity_at(&p))
+            } else {
+                (-p.z, Vector3::z(), Vector3::zeros())
+            };
             if depth <= 0.0 {
                 continue;
             }
             touching += 1;
             on_platform |= over_board;
-            let v = self.state.vel_in_world_mps + q * w.cross(r_body);
-            let normal = (c.stiffness_n_per_m * depth - c.damping_ns_per_m * v.z).max(0.0);
-            let slip = Vector3::new(v.x, v.y, 0.0);
+            let v = self.state.vel_in_world_mps + q * w.cross(r_body) - v_surface;
+            let vn = n.dot(&v);
+            let normal = (c.stiffness_n_per_m * depth - c.damping_ns_per_m * vn).max(0.0);
+            let slip = v - n * vn;
             let slip_speed = slip.norm();
             let friction = -slip * (c.friction_mu * normal / slip_speed.max(c.friction_slip_mps));
-            let f = Vector3::new(friction.x, friction.y, normal);
+            let f = friction + n * normal;
             force += f;
             torque_body += r_body.cross(&(q.inverse() * f));
         }
 
-        let vz = self.state.vel_in_world_mps.z;
+        // The centre of mass's velocity relative to the surface under it (the deck's when over
+        // the board), split along and across the surface's normal.
+        let com = self.state.pos_in_world_m;
+        let (n, v_rel, w_surface) = if platform.covers(&com) {
+            (
+                platform.normal(),
+                self.state.vel_in_world_mps - platform.velocity_at(&com),
+                q.inverse() * platform.rate_in_world_radps,
+            )
+        } else {
+            (Vector3::z(), self.state.vel_in_world_mps, Vector3::zeros())
+        };
+        let vz = n.dot(&v_rel);
         // Starting on the surface is not a touchdown.
         let was_airborne = *self.was_airborne.get_or_insert(touching == 0);
         if touching > 0 && was_airborne {
@@ -312,6 +329,7 @@ impl Helicopter {
             if self.contact.touchdown_at_s.is_none() {
                 self.contact.touchdown_at_s = Some(now_s);
                 self.contact.touchdown_vz_mps = vz;
+                self.contact.touchdown_horizontal_mps = (v_rel - n * vz).norm();
             }
             self.was_airborne = Some(false);
         }
@@ -327,7 +345,7 @@ impl Helicopter {
         }
         self.contact.points_in_contact = touching;
         self.contact.on_platform = on_platform;
-        let still = self.state.vel_in_world_mps.norm() < 0.05 && w.norm() < 0.1;
+        let still = v_rel.norm() < 0.05 && (w - w_surface).norm() < 0.1;
         self.contact.settled_for_s =
             if touching == 4 && still { self.contact.settled_for_s + dt } else { 0.0 };
         (force, torque_body)

@@ -1,20 +1,25 @@
 //! The simulated world: a ~5 kg electric model helicopter (Align T-REX 600 class) flown through
-//! a Helicommand-like stabiliser, in wind, with ground effect, landing on a rigid platform.
+//! a Helicommand-like stabiliser, in wind, with ground effect, landing on a rigid platform that
+//! stands still or rides on a truck (`[truck]`, see [`truck`]).
 //!
 //! Frames: world ENU (metres, z up; the ground is z = 0); body FLU. The helicopter's position is
 //! its centre of mass; skid contact points and the rotor hub are offsets in the body frame. The
 //! platform's position is the centre of its top surface.
 //!
 //! Fixed-step physics (about 1 kHz, semi-implicit Euler). Time is an input; all randomness comes
-//! from the world's own seeded stream.
+//! from the world's own seeded streams (`world` for the wind, `truck` for the road's vibration,
+//! `wake` for the truck's wake).
 
 pub mod config;
 mod heli;
 mod surface;
+pub mod truck;
+pub mod wake;
 mod wind;
 
 pub use heli::{HeliState, ground_effect_ratio};
 pub use surface::{ContactState, PlatformTruth};
+pub use truck::{Truck, TruckConfig};
 pub use wind::Wind;
 
 use nalgebra::{Vector2, Vector3};
@@ -34,6 +39,7 @@ pub struct WorldTruth {
     pub time_s: f64,
     pub heli: HeliState,
     pub platform: PlatformTruth,
+    /// The air's velocity at the helicopter (the wind and, behind a truck, its wake).
     pub wind_mps: Vector3<f64>,
     pub contact: ContactState,
     /// Thrust after rotor lag and ground effect, newtons.
@@ -51,16 +57,32 @@ pub struct World {
     dt_s: f64,
     step_count: u64,
     rng: SimRng,
+    /// The vehicle the platform rides on, if any (`[truck] enabled`), and its wake.
+    truck: Option<Truck>,
+    wake: Option<wake::Wake>,
 }
 
 impl World {
-    /// A world from the configuration, with its own random stream.
-    pub fn new(cfg: PlantConfig<'_>, mut rng: SimRng) -> Self {
+    /// A world from the configuration and the run's seed (the world's streams are forked from
+    /// it by name).
+    pub fn new(cfg: PlantConfig<'_>, seed: u64) -> Self {
+        let mut rng = crate::rng::stream(seed, "world");
         let p = cfg.platform;
-        let platform = PlatformTruth {
-            pos_in_world_m: Vector3::new(p.position_m[0], p.position_m[1], p.height_m),
-            heading_rad: p.heading_deg.to_radians(),
-            size_m: Vector2::new(p.board_size_m[0], p.board_size_m[1]),
+        let size = Vector2::new(p.board_size_m[0], p.board_size_m[1]);
+        let truck = cfg
+            .truck
+            .enabled
+            .then(|| Truck::new(cfg.truck, &mut crate::rng::stream(seed, "truck")));
+        let wake = (cfg.truck.enabled && cfg.truck.wake.enabled)
+            .then(|| wake::Wake::new(&cfg.truck.wake, crate::rng::stream(seed, "wake")));
+        let platform = match &truck {
+            Some(t) => t.platform_at(0.0, size),
+            None => PlatformTruth {
+                pos_in_world_m: Vector3::new(p.position_m[0], p.position_m[1], p.height_m),
+                heading_rad: p.heading_deg.to_radians(),
+                size_m: size,
+                ..PlatformTruth::default()
+            },
         };
         let i = cfg.initial;
         let state = HeliState {
@@ -84,6 +106,8 @@ impl World {
             dt_s: 1.0 / cfg.sim.physics_rate_hz,
             step_count: 0,
             rng,
+            truck,
+            wake,
         };
         world.refresh_truth();
         world
@@ -119,7 +143,12 @@ impl World {
         self.heli.skid_points_in_world()
     }
 
-    /// Moves the platform (for tests and scenarios).
+    /// The vehicle the platform rides on, if any.
+    pub fn truck(&self) -> Option<&Truck> {
+        self.truck.as_ref()
+    }
+
+    /// Moves the platform (for tests and scenarios; a truck moves it on at the next step).
     pub fn set_platform(&mut self, platform: PlatformTruth) {
         self.truth.platform = platform;
     }
@@ -139,18 +168,35 @@ impl World {
     /// Advances the world by one physics step with the given stick commands.
     pub fn step(&mut self, sticks: Sticks) {
         self.wind.step(self.dt_s, &mut self.rng);
-        let wind = self.wind.velocity_mps();
+        if let Some(w) = &mut self.wake {
+            w.step(self.dt_s);
+        }
+        let wind = self.air_velocity_mps();
         let now = (self.step_count + 1) as f64 * self.dt_s;
         self.heli.step(sticks.clamped(), wind, &self.truth.platform, now, self.dt_s);
         self.step_count += 1;
         // Time from the step count, so long runs do not accumulate rounding.
         self.truth.time_s = self.step_count as f64 * self.dt_s;
+        if let Some(t) = &self.truck {
+            self.truth.platform = t.platform_at(self.truth.time_s, self.truth.platform.size_m);
+        }
         self.refresh_truth();
+    }
+
+    /// The air's velocity at the helicopter: the wind, and the truck's wake where it reaches.
+    fn air_velocity_mps(&self) -> Vector3<f64> {
+        let wind = self.wind.velocity_mps();
+        match &self.wake {
+            Some(w) => {
+                wind + w.velocity_at(&self.truth.platform, &self.heli.state().pos_in_world_m)
+            }
+            None => wind,
+        }
     }
 
     fn refresh_truth(&mut self) {
         self.truth.heli = *self.heli.state();
-        self.truth.wind_mps = self.wind.velocity_mps();
+        self.truth.wind_mps = self.air_velocity_mps();
         self.truth.contact = *self.heli.contact();
         self.truth.thrust_n = self.heli.thrust_n();
         self.truth.ground_effect_ratio = self.heli.ground_effect_now();

@@ -1,33 +1,97 @@
 //! What the skids touch: the platform as it truly is (the board's top, its extent and heading,
 //! the ground around it) and the state of the contact between skids and surface.
 //!
-//! Frames: world ENU, metres; the board's heading about world z.
+//! Frames: world ENU, metres; the deck frame (the platform frame): origin at the board's
+//! centre on its top, the world rotated by heading about z, then pitch about y, then roll about
+//! x (ZYX). A still platform has roll and pitch zero and no motion.
 
-use nalgebra::{Vector2, Vector3};
+use nalgebra::{Rotation3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::frames::rot_z;
 
-/// The platform as it truly is.
+/// The platform as it truly is: its pose and, on a moving vehicle, its motion.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct PlatformTruth {
     /// Centre of the top surface, world frame.
     pub pos_in_world_m: Vector3<f64>,
     pub heading_rad: f64,
     pub size_m: Vector2<f64>,
+    /// The deck's roll and pitch (ZYX, after the heading).
+    #[serde(default)]
+    pub roll_rad: f64,
+    #[serde(default)]
+    pub pitch_rad: f64,
+    /// Velocity and acceleration of the board's centre, world frame.
+    #[serde(default)]
+    pub vel_in_world_mps: Vector3<f64>,
+    #[serde(default)]
+    pub acc_in_world_mps2: Vector3<f64>,
+    /// The deck's angular velocity, world axes.
+    #[serde(default)]
+    pub rate_in_world_radps: Vector3<f64>,
 }
 
 impl PlatformTruth {
-    /// Whether a world point's x/y lies over the board.
+    /// Level: no roll or pitch (a still platform always is). The level case keeps the
+    /// arithmetic of the still platform exactly, so static runs stay bit for bit the same.
+    pub fn is_level(&self) -> bool {
+        self.roll_rad == 0.0 && self.pitch_rad == 0.0
+    }
+
+    /// The deck frame's orientation in the world.
+    pub fn world_from_deck(&self) -> Rotation3<f64> {
+        Rotation3::from_euler_angles(self.roll_rad, self.pitch_rad, self.heading_rad)
+    }
+
+    /// The deck's upward normal, world frame.
+    pub fn normal(&self) -> Vector3<f64> {
+        if self.is_level() { Vector3::z() } else { self.world_from_deck() * Vector3::z() }
+    }
+
+    /// A world point in the deck frame.
+    pub fn to_deck(&self, pos_in_world_m: &Vector3<f64>) -> Vector3<f64> {
+        self.world_from_deck().inverse() * (pos_in_world_m - self.pos_in_world_m)
+    }
+
+    /// The world velocity of the deck's material point at (or nearest to) a world point.
+    pub fn velocity_at(&self, pos_in_world_m: &Vector3<f64>) -> Vector3<f64> {
+        self.vel_in_world_mps
+            + self.rate_in_world_radps.cross(&(pos_in_world_m - self.pos_in_world_m))
+    }
+
+    /// Whether a world point lies over the board (projected along the deck's normal).
     pub fn covers(&self, pos_in_world_m: &Vector3<f64>) -> bool {
-        let d = pos_in_world_m - self.pos_in_world_m;
-        let local = rot_z(-self.heading_rad) * Vector3::new(d.x, d.y, 0.0);
+        let local = if self.is_level() {
+            let d = pos_in_world_m - self.pos_in_world_m;
+            rot_z(-self.heading_rad) * Vector3::new(d.x, d.y, 0.0)
+        } else {
+            self.to_deck(pos_in_world_m)
+        };
         local.x.abs() <= 0.5 * self.size_m.x && local.y.abs() <= 0.5 * self.size_m.y
     }
 
     /// Height of the surface (board top or ground) under a world point.
     pub fn surface_height_m(&self, pos_in_world_m: &Vector3<f64>) -> f64 {
-        if self.covers(pos_in_world_m) { self.pos_in_world_m.z } else { 0.0 }
+        if !self.covers(pos_in_world_m) {
+            0.0
+        } else if self.is_level() {
+            self.pos_in_world_m.z
+        } else {
+            // The deck's plane at the point's x/y.
+            let n = self.normal();
+            let d = pos_in_world_m - self.pos_in_world_m;
+            self.pos_in_world_m.z - (n.x * d.x + n.y * d.y) / n.z
+        }
+    }
+
+    /// How far a world point lies below the deck's plane, along its normal (negative: above).
+    pub fn depth_below_deck_m(&self, pos_in_world_m: &Vector3<f64>) -> f64 {
+        if self.is_level() {
+            self.pos_in_world_m.z - pos_in_world_m.z
+        } else {
+            self.normal().dot(&(self.pos_in_world_m - pos_in_world_m))
+        }
     }
 }
 
@@ -40,8 +104,14 @@ pub struct ContactState {
     pub on_platform: bool,
     /// First touchdown after being airborne, and the vertical speed then.
     pub touchdown_at_s: Option<f64>,
+    /// The vertical speed at that touchdown relative to the surface touched, along its normal
+    /// (the deck's on a moving platform; positive up).
     pub touchdown_vz_mps: f64,
-    /// Time since all skid points have rested on the surface with the body nearly still.
+    /// The horizontal speed then relative to the surface, in its plane.
+    #[serde(default)]
+    pub touchdown_horizontal_mps: f64,
+    /// Time since all skid points have rested on the surface with the body nearly still
+    /// relative to it (on a moving deck: moving with the deck).
     pub settled_for_s: f64,
     /// Time since the last skid left the surface (0 while touching).
     pub airborne_for_s: f64,

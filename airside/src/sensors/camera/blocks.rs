@@ -62,14 +62,19 @@ const STEEP_RZ: f32 = 0.15;
 /// The frame's geometry in f32: the board and ground planes seen from the camera.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Frame {
-    /// Platform x and y axes, world x and y axes and world z in camera coordinates.
+    /// Platform x and y axes, world x and y axes and world z in camera coordinates, and the
+    /// board's normal (world z unless the deck is tilted).
     ex: [f32; 3],
     ey: [f32; 3],
     wx: [f32; 3],
     wy: [f32; 3],
     ez: [f32; 3],
-    /// The camera centre in platform x/y and world x/y; heights of the board and the ground
-    /// relative to the camera (negative below it).
+    en: [f32; 3],
+    /// Whether the board lies level (its normal is world z): the ray meets it as it meets the
+    /// ground, with one division for both.
+    level: bool,
+    /// The camera centre in platform x/y and world x/y; heights of the board (along its
+    /// normal) and the ground relative to the camera (negative below it).
     ox: f32,
     oy: f32,
     cwx: f32,
@@ -89,7 +94,12 @@ impl Frame {
     pub(super) fn hit(&self, x: f32, y: f32) -> ([f32; 2], [f32; 2], f32) {
         let rz = self.ez[0] * x + self.ez[1] * y + self.ez[2];
         let inv = 1.0 / rz.min(-1e-6);
-        let sb = self.board_dz * inv;
+        let sb = if self.level {
+            self.board_dz * inv
+        } else {
+            let rn = self.en[0] * x + self.en[1] * y + self.en[2];
+            self.board_dz / rn.min(-1e-6)
+        };
         let sg = self.ground_dz * inv;
         let d = |e: &[f32; 3]| e[0] * x + e[1] * y + e[2];
         (
@@ -110,23 +120,44 @@ impl Renderer {
         let r = world_from_camera.rotation.to_rotation_matrix().into_inner();
         let c = world_from_camera.translation.vector;
         // Platform axes in camera coordinates, and the camera centre in platform coordinates.
-        let (heading, ppos) = match platform {
-            Some(p) => (p.heading_rad, p.pos_in_world_m),
-            None => (0.0, Vector3::new(0.0, 0.0, -1e9)),
+        let (heading, ppos, level) = match platform {
+            Some(p) => (p.heading_rad, p.pos_in_world_m, p.is_level()),
+            None => (0.0, Vector3::new(0.0, 0.0, -1e9), true),
         };
-        let (sh, ch) = heading.sin_cos();
         let rt = r.transpose();
         let f = |v: Vector3<f64>| [v.x as f32, v.y as f32, v.z as f32];
         let d = c - ppos;
-        let board_dz = (ppos.z - c.z) as f32;
+        let (ex, ey, en, ox, oy, board_dz) = match platform {
+            // A tilted deck (on a truck): its whole pose.
+            Some(p) if !level => {
+                let m = p.world_from_deck().into_inner();
+                let (bx, by, bn) =
+                    (m.column(0).into_owned(), m.column(1).into_owned(), m.column(2));
+                (bx, by, bn.into_owned(), bx.dot(&d), by.dot(&d), -bn.dot(&d))
+            }
+            _ => {
+                let (sh, ch) = heading.sin_cos();
+                (
+                    Vector3::new(ch, sh, 0.0),
+                    Vector3::new(-sh, ch, 0.0),
+                    Vector3::z(),
+                    d.x * ch + d.y * sh,
+                    -d.x * sh + d.y * ch,
+                    ppos.z - c.z,
+                )
+            }
+        };
+        let board_dz = board_dz as f32;
         Frame {
-            ex: f(rt * Vector3::new(ch, sh, 0.0)),
-            ey: f(rt * Vector3::new(-sh, ch, 0.0)),
+            ex: f(rt * ex),
+            ey: f(rt * ey),
             wx: f(rt * Vector3::x()),
             wy: f(rt * Vector3::y()),
             ez: f(rt * Vector3::z()),
-            ox: (d.x * ch + d.y * sh) as f32,
-            oy: (-d.x * sh + d.y * ch) as f32,
+            en: f(rt * en),
+            level,
+            ox: ox as f32,
+            oy: oy as f32,
             cwx: c.x as f32,
             cwy: c.y as f32,
             board_dz,

@@ -61,14 +61,18 @@ impl CameraSensor {
         }
     }
 
-    /// The true `world_from_camera` and the camera's motion (camera axes) of a truth.
+    /// The true `world_from_camera` and the camera's motion (camera axes) of a truth. The motion
+    /// is relative to the platform (the same as to the world while it stands still): the blur is
+    /// one shift over the whole image, and the board on a moving truck is what the vision reads,
+    /// so the ground beside it is blurred too little there.
     pub fn camera_truth(&self, truth: &WorldTruth) -> (Isometry3<f64>, CameraMotion) {
         let hs = &truth.heli;
         let world_from_body =
             Isometry3::from_parts(Translation3::from(hs.pos_in_world_m), hs.world_from_body);
         let world_from_camera = world_from_body * self.body_from_camera;
         let r_bc = self.body_from_camera.rotation;
-        let vel_body = hs.world_from_body.inverse() * hs.vel_in_world_mps
+        let vel_body = hs.world_from_body.inverse()
+            * (hs.vel_in_world_mps - truth.platform.vel_in_world_mps)
             + hs.rate_in_body_radps.cross(&self.body_from_camera.translation.vector);
         let motion = CameraMotion {
             vel_mps: r_bc.inverse() * vel_body,

@@ -43,6 +43,7 @@ fn developing_in_windows_gives_the_pixels_of_a_whole_render() {
         pos_in_world_m: Vector3::new(0.3, -0.2, 0.0),
         heading_rad: 0.7,
         size_m: nalgebra::Vector2::new(1.2, 1.2),
+        ..PlatformTruth::default()
     };
     let pose = Isometry3::from_parts(
         Translation3::new(0.0, 0.0, 1.8),
@@ -79,6 +80,7 @@ fn render_is_deterministic_and_shows_the_board() {
         pos_in_world_m: Vector3::new(1.0, 2.0, 0.0),
         heading_rad: 0.4,
         size_m: nalgebra::Vector2::new(1.2, 1.2),
+        ..PlatformTruth::default()
     };
     let cfg = AirsideConfig::defaults().unwrap();
     let mut c = cfg.camera.clone();
@@ -135,6 +137,7 @@ fn motion_blur_smears_along_the_motion_and_the_board_is_still_read() {
         pos_in_world_m: Vector3::zeros(),
         heading_rad: 0.0,
         size_m: nalgebra::Vector2::new(1.2, 1.2),
+        ..PlatformTruth::default()
     };
     let pose =
         Isometry3::from_parts(Translation3::new(0.0, 0.0, 2.0), crate::vision_eval::look_down(0.0));
