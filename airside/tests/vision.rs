@@ -404,3 +404,49 @@ fn the_search_is_not_run_closer_than_it_can_see() {
     assert!(out.fix.is_none());
     assert!(!frame.is_complete(), "nothing but tracking's windows read");
 }
+
+#[test]
+fn a_tilted_moving_deck_is_rendered_at_its_whole_pose() {
+    // A truck's deck: raised, turned, rolled 4 deg and pitched -3 deg. The vision system's pose
+    // of the camera in the platform frame must come out as the truth; a renderer drawing the
+    // board level would be off by the tilt (5 deg).
+    let (cam, pat) = setup();
+    let deck = PlatformTruth {
+        pos_in_world_m: Vector3::new(2.0, -1.0, 1.5),
+        heading_rad: 0.6,
+        size_m: Vector2::from(pat.board_size_m),
+        roll_rad: 4f64.to_radians(),
+        pitch_rad: -3f64.to_radians(),
+        vel_in_world_mps: Vector3::new(8.0, 5.0, 0.0),
+        ..PlatformTruth::default()
+    };
+    let world_from_platform = Isometry3::from_parts(
+        Translation3::from(deck.pos_in_world_m),
+        UnitQuaternion::from_rotation_matrix(&deck.world_from_deck()),
+    );
+    let mut v = Vision::new(pat.clone(), cam, VisionParams::default());
+    for (x, y, h, yaw) in [(0.1, -0.05, 2.0, 0.3), (-0.2, 0.15, 1.0, -1.2), (0.0, 0.0, 4.0, 2.5)] {
+        let truth = Isometry3::from_parts(Translation3::new(x, y, h), look_down(yaw));
+        let mut r = Renderer::new(
+            cam,
+            pat.clone(),
+            ImageLook { noise_sigma: 6.0, ..ImageLook::default() },
+            4,
+        );
+        let mut img = r.blank_image();
+        r.render(
+            &(world_from_platform * truth),
+            Some(&deck),
+            &[],
+            None,
+            &mut rng::from_seed(4),
+            &mut img,
+        );
+        let out = v.process(&img, None).unwrap();
+        let fix =
+            out.fix.unwrap_or_else(|| panic!("no fix over the tilted deck: {:?}", out.diagnostics));
+        let (dp, da) = errors(&truth, &fix.platform_from_camera);
+        println!("tilted deck, camera {h} m above: {dp:.4} m, {da:.3} deg");
+        assert!(dp < 0.02 * h && da < 0.5, "{dp} {da}");
+    }
+}
