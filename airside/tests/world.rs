@@ -264,3 +264,39 @@ fn set_down_with_sideways_speed_on_a_moving_deck_it_slides_and_the_score_says_so
     // Coulomb friction stops 1 m/s in about v^2 / (2 mu g) = 8.5 cm; the tilt and the air add.
     assert!(score.slide_m > 0.06 && score.slide_m < 0.3, "{score:?}");
 }
+
+/// The airframe's top speed in still air at full forward cyclic (the stabiliser's maximum tilt),
+/// height held by a simple loop on the collective: what a truck the modelled helicopter can
+/// follow (README, BENCHMARKS).
+#[test]
+fn top_speed_at_full_tilt_in_still_air() {
+    let c = cfg("[initial]\nposition_m = [0.0, 0.0, 100.0]\n");
+    let mut w = World::new(c.plant(), 1);
+    let z0 = w.truth().heli.pos_in_world_m.z;
+    let hover = 1.0 / 20f64.to_radians().cos() - 1.0;
+    let mut speeds = Vec::new();
+    for k in 0..(60.0 / w.dt_s()) as usize {
+        let h = &w.truth().heli;
+        let collective = hover + 0.2 * (z0 - h.pos_in_world_m.z) - 0.3 * h.vel_in_world_mps.z;
+        w.step(Sticks { elevate: 1.0, collective, ..Sticks::CENTRED });
+        if k % 1000 == 0 {
+            speeds.push(w.truth().heli.vel_in_world_mps.xy().norm());
+        }
+    }
+    let h = &w.truth().heli;
+    let top = h.vel_in_world_mps.xy().norm();
+    let tilt = airside::frames::tilt_of(&h.world_from_body).to_degrees();
+    eprintln!(
+        "top speed at {tilt:.1} deg tilt: {top:.2} m/s ({:.1} km/h), height held to {:.2} m; \
+         speed each 5 s: {:?}",
+        top * 3.6,
+        h.pos_in_world_m.z - z0,
+        speeds.iter().step_by(5).map(|s| format!("{s:.2}")).collect::<Vec<_>>()
+    );
+    assert!((tilt - 20.0).abs() < 0.5, "at full cyclic: {tilt} deg");
+    assert!((h.pos_in_world_m.z - z0).abs() < 1.0);
+    // Terminal: no faster in the last 10 s than 0.5 % more.
+    assert!((top - speeds[speeds.len() - 10]).abs() < 0.005 * top, "{speeds:?}");
+    // The figure README and BENCHMARKS give.
+    assert!((10.0..10.5).contains(&top), "{top}");
+}
