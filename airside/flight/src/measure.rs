@@ -52,10 +52,20 @@ pub struct VisionFix {
 }
 
 /// What the skids' contact sensor (weight on skids) reports when they meet a surface after a
-/// flight: the vertical speed then (world z, negative down) and whether the surface is the
-/// platform. Bounces within a landing are not new touchdowns.
+/// flight: the vertical speed then relative to the surface (along its normal: world z for the
+/// ground and a still board, the deck's normal on a moving one; negative down) and whether the
+/// surface is the platform. Bounces within a landing are not new touchdowns.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Touchdown {
     pub vz_mps: f64,
     pub on_platform: bool,
+}
+
+/// What the vehicle carrying the platform broadcasts (a truck's own GPS, as Borowczyk et al.'s
+/// phone on the car did): the board's position and velocity by its receiver, world frame
+/// (ENU, metres), with that receiver's own noise and bias.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PlatformBroadcast {
+    pub pos_in_world_m: Vector3<f64>,
+    pub vel_in_world_mps: Vector3<f64>,
 }

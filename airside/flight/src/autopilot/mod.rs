@@ -34,7 +34,9 @@ use crate::control::low_level::{ControlConfig, LowLevel};
 use crate::control::takeoff::{Takeoff, TakeoffConfig, TakeoffPhase};
 use crate::control::{Reference, Sticks};
 use crate::fusion::NavState;
-use crate::measure::{AttitudeReading, CompassReading, GpsFix, Timestamped, Touchdown};
+use crate::measure::{
+    AttitudeReading, CompassReading, GpsFix, PlatformBroadcast, Timestamped, Touchdown,
+};
 use crate::pilot::PilotConfig;
 use crate::vision::{FrameSource, Vision, VisionLoopConfig, VisionOutput};
 
@@ -124,6 +126,8 @@ pub struct Autopilot {
     tick: u64,
     /// The time of the last step or command.
     time_s: f64,
+    /// The platform's last broadcast, if it sends one (kept, not yet fused).
+    platform_broadcast: Option<Timestamped<PlatformBroadcast>>,
 }
 
 impl std::fmt::Debug for Autopilot {
@@ -173,6 +177,7 @@ impl Autopilot {
             authority: Authority::Autonomous,
             pilot: None,
             events: Vec::new(),
+            platform_broadcast: None,
             target_in_view: false,
             sticks: if start.on_ground { idle_sticks() } else { Sticks::CENTRED },
             reference: Reference::hold(hold.pos_in_world_m, hold.yaw_rad),
@@ -268,6 +273,18 @@ impl Autopilot {
     /// An attitude reference's reading (roll and pitch) delivered now.
     pub fn attitude(&mut self, m: &Timestamped<AttitudeReading>) {
         self.nav.fuse_attitude(m);
+    }
+
+    /// The platform's broadcast (a truck's own GPS position and velocity) delivered now. For now
+    /// it is only stored ([`Autopilot::last_platform_broadcast`]): fusing it into the platform's
+    /// states is the flight side's part of issue 18.
+    pub fn platform_broadcast(&mut self, m: &Timestamped<PlatformBroadcast>) {
+        self.platform_broadcast = Some(*m);
+    }
+
+    /// The last platform broadcast delivered, if any.
+    pub fn last_platform_broadcast(&self) -> Option<&Timestamped<PlatformBroadcast>> {
+        self.platform_broadcast.as_ref()
     }
 
     /// The skids' contact sensor: they met a surface after a flight.
