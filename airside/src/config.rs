@@ -45,6 +45,8 @@ pub struct AirsideConfig {
     pub initial: InitialConfig,
     /// The vehicle the platform rides on (off: the platform stands still).
     pub truck: TruckConfig,
+    /// The truck's broadcast of its own GPS (only with a truck).
+    pub truck_broadcast: crate::sensors::broadcast::BroadcastConfig,
     pub gps: GpsConfig,
     pub compass: CompassConfig,
     pub ahrs: AhrsConfig,
@@ -195,6 +197,7 @@ impl AirsideConfig {
         self.platform.validate("platform")?;
         self.initial.validate("initial")?;
         self.truck.validate("truck")?;
+        self.truck_broadcast.validate("truck_broadcast")?;
         self.gps.validate("gps")?;
         self.compass.validate("compass")?;
         self.ahrs.validate("ahrs")?;

@@ -300,3 +300,41 @@ fn top_speed_at_full_tilt_in_still_air() {
     // The figure README and BENCHMARKS give.
     assert!((10.0..10.5).contains(&top), "{top}");
 }
+
+#[test]
+fn the_trucks_broadcast_arrives_at_its_rate_and_latency_from_its_own_stream() {
+    let truck = "[truck]\nenabled = true\n[truck.speed]\nkind = \"constant\"\nspeed_mps = 8.0\n";
+    let with = cfg(&format!("{truck}[truck_broadcast]\nenabled = true\n"));
+    let without = cfg(truck);
+    let (mut a, mut b) = (Vehicle::new(&with, 3), Vehicle::new(&without, 3));
+    let (mut count, mut max_err, mut max_vel_err) = (0, 0.0f64, 0.0f64);
+    let mut platform_at = std::collections::BTreeMap::new();
+    for _ in 0..(20.0 / a.world().dt_s()) as usize {
+        a.step();
+        b.step();
+        let t = a.truth();
+        platform_at.insert((t.time_s * 1000.0).round() as i64, t.platform);
+        // Having the broadcast changes no other sensor's draws.
+        assert_eq!(a.delivered().gps, b.delivered().gps);
+        assert!(b.delivered().broadcast.is_none());
+        if let Some(m) = &a.delivered().broadcast {
+            count += 1;
+            let late = t.time_s - m.valid_at_s;
+            assert!((late - with.truck_broadcast.latency_s).abs() < 2e-3, "{late}");
+            let p = platform_at[&((m.valid_at_s * 1000.0).round() as i64)];
+            max_err = max_err.max((m.value.pos_in_world_m - p.pos_in_world_m).xy().norm());
+            max_vel_err = max_vel_err.max((m.value.vel_in_world_mps - p.vel_in_world_mps).norm());
+            assert_eq!(a.last_platform_broadcast(), Some(m));
+        }
+    }
+    let bias = a.broadcast_bias_m().unwrap();
+    eprintln!(
+        "broadcast: {count} in 20 s, max position error {max_err:.2} m (bias {:.2} m), max velocity error {max_vel_err:.2} m/s",
+        bias.xy().norm()
+    );
+    assert!((99..=100).contains(&count), "{count} broadcasts at 5 Hz over 20 s, less the latency");
+    // Bias plus noise (0.5 m per axis): within the bias and four sigmas.
+    assert!(max_err < bias.xy().norm() + 4.0 * 0.5 * 2f64.sqrt(), "{max_err}");
+    assert!(max_err > 0.05, "the broadcast has noise and bias");
+    assert!(max_vel_err < 4.0 * 0.1 * 3f64.sqrt(), "{max_vel_err}");
+}

@@ -21,12 +21,13 @@ use crate::control::{Reference, Sticks};
 use crate::fusion::NavState;
 use crate::rng::{self, SimRng};
 use crate::sensors::ahrs::Ahrs;
+use crate::sensors::broadcast::Broadcast;
 use crate::sensors::camera::{CameraFrame, CameraSensor, Developing, Renderer};
 use crate::sensors::compass::Compass;
 use crate::sensors::contact::ContactSensor;
 use crate::sensors::gps::Gps;
 use crate::sensors::{
-    AttitudeReading, CompassReading, DelayLine, GpsFix, Timestamped, step_sensor,
+    AttitudeReading, CompassReading, DelayLine, GpsFix, PlatformBroadcast, Timestamped, step_sensor,
 };
 use crate::sim::{EstimatorKind, World, WorldTruth};
 use crate::truth::nav_from_truth;
@@ -48,6 +49,8 @@ use parts::CameraRig;
 pub struct Delivered {
     pub gps: Option<Timestamped<GpsFix>>,
     pub compass: Option<Timestamped<CompassReading>>,
+    /// The truck's broadcast of its own position and velocity.
+    pub broadcast: Option<Timestamped<PlatformBroadcast>>,
     /// A camera frame and what the vision system made of it.
     pub camera: Option<Timestamped<CameraDelivery>>,
 }
@@ -74,6 +77,8 @@ pub struct Vehicle {
     /// The attitude reference, when the vehicle has one (`[ahrs] enabled`), with its own stream
     /// so that having it changes no other sensor's draws.
     ahrs: Option<(Ahrs, DelayLine<AttitudeReading>, SimRng)>,
+    /// The truck's broadcast, when there is a truck and it sends one, with its own stream.
+    broadcast: Option<(Broadcast, DelayLine<PlatformBroadcast>, SimRng)>,
     contact: ContactSensor,
     estimator_kind: EstimatorKind,
     camera: Option<CameraRig>,
@@ -138,6 +143,11 @@ impl Vehicle {
             let line = DelayLine::new(cfg.ahrs.rate_hz, cfg.ahrs.latency_s, 0.0007);
             (Ahrs::new(&cfg.ahrs, &mut g), line, g)
         });
+        let broadcast = (cfg.truck.enabled && cfg.truck_broadcast.enabled).then(|| {
+            let b = &cfg.truck_broadcast;
+            let mut g = rng::stream(seed, "truck-broadcast");
+            (Broadcast::new(b, &mut g), DelayLine::new(b.rate_hz, b.latency_s, 0.0031), g)
+        });
         // The one switch between flying on the EKF and on the truth (`[sim] estimator`).
         let nav = match cfg.sim.estimator {
             EstimatorKind::Ekf => NavSource::ekf(&cfg.ekf, cfg.camera.body_from_camera()),
@@ -164,6 +174,7 @@ impl Vehicle {
             compass,
             sensor_rng,
             ahrs,
+            broadcast,
             contact: ContactSensor::default(),
             estimator_kind: cfg.sim.estimator,
             camera,
@@ -225,6 +236,16 @@ impl Vehicle {
 
     pub fn gps_bias_m(&self) -> Vector3<f64> {
         self.gps.bias_m()
+    }
+
+    /// The truck broadcast receiver's bias now (truth), when there is one.
+    pub fn broadcast_bias_m(&self) -> Option<Vector3<f64>> {
+        self.broadcast.as_ref().map(|(b, _, _)| b.bias_m())
+    }
+
+    /// The last truck broadcast the autopilot was handed.
+    pub fn last_platform_broadcast(&self) -> Option<&Timestamped<PlatformBroadcast>> {
+        self.autopilot.last_platform_broadcast()
     }
 
     pub fn time_s(&self) -> f64 {
@@ -348,6 +369,13 @@ impl Vehicle {
             && let Some(m) = step_sensor(ahrs, line, truth, now, g)
         {
             self.autopilot.attitude(&m);
+        }
+        self.delivered.broadcast = match &mut self.broadcast {
+            Some((b, line, g)) => step_sensor(b, line, truth, now, g),
+            None => None,
+        };
+        if let Some(m) = &self.delivered.broadcast {
+            self.autopilot.platform_broadcast(m);
         }
 
         self.step_camera(now);

@@ -8,12 +8,15 @@
 //! the camera renders an 8-bit grayscale image from its true pose (`camera`).
 
 pub mod ahrs;
+pub mod broadcast;
 pub mod camera;
 pub mod compass;
 pub mod contact;
 pub mod gps;
 
-pub use flight::measure::{AttitudeReading, CompassReading, GpsFix, Timestamped, VisionFix};
+pub use flight::measure::{
+    AttitudeReading, CompassReading, GpsFix, PlatformBroadcast, Timestamped, VisionFix,
+};
 
 use crate::rng::SimRng;
 use crate::sim::WorldTruth;
