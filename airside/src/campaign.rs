@@ -25,6 +25,11 @@ pub enum Profile {
     Default,
     /// The default with gusts to 6 m/s.
     Windy,
+    /// The default's wind, GPS and lighting, the platform on a truck at 0-10 m/s on a path with
+    /// curves, braking to a stop in a third of the runs.
+    Truck,
+    /// As `truck`, at 10-15 m/s.
+    TruckFast,
 }
 
 /// What a profile drew for one run (also the campaign CSV's condition columns).
@@ -46,6 +51,25 @@ pub struct Conditions {
     /// How the flown helicopter differs from the configured one (`--model-spread`).
     #[serde(default)]
     pub model: ModelDraw,
+    /// The truck's speed at the start (0 for a still platform), when it brakes to a stop (NaN:
+    /// it does not) and the deck's height (the still platform's height without a truck).
+    #[serde(default)]
+    pub truck: TruckDraw,
+}
+
+/// What a truck profile drew (a still platform's values otherwise).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TruckDraw {
+    pub speed_mps: f64,
+    pub brake_at_s: f64,
+    pub decel_mps2: f64,
+    pub deck_height_m: f64,
+}
+
+impl Default for TruckDraw {
+    fn default() -> Self {
+        Self { speed_mps: 0.0, brake_at_s: f64::NAN, decel_mps2: f64::NAN, deck_height_m: 0.0 }
+    }
 }
 
 /// The flown helicopter's parameters as multiples of the configured ones (all 1 without a
@@ -202,8 +226,91 @@ impl Profile {
                 ..default
             },
             Profile::Windy => Ranges { wind: (2.0, 4.0), gust: (1.5, 2.0), ..default },
+            // The truck's own draws are `draw_truck`'s.
+            Profile::Truck | Profile::TruckFast => default,
         }
     }
+
+    /// The truck's speed range, for the profiles with a truck.
+    fn truck_speed(self) -> Option<(f64, f64)> {
+        match self {
+            Profile::Truck => Some((0.0, 10.0)),
+            Profile::TruckFast => Some((10.0, 15.0)),
+            Profile::Calm | Profile::Default | Profile::Windy => None,
+        }
+    }
+}
+
+/// Puts the platform on a truck for a truck profile, from the run's own `campaign-truck` stream
+/// (drawn after everything else, so the other conditions are those the default profile draws
+/// for the seed): the path (a straight, an arc of 30-80 m radius turning 30-90 deg either way, a
+/// straight, an arc back, a long straight), the speed, braking to a stop in a third of the runs,
+/// the deck's height. The helicopter starts 8-15 m behind the deck and 5-6 m above it, flying
+/// with the truck's velocity; the prior is the truck's position when the landing is commanded,
+/// off by the prior error drawn.
+fn draw_truck(
+    cfg: &mut AirsideConfig,
+    seed: u64,
+    speed: (f64, f64),
+    heading_deg: f64,
+    hover_before_s: f64,
+    prior_offset_m: Vector3<f64>,
+) -> (TruckDraw, PlatformPrior) {
+    let mut g = rng::stream(seed, "campaign-truck");
+    let t = &mut cfg.truck;
+    t.enabled = true;
+    t.deck_height_m = g.random_range(1.0..=3.0);
+    t.start_m = cfg.platform.position_m;
+    t.start_heading_deg = heading_deg;
+    let arc = |g: &mut rng::SimRng, sign: f64| {
+        let r: f64 = g.random_range(30.0..=80.0);
+        let turn = g.random_range(30f64..=90.0).to_radians();
+        [r * turn, sign * r]
+    };
+    let first = if g.random::<bool>() { 1.0 } else { -1.0 };
+    let (l1, l2) = (g.random_range(40.0..=120.0), g.random_range(60.0..=150.0));
+    let (a1, a2) = (arc(&mut g, first), arc(&mut g, -first));
+    t.path = vec![[l1, 0.0], a1, [l2, 0.0], a2, [3000.0, 0.0]];
+    let v = draw(&mut g, speed);
+    t.speed.speed_mps = v;
+    let brakes = g.random::<f64>() < 1.0 / 3.0;
+    let (brake_at, decel) =
+        (hover_before_s + g.random_range(10.0..=40.0), g.random_range(1.5..=3.0));
+    let drawn = if brakes {
+        t.speed.kind = crate::sim::truck::SpeedKind::Brake;
+        t.speed.at_s = brake_at;
+        t.speed.decel_mps2 = decel;
+        TruckDraw {
+            speed_mps: v,
+            brake_at_s: brake_at,
+            decel_mps2: decel,
+            deck_height_m: t.deck_height_m,
+        }
+    } else {
+        t.speed.kind = crate::sim::truck::SpeedKind::Constant;
+        TruckDraw { speed_mps: v, deck_height_m: t.deck_height_m, ..TruckDraw::default() }
+    };
+    // The world's truck, evaluated where it will be (the vibration's draws come from the same
+    // stream the world uses, so this is the deck the run flies to).
+    let truck = crate::sim::Truck::new(&cfg.truck, &mut rng::stream(seed, "truck"));
+    let size = nalgebra::Vector2::from(cfg.platform.board_size_m);
+    let at_start = truck.platform_at(0.0, size);
+    let (sh, ch) = at_start.heading_rad.sin_cos();
+    let behind = g.random_range(8.0..=15.0);
+    let above = g.random_range(5.0..=6.0);
+    cfg.initial.position_m = [
+        at_start.pos_in_world_m.x - behind * ch,
+        at_start.pos_in_world_m.y - behind * sh,
+        at_start.pos_in_world_m.z + above,
+    ];
+    cfg.initial.velocity_mps = at_start.vel_in_world_mps.into();
+    cfg.initial.yaw_deg = heading_deg;
+    let at_land = truck.platform_at(hover_before_s, size);
+    let prior = PlatformPrior {
+        pos_in_world_m: at_land.pos_in_world_m + prior_offset_m,
+        heading_rad: at_land.heading_rad,
+    };
+    (drawn, prior)
 }
 
 fn draw(rng: &mut rng::SimRng, r: (f64, f64)) -> f64 {
@@ -271,6 +378,17 @@ pub fn draw_run(
     let model = ModelDraw::draw(seed, model_spread);
     model.apply(&mut cfg);
 
+    let mut prior = prior;
+    let truck = match profile.truck_speed() {
+        Some(speed) => {
+            let offset = prior.pos_in_world_m - platform;
+            let (drawn, p) = draw_truck(&mut cfg, seed, speed, heading, hover_before_s, offset);
+            prior = p;
+            drawn
+        }
+        None => TruckDraw { deck_height_m: cfg.platform.height_m, ..TruckDraw::default() },
+    };
+
     let conditions = Conditions {
         wind_mps: wind,
         wind_from_deg: wind_from.to_degrees(),
@@ -285,6 +403,7 @@ pub fn draw_run(
         brightness,
         image_noise: r.image_noise,
         model,
+        truck,
     };
     (
         LandingRun { cfg, seed, prior, hover_before_s, max_time_s: 240.0, camera_tap_every: 0 },
@@ -448,6 +567,43 @@ mod tests {
             .filter(|s| draw_run(&base, Profile::Default, *s, 0.0).1.gps_jump_m > 0.0)
             .count();
         assert!((70..130).contains(&jumps), "{jumps} of 200 runs jump");
+    }
+
+    #[test]
+    fn truck_profiles_put_the_board_on_a_truck_the_helicopter_starts_behind_and_above() {
+        let base = AirsideConfig::defaults().unwrap();
+        let mut brakes = 0;
+        for seed in 0..300 {
+            let (run, c) = draw_run(&base, Profile::Truck, seed, 0.0);
+            let (_, d) = draw_run(&base, Profile::Default, seed, 0.0);
+            // The default profile's wind, GPS and lighting, drawn the same for the seed.
+            assert_eq!(
+                format!("{:?}", (c.wind_mps, c.gps_noise_m, c.brightness)),
+                format!("{:?}", (d.wind_mps, d.gps_noise_m, d.brightness))
+            );
+            assert_eq!(d.truck.speed_mps, 0.0);
+            let t = &run.cfg.truck;
+            assert!(t.enabled && (0.0..=10.0).contains(&c.truck.speed_mps));
+            assert!((1.0..=3.0).contains(&t.deck_height_m));
+            if c.truck.brake_at_s.is_finite() {
+                brakes += 1;
+                assert_eq!(t.speed.kind, crate::sim::truck::SpeedKind::Brake);
+            }
+            run.cfg.validate().unwrap();
+            let truck = crate::sim::Truck::new(t, &mut rng::stream(seed, "truck"));
+            let size = nalgebra::Vector2::from(run.cfg.platform.board_size_m);
+            let deck = truck.platform_at(0.0, size);
+            let rel = Vector3::from(run.cfg.initial.position_m) - deck.pos_in_world_m;
+            let along = rel.x * deck.heading_rad.cos() + rel.y * deck.heading_rad.sin();
+            assert!((-15.0..=-8.0).contains(&along) && (5.0..=6.0).contains(&rel.z), "{rel}");
+            let at_land = truck.platform_at(run.hover_before_s, size);
+            let prior_err = (run.prior.pos_in_world_m - at_land.pos_in_world_m).xy().norm();
+            assert!((prior_err - c.prior_error_m).abs() < 1e-9);
+            let (fast, cf) = draw_run(&base, Profile::TruckFast, seed, 0.0);
+            assert!((10.0..=15.0).contains(&cf.truck.speed_mps));
+            fast.cfg.validate().unwrap();
+        }
+        assert!((75..125).contains(&brakes), "{brakes} of 300 runs brake");
     }
 
     #[test]

@@ -10,7 +10,7 @@ use airside::mission::LandingReport;
 use airside::shard::{CampaignId, Header, REPORTS_FILE, RunRecord, Shard};
 use anyhow::Context;
 
-const CSV_HEADER: &str = "seed,outcome,error_m,offset_east_m,offset_north_m,time_s,touchdown_speed_mps,max_tilt_deg,steps,wind_mps,wind_from_deg,gust_sigma_mps,gps_noise_m,gps_bias_sigma_m,gps_jump_m,gps_jump_at_s,compass_noise_deg,prior_error_m,platform_estimate_error_m,start_distance_m,brightness,image_noise,go_arounds,final_start_error_m,contact_error_m,estimate_error_m,reference_offset_m,tracking_error_m,slide_m,mass_scale,inertia_scale,drag_scale,attitude_tau_scale,rotor_lag_scale,servo_delay_scale,camera_rate_scale,camera_latency_scale,deck_error_m,deck_touchdown_vertical_mps,deck_touchdown_horizontal_mps,deck_slide_m,slid,tipped";
+const CSV_HEADER: &str = "seed,outcome,error_m,offset_east_m,offset_north_m,time_s,touchdown_speed_mps,max_tilt_deg,steps,wind_mps,wind_from_deg,gust_sigma_mps,gps_noise_m,gps_bias_sigma_m,gps_jump_m,gps_jump_at_s,compass_noise_deg,prior_error_m,platform_estimate_error_m,start_distance_m,brightness,image_noise,go_arounds,final_start_error_m,contact_error_m,estimate_error_m,reference_offset_m,tracking_error_m,slide_m,mass_scale,inertia_scale,drag_scale,attitude_tau_scale,rotor_lag_scale,servo_delay_scale,camera_rate_scale,camera_latency_scale,deck_error_m,deck_touchdown_vertical_mps,deck_touchdown_horizontal_mps,deck_slide_m,slid,tipped,truck_speed_mps,truck_brake_at_s,deck_height_m";
 
 pub fn csv_row(r: &LandingReport, c: &Conditions) -> String {
     let outcome = serde_json::to_value(r.outcome)
@@ -20,7 +20,7 @@ pub fn csv_row(r: &LandingReport, c: &Conditions) -> String {
     let b = &r.budget;
     let m = &c.model;
     format!(
-        "{},{},{:.4},{:.4},{:.4},{:.2},{:.3},{:.2},{},{:.2},{:.1},{:.2},{:.2},{:.2},{:.2},{:.1},{:.2},{:.2},{:.3},{:.2},{:.2},{:.1},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{:.4},{:.3},{:.3},{:.4},{},{}",
+        "{},{},{:.4},{:.4},{:.4},{:.2},{:.3},{:.2},{},{:.2},{:.1},{:.2},{:.2},{:.2},{:.2},{:.1},{:.2},{:.2},{:.3},{:.2},{:.2},{:.1},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{:.4},{:.3},{:.3},{:.4},{},{},{:.2},{:.1},{:.2}",
         r.seed,
         outcome,
         r.error_m,
@@ -58,6 +58,9 @@ pub fn csv_row(r: &LandingReport, c: &Conditions) -> String {
         r.deck.slide_m,
         u8::from(r.deck.slid),
         u8::from(r.deck.tipped),
+        c.truck.speed_mps,
+        c.truck.brake_at_s,
+        c.truck.deck_height_m,
     )
 }
 
@@ -205,7 +208,13 @@ mod tests {
         let unique: std::collections::BTreeSet<&str> = header.iter().copied().collect();
         assert_eq!(unique.len(), header.len(), "a column named twice");
         let base = AirsideConfig::defaults().unwrap();
-        for (profile, seed) in [(Profile::Default, 1), (Profile::Windy, 2), (Profile::Calm, 3)] {
+        for (profile, seed) in [
+            (Profile::Default, 1),
+            (Profile::Windy, 2),
+            (Profile::Calm, 3),
+            (Profile::Truck, 4),
+            (Profile::TruckFast, 5),
+        ] {
             let (_, cond) = draw_run(&base, profile, seed, 0.2);
             for (outcome, e) in [
                 (Outcome::Landed, 0.05),

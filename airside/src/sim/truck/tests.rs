@@ -138,7 +138,7 @@ fn the_decks_velocity_acceleration_and_rates_are_the_derivatives_of_its_pose() {
         assert!((yaw_rate - m.rate_in_world_radps.z).abs() < 1e-6, "t {ts}");
         let roll_rate = (b.roll_rad - a.roll_rad) / (2.0 * h);
         let pitch_rate = (b.pitch_rad - a.pitch_rad) / (2.0 * h);
-        let in_truck = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), -m.heading_rad)
+        let in_truck = Rotation3::from_axis_angle(&Vector3::z_axis(), -m.heading_rad)
             * m.rate_in_world_radps;
         assert!((in_truck.x - roll_rate).abs() < 1e-6 && (in_truck.y - pitch_rate).abs() < 1e-6);
     }
