@@ -570,6 +570,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::float_cmp)] // exact: a still platform has speed zero
     fn truck_profiles_put_the_board_on_a_truck_the_helicopter_starts_behind_and_above() {
         let base = AirsideConfig::defaults().unwrap();
         let mut brakes = 0;

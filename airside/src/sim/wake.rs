@@ -124,6 +124,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::float_cmp)] // exact: no wake is exactly zero
     fn the_wake_is_strongest_close_behind_and_above_the_bed_and_absent_ahead() {
         let (d, w) = (deck(), wake(1));
         // The truck heads north: behind is south.

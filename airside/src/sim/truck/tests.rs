@@ -58,6 +58,7 @@ fn the_path_is_continuous_in_position_and_heading_and_its_tangent_is_its_heading
 }
 
 #[test]
+#[allow(clippy::float_cmp)] // exact: zero speeds, set accelerations and heights are returned as they are
 fn speed_profiles_give_the_speeds_and_distances_they_promise() {
     let mut c = cfg();
     c.speed.kind = SpeedKind::Constant;
@@ -138,8 +139,8 @@ fn the_decks_velocity_acceleration_and_rates_are_the_derivatives_of_its_pose() {
         assert!((yaw_rate - m.rate_in_world_radps.z).abs() < 1e-6, "t {ts}");
         let roll_rate = (b.roll_rad - a.roll_rad) / (2.0 * h);
         let pitch_rate = (b.pitch_rad - a.pitch_rad) / (2.0 * h);
-        let in_truck = Rotation3::from_axis_angle(&Vector3::z_axis(), -m.heading_rad)
-            * m.rate_in_world_radps;
+        let in_truck =
+            Rotation3::from_axis_angle(&Vector3::z_axis(), -m.heading_rad) * m.rate_in_world_radps;
         assert!((in_truck.x - roll_rate).abs() < 1e-6 && (in_truck.y - pitch_rate).abs() < 1e-6);
     }
     // On the 40 m arc at 12 m/s: 3.6 m/s^2 towards the centre.
@@ -150,6 +151,7 @@ fn the_decks_velocity_acceleration_and_rates_are_the_derivatives_of_its_pose() {
 }
 
 #[test]
+#[allow(clippy::float_cmp)] // exact: zero speeds, set accelerations and heights are returned as they are
 fn vibration_has_its_configured_rms_and_deck_height() {
     let c = cfg();
     let t = truck(&c, 5);
@@ -180,6 +182,7 @@ fn vibration_has_its_configured_rms_and_deck_height() {
 }
 
 #[test]
+#[allow(clippy::float_cmp)] // exact: zero speeds, set accelerations and heights are returned as they are
 fn the_same_seed_gives_the_same_truck_and_another_seed_another_road() {
     let c = cfg();
     let (a, b, other) = (truck(&c, 9), truck(&c, 9), truck(&c, 10));
@@ -194,6 +197,7 @@ fn the_same_seed_gives_the_same_truck_and_another_seed_another_road() {
 }
 
 #[test]
+#[allow(clippy::float_cmp)] // exact: zero speeds, set accelerations and heights are returned as they are
 fn a_tilted_deck_covers_and_supports_points_in_its_own_plane() {
     let p = PlatformTruth {
         pos_in_world_m: Vector3::new(3.0, -2.0, 1.5),
