@@ -27,6 +27,7 @@ pub fn nav_from_truth(truth: &WorldTruth) -> NavState {
             heading_rad: truth.platform.heading_rad,
             // The platform stands still in this world.
             vel_in_world_mps: Vector3::zeros(),
+            ..PlatformEstimate::default()
         },
         pos_std_m: Vector3::zeros(),
         rel_pos_std_m: Vector3::zeros(),

@@ -6,7 +6,8 @@
 //!
 //! Frames: as the estimate's (world ENU, Euler ZYX).
 
-use crate::fusion::ekf::{BiasEkf, EkfConfig, PaperEkf};
+use crate::fusion::ekf::{BiasEkf, EkfConfig, MotionEkf, PaperEkf};
+use crate::fusion::ekf_config::PlatformMotion;
 use crate::fusion::{Diagnostics, Estimator, NavState};
 use crate::measure::{CompassReading, GpsFix, Timestamped, VisionFix};
 
@@ -28,10 +29,13 @@ impl std::fmt::Debug for NavSource {
 }
 
 impl NavSource {
-    /// The EKF of `[ekf]`: the state dimension is a type parameter, `gps_bias_states` picks it
+    /// The EKF of `[ekf]`: the state dimension is a type parameter, `platform_motion` and
+    /// `gps_bias_states` pick it
     /// here. `body_from_camera` is the camera's mount (the vision fixes are the camera's pose).
     pub fn ekf(cfg: &EkfConfig, body_from_camera: nalgebra::Isometry3<f64>) -> Self {
-        if cfg.gps_bias_states {
+        if cfg.platform_motion == PlatformMotion::Moving {
+            Self::Filter(Box::new(MotionEkf::new(cfg, body_from_camera)))
+        } else if cfg.gps_bias_states {
             Self::Filter(Box::new(BiasEkf::new(cfg, body_from_camera)))
         } else {
             Self::Filter(Box::new(PaperEkf::new(cfg, body_from_camera)))

@@ -4,6 +4,19 @@ use serde::Deserialize;
 
 use crate::config::{ConfigError, check};
 
+/// How the filter models the platform's motion (`[ekf] platform_motion`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum PlatformMotion {
+    /// The paper's model: the platform stands still (a slow random walk).
+    #[default]
+    Still,
+    /// A vehicle: the platform's velocity, acceleration and heading rate as states, constant
+    /// acceleration driven by white jerk (`platform_jerk_psd_*`) and constant heading rate driven
+    /// by white heading acceleration (`platform_yaw_accel_psd`); 26 states.
+    Moving,
+}
+
 /// The `[ekf]` configuration. Noises are standard deviations; angles in degrees (`_deg`).
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -50,6 +63,21 @@ pub struct EkfConfig {
     pub platform_walk_horizontal_m: f64,
     pub platform_walk_vertical_m: f64,
     pub platform_walk_heading_deg: f64,
+    /// The platform's motion model (`"still"`, the paper's, or `"moving"`, a vehicle; see
+    /// [`PlatformMotion`]). `"moving"` is not offered with `gps_bias_states`.
+    pub platform_motion: PlatformMotion,
+    /// With `"moving"`: the PSD of the platform's white jerk, horizontal and vertical,
+    /// (m/s³)²/Hz, and of its white heading acceleration, (rad/s²)²/Hz.
+    pub platform_jerk_psd_horizontal: f64,
+    pub platform_jerk_psd_vertical: f64,
+    pub platform_yaw_accel_psd: f64,
+    /// With `"moving"`: the first 1σ of the platform's velocity, acceleration and heading rate
+    /// (before anything has observed them: a prior gives a position only).
+    pub init_platform_vel_sigma_mps: f64,
+    pub init_platform_acc_sigma_mps2: f64,
+    pub init_platform_yaw_rate_sigma_dps: f64,
+    /// Chi-square gate of the platform's broadcast (its own position and velocity).
+    pub broadcast_gate_probability: f64,
     /// GPS noise the filter assumes (the receiver reports no accuracy).
     pub gps_noise_horizontal_m: f64,
     pub gps_noise_vertical_m: f64,
@@ -138,6 +166,49 @@ impl EkfConfig {
         check::positive(s, "platform_walk_horizontal_m", self.platform_walk_horizontal_m)?;
         check::positive(s, "platform_walk_vertical_m", self.platform_walk_vertical_m)?;
         check::positive(s, "platform_walk_heading_deg", self.platform_walk_heading_deg)?;
+        check::rule(
+            !(self.platform_motion == PlatformMotion::Moving && self.gps_bias_states),
+            s,
+            "platform_motion",
+            "moving",
+            "is not offered together with gps_bias_states = true",
+        )?;
+        check::in_range(
+            s,
+            "platform_jerk_psd_horizontal",
+            self.platform_jerk_psd_horizontal,
+            1e-9,
+            1e3,
+        )?;
+        check::in_range(
+            s,
+            "platform_jerk_psd_vertical",
+            self.platform_jerk_psd_vertical,
+            1e-9,
+            1e3,
+        )?;
+        check::in_range(s, "platform_yaw_accel_psd", self.platform_yaw_accel_psd, 1e-12, 10.0)?;
+        check::in_range(
+            s,
+            "init_platform_vel_sigma_mps",
+            self.init_platform_vel_sigma_mps,
+            1e-3,
+            100.0,
+        )?;
+        check::in_range(
+            s,
+            "init_platform_acc_sigma_mps2",
+            self.init_platform_acc_sigma_mps2,
+            1e-3,
+            50.0,
+        )?;
+        check::in_range(
+            s,
+            "init_platform_yaw_rate_sigma_dps",
+            self.init_platform_yaw_rate_sigma_dps,
+            1e-3,
+            180.0,
+        )?;
         check::positive(s, "gps_noise_horizontal_m", self.gps_noise_horizontal_m)?;
         check::positive(s, "gps_noise_vertical_m", self.gps_noise_vertical_m)?;
         check::positive(s, "gps_noise_velocity_mps", self.gps_noise_velocity_mps)?;
@@ -154,6 +225,7 @@ impl EkfConfig {
             ("compass_gate_probability", self.compass_gate_probability),
             ("attitude_gate_probability", self.attitude_gate_probability),
             ("vision_gate_probability", self.vision_gate_probability),
+            ("broadcast_gate_probability", self.broadcast_gate_probability),
         ] {
             check::finite(s, k, v)?;
             check::rule(v > 0.5 && v < 1.0, s, k, v, "must be a probability in (0.5, 1)")?;

@@ -15,6 +15,7 @@
 //! ([`NavState::gps_bias_m`]). The helicopter relative to the platform means the same in both.
 
 pub mod attitude;
+pub mod broadcast;
 pub mod compass;
 pub mod ekf;
 pub mod ekf_config;
@@ -37,6 +38,20 @@ pub struct PlatformEstimate {
     /// The platform's velocity: zero from an estimator whose model holds the platform still.
     #[serde(default)]
     pub vel_in_world_mps: Vector3<f64>,
+    /// The platform's acceleration and heading rate (zero when the model holds it still; not
+    /// sent when zero, so the still platform's records are what they were).
+    #[serde(default, skip_serializing_if = "is_zero3")]
+    pub acc_in_world_mps2: Vector3<f64>,
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub yaw_rate_radps: f64,
+}
+
+fn is_zero3(v: &Vector3<f64>) -> bool {
+    v.iter().all(|c| *c == 0.0)
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 /// Counts of what an estimator did with each source's measurements.
@@ -48,6 +63,13 @@ pub struct SourceCounts {
     pub rejected_stale: u64,
 }
 
+impl SourceCounts {
+    /// Nothing arrived.
+    pub fn is_empty(&self) -> bool {
+        *self == Self::default()
+    }
+}
+
 /// Diagnostics an estimator reports with its estimate.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Diagnostics {
@@ -57,6 +79,9 @@ pub struct Diagnostics {
     /// The attitude reference's readings (none when the vehicle has none).
     #[serde(default)]
     pub attitude: SourceCounts,
+    /// The platform's broadcast (not sent while none came).
+    #[serde(default, skip_serializing_if = "SourceCounts::is_empty")]
+    pub broadcast: SourceCounts,
     /// Time of the last fused vision pose, if any.
     pub last_vision_s: Option<f64>,
     /// The last rejection, with its reason, for logs and the station.
@@ -104,6 +129,9 @@ pub trait Estimator: Send {
     fn fuse_vision(&mut self, m: &Timestamped<VisionFix>);
     /// Roll and pitch from an attitude reference; estimators that do not use one ignore it.
     fn fuse_attitude(&mut self, _m: &Timestamped<AttitudeReading>) {}
+    /// The platform's own position and velocity from its vehicle; estimators without the
+    /// platform's motion ignore it.
+    fn fuse_platform_broadcast(&mut self, _m: &Timestamped<broadcast::PlatformBroadcast>) {}
     /// The current estimate.
     fn estimate(&self) -> NavState;
     /// The `[roll, elevate, collective]` sticks the stabiliser gets from `now_s` on: a known

@@ -1,7 +1,10 @@
 //! The process model: constant acceleration (white jerk) for the translation, constant Euler rate
 //! (white angular acceleration) for the attitude, the platform as a slow random walk, the
 //! commanded sticks as a known input, and the prediction (`F` applied as row and column
-//! operations). Linear, so the prediction is exact.
+//! operations). Linear, so the prediction is exact. In the moving-platform filter (`MOTION_N`,
+//! `[ekf] platform_motion = "moving"`) the platform is a constant-acceleration point driven by
+//! white jerk, with a constant heading rate driven by white heading acceleration, the same
+//! models as the helicopter's translation and attitude; its small walk stays on top.
 //!
 //! Frames: world ENU, metres, radians.
 
@@ -29,6 +32,10 @@ pub struct ProcessModel {
     /// and correlation time.
     bias_var: [f64; 3],
     bias_tau_s: f64,
+    /// The moving platform's white-jerk PSD per world axis and white heading-acceleration PSD
+    /// (used only by the `MOTION_N` filter).
+    plat_jerk_psd: [f64; 3],
+    plat_yaw_accel_psd: f64,
     stick_tilt_rad: f64,
     attitude_tau_s: f64,
     collective_accel_mps2: f64,
@@ -77,6 +84,12 @@ impl ProcessModel {
                 cfg.gps_bias_sigma_vertical_m.powi(2),
             ],
             bias_tau_s: cfg.gps_bias_tau_s,
+            plat_jerk_psd: [
+                cfg.platform_jerk_psd_horizontal,
+                cfg.platform_jerk_psd_horizontal,
+                cfg.platform_jerk_psd_vertical,
+            ],
+            plat_yaw_accel_psd: cfg.platform_yaw_accel_psd,
             stick_tilt_rad: cfg.stick_tilt_deg.to_radians(),
             attitude_tau_s: cfg.attitude_tau_s,
             collective_accel_mps2: cfg.collective_accel_mps2,
@@ -191,6 +204,14 @@ impl ProcessModel {
                 f[(idx::BIAS + k, idx::BIAS + k)] = db;
             }
         }
+        if has_motion::<N>() {
+            for k in 0..3 {
+                f[(idx::PLAT + k, idx::PLAT_VEL + k)] = dt;
+                f[(idx::PLAT + k, idx::PLAT_ACC + k)] = 0.5 * dt * dt;
+                f[(idx::PLAT_VEL + k, idx::PLAT_ACC + k)] = dt;
+            }
+            f[(idx::PLAT_YAW, idx::PLAT_YAW_RATE)] = dt;
+        }
         f
     }
 
@@ -222,6 +243,14 @@ impl ProcessModel {
                 x[idx::BIAS + k] *= db;
             }
         }
+        if has_motion::<N>() {
+            for k in 0..3 {
+                let (v, a) = (x[idx::PLAT_VEL + k], x[idx::PLAT_ACC + k]);
+                x[idx::PLAT + k] += dt * v + 0.5 * dt * dt * a;
+                x[idx::PLAT_VEL + k] += dt * a;
+            }
+            x[idx::PLAT_YAW] = wrap_pi(x[idx::PLAT_YAW] + dt * x[idx::PLAT_YAW_RATE]);
+        }
     }
 
     /// `M ← M Fᵀ`: column operations, contiguous in nalgebra's column-major storage.
@@ -248,6 +277,21 @@ impl ProcessModel {
                 m.column_mut(idx::BIAS + k).scale_mut(db);
             }
         }
+        if has_motion::<N>() {
+            for k in 0..3 {
+                let (cp, cv, ca) = (idx::PLAT + k, idx::PLAT_VEL + k, idx::PLAT_ACC + k);
+                for r in 0..N {
+                    let a = m[(r, ca)];
+                    let v = m[(r, cv)];
+                    m[(r, cp)] += dt * v + h * a;
+                    m[(r, cv)] = v + dt * a;
+                }
+            }
+            for r in 0..N {
+                let w = m[(r, idx::PLAT_YAW_RATE)];
+                m[(r, idx::PLAT_YAW)] += dt * w;
+            }
+        }
     }
 
     /// The discrete process noise over `dt` for the white-jerk PSD `jerk_psd` (per world axis),
@@ -267,6 +311,18 @@ impl ProcessModel {
         }
         for (k, q) in self.plat_psd.iter().enumerate() {
             p[(idx::PLAT + k, idx::PLAT + k)] += q * dt;
+        }
+        if has_motion::<N>() {
+            for (k, q) in self.plat_jerk_psd.into_iter().enumerate() {
+                let ix = [idx::PLAT_ACC + k, idx::PLAT_VEL + k, idx::PLAT + k];
+                add_white_jerk_at(p, ix, q, dt);
+            }
+            let q = self.plat_yaw_accel_psd;
+            let (w, e) = (idx::PLAT_YAW_RATE, idx::PLAT_YAW);
+            p[(w, w)] += q * dt;
+            p[(w, e)] += q * dt2 / 2.0;
+            p[(e, w)] += q * dt2 / 2.0;
+            p[(e, e)] += q * dt3 / 3.0;
         }
         if has_bias::<N>() {
             // The bias is its own Gauss-Markov state: the positions are in the true world frame
@@ -299,6 +355,12 @@ impl ProcessModel {
 /// The covariance white jerk of PSD `q` adds over `dt` to the helicopter's `[acceleration,
 /// velocity, position]` along world axis `axis`, added in place.
 pub fn add_white_jerk<const N: usize>(p: &mut StateCov<N>, axis: usize, q: f64, dt: f64) {
+    add_white_jerk_at(p, [idx::ACC + axis, idx::VEL + axis, idx::POS + axis], q, dt);
+}
+
+/// The covariance white jerk of PSD `q` adds over `dt` to the `[acceleration, velocity,
+/// position]` states at `ix` (one axis of the helicopter or of the moving platform).
+pub fn add_white_jerk_at<const N: usize>(p: &mut StateCov<N>, ix: [usize; 3], q: f64, dt: f64) {
     let (dt2, dt3) = (dt * dt, dt * dt * dt);
     let (dt4, dt5) = (dt3 * dt, dt3 * dt2);
     let blk = [
@@ -306,7 +368,6 @@ pub fn add_white_jerk<const N: usize>(p: &mut StateCov<N>, axis: usize, q: f64, 
         [dt2 / 2.0, dt3 / 3.0, dt4 / 8.0],
         [dt3 / 6.0, dt4 / 8.0, dt5 / 20.0],
     ];
-    let ix = [idx::ACC + axis, idx::VEL + axis, idx::POS + axis];
     for (r, row) in blk.iter().enumerate() {
         for (c, val) in row.iter().enumerate() {
             p[(ix[r], ix[c])] += q * val;

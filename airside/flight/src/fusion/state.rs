@@ -11,13 +11,22 @@ use nalgebra::{Matrix3, SMatrix, SVector};
 pub const PAPER_N: usize = 19;
 /// Number of states with the explicit GPS bias (`[ekf] gps_bias_states = true`).
 pub const BIAS_N: usize = 22;
+/// Number of states with the moving platform (`[ekf] platform_motion = "moving"`): the paper's
+/// 19 and the platform's velocity, acceleration and heading rate.
+pub const MOTION_N: usize = 26;
 pub type StateVec<const N: usize = PAPER_N> = SVector<f64, N>;
 pub type StateCov<const N: usize = PAPER_N> = SMatrix<f64, N, N>;
 
 /// Whether a filter of dimension `N` carries the GPS-bias states (a constant: the branches on
 /// it fold away, the paper's filter pays nothing for the option).
 pub const fn has_bias<const N: usize>() -> bool {
-    N > idx::BIAS
+    N == BIAS_N
+}
+
+/// Whether a filter of dimension `N` carries the platform's motion states (a constant, as
+/// [`has_bias`]: the still filters are the code they were).
+pub const fn has_motion<const N: usize>() -> bool {
+    N == MOTION_N
 }
 
 /// Indices of the state blocks (each names the first of its three entries).
@@ -34,6 +43,12 @@ pub mod idx {
     pub const PLAT_YAW: usize = 18;
     /// GPS bias `[b_x, b_y, b_z]`, world axes (only in the 22-state filter).
     pub const BIAS: usize = 19;
+    /// Platform velocity, world axes (only in the moving-platform filter, `MOTION_N`).
+    pub const PLAT_VEL: usize = 19;
+    /// Platform acceleration, world axes (moving-platform filter).
+    pub const PLAT_ACC: usize = 22;
+    /// Platform heading rate about world z (moving-platform filter).
+    pub const PLAT_YAW_RATE: usize = 25;
 }
 
 /// Why a measurement was not fused.

@@ -20,8 +20,8 @@ use nalgebra::{
 };
 
 use super::ekf_config::EkfConfig;
-use super::process::add_white_jerk;
-use super::state::{FilterState, FusionError, Innovation, idx, reset_state, set_block};
+use super::process::{add_white_jerk, add_white_jerk_at};
+use super::state::{FilterState, FusionError, Innovation, has_motion, idx, reset_state, set_block};
 use super::update::{gated_update, innovation_stats, joseph_update};
 use crate::frames::{rot_z, wrap_pi};
 use crate::measure::VisionFix;
@@ -187,6 +187,12 @@ pub fn fuse<const N: usize>(
     for axis in 0..3 {
         let (q, window_s) = (cfg.vision_maneuver_jerk_psd, cfg.vision_maneuver_window_s);
         add_white_jerk(&mut trial.p, axis, q, window_s);
+        if has_motion::<N>() {
+            // Over a moving platform the fix sees the relative motion: the platform may have
+            // manoeuvred (braked, swerved) as well as the helicopter; GPS tells them apart.
+            let ix = [idx::PLAT_ACC + axis, idx::PLAT_VEL + axis, idx::PLAT + axis];
+            add_white_jerk_at(&mut trial.p, ix, q, window_s);
+        }
     }
     match gated_update(&mut trial, &inn, gate, NAME) {
         Ok(nis) => {
@@ -229,7 +235,7 @@ pub fn initialise_platform<const N: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fusion::ekf::{BIAS_N, PAPER_N, has_bias};
+    use crate::fusion::ekf::{BIAS_N, MOTION_N, PAPER_N, has_bias};
 
     fn state<const N: usize>() -> SVector<f64, N> {
         let mut x = SVector::<f64, N>::zeros();
@@ -308,6 +314,7 @@ mod tests {
     fn jacobian_matches_finite_differences() {
         jacobian_matches::<PAPER_N>();
         jacobian_matches::<BIAS_N>();
+        jacobian_matches::<MOTION_N>();
     }
 
     /// A settled state a metre above the board and the fix it predicts, moved `dx_m` along x.

@@ -64,6 +64,15 @@ impl<const N: usize> Estimator for Ekf<N> {
         self.count(Source::Vision, &r);
     }
 
+    fn fuse_platform_broadcast(&mut self, m: &Timestamped<PlatformBroadcast>) {
+        let r = if finite_time(m.valid_at_s) {
+            self.fuse_broadcast_at(m.valid_at_s, &m.value)
+        } else {
+            Err(FusionError::NotFinite(broadcast::NAME))
+        };
+        self.count(Source::Broadcast, &r);
+    }
+
     fn estimate(&self) -> NavState {
         let s = &self.state;
         let v3 = |i: usize| Vector3::new(s.x[i], s.x[i + 1], s.x[i + 2]);
@@ -78,11 +87,21 @@ impl<const N: usize> Estimator for Ekf<N> {
             acc_in_world_mps2: v3(idx::ACC),
             euler_rad: v3(idx::EUL),
             euler_rate_radps: v3(idx::RATE),
-            platform: PlatformEstimate {
-                pos_in_world_m: v3(idx::PLAT),
-                heading_rad: s.x[idx::PLAT_YAW],
-                // The filter's platform is a slow random walk: it has no velocity state.
-                vel_in_world_mps: Vector3::zeros(),
+            platform: if has_motion::<N>() {
+                PlatformEstimate {
+                    pos_in_world_m: v3(idx::PLAT),
+                    heading_rad: s.x[idx::PLAT_YAW],
+                    vel_in_world_mps: v3(idx::PLAT_VEL),
+                    acc_in_world_mps2: v3(idx::PLAT_ACC),
+                    yaw_rate_radps: s.x[idx::PLAT_YAW_RATE],
+                }
+            } else {
+                PlatformEstimate {
+                    pos_in_world_m: v3(idx::PLAT),
+                    heading_rad: s.x[idx::PLAT_YAW],
+                    // The still model's platform is a slow random walk: no motion states.
+                    ..PlatformEstimate::default()
+                }
             },
             pos_std_m: sd3(idx::POS),
             rel_pos_std_m: Vector3::new(

@@ -2,7 +2,8 @@
 //! option beyond the paper the same filter with explicit GPS-bias states.
 //!
 //! [`Ekf<N>`](Ekf) is generic over its state dimension with static nalgebra matrices: `N = 19`
-//! ([`PaperEkf`], the default) or `N = 22` ([`BiasEkf`], `[ekf] gps_bias_states = true`).
+//! ([`PaperEkf`], the default), `N = 22` ([`BiasEkf`], `[ekf] gps_bias_states = true`) or
+//! `N = 26` ([`MotionEkf`], `[ekf] platform_motion = "moving"`: the platform on a vehicle).
 //! State (world frame ENU, metres, radians), the first 19 in the paper's order:
 //!
 //! | index  | meaning                                                    |
@@ -15,6 +16,9 @@
 //! | 15..18 | platform position `P_X, P_Y, P_Z` (board centre), world    |
 //! | 18     | platform heading `P_θ` about world z                       |
 //! | 19..22 | GPS bias `[b_x, b_y, b_z]`, world axes (22-state filter)   |
+//! | 19..22 | platform velocity, world (26-state filter)                 |
+//! | 22..25 | platform acceleration, world (26-state filter)             |
+//! | 25     | platform heading rate about world z (26-state filter)      |
 //!
 //! Process model: constant acceleration (white jerk) for the translation, constant Euler rate
 //! (white angular acceleration) for the attitude, the platform as a slow random walk. The
@@ -62,18 +66,25 @@
 //! events in the replay log, so late measurements replay across them. Placing the platform (and
 //! a prior) clears the history instead, so older measurements then count as stale.
 //!
-//! Moving platform: the platform block is the only place that assumes a fixed deck. A moving
-//! deck extends it (velocity states `P_V` with `P' = P + dt·P_V`, and roll/pitch of the deck
-//! entering the vision model's `world_from_platform`); [`idx`] and [`predict`] are the extension
-//! points, the rest of the filter works on the index constants.
+//! Moving platform (26 states, [`has_motion`]): the platform is a constant-acceleration point
+//! (white jerk, `platform_jerk_psd_*`) with a constant heading rate (white heading acceleration,
+//! `platform_yaw_accel_psd`), so `P' = P + dt·P_V + dt²/2·P_A` and the heading turns; the
+//! vision model is unchanged (it sees `p − P` at the fix's own time, which the latency
+//! compensation predicts with the platform's motion), GPS observes the helicopter's absolute
+//! velocity, and the difference is the platform's velocity. The vehicle's broadcast
+//! ([`broadcast`](super::broadcast)) measures `P` and `P_V` directly. The deck's roll and
+//! pitch (road vibration) are not states: the vision noise floor covers them. A prior or a
+//! platform placed anew opens the motion states again (their means kept, their σ the initial
+//! ones).
 
 use std::collections::VecDeque;
 
 use nalgebra::{Isometry3, Matrix3, Vector3};
 
+use super::broadcast::PlatformBroadcast;
 use super::{
-    Diagnostics, Estimator, NavState, PlatformEstimate, SourceCounts, attitude, compass, gps,
-    vision,
+    Diagnostics, Estimator, NavState, PlatformEstimate, SourceCounts, attitude, broadcast, compass,
+    gps, vision,
 };
 use crate::frames::wrap_pi;
 use crate::measure::{AttitudeReading, CompassReading, GpsFix, Timestamped, VisionFix};
@@ -81,8 +92,8 @@ use crate::measure::{AttitudeReading, CompassReading, GpsFix, Timestamped, Visio
 pub use super::ekf_config::EkfConfig;
 pub use super::process::{ProcessModel, add_white_jerk, predict, predict_until};
 pub use super::state::{
-    BIAS_N, FilterState, FusionError, Innovation, InputState, PAPER_N, StateCov, StateVec,
-    has_bias, idx, reset_state, set_block,
+    BIAS_N, FilterState, FusionError, Innovation, InputState, MOTION_N, PAPER_N, StateCov,
+    StateVec, has_bias, has_motion, idx, reset_state, set_block,
 };
 pub use super::update::{
     chi2_cdf, chi2_quantile, covariance_ok, gated_update, innovation_stats, joseph_update,
@@ -92,6 +103,8 @@ pub use super::update::{
 pub type PaperEkf = Ekf<PAPER_N>;
 /// The filter with explicit GPS-bias states.
 pub type BiasEkf = Ekf<BIAS_N>;
+/// The filter of a platform on a vehicle: its velocity, acceleration and heading rate.
+pub type MotionEkf = Ekf<MOTION_N>;
 
 /// A measurement the filter has fused, kept for replay.
 #[derive(Debug, Clone)]
@@ -101,6 +114,7 @@ enum Event {
     Compass(CompassReading),
     Attitude(AttitudeReading),
     Vision(Box<VisionFix>),
+    Broadcast(Box<PlatformBroadcast>),
     /// The GPS frame jumped: helicopter and platform positions move together onto this GPS
     /// position, or with the bias states the bias takes the shift (unless the velocity disagreed
     /// too); the shift is taken at the event's own time, so a replay reproduces it.
@@ -123,6 +137,7 @@ enum Source {
     Compass,
     Attitude,
     Vision,
+    Broadcast,
 }
 
 /// The flight estimator: the EKF with latency compensation, 19 states (the paper's model) or 22
@@ -158,6 +173,7 @@ pub struct Gates {
     pub compass: f64,
     pub attitude: f64,
     pub vision: f64,
+    pub broadcast: f64,
 }
 
 impl<const N: usize> Ekf<N> {
@@ -169,9 +185,13 @@ impl<const N: usize> Ekf<N> {
             compass: chi2_quantile(compass::DIM, cfg.compass_gate_probability),
             attitude: chi2_quantile(attitude::DIM, cfg.attitude_gate_probability),
             vision: chi2_quantile(vision::DIM, cfg.vision_gate_probability),
+            broadcast: chi2_quantile(broadcast::DIM, cfg.broadcast_gate_probability),
         };
-        // Only the two models exist: 19 states (paper) and 22 (with the GPS bias).
-        const { assert!(N == PAPER_N || N == BIAS_N, "the EKF has 19 or 22 states") };
+        // Only the three models exist: 19 states (paper), 22 (with the GPS bias) and 26 (with the
+        // platform's motion).
+        const {
+            assert!(N == PAPER_N || N == BIAS_N || N == MOTION_N, "the EKF has 19, 22 or 26 states")
+        };
         let mut p = StateCov::<N>::zeros();
         let sig = |i: usize, n: usize, s: f64, p: &mut StateCov<N>| {
             for k in i..i + n {
@@ -191,6 +211,11 @@ impl<const N: usize> Ekf<N> {
             // The bias's stationary distribution: a receiver switched on long ago.
             sig(idx::BIAS, 2, cfg.gps_bias_sigma_horizontal_m, &mut p);
             sig(idx::BIAS + 2, 1, cfg.gps_bias_sigma_vertical_m, &mut p);
+        }
+        if has_motion::<N>() {
+            sig(idx::PLAT_VEL, 3, cfg.init_platform_vel_sigma_mps, &mut p);
+            sig(idx::PLAT_ACC, 3, cfg.init_platform_acc_sigma_mps2, &mut p);
+            sig(idx::PLAT_YAW_RATE, 1, cfg.init_platform_yaw_rate_sigma_dps.to_radians(), &mut p);
         }
         Self {
             model: ProcessModel::new(cfg),
@@ -251,6 +276,7 @@ impl<const N: usize> Ekf<N> {
             }
         };
         apply(&mut self.state);
+        open_platform_motion(&mut self.state, &self.cfg);
         // A prior replaces what came before: the history cannot be replayed across it.
         self.history.clear();
         self.events.clear();
@@ -286,6 +312,7 @@ impl<const N: usize> Ekf<N> {
             Source::Compass => &mut self.diagnostics.compass,
             Source::Attitude => &mut self.diagnostics.attitude,
             Source::Vision => &mut self.diagnostics.vision,
+            Source::Broadcast => &mut self.diagnostics.broadcast,
         };
         match res {
             Ok(()) => c.fused += 1,
@@ -318,6 +345,7 @@ impl<const N: usize> Ekf<N> {
                 Ok(())
             }
             Event::Vision(m) => vision::fuse(s, m, body_from_camera, cfg, gates.vision).map(|_| ()),
+            Event::Broadcast(m) => broadcast::fuse(s, m, gates.broadcast).map(|_| ()),
             Event::ResetToGps { fix, velocity_too } => {
                 let z = fix.pos_in_world_m;
                 let d = z - gps::predicted_pos(&s.x);
@@ -485,6 +513,7 @@ impl<const N: usize> Ekf<N> {
         if !self.platform_known {
             // No prior: the first fix places the platform (at the filter's time; its latency is
             // small next to the platform's first uncertainty).
+            open_platform_motion(&mut self.state, &self.cfg);
             vision::initialise_platform(&mut self.state, fix, &self.body_from_camera, &self.cfg)?;
             self.platform_known = true;
             self.history.clear();
@@ -504,6 +533,7 @@ impl<const N: usize> Ekf<N> {
         // prior given metres off with too small a sigma, or a drift) is wrong. Place it anew from
         // this fix, as if it were unknown.
         self.vision_gated_since_s = None;
+        open_platform_motion(&mut self.state, &self.cfg);
         vision::initialise_platform(&mut self.state, fix, &self.body_from_camera, &self.cfg)?;
         self.history.clear();
         self.events.clear();
@@ -565,6 +595,51 @@ impl<const N: usize> Ekf<N> {
     }
 }
 
+impl<const N: usize> Ekf<N> {
+    fn fuse_broadcast_at(&mut self, t: f64, m: &PlatformBroadcast) -> Result<(), FusionError> {
+        broadcast::check(m)?;
+        if !has_motion::<N>() {
+            return Err(FusionError::Invalid(
+                broadcast::NAME,
+                "the filter models no platform motion",
+            ));
+        }
+        if !self.is_ready() {
+            return Err(FusionError::NotInitialised(broadcast::NAME));
+        }
+        if !self.platform_known {
+            // The first broadcast places the platform as a prior would, its velocity too.
+            let (sigma, heading) = (m.pos_sigma_m.max(), self.state.x[idx::PLAT_YAW]);
+            self.set_platform_prior(m.pos_in_world_m, heading, sigma);
+            // Heading unknown until vision sees the board: wide.
+            let heading = self.state.x[idx::PLAT_YAW];
+            reset_state(&mut self.state, idx::PLAT_YAW, heading, 1.0);
+            for k in 0..3 {
+                let v = m.vel_in_world_mps[k];
+                reset_state(&mut self.state, idx::PLAT_VEL + k, v, m.vel_sigma_mps[k].powi(2));
+            }
+            return Ok(());
+        }
+        self.insert(t, Event::Broadcast(Box::new(*m)), broadcast::NAME)
+    }
+}
+
+/// Opens the moving platform's motion states (means kept, the initial σ, no correlations):
+/// what a prior or a platform placed anew does to them. Nothing in the still filters.
+fn open_platform_motion<const N: usize>(s: &mut FilterState<N>, cfg: &EkfConfig) {
+    if !has_motion::<N>() {
+        return;
+    }
+    for k in 0..3 {
+        let v = cfg.init_platform_vel_sigma_mps.powi(2);
+        reset_state(s, idx::PLAT_VEL + k, s.x[idx::PLAT_VEL + k], v);
+        let a = cfg.init_platform_acc_sigma_mps2.powi(2);
+        reset_state(s, idx::PLAT_ACC + k, s.x[idx::PLAT_ACC + k], a);
+    }
+    let w = cfg.init_platform_yaw_rate_sigma_dps.to_radians().powi(2);
+    reset_state(s, idx::PLAT_YAW_RATE, s.x[idx::PLAT_YAW_RATE], w);
+}
+
 /// Covariance of `p − P` (helicopter relative to platform) from the full covariance.
 pub fn rel_pos_cov<const N: usize>(p: &StateCov<N>) -> Matrix3<f64> {
     let a = p.fixed_view::<3, 3>(idx::POS, idx::POS);
@@ -578,5 +653,7 @@ fn finite_time(t: f64) -> bool {
 }
 
 mod estimator;
+#[cfg(test)]
+mod motion_tests;
 #[cfg(test)]
 mod tests;
