@@ -88,8 +88,14 @@ impl Autopilot {
             },
             self.reference.pos_in_world_m,
         );
-        let platform = self.nav.estimate().platform.pos_in_world_m;
-        shaper.reset(self.reference.pos_in_world_m - platform, self.reference.vel_in_world_mps);
+        let platform = self.nav.estimate().platform;
+        // The shaper works relative to the platform: its velocity is over the deck.
+        let vel = if control::platform_moves(&platform) {
+            self.reference.vel_in_world_mps - platform.vel_in_world_mps
+        } else {
+            self.reference.vel_in_world_mps
+        };
+        shaper.reset(self.reference.pos_in_world_m - platform.pos_in_world_m, vel);
         let now = self.time_s;
         self.takeoff = None;
         self.landing = Some(ActiveLanding {

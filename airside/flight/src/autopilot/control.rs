@@ -15,6 +15,11 @@ use crate::control::takeoff::TakeoffOutput;
 /// and the shaper flies it over smoothly.
 const REL_JUMP_M: f64 = 0.03;
 
+/// Whether the estimate has the platform moving (a still model's platform never does).
+pub(super) fn platform_moves(p: &crate::fusion::PlatformEstimate) -> bool {
+    p.vel_in_world_mps.iter().chain(p.acc_in_world_mps2.iter()).any(|v| *v != 0.0)
+}
+
 impl Autopilot {
     /// Collective the ground effect saves at the estimated rotor height.
     pub(super) fn ground_effect_feedforward(&self, nav: &NavState) -> f64 {
@@ -109,8 +114,10 @@ impl Autopilot {
                 let contact = st.ground_contact;
                 let platform = nav.platform.pos_in_world_m;
                 let rel = nav.pos_in_world_m - platform;
+                let moving = platform_moves(&nav.platform);
+                let plat_vel = nav.platform.vel_in_world_mps;
                 if let Some((last_platform, last_rel)) = active.last {
-                    let unexplained = rel - last_rel - nav.vel_in_world_mps * dt;
+                    let unexplained = rel - last_rel - (nav.vel_in_world_mps - plat_vel) * dt;
                     if unexplained.norm() > REL_JUMP_M {
                         let s = &mut active.shaper;
                         let moved = platform - last_platform;
@@ -121,14 +128,22 @@ impl Autopilot {
                 active.last = Some((platform, rel));
                 active.shaper.set_max_descent(max_descent_mps);
                 let (p, v) = active.shaper.step(target_in_world_m - platform, dt);
+                // The shaper flies relative to the platform: its velocity is over the deck, the
+                // platform's own is added (and its acceleration fed forward as tilt). A still
+                // platform adds nothing, not even a zero, so the static arithmetic stays as it was.
                 self.reference = Reference {
                     pos_in_world_m: platform + p,
-                    vel_in_world_mps: v,
+                    vel_in_world_mps: if moving { v + plat_vel } else { v },
                     yaw_rad: active.yaw_rad,
                 };
                 let previous = self.sticks.collective;
                 let c = &self.landing_cfg;
-                self.sticks = self.low.update(nav, &self.reference, dt);
+                self.sticks = if moving {
+                    let acc = nav.platform.acc_in_world_mps2;
+                    self.low.update_with_accel_feedforward(nav, &self.reference, acc, dt)
+                } else {
+                    self.low.update(nav, &self.reference, dt)
+                };
                 if contact {
                     let (roll, elevate) = match c.contact_cyclic {
                         ContactCyclic::Track => (self.sticks.roll, self.sticks.elevate),

@@ -85,6 +85,8 @@ pub struct LowLevel {
     disturbance_ff: (f64, f64),
     collective: Pid,
     yaw: YawConfig,
+    /// Tilt per unit roll or elevate stick (the stabiliser's), for acceleration feed-forward.
+    stick_tilt_rad: f64,
     debug: LowLevelDebug,
 }
 
@@ -100,6 +102,7 @@ impl LowLevel {
             disturbance_ff: (0.0, 0.0),
             collective: Pid::new(cfg.collective),
             yaw: cfg.yaw.clone(),
+            stick_tilt_rad: cfg.disturbance.stick_tilt_deg.to_radians(),
             debug: LowLevelDebug::default(),
         }
     }
@@ -155,6 +158,29 @@ impl LowLevel {
     /// Sticks that take the helicopter from `nav` towards `reference`.
     pub fn update(&mut self, nav: &NavState, reference: &Reference, dt_s: f64) -> Sticks {
         self.update_with_feedforward(nav, reference, 0.0, dt_s)
+    }
+
+    /// As [`LowLevel::update`], with the reference's acceleration (world, m/s²: a moving
+    /// platform's) fed forward: the tilt that gives it horizontally, `atan(a/g)` as sticks
+    /// through the stabiliser's `stick_tilt_deg` (forward: elevate; to the left: negative roll),
+    /// and vertically the collective's share of the weight.
+    pub fn update_with_accel_feedforward(
+        &mut self,
+        nav: &NavState,
+        reference: &Reference,
+        acc_in_world_mps2: nalgebra::Vector3<f64>,
+        dt_s: f64,
+    ) -> Sticks {
+        const G: f64 = 9.81;
+        let a_h = world_to_heading(acc_in_world_mps2.xy(), nav.euler_rad.z);
+        let mut sticks = self.update_with_feedforward(nav, reference, 0.0, dt_s);
+        if self.stick_tilt_rad > 0.0 {
+            sticks.elevate += (a_h.x / G).atan() / self.stick_tilt_rad;
+            sticks.roll -= (a_h.y / G).atan() / self.stick_tilt_rad;
+        }
+        // Collective 0 is hover and ±1 the limits; about one g either way (`collective_accel`).
+        sticks.collective += acc_in_world_mps2.z / G;
+        sticks.clamped()
     }
 
     /// As [`LowLevel::update`], with a collective feed-forward added to the PID (the lift the

@@ -4,7 +4,9 @@
 //! rules, pausing and climbing on target loss, the final push with its flare, ground contact and
 //! go-around, landed or given up. Pure: time and the estimate are inputs.
 //!
-//! Frames: world ENU (the estimate, the targets); heights above the estimated platform.
+//! Frames: world ENU (the estimate, the targets); heights above the estimated platform; the
+//! distance `d` and the speed `s` relative to the estimated platform (its velocity is zero
+//! when the filter holds it still, and the arithmetic is then the paper's).
 
 use nalgebra::{Vector2, Vector3};
 
@@ -104,7 +106,9 @@ impl Landing {
         let cfg = &self.cfg;
         let rel = nav.rel_pos_m();
         let d = Vector2::new(rel.x, rel.y).norm();
-        let s = nav.vel_in_world_mps.norm();
+        // Algorithm 2's speed is the helicopter's over the deck.
+        let rel_vel = nav.vel_in_world_mps - nav.platform.vel_in_world_mps;
+        let s = rel_vel.norm();
         let h = rel.z;
         let in_view = cfg.target_in_view(last_vision_s, now_s);
         self.seen_once |= in_view;
@@ -250,7 +254,7 @@ impl Landing {
         }
         st.predicted_d_m = f64::NAN;
         if st.phase == LandingPhase::Final {
-            let v = nav.vel_in_world_mps;
+            let v = rel_vel;
             let ga = &cfg.go_around;
             let push = FinalPush {
                 h_m: h,
