@@ -173,7 +173,14 @@ impl Autopilot {
                 let c = &self.landing_cfg;
                 let went_around = st.go_arounds.len();
                 let back_rh = st.rh_m;
-                let reason = if phase_before == LandingPhase::Searching {
+                let aborted = st.aborts.len();
+                let reason = if aborted > c.rendezvous.max_retries as usize {
+                    format!(
+                        "gave up: the platform braked or turned beyond what the helicopter can \
+                         follow ({} m/s², {} deg/s) {aborted} times; holding",
+                        c.rendezvous.max_platform_accel_mps2, c.rendezvous.max_turn_rate_dps,
+                    )
+                } else if phase_before == LandingPhase::Searching {
                     format!(
                         "gave up: the platform was not found within {} s; holding",
                         c.search_give_up_s

@@ -260,6 +260,32 @@ mod tests {
     }
 
     #[test]
+    fn a_platform_acceleration_is_fed_forward_as_the_tilt_that_gives_it() {
+        // Heading north (yaw 90°): the platform accelerating north at 1 m/s² and west at 0.5 is
+        // forward and to the left; level, on the reference, nothing else to answer.
+        let reference = Reference::hold(Vector3::new(0.0, 0.0, 1.0), 0.0);
+        let n = NavState {
+            pos_in_world_m: Vector3::new(0.0, 0.0, 1.0),
+            euler_rad: Vector3::new(0.0, 0.0, std::f64::consts::FRAC_PI_2),
+            ..NavState::default()
+        };
+        let (mut a, mut b) = (low(false), low(false));
+        let acc = Vector3::new(-0.5, 1.0, 0.2);
+        let with = a.update_with_accel_feedforward(&n, &reference, acc, 0.01);
+        let without = b.update(&n, &reference, 0.01);
+        let tilt = 20f64.to_radians();
+        let want_elevate = (1.0f64 / 9.81).atan() / tilt;
+        let want_roll = -(0.5f64 / 9.81).atan() / tilt;
+        assert!((with.elevate - without.elevate - want_elevate).abs() < 1e-9, "{with:?}");
+        assert!((with.roll - without.roll - want_roll).abs() < 1e-9, "{with:?}");
+        assert!((with.collective - without.collective - 0.2 / 9.81).abs() < 1e-9);
+        // Nothing to feed forward: the plain update, exactly.
+        let (mut c, mut d) = (low(false), low(false));
+        let zero = c.update_with_accel_feedforward(&n, &reference, Vector3::zeros(), 0.01);
+        assert_eq!(zero, d.update(&n, &reference, 0.01));
+    }
+
+    #[test]
     fn the_observer_engages_without_a_bump_and_then_meets_a_push_before_the_error_grows() {
         let reference = Reference::hold(Vector3::new(0.0, 0.0, 1.0), 0.0);
         let (mut with, mut without) = (low(true), low(false));

@@ -9,6 +9,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::go_around::GoAroundConfig;
+use super::rendezvous::RendezvousConfig;
 use crate::config::{ConfigError, check};
 
 /// The cyclic on the ground before the landing is declared.
@@ -115,6 +116,7 @@ pub struct LandingConfig {
     /// 1σ of the approximate platform position given before the flight.
     pub prior_sigma_m: f64,
     pub go_around: GoAroundConfig,
+    pub rendezvous: RendezvousConfig,
 }
 
 impl LandingConfig {
@@ -186,6 +188,7 @@ impl LandingConfig {
         check::in_range(s, "firm_gains_below_rh_m", self.firm_gains_below_rh_m, -10.0, 50.0)?;
         check::positive(s, "abort_height_m", self.abort_height_m)?;
         check::positive(s, "prior_sigma_m", self.prior_sigma_m)?;
+        self.rendezvous.validate(&format!("{s}.rendezvous"))?;
         self.go_around.validate(&format!("{s}.go_around"), self.flare_height_m)
     }
 }

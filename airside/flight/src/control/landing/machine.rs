@@ -12,6 +12,7 @@ use nalgebra::{Vector2, Vector3};
 
 use super::config::{LandingConfig, RuleAction, StepRule};
 use super::go_around::{FinalPush, GoAroundEvent};
+use super::rendezvous::{AbortEvent, behind_point};
 use super::search::expanding_square;
 use super::status::{Blocker, LandingOutput, LandingPhase, LandingStatus, StepEvent};
 use crate::fusion::NavState;
@@ -38,6 +39,13 @@ pub struct Landing {
     /// The skids' contact sensor reported a touchdown during this landing.
     skids_touched: bool,
     last_s: Option<f64>,
+    /// The rendezvous: how long the helicopter has been matched at the point, whether it is
+    /// done for this try; after an abort, the height to hold and how long the platform has been
+    /// followable again.
+    matched_for_s: f64,
+    rendezvous_done: bool,
+    abort_rh_m: f64,
+    calm_for_s: f64,
 }
 
 impl Landing {
@@ -60,6 +68,7 @@ impl Landing {
                 steps: Vec::new(),
                 go_arounds: Vec::new(),
                 predicted_d_m: f64::NAN,
+                aborts: Vec::new(),
             },
             started_s: now_s,
             lost_since_s: None,
@@ -71,6 +80,10 @@ impl Landing {
             flare_collective: None,
             skids_touched: false,
             last_s: None,
+            matched_for_s: 0.0,
+            rendezvous_done: false,
+            abort_rh_m: cfg.start_height_m,
+            calm_for_s: 0.0,
         }
     }
 
@@ -122,9 +135,94 @@ impl Landing {
         let platform = nav.platform.pos_in_world_m;
         let above = |rh: f64| platform + Vector3::new(0.0, 0.0, rh);
 
+        // A moving platform (never a still one): the abort, the wait behind it, the rendezvous.
+        let rv = &cfg.rendezvous;
+        let flying = !matches!(
+            st.phase,
+            LandingPhase::Landed | LandingPhase::GaveUp | LandingPhase::Aborting
+        );
+        if flying
+            && !st.ground_contact
+            && let Some(reason) = rv.beyond_following(&nav.platform)
+        {
+            st.aborts.push(AbortEvent { time_s: now_s, reason, h_m: h, d_m: d });
+            if st.aborts.len() > rv.max_retries as usize {
+                st.phase = LandingPhase::GaveUp;
+                return LandingOutput::GiveUp;
+            }
+            st.phase = LandingPhase::Aborting;
+            st.flare = false;
+            self.flare_collective = None;
+            self.landed_for_s = 0.0;
+            self.abort_rh_m = (h + rv.abort_climb_m).max(rv.above_m);
+            self.calm_for_s = 0.0;
+        }
+        if st.phase == LandingPhase::Aborting {
+            let calm = rv.beyond_following(&nav.platform).is_none();
+            self.calm_for_s = if calm { self.calm_for_s + dt } else { 0.0 };
+            if self.calm_for_s < rv.calm_s || !calm {
+                st.blockers.clear();
+                st.next_rule = None;
+                st.next_thresholds = None;
+                let target = behind_point(
+                    &nav.platform,
+                    rv.abort_behind_m,
+                    self.abort_rh_m,
+                    rv.min_speed_mps,
+                );
+                return LandingOutput::Fly {
+                    target_in_world_m: target,
+                    max_descent_mps: cfg.step_descent_mps,
+                };
+            }
+            // Followable again: the landing starts over, with a new rendezvous.
+            st.rh_m = cfg.start_height_m;
+            st.a_m = (h - st.rh_m).abs();
+            self.rendezvous_done = false;
+            self.matched_for_s = 0.0;
+            self.search_rh_m = None;
+            self.started_s = now_s;
+            st.phase = LandingPhase::Searching;
+        }
+        if st.phase == LandingPhase::Searching && !self.rendezvous_done && rv.moving(&nav.platform)
+        {
+            st.phase = LandingPhase::Rendezvous;
+            self.matched_for_s = 0.0;
+        }
+        if st.phase == LandingPhase::Rendezvous {
+            if rv.moving(&nav.platform) {
+                let target = behind_point(&nav.platform, rv.behind_m, rv.above_m, rv.min_speed_mps);
+                let near = (nav.pos_in_world_m - target).norm() < rv.match_distance_m;
+                let slow = s < rv.match_speed_mps;
+                self.matched_for_s = if near && slow { self.matched_for_s + dt } else { 0.0 };
+                if self.matched_for_s < rv.match_hold_s || !(near && slow) {
+                    st.blockers.clear();
+                    if !near {
+                        st.blockers.push(Blocker::Distance);
+                    }
+                    if !slow {
+                        st.blockers.push(Blocker::Speed);
+                    }
+                    st.next_rule = None;
+                    st.next_thresholds = None;
+                    return LandingOutput::Fly {
+                        target_in_world_m: target,
+                        max_descent_mps: cfg.step_descent_mps,
+                    };
+                }
+            }
+            // Matched (or the platform stopped): Algorithm 2 from here, over the platform.
+            self.rendezvous_done = true;
+            self.started_s = now_s;
+            self.search_rh_m = None;
+            st.phase = LandingPhase::Searching;
+        }
+
         match st.phase {
             LandingPhase::Landed => return LandingOutput::Idle,
             LandingPhase::GaveUp => return LandingOutput::GiveUp,
+            // Handled above: they return before this.
+            LandingPhase::Rendezvous | LandingPhase::Aborting => {}
             LandingPhase::Searching => {
                 if in_view {
                     st.phase = LandingPhase::Descending;

@@ -29,6 +29,11 @@
 //!
 //! Frames: world ENU; heights are above the estimated platform.
 //!
+//! A moving platform (`[landing.rendezvous]`, `rendezvous`): `d` and `s` are relative to the
+//! platform, and before the steps the helicopter flies to a point behind and above it and matches
+//! its velocity; a platform braking or turning beyond what the helicopter can follow aborts the
+//! landing (climb away behind it, retry, then hold). A still platform never triggers either.
+//!
 //! The pieces: `config` (`[landing]` and its validation, Algorithm 2's rules), `machine` (the
 //! state machine, `Landing`), `status` (what it shows and asks for each tick), `go_around`
 //! (`[landing.go_around]`, the final push's look back, its events) and `search` (the expanding
@@ -39,12 +44,14 @@
 mod config;
 mod go_around;
 mod machine;
+mod rendezvous;
 mod search;
 mod status;
 
 pub use config::{ContactCyclic, LandingConfig, RuleAction, StepRule};
 pub use go_around::{GoAroundConfig, GoAroundEvent, GoAroundReason};
 pub use machine::Landing;
+pub use rendezvous::{AbortEvent, AbortReason, RendezvousConfig, backwards, behind_point};
 pub use status::{Blocker, LandingOutput, LandingPhase, LandingStatus, StepEvent};
 
 #[cfg(test)]

@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use super::config::StepRule;
 use super::go_around::GoAroundEvent;
+use super::rendezvous::AbortEvent;
 
 /// Where the landing is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -18,6 +19,12 @@ use super::go_around::GoAroundEvent;
 pub enum LandingPhase {
     /// Flying to the prior and looking for the pattern.
     Searching,
+    /// A moving platform: flying to the point behind and above it and matching its velocity
+    /// (`[landing.rendezvous]`), before looking for the pattern.
+    Rendezvous,
+    /// The platform braked or turned beyond what the helicopter can follow: climbing away
+    /// behind it, waiting for it to drive calmly again.
+    Aborting,
     /// Stepping down per Algorithm 2.
     Descending,
     /// Target lost above the commit height: descent paused.
@@ -81,6 +88,9 @@ pub struct LandingStatus {
     /// The final push's horizontal distance predicted at touchdown (NaN outside it).
     #[serde(default = "nan")]
     pub predicted_d_m: f64,
+    /// The aborts over a moving platform, in order (not sent while there are none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub aborts: Vec<AbortEvent>,
 }
 
 fn nan() -> f64 {

@@ -413,3 +413,203 @@ fn expanding_square_grows() {
     let c = expanding_square(3.0, 2.0, 1.0);
     assert!((c - Vector2::new(2.0, 1.0)).norm() < 1e-12);
 }
+
+/// An estimate over a platform driving east at `v` m/s (accelerating at `acc`, turning at
+/// `yaw_rate`), the helicopter at `rel` from it and `rel_v` faster than it.
+fn moving_nav(
+    t: f64,
+    v: f64,
+    rel: Vector3<f64>,
+    rel_v: Vector3<f64>,
+    acc: f64,
+    yaw_rate: f64,
+) -> NavState {
+    let mut n = NavState::default();
+    n.time_s = t;
+    n.platform.pos_in_world_m = Vector3::new(10.0 + v * t, 5.0, 1.5);
+    n.platform.vel_in_world_mps = Vector3::new(v, 0.0, 0.0);
+    n.platform.acc_in_world_mps2 = Vector3::new(acc, 0.0, 0.0);
+    n.platform.yaw_rate_radps = yaw_rate;
+    n.pos_in_world_m = n.platform.pos_in_world_m + rel;
+    n.vel_in_world_mps = n.platform.vel_in_world_mps + rel_v;
+    n
+}
+
+#[test]
+fn d_and_s_are_over_the_deck_so_a_helicopter_flying_with_the_truck_steps_down() {
+    // Algorithm 2 alone (no rendezvous): 10 m/s with the truck, 0.3 m off, 5 m up.
+    let mut c = cfg();
+    c.rendezvous.enabled = false;
+    let mut l = Landing::new(&c, 0.0);
+    let mut t = 0.0;
+    for _ in 0..5 {
+        t += 0.01;
+        let rh = l.status().rh_m;
+        let n =
+            moving_nav(t, 10.0, Vector3::new(0.3, 0.0, rh), Vector3::new(0.05, 0.0, 0.0), 0.0, 0.0);
+        l.update(&n, Some(t), t);
+    }
+    let st = l.status();
+    assert!((st.s_mps - 0.05).abs() < 1e-9, "speed over the deck: {}", st.s_mps);
+    assert!((st.d_m - 0.3).abs() < 1e-9);
+    assert!(st.rh_m < c.start_height_m, "stepped down: {st:?}");
+    // The target moves with the platform: directly above it at the reference height.
+    let n = moving_nav(t, 10.0, Vector3::new(0.3, 0.0, 4.0), Vector3::zeros(), 0.0, 0.0);
+    let out = l.update(&n, Some(t + 0.01), t + 0.01);
+    let LandingOutput::Fly { target_in_world_m, .. } = out else { panic!("{out:?}") };
+    let want = n.platform.pos_in_world_m + Vector3::new(0.0, 0.0, l.status().rh_m);
+    assert!((target_in_world_m - want).norm() < 1e-9, "{target_in_world_m} {want}");
+}
+
+#[test]
+fn a_moving_platform_is_met_behind_and_above_then_searched_for() {
+    let c = cfg();
+    let rv = &c.rendezvous;
+    let mut l = Landing::new(&c, 0.0);
+    let point = Vector3::new(-rv.behind_m, 0.0, rv.above_m);
+    // Far off and slow over the deck: the rendezvous, to the point behind the platform.
+    let n =
+        moving_nav(0.0, 8.0, Vector3::new(-30.0, 4.0, 8.0), Vector3::new(-8.0, 0.0, 0.0), 0.0, 0.0);
+    let out = l.update(&n, None, 0.0);
+    assert_eq!(l.status().phase, LandingPhase::Rendezvous);
+    assert_eq!(l.status().blockers, vec![Blocker::Distance, Blocker::Speed]);
+    let LandingOutput::Fly { target_in_world_m, .. } = out else { panic!("{out:?}") };
+    assert!((target_in_world_m - (n.platform.pos_in_world_m + point)).norm() < 1e-9);
+    // At the point but still 0.5 m/s slower than the truck: not matched.
+    let mut t = 0.0;
+    for _ in 0..300 {
+        t += 0.01;
+        l.update(&moving_nav(t, 8.0, point, Vector3::new(-0.5, 0.0, 0.0), 0.0, 0.0), None, t);
+    }
+    assert_eq!(l.status().phase, LandingPhase::Rendezvous);
+    assert_eq!(l.status().blockers, vec![Blocker::Speed]);
+    // Matched for match_hold_s: the approach over the platform begins (searching for the
+    // pattern above it), and with the pattern in view Algorithm 2's steps.
+    let hold_ticks = (rv.match_hold_s / 0.01).ceil() as usize;
+    for _ in 0..hold_ticks - 5 {
+        t += 0.01;
+        l.update(&moving_nav(t, 8.0, point, Vector3::new(0.1, 0.0, 0.0), 0.0, 0.0), None, t);
+    }
+    assert_eq!(l.status().phase, LandingPhase::Rendezvous, "not yet held long enough");
+    for _ in 0..10 {
+        t += 0.01;
+        l.update(&moving_nav(t, 8.0, point, Vector3::new(0.1, 0.0, 0.0), 0.0, 0.0), None, t);
+    }
+    assert_eq!(l.status().phase, LandingPhase::Searching);
+    let n = moving_nav(t + 0.01, 8.0, point, Vector3::zeros(), 0.0, 0.0);
+    let out = l.update(&n, None, t + 0.01);
+    let LandingOutput::Fly { target_in_world_m, .. } = out else { panic!("{out:?}") };
+    let over = target_in_world_m - n.platform.pos_in_world_m;
+    assert!(over.xy().norm() < 1e-9, "over the platform now: {over}");
+    t += 0.02;
+    l.update(
+        &moving_nav(t, 8.0, Vector3::new(-2.0, 0.0, 5.0), Vector3::zeros(), 0.0, 0.0),
+        Some(t),
+        t,
+    );
+    assert_eq!(l.status().phase, LandingPhase::Descending);
+    assert!(l.status().aborts.is_empty());
+}
+
+#[test]
+fn braking_aborts_climbs_away_behind_retries_and_then_holds() {
+    let c = cfg();
+    let rv = c.rendezvous.clone();
+    let mut l = Landing::new(&c, 0.0);
+    let mut t = 0.0;
+    // Descending over the truck at 10 m/s, after the rendezvous behind it.
+    let point = Vector3::new(-rv.behind_m, 0.0, rv.above_m);
+    loop {
+        t += 0.01;
+        l.update(&moving_nav(t, 10.0, point, Vector3::zeros(), 0.0, 0.0), None, t);
+        if l.status().phase == LandingPhase::Searching {
+            break;
+        }
+        assert_eq!(l.status().phase, LandingPhase::Rendezvous);
+        assert!(t < 10.0, "{:?}", l.status());
+    }
+    for _ in 0..100 {
+        t += 0.01;
+        let rh = l.status().rh_m;
+        l.update(
+            &moving_nav(t, 10.0, Vector3::new(0.1, 0.0, rh), Vector3::zeros(), 0.0, 0.0),
+            Some(t),
+            t,
+        );
+    }
+    let rh_before = l.status().rh_m;
+    assert!(rh_before < c.start_height_m, "descending: {:?}", l.status());
+    // A braking just below the limit changes nothing.
+    t += 0.01;
+    let gentle = -0.9 * rv.max_platform_accel_mps2;
+    l.update(
+        &moving_nav(t, 10.0, Vector3::new(0.1, 0.0, rh_before), Vector3::zeros(), gentle, 0.0),
+        Some(t),
+        t,
+    );
+    assert_eq!(l.status().phase, LandingPhase::Descending);
+    // Beyond it: abort, climb away behind the platform.
+    let hard = -1.2 * rv.max_platform_accel_mps2;
+    t += 0.01;
+    let n = moving_nav(t, 10.0, Vector3::new(0.1, 0.0, rh_before), Vector3::zeros(), hard, 0.0);
+    let out = l.update(&n, Some(t), t);
+    assert_eq!(l.status().phase, LandingPhase::Aborting);
+    assert_eq!(l.status().aborts.len(), 1);
+    assert_eq!(l.status().aborts[0].reason, AbortReason::Acceleration);
+    let LandingOutput::Fly { target_in_world_m, .. } = out else { panic!("{out:?}") };
+    let rel = target_in_world_m - n.platform.pos_in_world_m;
+    assert!((rel.x + rv.abort_behind_m).abs() < 1e-9 && rel.y.abs() < 1e-9, "behind: {rel}");
+    assert!((rel.z - (rh_before + rv.abort_climb_m).max(rv.above_m)).abs() < 1e-9, "above: {rel}");
+    // Waits while the braking goes on, and calm_s after it.
+    let wait = |l: &mut Landing, t: &mut f64, secs: f64, acc: f64, yaw_rate: f64| {
+        let end = *t + secs;
+        while *t < end {
+            *t += 0.01;
+            let n = moving_nav(
+                *t,
+                10.0,
+                Vector3::new(-10.0, 0.0, 6.0),
+                Vector3::zeros(),
+                acc,
+                yaw_rate,
+            );
+            l.update(&n, None, *t);
+        }
+    };
+    wait(&mut l, &mut t, 2.0, hard, 0.0);
+    assert_eq!(l.status().phase, LandingPhase::Aborting);
+    wait(&mut l, &mut t, rv.calm_s - 0.1, 0.0, 0.0);
+    assert_eq!(l.status().phase, LandingPhase::Aborting, "not calm long enough yet");
+    wait(&mut l, &mut t, 0.2, 0.0, 0.0);
+    // Retried: a new rendezvous from the top.
+    assert_eq!(l.status().phase, LandingPhase::Rendezvous);
+    assert!((l.status().rh_m - c.start_height_m).abs() < 1e-12);
+    // A turn too sharp aborts as well; after max_retries retries the next abort holds.
+    for k in 0..rv.max_retries {
+        let turn = 1.5 * rv.max_turn_rate_dps.to_radians();
+        wait(&mut l, &mut t, 0.05, 0.0, turn);
+        if k + 1 < rv.max_retries {
+            assert_eq!(l.status().phase, LandingPhase::Aborting);
+            wait(&mut l, &mut t, rv.calm_s + 0.2, 0.0, 0.0);
+        }
+    }
+    assert_eq!(l.status().aborts.last().map(|a| a.reason), Some(AbortReason::TurnRate));
+    assert_eq!(l.status().aborts.len(), rv.max_retries as usize + 1);
+    assert_eq!(l.status().phase, LandingPhase::GaveUp);
+    t += 0.01;
+    let out = l.update(&moving_nav(t, 10.0, Vector3::zeros(), Vector3::zeros(), 0.0, 0.0), None, t);
+    assert_eq!(out, LandingOutput::GiveUp);
+}
+
+#[test]
+fn a_still_platform_never_meets_the_rendezvous_or_the_abort() {
+    let c = cfg();
+    let mut l = Landing::new(&c, 0.0);
+    let mut t = 0.0;
+    for _ in 0..50 {
+        settle_at(&mut l, &mut t, 0.0, 0.0, 0.0);
+    }
+    assert!(l.status().rh_m < c.start_height_m);
+    assert!(l.status().aborts.is_empty());
+    assert!(!matches!(l.status().phase, LandingPhase::Rendezvous | LandingPhase::Aborting));
+}
