@@ -16,8 +16,12 @@ use crate::testkit::TestRng;
 fn motion_cfg() -> EkfConfig {
     EkfConfig {
         platform_motion: PlatformMotion::Moving,
-        // No sticks are given here: the helicopter's jerk is the constant PSD's.
+        // No sticks are given here: the helicopter's jerk is the constant PSD's, set to what the
+        // synthetic helicopter does (it follows the platform, whose jerk has the PSD 0.5, with a
+        // slow wander of its own on top).
         input_jerk_noise: false,
+        jerk_psd_horizontal: 0.6,
+        jerk_psd_vertical: 0.1,
         ..tests::test_cfg()
     }
 }
@@ -266,10 +270,10 @@ fn check_consistent(path: Path, what: &str) {
     assert!((lo..=hi).contains(&mean), "{what}: mean NEES {mean:.2} outside [{lo:.2}, {hi:.2}]");
     // The platform's velocity is the helicopter's less the relative velocity vision measures to
     // millimetres per fix; the helicopter's comes from GPS (0.1 m/s per axis at 5 Hz, 0.14 m/s
-    // horizontally), smoothed only as far as its jerk PSD (2, a landing's busiest) allows: the
-    // filter's own 1σ is 0.09-0.14 m/s per axis. 0.2 m/s RMS is that with room for the
-    // correlation of the samples, and below the touchdown bound of 0.3 m/s over the deck (which
-    // the relative velocity, from vision, decides). Measured: 0.13-0.14 m/s.
+    // horizontally), smoothed only as far as the helicopter's and the platform's jerk PSDs
+    // allow: the filter's own 1σ is about 0.1 m/s per axis. 0.2 m/s RMS is that with room for
+    // the correlation of the samples, and below the touchdown bound of 0.3 m/s over the deck
+    // (which the relative velocity, from vision, decides). Measured: 0.13-0.17 m/s.
     assert!(rms < 0.2, "{what}: RMS horizontal velocity error {rms:.3} m/s");
 }
 
