@@ -424,8 +424,7 @@ fn moving_nav(
     acc: f64,
     yaw_rate: f64,
 ) -> NavState {
-    let mut n = NavState::default();
-    n.time_s = t;
+    let mut n = NavState { time_s: t, ..NavState::default() };
     n.platform.pos_in_world_m = Vector3::new(10.0 + v * t, 5.0, 1.5);
     n.platform.vel_in_world_mps = Vector3::new(v, 0.0, 0.0);
     n.platform.acc_in_world_mps2 = Vector3::new(acc, 0.0, 0.0);

@@ -93,9 +93,9 @@ impl Truth {
     /// filter's own jerk PSD (decaying over `tau`), and the driver's speed hold.
     fn step(&mut self, path: &Path, t: f64, q: [f64; 3], rng: &mut TestRng) {
         let tau = 2.0;
-        for k in 0..3 {
-            let j = rng.normal((q[k] / DT).sqrt()) - self.extra_acc[k] / tau;
-            self.extra_acc[k] += j * DT;
+        for (a, qk) in self.extra_acc.iter_mut().zip(q) {
+            let j = rng.normal((qk / DT).sqrt()) - *a / tau;
+            *a += j * DT;
         }
         let w = path.yaw_rate(t);
         let along = Vector3::new(self.course.cos(), self.course.sin(), 0.0);
