@@ -25,8 +25,10 @@ pub fn nav_from_truth(truth: &WorldTruth) -> NavState {
         platform: PlatformEstimate {
             pos_in_world_m: truth.platform.pos_in_world_m,
             heading_rad: truth.platform.heading_rad,
-            // Zero for a still platform; the deck's on a truck.
+            // Zero for a still platform; the deck's when it rides on a truck.
             vel_in_world_mps: truth.platform.vel_in_world_mps,
+            acc_in_world_mps2: truth.platform.acc_in_world_mps2,
+            yaw_rate_radps: truth.platform.rate_in_world_radps.z,
         },
         pos_std_m: Vector3::zeros(),
         rel_pos_std_m: Vector3::zeros(),

@@ -63,9 +63,12 @@ pub struct Touchdown {
 
 /// What the vehicle carrying the platform broadcasts (a truck's own GPS, as Borowczyk et al.'s
 /// phone on the car did): the board's position and velocity by its receiver, world frame
-/// (ENU, metres), with that receiver's own noise and bias.
+/// (ENU, metres), with that receiver's own noise and bias, and the 1σ per world axis it states
+/// for them (covering its bias, as a receiver's reported accuracy does).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PlatformBroadcast {
     pub pos_in_world_m: Vector3<f64>,
     pub vel_in_world_mps: Vector3<f64>,
+    pub pos_sigma_m: Vector3<f64>,
+    pub vel_sigma_mps: Vector3<f64>,
 }

@@ -17,6 +17,9 @@ use crate::sim::WorldTruth;
 use flight::config::{ConfigError, check};
 use flight::measure::PlatformBroadcast;
 
+/// The least 1σ the broadcast states (metres, metres per second).
+const MIN_SIGMA: f64 = 0.01;
+
 /// `[truck_broadcast]`.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -107,6 +110,15 @@ impl Sensor for Broadcast {
         PlatformBroadcast {
             pos_in_world_m: truth.platform.pos_in_world_m + self.bias_m + noise,
             vel_in_world_mps: truth.platform.vel_in_world_mps + vnoise,
+            // The accuracy the receiver states: its noise and its bias together, floored so a
+            // noiseless configuration still states a usable σ.
+            pos_sigma_m: Vector3::new(
+                c.noise_horizontal_m.hypot(c.bias_sigma_horizontal_m),
+                c.noise_horizontal_m.hypot(c.bias_sigma_horizontal_m),
+                c.noise_vertical_m.hypot(c.bias_sigma_vertical_m),
+            )
+            .map(|x| x.max(MIN_SIGMA)),
+            vel_sigma_mps: Vector3::repeat(c.noise_velocity_mps.max(MIN_SIGMA)),
         }
     }
 }

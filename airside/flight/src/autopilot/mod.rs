@@ -275,10 +275,11 @@ impl Autopilot {
         self.nav.fuse_attitude(m);
     }
 
-    /// The platform's broadcast (a truck's own GPS position and velocity) delivered now. For now
-    /// it is only stored ([`Autopilot::last_platform_broadcast`]): fusing it into the platform's
-    /// states is the flight side's part of issue 18.
+    /// The platform's broadcast (a truck's own GPS position and velocity) delivered now: fused
+    /// by the moving-platform filter (the still ones count it invalid) and kept as the last one
+    /// ([`Autopilot::last_platform_broadcast`]).
     pub fn platform_broadcast(&mut self, m: &Timestamped<PlatformBroadcast>) {
+        self.nav.fuse_platform_broadcast(m);
         self.platform_broadcast = Some(*m);
     }
 

@@ -85,6 +85,8 @@ pub struct LowLevel {
     disturbance_ff: (f64, f64),
     collective: Pid,
     yaw: YawConfig,
+    /// Tilt per unit roll or elevate stick (the stabiliser's), for acceleration feed-forward.
+    stick_tilt_rad: f64,
     debug: LowLevelDebug,
 }
 
@@ -100,6 +102,7 @@ impl LowLevel {
             disturbance_ff: (0.0, 0.0),
             collective: Pid::new(cfg.collective),
             yaw: cfg.yaw.clone(),
+            stick_tilt_rad: cfg.disturbance.stick_tilt_deg.to_radians(),
             debug: LowLevelDebug::default(),
         }
     }
@@ -155,6 +158,29 @@ impl LowLevel {
     /// Sticks that take the helicopter from `nav` towards `reference`.
     pub fn update(&mut self, nav: &NavState, reference: &Reference, dt_s: f64) -> Sticks {
         self.update_with_feedforward(nav, reference, 0.0, dt_s)
+    }
+
+    /// As [`LowLevel::update`], with the reference's acceleration (world, m/s²: a moving
+    /// platform's) fed forward: the tilt that gives it horizontally, `atan(a/g)` as sticks
+    /// through the stabiliser's `stick_tilt_deg` (forward: elevate; to the left: negative roll),
+    /// and vertically the collective's share of the weight.
+    pub fn update_with_accel_feedforward(
+        &mut self,
+        nav: &NavState,
+        reference: &Reference,
+        acc_in_world_mps2: nalgebra::Vector3<f64>,
+        dt_s: f64,
+    ) -> Sticks {
+        const G: f64 = 9.81;
+        let a_h = world_to_heading(acc_in_world_mps2.xy(), nav.euler_rad.z);
+        let mut sticks = self.update_with_feedforward(nav, reference, 0.0, dt_s);
+        if self.stick_tilt_rad > 0.0 {
+            sticks.elevate += (a_h.x / G).atan() / self.stick_tilt_rad;
+            sticks.roll -= (a_h.y / G).atan() / self.stick_tilt_rad;
+        }
+        // Collective 0 is hover and ±1 the limits; about one g either way (`collective_accel`).
+        sticks.collective += acc_in_world_mps2.z / G;
+        sticks.clamped()
     }
 
     /// As [`LowLevel::update`], with a collective feed-forward added to the PID (the lift the
@@ -231,6 +257,32 @@ mod tests {
             acc_in_world_mps2: Vector3::new(push, 0.0, 0.0),
             ..NavState::default()
         }
+    }
+
+    #[test]
+    fn a_platform_acceleration_is_fed_forward_as_the_tilt_that_gives_it() {
+        // Heading north (yaw 90°): the platform accelerating north at 1 m/s² and west at 0.5 is
+        // forward and to the left; level, on the reference, nothing else to answer.
+        let reference = Reference::hold(Vector3::new(0.0, 0.0, 1.0), 0.0);
+        let n = NavState {
+            pos_in_world_m: Vector3::new(0.0, 0.0, 1.0),
+            euler_rad: Vector3::new(0.0, 0.0, std::f64::consts::FRAC_PI_2),
+            ..NavState::default()
+        };
+        let (mut a, mut b) = (low(false), low(false));
+        let acc = Vector3::new(-0.5, 1.0, 0.2);
+        let with = a.update_with_accel_feedforward(&n, &reference, acc, 0.01);
+        let without = b.update(&n, &reference, 0.01);
+        let tilt = 20f64.to_radians();
+        let want_elevate = (1.0f64 / 9.81).atan() / tilt;
+        let want_roll = -(0.5f64 / 9.81).atan() / tilt;
+        assert!((with.elevate - without.elevate - want_elevate).abs() < 1e-9, "{with:?}");
+        assert!((with.roll - without.roll - want_roll).abs() < 1e-9, "{with:?}");
+        assert!((with.collective - without.collective - 0.2 / 9.81).abs() < 1e-9);
+        // Nothing to feed forward: the plain update, exactly.
+        let (mut c, mut d) = (low(false), low(false));
+        let zero = c.update_with_accel_feedforward(&n, &reference, Vector3::zeros(), 0.01);
+        assert_eq!(zero, d.update(&n, &reference, 0.01));
     }
 
     #[test]

@@ -4,12 +4,15 @@
 //! rules, pausing and climbing on target loss, the final push with its flare, ground contact and
 //! go-around, landed or given up. Pure: time and the estimate are inputs.
 //!
-//! Frames: world ENU (the estimate, the targets); heights above the estimated platform.
+//! Frames: world ENU (the estimate, the targets); heights above the estimated platform; the
+//! distance `d` and the speed `s` relative to the estimated platform (its velocity is zero
+//! when the filter holds it still, and the arithmetic is then the paper's).
 
 use nalgebra::{Vector2, Vector3};
 
 use super::config::{LandingConfig, RuleAction, StepRule};
 use super::go_around::{FinalPush, GoAroundEvent};
+use super::rendezvous::{AbortEvent, behind_point};
 use super::search::expanding_square;
 use super::status::{Blocker, LandingOutput, LandingPhase, LandingStatus, StepEvent};
 use crate::fusion::NavState;
@@ -36,6 +39,13 @@ pub struct Landing {
     /// The skids' contact sensor reported a touchdown during this landing.
     skids_touched: bool,
     last_s: Option<f64>,
+    /// The rendezvous: how long the helicopter has been matched at the point, whether it is
+    /// done for this try; after an abort, the height to hold and how long the platform has been
+    /// followable again.
+    matched_for_s: f64,
+    rendezvous_done: bool,
+    abort_rh_m: f64,
+    calm_for_s: f64,
 }
 
 impl Landing {
@@ -58,6 +68,7 @@ impl Landing {
                 steps: Vec::new(),
                 go_arounds: Vec::new(),
                 predicted_d_m: f64::NAN,
+                aborts: Vec::new(),
             },
             started_s: now_s,
             lost_since_s: None,
@@ -69,6 +80,10 @@ impl Landing {
             flare_collective: None,
             skids_touched: false,
             last_s: None,
+            matched_for_s: 0.0,
+            rendezvous_done: false,
+            abort_rh_m: cfg.start_height_m,
+            calm_for_s: 0.0,
         }
     }
 
@@ -104,7 +119,9 @@ impl Landing {
         let cfg = &self.cfg;
         let rel = nav.rel_pos_m();
         let d = Vector2::new(rel.x, rel.y).norm();
-        let s = nav.vel_in_world_mps.norm();
+        // Algorithm 2's speed is the helicopter's over the deck.
+        let rel_vel = nav.vel_in_world_mps - nav.platform.vel_in_world_mps;
+        let s = rel_vel.norm();
         let h = rel.z;
         let in_view = cfg.target_in_view(last_vision_s, now_s);
         self.seen_once |= in_view;
@@ -118,9 +135,94 @@ impl Landing {
         let platform = nav.platform.pos_in_world_m;
         let above = |rh: f64| platform + Vector3::new(0.0, 0.0, rh);
 
+        // A moving platform (never a still one): the abort, the wait behind it, the rendezvous.
+        let rv = &cfg.rendezvous;
+        let flying = !matches!(
+            st.phase,
+            LandingPhase::Landed | LandingPhase::GaveUp | LandingPhase::Aborting
+        );
+        if flying
+            && !st.ground_contact
+            && let Some(reason) = rv.beyond_following(&nav.platform)
+        {
+            st.aborts.push(AbortEvent { time_s: now_s, reason, h_m: h, d_m: d });
+            if st.aborts.len() > rv.max_retries as usize {
+                st.phase = LandingPhase::GaveUp;
+                return LandingOutput::GiveUp;
+            }
+            st.phase = LandingPhase::Aborting;
+            st.flare = false;
+            self.flare_collective = None;
+            self.landed_for_s = 0.0;
+            self.abort_rh_m = (h + rv.abort_climb_m).max(rv.above_m);
+            self.calm_for_s = 0.0;
+        }
+        if st.phase == LandingPhase::Aborting {
+            let calm = rv.beyond_following(&nav.platform).is_none();
+            self.calm_for_s = if calm { self.calm_for_s + dt } else { 0.0 };
+            if self.calm_for_s < rv.calm_s || !calm {
+                st.blockers.clear();
+                st.next_rule = None;
+                st.next_thresholds = None;
+                let target = behind_point(
+                    &nav.platform,
+                    rv.abort_behind_m,
+                    self.abort_rh_m,
+                    rv.min_speed_mps,
+                );
+                return LandingOutput::Fly {
+                    target_in_world_m: target,
+                    max_descent_mps: cfg.step_descent_mps,
+                };
+            }
+            // Followable again: the landing starts over, with a new rendezvous.
+            st.rh_m = cfg.start_height_m;
+            st.a_m = (h - st.rh_m).abs();
+            self.rendezvous_done = false;
+            self.matched_for_s = 0.0;
+            self.search_rh_m = None;
+            self.started_s = now_s;
+            st.phase = LandingPhase::Searching;
+        }
+        if st.phase == LandingPhase::Searching && !self.rendezvous_done && rv.moving(&nav.platform)
+        {
+            st.phase = LandingPhase::Rendezvous;
+            self.matched_for_s = 0.0;
+        }
+        if st.phase == LandingPhase::Rendezvous {
+            if rv.moving(&nav.platform) {
+                let target = behind_point(&nav.platform, rv.behind_m, rv.above_m, rv.min_speed_mps);
+                let near = (nav.pos_in_world_m - target).norm() < rv.match_distance_m;
+                let slow = s < rv.match_speed_mps;
+                self.matched_for_s = if near && slow { self.matched_for_s + dt } else { 0.0 };
+                if self.matched_for_s < rv.match_hold_s || !(near && slow) {
+                    st.blockers.clear();
+                    if !near {
+                        st.blockers.push(Blocker::Distance);
+                    }
+                    if !slow {
+                        st.blockers.push(Blocker::Speed);
+                    }
+                    st.next_rule = None;
+                    st.next_thresholds = None;
+                    return LandingOutput::Fly {
+                        target_in_world_m: target,
+                        max_descent_mps: cfg.step_descent_mps,
+                    };
+                }
+            }
+            // Matched (or the platform stopped): Algorithm 2 from here, over the platform.
+            self.rendezvous_done = true;
+            self.started_s = now_s;
+            self.search_rh_m = None;
+            st.phase = LandingPhase::Searching;
+        }
+
         match st.phase {
             LandingPhase::Landed => return LandingOutput::Idle,
             LandingPhase::GaveUp => return LandingOutput::GiveUp,
+            // Handled above: they return before this.
+            LandingPhase::Rendezvous | LandingPhase::Aborting => {}
             LandingPhase::Searching => {
                 if in_view {
                     st.phase = LandingPhase::Descending;
@@ -245,8 +347,7 @@ impl Landing {
         // The skids' sensor feeling the deck in the final push is the flare and ground contact
         // at once, wherever the height estimate is.
         let felt = cfg.contact_sensor && self.skids_touched;
-        st.flare =
-            st.phase == LandingPhase::Final && (st.flare || felt || h < cfg.flare_height_m);
+        st.flare = st.phase == LandingPhase::Final && (st.flare || felt || h < cfg.flare_height_m);
         if !st.flare {
             self.flare_collective = None;
         } else if self.flare_collective.is_none() {
@@ -254,7 +355,7 @@ impl Landing {
         }
         st.predicted_d_m = f64::NAN;
         if st.phase == LandingPhase::Final {
-            let v = nav.vel_in_world_mps;
+            let v = rel_vel;
             let ga = &cfg.go_around;
             let push = FinalPush {
                 h_m: h,
