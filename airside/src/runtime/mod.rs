@@ -308,6 +308,16 @@ impl Vehicle {
         self.autopilot.take_off(height_m, self.world.time_s())
     }
 
+    /// New landing and take-off configuration (validated by the caller as the TOML
+    /// configuration is), for the next landing and take-off (`PARAM_SET` over MAVLink).
+    pub fn set_landing_takeoff_config(
+        &mut self,
+        landing: flight::control::landing::LandingConfig,
+        takeoff: flight::control::takeoff::TakeoffConfig,
+    ) {
+        self.autopilot.set_landing_takeoff_config(landing, takeoff);
+    }
+
     /// The safety pilot's receiver: sticks and the switch, received now.
     pub fn pilot_input(&mut self, input: PilotInput) {
         self.autopilot.pilot_input(input, self.world.time_s());

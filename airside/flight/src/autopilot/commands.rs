@@ -24,6 +24,15 @@ impl Autopilot {
         if self.mode == Mode::Idle { Err(CommandError::OnGround) } else { Ok(()) }
     }
 
+    /// Replaces the landing and take-off configuration (the caller validated it, as the TOML
+    /// configuration is): the next landing and take-off start from it, and the checks of the
+    /// commands use it from now on; a landing or take-off under way keeps the values it
+    /// started with.
+    pub fn set_landing_takeoff_config(&mut self, landing: LandingConfig, takeoff: TakeoffConfig) {
+        self.landing_cfg = landing;
+        self.takeoff_cfg = takeoff;
+    }
+
     /// Assisted mode: fly to `target` and hold there.
     pub fn go_to(&mut self, target: GoTo, now_s: f64) -> Result<(), CommandError> {
         self.time_s = now_s;
