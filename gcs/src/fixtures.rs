@@ -54,6 +54,7 @@ pub fn telemetry(seq: u64) -> Telemetry {
             platform_pos_in_world_m: platform,
             platform_heading_rad: heading,
             platform_known: true,
+            platform_vel_in_world_mps: None,
         },
         reference: ReferenceWire {
             pos_in_world_m: [platform[0], platform[1], 5.0],
@@ -89,5 +90,7 @@ pub fn telemetry(seq: u64) -> Telemetry {
         stations: 1,
         control: protocol::msg::ControlWire::Computer,
         pilot_age_s: None,
+        mavlink: None,
+        platform_broadcast: Vec::new(),
     }
 }

@@ -438,3 +438,135 @@ fn the_recording_and_the_view_follow_the_vehicles_welcome() {
     view.build(&st, &mut g);
     assert_eq!(view.pattern(), &Pattern::from_platform(second.platform.as_ref().unwrap()));
 }
+
+#[test]
+fn link_panel_lists_mavlink_peers_and_drops() {
+    let mut station = Station::default();
+    station.ingest(Inbound::StationId(42), 0.0, 0);
+    let mut t = protocol::fixtures::telemetry_full();
+    let m = t.mavlink.as_mut().unwrap();
+    let mut observer = m.peers[0].clone();
+    observer.system_id = 254;
+    observer.component_id = 1;
+    observer.address = "192.168.1.9:14550".into();
+    observer.signed = false;
+    observer.commander = false;
+    observer.connected = false;
+    observer.heartbeat_age_s = 7.3;
+    m.peers.push(observer);
+    t.commander = Some(m.peers[0].station_id);
+    t.stations = 2;
+    station.ingest(Inbound::Telemetry(Arc::new(t)), 0.0, 0);
+    let mut harness = Harness::new_ui_state(
+        |ui, s: &mut (LinkPanel, Station)| s.0.ui(ui, &s.1, 0.5),
+        (LinkPanel, station),
+    );
+    harness.run();
+    harness.get_by_label(
+        "3 unsigned, 1 wrongly signed, 0 replayed, 2 malformed, 1 unknown ids, 1 refused",
+    );
+    harness
+        .get_by_label("MAVLink 255/190 at 127.0.0.1:14550, signed, commander, heartbeat 0.4 s ago");
+    harness.get_by_label(
+        "MAVLink 254/1 at 192.168.1.9:14550, UNSIGNED, observer, heartbeat 7.3 s ago (lost)",
+    );
+    harness.get_by_label("MAVLink station 255/190");
+    harness.get_by_label("2 connected (1 on MAVLink)");
+}
+
+#[test]
+fn link_panel_without_a_mavlink_endpoint_says_nothing_of_it() {
+    let mut station = Station::default();
+    station.ingest(Inbound::Telemetry(Arc::new(gcs::fixtures::telemetry(3))), 0.0, 0);
+    let mut harness = Harness::new_ui_state(
+        |ui, s: &mut (LinkPanel, Station)| s.0.ui(ui, &s.1, 0.5),
+        (LinkPanel, station),
+    );
+    harness.run();
+    assert!(harness.query_by_label("MAVLink dropped").is_none());
+    harness.get_by_label("1 connected (0 on MAVLink)");
+}
+
+/// A platform on a moving truck: the station keeps its track and the truck's broadcast, the
+/// landing-step panel shows the helicopter relative to it, and the 3D view draws its velocity.
+fn moving_platform_telemetry(k: u64) -> protocol::Telemetry {
+    let mut t = gcs::fixtures::telemetry(k);
+    let time = t.time_s;
+    // The truck drives east at 5 m/s; the helicopter 3 m behind and 2 m above it, 0.4 m/s
+    // faster and sinking at 0.2 m/s.
+    let truck = [5.0 * time, 6.0, 1.5];
+    t.state.platform_pos_in_world_m = truck;
+    t.state.platform_heading_rad = 0.0;
+    t.state.platform_vel_in_world_mps = Some([5.0, 0.0, 0.0]);
+    t.state.pos_in_world_m = [truck[0] - 3.0, truck[1], truck[2] + 2.0];
+    t.state.vel_in_world_mps = [5.4, 0.0, -0.2];
+    t.truth = None;
+    t.platform_broadcast = vec![protocol::msg::PlatformBroadcastSample {
+        valid_at_s: time - 0.1,
+        pos_in_world_m: [truck[0] - 0.5 + 0.3, truck[1] + 0.2, truck[2]],
+        vel_in_world_mps: [5.1, 0.1, 0.0],
+    }];
+    t
+}
+
+#[test]
+fn a_moving_platform_has_its_track_its_broadcast_and_the_relative_motion() {
+    let mut station = Station::default();
+    for k in 1..=50 {
+        station.ingest(Inbound::Telemetry(Arc::new(moving_platform_telemetry(k))), 0.0, 0);
+    }
+    let track = &station.tracks.platform;
+    assert_eq!(track.len(), 50);
+    let (first, last) = (track.points().get(0).unwrap(), track.last().unwrap());
+    let v =
+        (last.pos_in_world_m[0] - first.pos_in_world_m[0]) as f64 / (last.time_s - first.time_s);
+    assert!((v - 5.0).abs() < 1e-3, "the platform's track moves with the truck: {v} m/s");
+    assert_eq!(station.tracks.broadcast.len(), 50);
+
+    let mut harness = Harness::new_ui_state(
+        |ui, s: &mut (LandingPanel, Station)| s.0.ui(ui, &s.1),
+        (LandingPanel, station),
+    );
+    harness.run();
+    harness.get_by_label(
+        "relative to the platform: 3.00 m away, 2.00 m above; speed 0.40 m/s horizontal, -0.20 m/s vertical",
+    );
+    harness.get_by_label("platform moving at 5.00 m/s (18.0 km/h)");
+}
+
+#[test]
+fn the_3d_view_draws_the_platforms_velocity_and_tracks() {
+    use gcs::scene::SceneView;
+    use gcs::scene::geometry::Geometry;
+    let build = |moving: bool| {
+        let mut st = Station::default();
+        for k in 1..=20 {
+            let mut t = moving_platform_telemetry(k);
+            if !moving {
+                t.state.platform_vel_in_world_mps = None;
+                t.state.platform_pos_in_world_m = [12.0, 6.0, 1.5];
+                t.platform_broadcast.clear();
+            }
+            st.ingest(Inbound::Telemetry(Arc::new(t)), 0.0, 0);
+        }
+        let mut g = Geometry::default();
+        SceneView::new(Ok(Pattern::fallback())).build(&st, &mut g);
+        g
+    };
+    let (moving, still) = (build(true), build(false));
+    // The arrow: a shaft and two barbs (6 vertices), from the platform's centre 5 m along x.
+    let color = gcs::tracks::TrackKind::Platform.rgba();
+    let arrow: Vec<[f32; 3]> =
+        moving.lines.iter().filter(|v| v.color == color).map(|v| v.pos).collect();
+    let truck = moving_platform_telemetry(20).state.platform_pos_in_world_m.map(|x| x as f32);
+    let tip = [truck[0] + 5.0, truck[1], truck[2]];
+    let has = |p: [f32; 3]| arrow.iter().any(|q| (0..3).all(|i| (q[i] - p[i]).abs() < 1e-4));
+    assert!(has(truck) && has(tip), "no arrow from {truck:?} to {tip:?} in {arrow:?}");
+    // The still platform: no arrow, and its track is one place (segments of zero length).
+    let still_arrow = still.lines.iter().filter(|v| v.color == color).count();
+    assert!(still_arrow < arrow.len(), "{still_arrow} {}", arrow.len());
+    // The broadcast as crosses (three segments each).
+    let b = gcs::tracks::TrackKind::Broadcast.rgba();
+    assert_eq!(moving.lines.iter().filter(|v| v.color == b).count(), 20 * 6);
+    assert_eq!(still.lines.iter().filter(|v| v.color == b).count(), 0);
+}

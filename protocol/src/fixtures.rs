@@ -5,7 +5,8 @@
 
 use crate::msg::{
     AirframeInfo, CameraInfo, ControlWire, EstimatorDiagnostics, FEATURE_PILOT, FEATURE_TAKE_OFF,
-    GpsSample, LandingStep, ModeWire, PlatformInfo, RectangleInfo, ReferenceWire, SourceCountsWire,
+    GpsSample, LandingStep, MavlinkDropsWire, MavlinkPeerWire, MavlinkWire, ModeWire,
+    PlatformBroadcastSample, PlatformInfo, RectangleInfo, ReferenceWire, SourceCountsWire,
     StateEstimate, Telemetry, TrueState, VisionSample, Welcome,
 };
 
@@ -79,6 +80,7 @@ pub fn state() -> StateEstimate {
         platform_pos_in_world_m: [12.0, 6.0, 0.0],
         platform_heading_rad: 0.5,
         platform_known: true,
+        platform_vel_in_world_mps: None,
     }
 }
 
@@ -110,6 +112,8 @@ pub fn telemetry_minimal() -> Telemetry {
         stations: 1,
         control: ControlWire::Computer,
         pilot_age_s: None,
+        mavlink: None,
+        platform_broadcast: Vec::new(),
     }
 }
 
@@ -117,6 +121,12 @@ pub fn telemetry_minimal() -> Telemetry {
 pub fn telemetry_full() -> Telemetry {
     Telemetry {
         mode: ModeWire::Landing,
+        state: StateEstimate { platform_vel_in_world_mps: Some([2.0, 0.5, 0.0]), ..state() },
+        platform_broadcast: vec![PlatformBroadcastSample {
+            valid_at_s: 0.38,
+            pos_in_world_m: [12.3, 6.1, 1.5],
+            vel_in_world_mps: [2.1, 0.4, 0.0],
+        }],
         landing: Some(LandingStep {
             rh_m: 2.0,
             d_m: 0.3,
@@ -161,6 +171,26 @@ pub fn telemetry_full() -> Telemetry {
         commander: Some(7),
         control: ControlWire::Pilot,
         pilot_age_s: Some(0.02),
+        mavlink: Some(MavlinkWire {
+            dropped: MavlinkDropsWire {
+                unsigned: 3,
+                wrongly_signed: 1,
+                replayed: 0,
+                malformed: 2,
+                unknown_id: 1,
+                refused: 1,
+            },
+            peers: vec![MavlinkPeerWire {
+                system_id: 255,
+                component_id: 190,
+                address: "127.0.0.1:14550".into(),
+                signed: true,
+                station_id: 0x4d41_564c_0000_ffbe,
+                commander: true,
+                connected: true,
+                heartbeat_age_s: 0.4,
+            }],
+        }),
         ..telemetry_minimal()
     }
 }

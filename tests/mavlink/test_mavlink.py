@@ -4,9 +4,11 @@ scripts/setup.sh): `airside serve --mavlink udpin:...` on loopback, signing on.
 
 What it checks (issue 20's "done when"): the heartbeat, positions that agree with each other and
 with the geodetic origin, the parameters listed, take-off / go-to / land commanded and
-acknowledged, EXTENDED_SYS_STATE ending on the ground on the platform; unsigned, wrongly signed
-and replayed commands change nothing and are counted (SYS_STATUS errors_count1..3); bad
-parameters are refused; a malformed-frame fuzz over UDP leaves the vehicle flying.
+acknowledged, EXTENDED_SYS_STATE ending on the ground on the platform; PARAM_SET of flight keys
+validated as the TOML file is and taking effect (the take-off climbs at the rate set); unsigned,
+wrongly signed and replayed commands change nothing and are counted (SYS_STATUS
+errors_count1..3); bad parameters are refused; a malformed-frame fuzz over UDP leaves the
+vehicle flying.
 
 Usage: test_mavlink.py [AIRSIDE_BINARY]  (default: target/debug/airside under the repository;
 CARGO_TARGET_DIR is honoured). Ends with a line "N passed, N failed".
@@ -203,11 +205,38 @@ def main():
         lat0 = gcs.params.get("GEO_LAT_DEG", (None,))[0]
         lon0 = gcs.params.get("GEO_LON_DEG", (None,))[0]
         check("TKO_MAX_H_M is [takeoff] max_height_m", gcs.params.get("TKO_MAX_H_M", (0,))[0] == 100.0)
-        gcs.m.mav.param_set_send(1, 1, b"TKO_MAX_H_M", 5.0, mav.MAV_PARAM_TYPE_REAL32)
-        gcs.m.mav.param_set_send(1, 1, b"MAV_HB_TMO_S", 3.0, mav.MAV_PARAM_TYPE_REAL32)
-        ok = gcs.wait(lambda s: s.params.get("MAV_HB_TMO_S", (0,))[0] == 3.0, 5)
-        check("PARAM_SET: the settable key answers its new value, a read-only one its old",
-              ok and gcs.params["TKO_MAX_H_M"][0] == 100.0)
+        mass = gcs.params.get("HELI_MASS_KG", (None,))[0]
+
+        def param_set(name, value):
+            """Sends PARAM_SET; the PARAM_VALUE of `name` that answers it and the texts since."""
+            with gcs.lock:
+                gcs.params.pop(name, None)
+                n = len(gcs.texts)
+            gcs.m.mav.param_set_send(1, 1, name.encode(), value, mav.MAV_PARAM_TYPE_REAL32)
+            got = gcs.wait(lambda s: s.params.get(name), 5)
+            time.sleep(0.2)  # the refusal's STATUSTEXT comes with it
+            with gcs.lock:
+                return (got[0] if got else None), "".join(gcs.texts[n:])
+
+        v, text = param_set("HELI_MASS_KG", 3.0)
+        check("PARAM_SET of a read-only key: refused, the old value answered",
+              v == mass and "read-only" in text and "heli.mass_kg" in text, (v, text))
+        v, text = param_set("TKO_MAX_H_M", 0.1)
+        check("PARAM_SET out of the TOML range: refused naming the key, the old value answered",
+              v == 100.0 and "takeoff.max_height_m" in text and "within" in text, (v, text))
+        v, text = param_set("TKO_CLIMB_MPS", float("nan"))
+        check("PARAM_SET of NaN: refused, the old value answered",
+              v == 1.0 and "takeoff.climb_mps" in text, (v, text))
+        v, text = param_set("TKO_MAX_H_M", 8.0)
+        check("PARAM_SET of a flight key: the new value in force", v == 8.0 and "refused" not in text, (v, text))
+        # Twice the default climb: the take-off below must climb at it.
+        v, _ = param_set("TKO_CLIMB_MPS", 2.0)
+        check("PARAM_SET TKO_CLIMB_MPS 2", v == 2.0, v)
+        v, _ = param_set("MAV_HB_TMO_S", 3.0)
+        check("PARAM_SET of the endpoint's heartbeat timeout", v == 3.0, v)
+        gcs.m.mav.param_request_read_send(1, 1, b"TKO_MAX_H_M", -1)
+        time.sleep(0.5)
+        check("PARAM_REQUEST_READ answers the value in force", gcs.params["TKO_MAX_H_M"][0] == 8.0)
 
         # Positions: global and local agree with each other and with the origin.
         gp = gcs.wait(lambda s: s.latest.get("GLOBAL_POSITION_INT"), 5)
@@ -254,10 +283,11 @@ def main():
             s.close()
 
         # Bad parameters.
-        for h in (float("nan"), 500.0):
+        for h in (float("nan"), 500.0, 10.0):
             n = gcs.command_long(mav.MAV_CMD_NAV_TAKEOFF, [0, 0, 0, 0, 0, 0, h])
             a = gcs.ack_after(n, mav.MAV_CMD_NAV_TAKEOFF)
-            check(f"take-off to {h} m is denied", a is not None and a.result == mav.MAV_RESULT_DENIED, a)
+            check(f"take-off to {h} m is denied (TKO_MAX_H_M 8)",
+                  a is not None and a.result == mav.MAV_RESULT_DENIED, a)
         n = gcs.command_long(mav.MAV_CMD_DO_FLIGHTTERMINATION, [1, 0, 0, 0, 0, 0, 0])
         a = gcs.ack_after(n, mav.MAV_CMD_DO_FLIGHTTERMINATION)
         check("an unsupported command is answered UNSUPPORTED",
@@ -271,9 +301,17 @@ def main():
         n = gcs.command_long(mav.MAV_CMD_NAV_TAKEOFF, [0, 0, 0, float("nan"), 0, 0, 5.0])
         a = gcs.ack_after(n, mav.MAV_CMD_NAV_TAKEOFF)
         check("take-off to 5 m accepted", a is not None and a.result == mav.MAV_RESULT_ACCEPTED, a)
-        up = gcs.wait(lambda s: s.latest["HEARTBEAT"].custom_mode == 2
-                      and s.latest["LOCAL_POSITION_NED"].z < -4.0, 60 / SPEED + 10)
+        climb = []
+
+        def climbed(s):
+            lp = s.latest["LOCAL_POSITION_NED"]
+            climb.append(-lp.vz)
+            return s.latest["HEARTBEAT"].custom_mode == 2 and lp.z < -4.0
+        up = gcs.wait(climbed, 60 / SPEED + 10)
         check("took off and holds at 5 m (assisted)", up, gcs.get("LOCAL_POSITION_NED"))
+        # The shaped reference climbs at TKO_CLIMB_MPS; the default's 1 m/s could not give this.
+        check("... climbing at the TKO_CLIMB_MPS set in flight (2 m/s)",
+              1.4 < max(climb) < 2.8, f"fastest climb {max(climb):.2f} m/s")
         ext = gcs.get("EXTENDED_SYS_STATE")
         check("EXTENDED_SYS_STATE in the air", ext.landed_state == mav.MAV_LANDED_STATE_IN_AIR, ext)
 

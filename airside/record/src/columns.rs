@@ -108,6 +108,9 @@ pub(crate) struct TelemetryColumns {
     pub(crate) true_heli: Series,
     pub(crate) true_platform: Series,
     pub(crate) landing: [Series; 4],
+    /// The helicopter relative to the platform: (distance, height) and (horizontal, vertical)
+    /// speed.
+    pub(crate) relative: [Series; 2],
     pub(crate) innovation_gps: Series,
     pub(crate) innovation_vision: Series,
     pub(crate) gating: [Series; 3],
@@ -124,6 +127,8 @@ impl TelemetryColumns {
             true_platform: Series::new(paths::TRUE_PLATFORM, Kind::Pose),
             landing: [paths::LANDING_RH, paths::LANDING_D, paths::LANDING_S, paths::LANDING_A]
                 .map(|p| Series::new(p, Kind::Scalars(1))),
+            relative: [paths::RELATIVE_POSITION, paths::RELATIVE_SPEED]
+                .map(|p| Series::new(p, Kind::Scalars(2))),
             innovation_gps: Series::new(paths::INNOVATION_GPS, Kind::Scalars(3)),
             innovation_vision: Series::new(paths::INNOVATION_VISION, Kind::Scalars(3)),
             gating: [paths::GATING_GPS, paths::GATING_COMPASS, paths::GATING_VISION]
@@ -144,6 +149,7 @@ impl TelemetryColumns {
         ]
         .into_iter()
         .chain(&mut self.landing)
+        .chain(&mut self.relative)
         .chain(&mut self.gating)
         {
             s.send(rec);

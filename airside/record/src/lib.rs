@@ -45,6 +45,9 @@ use columns::TelemetryColumns;
 use stream::ok;
 use track::Track;
 
+/// The platform's track keeps a new point only once the estimate moved this far from the last.
+const PLATFORM_STILL_M: f64 = 0.01;
+
 /// Tracks are re-logged whole at most this often (vehicle time): each log replaces the strip.
 const TRACK_LOG_PERIOD_S: f64 = 0.5;
 
@@ -62,6 +65,10 @@ pub struct Recorder {
     estimate: Track,
     reference: Track,
     truth: Track,
+    platform: Track,
+    broadcast: Track,
+    /// The platform's velocity arrow of the latest sample, logged with the tracks.
+    platform_velocity: Option<re_sdk_types::archetypes::Arrows3D>,
     last_track_log_s: Option<f64>,
     /// The downscale of the image the current pinhole describes.
     pinhole_downscale: Option<u32>,
@@ -89,6 +96,9 @@ impl Recorder {
             estimate: Track::default(),
             reference: Track::default(),
             truth: Track::default(),
+            platform: Track::default(),
+            broadcast: Track::default(),
+            platform_velocity: None,
             last_track_log_s: None,
             pinhole_downscale: None,
             last_wall_us: None,
@@ -146,7 +156,9 @@ impl Recorder {
         self.telemetry_batch = n.max(1);
     }
 
-    /// One telemetry sample: poses, tracks, landing step, innovations and gating. The poses,
+    /// One telemetry sample: poses, tracks (the platform's and its broadcast's too), the
+    /// platform's velocity (logged with the tracks), landing step, the motion relative to the
+    /// platform, innovations and gating. The poses,
     /// landing step, innovations and gating are kept and sent as columns, a chunk per entity
     /// every [`Self::set_telemetry_batch`] samples.
     pub fn log_telemetry(&mut self, t: &Telemetry) {
@@ -182,6 +194,10 @@ impl Recorder {
             for (series, v) in c.landing.iter_mut().zip([l.rh_m, l.d_m, l.s_mps, l.a_m]) {
                 series.push(rec, ts, wall_s, &[v]);
             }
+        }
+        if let Some((position, speed)) = scene::relative_to_platform(s) {
+            c.relative[0].push(rec, ts, wall_s, &position);
+            c.relative[1].push(rec, ts, wall_s, &speed);
         }
         if let Some(g) = t.gps.last() {
             let r = scene::minus(g.pos_in_world_m, s.pos_in_world_m);
@@ -219,6 +235,21 @@ impl Recorder {
         }
         self.estimate.push(t.time_s, s.pos_in_world_m);
         self.reference.push(t.time_s, t.reference.pos_in_world_m);
+        // A still platform's estimate barely moves: a point that did not move is not kept, so
+        // its strip is not re-logged for nothing.
+        let p = s.platform_pos_in_world_m;
+        let moved = self.platform.points.back().is_none_or(|b| {
+            (0..3).map(|i| (f64::from(b[i]) - p[i]).powi(2)).sum::<f64>() > PLATFORM_STILL_M.powi(2)
+        });
+        if s.platform_known && moved {
+            self.platform.push(t.time_s, p);
+        }
+        for b in &t.platform_broadcast {
+            self.broadcast.push(b.valid_at_s, b.pos_in_world_m);
+        }
+        if let Some(a) = scene::platform_velocity_arrow(s) {
+            self.platform_velocity = Some(a);
+        }
         let due = self
             .last_track_log_s
             .is_none_or(|l| t.time_s - l >= TRACK_LOG_PERIOD_S || t.time_s < l || t.landed);
@@ -230,9 +261,13 @@ impl Recorder {
 
     fn log_tracks(&mut self) {
         let rec = &self.rec;
+        if let Some(a) = self.platform_velocity.take() {
+            ok(rec.log(paths::PLATFORM_VELOCITY, &a));
+        }
         for (path, track, color) in [
             (paths::TRACK_GPS, &mut self.gps, scene::GPS_COLOR),
             (paths::TRACK_VISION, &mut self.vision, scene::VISION_COLOR),
+            (paths::TRACK_PLATFORM_BROADCAST, &mut self.broadcast, scene::BROADCAST_COLOR),
         ] {
             if std::mem::take(&mut track.dirty) {
                 let pts = track.points.iter().copied();
@@ -246,6 +281,7 @@ impl Recorder {
             (paths::TRACK_ESTIMATE, &mut self.estimate, scene::ESTIMATE_COLOR),
             (paths::TRACK_REFERENCE, &mut self.reference, scene::REFERENCE_COLOR),
             (paths::TRACK_TRUTH, &mut self.truth, scene::TRUTH_COLOR),
+            (paths::TRACK_PLATFORM, &mut self.platform, scene::PLATFORM_COLOR),
         ] {
             if std::mem::take(&mut track.dirty) {
                 let strip: Vec<[f32; 3]> = track.points.iter().copied().collect();

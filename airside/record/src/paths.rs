@@ -35,6 +35,18 @@ pub const TRACK_ESTIMATE: &str = "world/tracks/estimate";
 pub const TRACK_REFERENCE: &str = "world/tracks/reference";
 /// LineStrips3D: the true position (simulation only).
 pub const TRACK_TRUTH: &str = "world/tracks/truth";
+/// LineStrips3D: the estimated platform centre (a truck's track; a point for a still one).
+pub const TRACK_PLATFORM: &str = "world/tracks/platform";
+/// Points3D: the platform's own broadcast positions (a truck's GPS). Only with a platform that
+/// broadcasts, so not in [`ALL`].
+pub const TRACK_PLATFORM_BROADCAST: &str = "world/tracks/platform_broadcast";
+/// Arrows3D: the platform's estimated velocity from its centre (world frame, one second of
+/// motion; zero for a still platform).
+pub const PLATFORM_VELOCITY: &str = "world/platform_velocity";
+/// Scalars: the helicopter relative to the platform: horizontal distance and height (m), and
+/// horizontal and vertical speed (m/s).
+pub const RELATIVE_POSITION: &str = "landing/relative/position";
+pub const RELATIVE_SPEED: &str = "landing/relative/speed";
 /// Scalars: the landing step's rh, d, s and a (Algorithm 2).
 pub const LANDING_RH: &str = "landing/rh";
 pub const LANDING_D: &str = "landing/d";
@@ -70,6 +82,10 @@ pub const ALL: &[&str] = &[
     TRACK_ESTIMATE,
     TRACK_REFERENCE,
     TRACK_TRUTH,
+    TRACK_PLATFORM,
+    PLATFORM_VELOCITY,
+    RELATIVE_POSITION,
+    RELATIVE_SPEED,
     LANDING_RH,
     LANDING_D,
     LANDING_S,

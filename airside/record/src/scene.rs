@@ -8,10 +8,10 @@
 //! read from the wire by `protocol::msg::pose`, the one reading every side uses.
 
 use protocol::msg::{
-    AirframeInfo, CameraFrame, CameraInfo, PlatformInfo, SourceCountsWire, Vec3, Welcome, Wxyz,
-    body_in_world_from_vision, world_from_body_wxyz, world_from_platform_wxyz,
+    AirframeInfo, CameraFrame, CameraInfo, PlatformInfo, SourceCountsWire, StateEstimate, Vec3,
+    Welcome, Wxyz, body_in_world_from_vision, world_from_body_wxyz, world_from_platform_wxyz,
 };
-use re_sdk_types::archetypes::{Boxes3D, Image, Pinhole, Transform3D, ViewCoordinates};
+use re_sdk_types::archetypes::{Arrows3D, Boxes3D, Image, Pinhole, Transform3D, ViewCoordinates};
 use re_sdk_types::components::FillMode;
 use re_sdk_types::datatypes::Quaternion;
 
@@ -23,6 +23,8 @@ pub const VISION_COLOR: u32 = 0x40_C0_40_FF;
 pub const ESTIMATE_COLOR: u32 = 0x40_80_F0_FF;
 pub const REFERENCE_COLOR: u32 = 0xF0_C0_30_FF;
 pub const TRUTH_COLOR: u32 = 0xC0_C0_C0_FF;
+pub const PLATFORM_COLOR: u32 = 0xD0_60_F0_FF;
+pub const BROADCAST_COLOR: u32 = 0xF0_D0_40_FF;
 pub const CORNER_COLOR: u32 = 0xFF_30_30_FF;
 const BOARD_COLOR: u32 = 0x20_20_20_FF;
 const WHITE_COLOR: u32 = 0xF0_F0_F0_FF;
@@ -239,6 +241,34 @@ pub fn rejections(c: &SourceCountsWire) -> [f64; 3] {
 /// The station's and the recordings' one event-text table (`protocol::msg::event_text`).
 pub use protocol::msg::event_text;
 
+/// The platform's estimated velocity as an arrow: its origin (the platform's centre) and its
+/// vector (one second of motion), world frame; `None` until the vehicle knows a platform. A
+/// still platform's vector is zero.
+pub fn platform_velocity_parts(s: &StateEstimate) -> Option<([f32; 3], [f32; 3])> {
+    s.platform_known.then(|| (f3(s.platform_pos_in_world_m), f3(s.platform_velocity())))
+}
+
+/// [`platform_velocity_parts`] as the recording's arrow.
+pub fn platform_velocity_arrow(s: &StateEstimate) -> Option<Arrows3D> {
+    let (origin, vector) = platform_velocity_parts(s)?;
+    Some(
+        Arrows3D::from_vectors([vector])
+            .with_origins([origin])
+            .with_colors([PLATFORM_COLOR])
+            .with_radii([LINE_RADIUS_M]),
+    )
+}
+
+/// The helicopter relative to the platform, as the recording's scalars: (horizontal distance,
+/// height) in metres and (horizontal, vertical) speed in m/s. `None` until the vehicle knows a
+/// platform.
+pub fn relative_to_platform(s: &StateEstimate) -> Option<([f64; 2], [f64; 2])> {
+    s.platform_known.then(|| {
+        let r = s.relative_to_platform();
+        ([r.distance_m, r.height_m], [r.horizontal_speed_mps, r.vertical_speed_mps])
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -335,5 +365,29 @@ mod tests {
         use protocol::msg::{Event, EventKind};
         let e = Event { seq: 1, time_s: 2.0, kind: EventKind::TargetLost };
         assert_eq!(event_text(&e), ("vision lost the platform".into(), "WARN"));
+    }
+
+    /// A platform on a moving truck: the arrow is its velocity from its centre, the relative
+    /// motion is the helicopter's minus the platform's; a still platform (an older vehicle)
+    /// gives a zero arrow and the helicopter's own speed; no platform known, neither.
+    #[test]
+    fn a_moving_platform_gives_its_velocity_and_the_relative_motion() {
+        let mut s = protocol::fixtures::state();
+        s.pos_in_world_m = [14.0, 9.0, 4.0];
+        s.vel_in_world_mps = [8.0, 0.5, -0.3];
+        s.platform_pos_in_world_m = [10.0, 6.0, 1.5];
+        s.platform_vel_in_world_mps = Some([7.5, 0.5, 0.0]);
+        let (origin, vector) = platform_velocity_parts(&s).expect("a platform is known");
+        assert_eq!((origin, vector), ([10.0, 6.0, 1.5], [7.5, 0.5, 0.0]));
+        assert!(platform_velocity_arrow(&s).is_some());
+        let (pos, speed) = relative_to_platform(&s).unwrap();
+        assert!((pos[0] - 5.0).abs() < 1e-12 && (pos[1] - 2.5).abs() < 1e-12, "{pos:?}");
+        assert!((speed[0] - 0.5).abs() < 1e-12 && (speed[1] + 0.3).abs() < 1e-12, "{speed:?}");
+        s.platform_vel_in_world_mps = None;
+        assert_eq!(platform_velocity_parts(&s).unwrap().1, [0.0; 3]);
+        let (_, speed) = relative_to_platform(&s).unwrap();
+        assert!((speed[0] - 8.0f64.hypot(0.5)).abs() < 1e-12, "{speed:?}");
+        s.platform_known = false;
+        assert!(platform_velocity_arrow(&s).is_none() && relative_to_platform(&s).is_none());
     }
 }

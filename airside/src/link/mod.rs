@@ -9,4 +9,7 @@ pub use adapter::{
     Adapter, AssistedFailsafe, FailsafePolicy, LandingFailsafe, LandingHooks, Refusal,
     VehicleHooks, refusal,
 };
-pub use server::{LocalStation, ServeOptions, ServerHandle, StationPort, Stats, start};
+pub use server::{
+    ConfigReply, FlightConfigChange, LocalStation, MavlinkReport, ServeOptions, ServerHandle,
+    StationPort, Stats, start,
+};

@@ -8,16 +8,16 @@
 
 use std::collections::{HashMap, VecDeque};
 use std::net::SocketAddr;
-use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use mavlink::MessageData;
 use mavlink::dialects::common::*;
 use protocol::codec::FrameDecoder;
 use protocol::msg::{
-    Command, CommandResult, Event, EventKind, GpsSample, Message, Telemetry, VisionSample,
-    event_text,
+    Command, CommandResult, Event, EventKind, GpsSample, MavlinkPeerWire, MavlinkWire, Message,
+    Telemetry, VisionSample, event_text,
 };
 use tokio::net::UdpSocket;
 use tokio::sync::{broadcast, mpsc};
@@ -29,7 +29,7 @@ use super::params::{self, Params};
 use super::rates::Schedule;
 use super::signing::{Signer, Verdict, Verifier, timestamp_now};
 use super::streams::{self, Freshness, Home, StreamContext};
-use crate::link::{LocalStation, StationPort};
+use crate::link::{ConfigReply, FlightConfigChange, LocalStation, StationPort};
 
 /// The vehicle's component: the autopilot.
 const COMPONENT: u8 = 1;
@@ -62,9 +62,54 @@ pub async fn start(opts: MavlinkOptions, port: StationPort) -> Result<MavlinkHan
     let socket = UdpSocket::bind(bind).await.map_err(MavlinkError::Bind)?;
     let local_addr = socket.local_addr().map_err(MavlinkError::Bind)?;
     let stats = Arc::new(MavlinkStats::default());
-    let ep = Endpoint::new(opts, port, socket, stats.clone());
+    let board: Arc<Mutex<PeerBoard>> = Arc::default();
+    let (s, b) = (stats.clone(), board.clone());
+    port.report_mavlink(Arc::new(move || MavlinkWire {
+        dropped: s.drops(),
+        peers: b.lock().map(|b| b.wire(Instant::now())).unwrap_or_default(),
+    }));
+    let mut ep = Endpoint::new(opts, port, socket, stats.clone());
+    ep.board = board;
     let task = tokio::spawn(ep.run());
     Ok(MavlinkHandle { local_addr, stats, task })
+}
+
+/// What the server's telemetry says of each ground station heard (`telemetry.mavlink.peers`),
+/// written by the endpoint's task, read on the simulation thread.
+#[derive(Debug, Default)]
+struct PeerBoard(HashMap<(u32, u8), PeerSeen>);
+
+#[derive(Debug, Clone)]
+struct PeerSeen {
+    addr: SocketAddr,
+    signed: bool,
+    connected: bool,
+    last_frame: Instant,
+    last_heartbeat: Instant,
+}
+
+impl PeerBoard {
+    /// The stations heard within the audience window, by ids; `commander` is the server's to
+    /// set.
+    fn wire(&self, now: Instant) -> Vec<MavlinkPeerWire> {
+        let mut out: Vec<MavlinkPeerWire> = self
+            .0
+            .iter()
+            .filter(|(_, p)| now.duration_since(p.last_frame) <= AUDIENCE_WINDOW)
+            .map(|(&(sys, comp), p)| MavlinkPeerWire {
+                system_id: sys,
+                component_id: u32::from(comp),
+                address: p.addr.to_string(),
+                signed: p.signed,
+                station_id: station_id(sys, comp),
+                commander: false,
+                connected: p.connected,
+                heartbeat_age_s: now.duration_since(p.last_heartbeat).as_secs_f64(),
+            })
+            .collect();
+        out.sort_by_key(|p| (p.system_id, p.component_id));
+        out
+    }
 }
 
 struct Peer {
@@ -107,6 +152,19 @@ struct Endpoint {
     fresh: Freshness,
     failsafe: bool,
     statustext_id: u16,
+    board: Arc<Mutex<PeerBoard>>,
+    /// The vehicle's answers to flight-key changes, and the changes waiting for one, by token.
+    configs: (ConfigReply, mpsc::UnboundedReceiver<(u64, Result<(), String>)>),
+    pending_params: HashMap<u64, PendingParam>,
+    next_token: u64,
+}
+
+/// A `PARAM_SET` of a flight key the vehicle has not answered yet.
+struct PendingParam {
+    to: SocketAddr,
+    name: String,
+    /// The whole configuration with the new value, validated.
+    staged: Box<crate::config::AirsideConfig>,
 }
 
 /// Counts one frame into its counter.
@@ -142,6 +200,10 @@ impl Endpoint {
             fresh: Freshness::default(),
             failsafe: false,
             statustext_id: 0,
+            board: Arc::default(),
+            configs: mpsc::unbounded_channel(),
+            pending_params: HashMap::new(),
+            next_token: 0,
         }
     }
 
@@ -177,6 +239,11 @@ impl Endpoint {
                 r = self.results.1.recv() => {
                     if let Some((station, result)) = r {
                         self.on_result(station, &result);
+                    }
+                }
+                c = self.configs.1.recv() => {
+                    if let Some((token, result)) = c {
+                        self.on_config_result(token, result);
                     }
                 }
                 _ = tick.tick() => self.on_tick(),
@@ -274,6 +341,15 @@ impl Endpoint {
             if p.station.is_some() && now.duration_since(p.last_heartbeat) > timeout {
                 p.station = None;
                 lost.push(*k);
+            }
+        }
+        if !lost.is_empty()
+            && let Ok(mut b) = self.board.lock()
+        {
+            for k in &lost {
+                if let Some(p) = b.0.get_mut(k) {
+                    p.connected = false;
+                }
             }
         }
         for (sys, comp) in lost {
@@ -386,13 +462,14 @@ impl Endpoint {
                 continue;
             };
             bump(&self.stats.accepted);
-            self.heard((sys, comp), from, matches!(msg, MavMessage::HEARTBEAT(_)));
+            let signed = verdict == Verdict::Signed;
+            self.heard((sys, comp), from, matches!(msg, MavMessage::HEARTBEAT(_)), signed);
             self.on_message((sys, comp), from, msg);
         }
     }
 
     /// An authenticated frame from a station: it is (still) connected.
-    fn heard(&mut self, key: (u32, u8), from: SocketAddr, heartbeat: bool) {
+    fn heard(&mut self, key: (u32, u8), from: SocketAddr, heartbeat: bool, signed: bool) {
         let now = Instant::now();
         let p = self.peers.entry(key).or_insert_with(|| Peer {
             addr: from,
@@ -405,6 +482,18 @@ impl Endpoint {
         p.last_frame = now;
         if heartbeat || p.station.is_none() {
             p.last_heartbeat = now;
+        }
+        if let Ok(mut b) = self.board.lock() {
+            b.0.insert(
+                key,
+                PeerSeen {
+                    addr: from,
+                    signed,
+                    connected: true,
+                    last_frame: now,
+                    last_heartbeat: p.last_heartbeat,
+                },
+            );
         }
         if p.station.is_none() {
             let id = station_id(key.0, key.1);
@@ -459,21 +548,7 @@ impl Endpoint {
             }
             MavMessage::PARAM_SET(m) if self.for_us(m.target_system, m.target_component) => {
                 let name = params::name_of(&m.param_id[..]);
-                match self.params.set(&name, m.param_value) {
-                    Ok((i, _)) => self.send_param(i, from),
-                    Err(e) => {
-                        bump(&self.stats.invalid_commands);
-                        self.statustext(
-                            MavSeverity::MAV_SEVERITY_WARNING,
-                            &format!("PARAM_SET refused: {e}"),
-                            Some(from),
-                        );
-                        // The spec: answer with the value in force.
-                        if let Some((i, _)) = self.params.find(&name) {
-                            self.send_param(i, from);
-                        }
-                    }
-                }
+                self.on_param_set(peer, from, &name, m.param_value);
             }
             MavMessage::REQUEST_DATA_STREAM(m)
                 if self.for_us(m.target_system, m.target_component) =>
@@ -481,6 +556,78 @@ impl Endpoint {
                 self.schedule.set_all(m.start_stop != 0 && m.req_message_rate > 0, Instant::now());
             }
             _ => {}
+        }
+    }
+
+    /// `PARAM_SET`: the endpoint's own value at once; a flight key validated with the whole
+    /// configuration, then handed to the vehicle, and answered when it took it
+    /// ([`Self::on_config_result`]). Every refusal is answered with the value in force.
+    fn on_param_set(&mut self, peer: (u32, u8), from: SocketAddr, name: &str, value: f32) {
+        let flight = self
+            .params
+            .find(name)
+            .is_some_and(|(_, p)| matches!(p.settable, params::Settable::Config(_)));
+        if !flight {
+            match self.params.set(name, value) {
+                Ok((i, _)) => self.send_param(i, from),
+                Err(e) => self.param_refused(from, name, &e.to_string(), true),
+            }
+            return;
+        }
+        if !self.pending_params.is_empty() {
+            // Each change is staged on the configuration in force: one at a time.
+            let why = format!("{name}: another parameter change is under way; send it again");
+            self.param_refused(from, name, &why, false);
+            return;
+        }
+        let staged = match self.params.stage(&self.opts.cfg, name, value) {
+            Ok(s) => s,
+            Err(e) => {
+                self.param_refused(from, name, &e.to_string(), true);
+                return;
+            }
+        };
+        let Some(station) = self.peers.get(&peer).and_then(|p| p.station.as_ref()) else {
+            return;
+        };
+        self.next_token += 1;
+        let token = self.next_token;
+        let change =
+            FlightConfigChange { landing: staged.landing.clone(), takeoff: staged.takeoff.clone() };
+        station.configure(token, change, self.configs.0.clone());
+        self.pending_params.insert(
+            token,
+            PendingParam { to: from, name: name.to_string(), staged: Box::new(staged) },
+        );
+    }
+
+    fn on_config_result(&mut self, token: u64, result: Result<(), String>) {
+        let Some(p) = self.pending_params.remove(&token) else { return };
+        match result {
+            Ok(()) => {
+                self.opts.cfg = *p.staged;
+                self.params.refresh(&self.opts.cfg);
+                if let Some((i, _)) = self.params.find(&p.name) {
+                    self.send_param(i, p.to);
+                }
+            }
+            Err(why) => self.param_refused(p.to, &p.name, &format!("{}: {why}", p.name), false),
+        }
+    }
+
+    /// A refused `PARAM_SET`: a STATUSTEXT saying why (`counted`: for its value), then the value
+    /// in force, as the parameter protocol wants.
+    fn param_refused(&mut self, to: SocketAddr, name: &str, why: &str, counted: bool) {
+        if counted {
+            bump(&self.stats.invalid_commands);
+        }
+        self.statustext(
+            MavSeverity::MAV_SEVERITY_WARNING,
+            &format!("PARAM_SET refused: {why}"),
+            Some(to),
+        );
+        if let Some((i, _)) = self.params.find(name) {
+            self.send_param(i, to);
         }
     }
 

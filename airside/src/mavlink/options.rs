@@ -6,6 +6,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
+use protocol::msg::MavlinkDropsWire;
+
 use super::signing::SecretKey;
 use crate::config::AirsideConfig;
 
@@ -122,6 +124,18 @@ impl MavlinkStats {
             Self::get(&self.replayed),
             Self::get(&self.malformed) + Self::get(&self.unknown_id),
         ]
+    }
+
+    /// The counts as telemetry's `mavlink.dropped` carries them.
+    pub fn drops(&self) -> MavlinkDropsWire {
+        MavlinkDropsWire {
+            unsigned: Self::get(&self.unsigned),
+            wrongly_signed: Self::get(&self.bad_signature),
+            replayed: Self::get(&self.replayed),
+            malformed: Self::get(&self.malformed),
+            unknown_id: Self::get(&self.unknown_id),
+            refused: Self::get(&self.invalid_commands),
+        }
     }
 
     /// One line for the log.

@@ -1,9 +1,12 @@
 //! The landing-step panel (paper, Algorithm 2): the reference height `rh` above the platform,
 //! and `d` (horizontal distance to the platform), `s` (speed) and `a` (height error) live against
 //! the current step's thresholds; each condition is lit green when it holds and red when it is
-//! what keeps the descent back. Below, the history of step changes.
+//! what keeps the descent back. Then the helicopter relative to the platform (distance, height,
+//! horizontal and vertical speed), which on a moving platform (a truck) is what the landing must
+//! bring to zero, not the ground speed. Below, the history of step changes.
 
 use eframe::egui::{self, RichText};
+use protocol::msg::RelativeMotion;
 use protocol::{LandingStep, ModeWire};
 
 use super::{BAD, OK};
@@ -40,6 +43,20 @@ pub fn blocking(step: &LandingStep) -> Vec<&'static str> {
     conditions(step).into_iter().filter(|c| !c.holds()).map(|c| c.name).collect()
 }
 
+/// The relative motion's line as the panel shows it.
+pub fn relative_text(r: &RelativeMotion) -> String {
+    format!(
+        "relative to the platform: {:.2} m away, {:.2} m above; speed {:.2} m/s horizontal, {:+.2} m/s vertical",
+        r.distance_m, r.height_m, r.horizontal_speed_mps, r.vertical_speed_mps
+    )
+}
+
+/// The platform's own ground speed, when it moves (a truck), as the panel shows it.
+pub fn platform_speed_text(v: [f64; 3]) -> Option<String> {
+    let h = v[0].hypot(v[1]);
+    (h >= 0.05).then(|| format!("platform moving at {h:.2} m/s ({:.1} km/h)", h * 3.6))
+}
+
 #[derive(Debug, Default)]
 pub struct LandingPanel;
 
@@ -57,6 +74,12 @@ impl LandingPanel {
             }
             (None, _) => {
                 ui.label(if t.landed { "landed" } else { "not landing (assisted mode)" });
+            }
+        }
+        if t.state.platform_known {
+            ui.label(relative_text(&t.state.relative_to_platform()));
+            if let Some(text) = platform_speed_text(t.state.platform_velocity()) {
+                ui.label(text);
             }
         }
         ui.separator();

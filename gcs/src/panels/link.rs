@@ -1,7 +1,9 @@
-//! The link panel (state, round trip, loss, silence, who holds command) and the non-modal alerts
-//! shown over the window when the link is lost or comes back.
+//! The link panel (state, round trip, loss, silence, who holds command, the vehicle's MAVLink
+//! endpoint: its drop counts and ground stations) and the non-modal alerts shown over the
+//! window when the link is lost or comes back.
 
 use eframe::egui::{self, RichText};
+use protocol::msg::{MavlinkDropsWire, MavlinkPeerWire};
 
 use super::{BAD, OK, WARN};
 use crate::station::{AlertKind, LinkView, SILENCE_S, Station};
@@ -34,6 +36,34 @@ pub fn link_summary(view: &LinkView) -> (String, egui::Color32) {
         LinkView::Closed => ("closed".into(), BAD),
         LinkView::Fatal(why) => (format!("cannot connect: {why}"), BAD),
     }
+}
+
+/// The MAVLink endpoint's drop counts in one line, as the link panel shows them.
+pub fn mavlink_drops_text(d: &MavlinkDropsWire) -> String {
+    format!(
+        "{} unsigned, {} wrongly signed, {} replayed, {} malformed, {} unknown ids, {} refused",
+        d.unsigned, d.wrongly_signed, d.replayed, d.malformed, d.unknown_id, d.refused
+    )
+}
+
+/// Whether any frame or command was dropped (the panel then shows the counts in the warning
+/// colour: someone sends what the vehicle does not obey).
+pub fn mavlink_dropped_any(d: &MavlinkDropsWire) -> bool {
+    d.unsigned + d.wrongly_signed + d.replayed + d.malformed + d.unknown_id + d.refused > 0
+}
+
+/// One MAVLink ground station in one line: ids, address, signing, role, heartbeat age.
+pub fn mavlink_peer_text(p: &MavlinkPeerWire) -> String {
+    format!(
+        "MAVLink {}/{} at {}, {}, {}, heartbeat {:.1} s ago{}",
+        p.system_id,
+        p.component_id,
+        p.address,
+        if p.signed { "signed" } else { "UNSIGNED" },
+        if p.commander { "commander" } else { "observer" },
+        p.heartbeat_age_s,
+        if p.connected { "" } else { " (lost)" }
+    )
 }
 
 #[derive(Debug, Default)]
@@ -91,14 +121,47 @@ impl LinkPanel {
             let who = match (station.commander, station.station_id) {
                 (None, _) => RichText::new("nobody holds command").color(WARN),
                 (Some(c), Some(me)) if c == me => RichText::new("this station").color(OK),
-                (Some(c), _) => RichText::new(format!("station {c:016x}")).color(WARN),
+                (Some(c), _) => {
+                    let mav = station
+                        .latest
+                        .as_ref()
+                        .and_then(|t| t.mavlink.as_ref())
+                        .and_then(|m| m.peers.iter().find(|p| p.station_id == c));
+                    let text = match mav {
+                        Some(p) => format!("MAVLink station {}/{}", p.system_id, p.component_id),
+                        None => format!("station {c:016x}"),
+                    };
+                    RichText::new(text).color(WARN)
+                }
             };
             ui.label(who);
             ui.end_row();
             if let Some(t) = &station.latest {
                 ui.label("stations");
-                ui.label(t.stations.to_string());
+                // QUIC and MAVLink stations alike; the MAVLink ones are listed below.
+                let mav = t
+                    .mavlink
+                    .as_ref()
+                    .map_or(0, |m| m.peers.iter().filter(|p| p.connected).count());
+                ui.label(format!("{} connected ({mav} on MAVLink)", t.stations));
                 ui.end_row();
+                if let Some(m) = &t.mavlink {
+                    ui.label("MAVLink dropped");
+                    let text = mavlink_drops_text(&m.dropped);
+                    let color = if mavlink_dropped_any(&m.dropped) { WARN } else { OK };
+                    ui.label(RichText::new(text).color(color));
+                    ui.end_row();
+                    for p in &m.peers {
+                        ui.label("MAVLink peer");
+                        let color = match (p.connected, p.signed) {
+                            (false, _) => BAD,
+                            (true, false) => WARN,
+                            (true, true) => OK,
+                        };
+                        ui.label(RichText::new(mavlink_peer_text(p)).color(color));
+                        ui.end_row();
+                    }
+                }
             }
         });
     }

@@ -99,6 +99,27 @@ impl Geometry {
         }
     }
 
+    /// An arrow from `from` along `vector` (its length in metres), with a head of two short
+    /// barbs beside its tip, sideways in the ground plane.
+    pub fn arrow(&mut self, from: [f32; 3], vector: [f32; 3], color: [f32; 4]) {
+        let to = [from[0] + vector[0], from[1] + vector[1], from[2] + vector[2]];
+        self.line(from, to, color);
+        let len = (vector[0].powi(2) + vector[1].powi(2) + vector[2].powi(2)).sqrt();
+        if len <= f32::EPSILON {
+            return;
+        }
+        let back = vector.map(|v| -v / len * (0.25 * len).min(0.4));
+        // Sideways in the ground plane, or along x for a vertical arrow.
+        let h = vector[0].hypot(vector[1]);
+        let side =
+            if h > f32::EPSILON { [-vector[1] / h, vector[0] / h, 0.0] } else { [1.0, 0.0, 0.0] };
+        let w = 0.5 * (0.25 * len).min(0.4);
+        for sign in [-1.0, 1.0] {
+            let barb = std::array::from_fn(|i| to[i] + back[i] + sign * w * side[i]);
+            self.line(to, barb, color);
+        }
+    }
+
     /// A polyline as segments.
     pub fn polyline(&mut self, pts: &[[f32; 3]], color: [f32; 4]) {
         for w in pts.windows(2) {

@@ -1,6 +1,7 @@
 //! The live 3D view: ground grid, the platform with its pattern, the estimated helicopter and
-//! platform poses, the true poses as ghosts in simulation, the camera frustum and the tracks of
-//! GPS, vision, estimate and reference. Orbit (drag), pan (right or middle drag, or shift-drag),
+//! platform poses, the true poses as ghosts in simulation, the camera frustum, the tracks of
+//! GPS, vision, estimate and reference, the platform's own track and velocity (an arrow to where
+//! it will be in a second, when it rides on a truck) and its broadcast positions. Orbit (drag), pan (right or middle drag, or shift-drag),
 //! zoom (scroll), and a follow mode that keeps the helicopter at the centre.
 //!
 //! Frames: world ENU z-up metres. The orbit camera looks at `target` from azimuth `azimuth_rad`
@@ -117,17 +118,21 @@ impl OrbitCamera {
     }
 }
 
+/// Slower than this a platform's velocity is drawn as no arrow (an estimate's noise on a still
+/// one).
+const MIN_ARROW_MPS: f64 = 0.05;
+
 /// Which parts the operator wants drawn.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Layers {
-    pub tracks: [bool; 5],
+    pub tracks: [bool; 7],
     pub ghosts: bool,
     pub frustum: bool,
 }
 
 impl Default for Layers {
     fn default() -> Self {
-        Self { tracks: [true, true, true, true, false], ghosts: true, frustum: true }
+        Self { tracks: [true, true, true, true, false, true, true], ghosts: true, frustum: true }
     }
 }
 
@@ -196,6 +201,12 @@ impl SceneView {
         // drawn as if it were known.
         if s.platform_known {
             out.platform(&world_from_platform, &self.pattern, false);
+            // Where the platform goes in the next second (a truck's; nothing for a still one).
+            let v = s.platform_velocity();
+            if v.iter().any(|x| x.abs() > MIN_ARROW_MPS) {
+                let from = s.platform_pos_in_world_m.map(|x| x as f32);
+                out.arrow(from, v.map(|x| x as f32), TrackKind::Platform.rgba());
+            }
         }
         let world_from_body = body_pose(s.pos_in_world_m, s.euler_rad);
         // The connected vehicle's rotor (its `welcome`); an older vehicle's is guessed.
@@ -261,9 +272,10 @@ impl SceneView {
                 MAX_PATH_POINTS,
                 &mut self.path,
             );
-            if *kind == TrackKind::Gps {
-                // GPS fixes are scattered by noise and bias: as a line they scribble over the
-                // helicopter, as small crosses they show the spread.
+            if matches!(kind, TrackKind::Gps | TrackKind::Broadcast) {
+                // GPS fixes (the helicopter's and the truck's) are scattered by noise and bias:
+                // as a line they scribble over the helicopter, as small crosses they show the
+                // spread.
                 for p in &self.path {
                     out.cross(*p, 0.06, kind.rgba());
                 }

@@ -8,7 +8,7 @@
 //! the paper's Fig. 5 does to compare them with GPS (and as the recordings' vision track is).
 //!
 //! Sizes: 30 minutes at 50 Hz is 90 000 points per track. A point is 16 bytes (`f32` position,
-//! `f64` time would be 32 with padding), so four full tracks take under 6 MB.
+//! `f64` time would be 32 with padding), so the seven full tracks take about 10 MB.
 
 //!
 //! - `ring`: the ring buffer ([`Ring`]);
@@ -32,7 +32,9 @@ use protocol::{CameraInfo, Telemetry, VisionSample};
 /// Thirty minutes of 50 Hz samples.
 pub const TRACK_CAPACITY: usize = 30 * 60 * 50;
 
-/// The tracks of Fig. 5 plus the estimate the controllers fly on, and the truth in simulation.
+/// The tracks of Fig. 5 plus the estimate the controllers fly on, and the truth in simulation;
+/// the platform's estimated track (it moves when it rides on a truck) and what the platform's
+/// vehicle broadcasts of itself, when it does.
 #[derive(Debug, Clone)]
 pub struct Tracks {
     pub gps: Track,
@@ -41,6 +43,10 @@ pub struct Tracks {
     pub estimate: Track,
     pub reference: Track,
     pub truth: Track,
+    /// The estimated platform centre, while the vehicle knows a platform.
+    pub platform: Track,
+    /// The platform's own broadcast positions (telemetry's `platform_broadcast`).
+    pub broadcast: Track,
 }
 
 /// Which track, for plots and the 3D view.
@@ -51,15 +57,19 @@ pub enum TrackKind {
     Estimate,
     Reference,
     Truth,
+    Platform,
+    Broadcast,
 }
 
 impl TrackKind {
-    pub const ALL: [TrackKind; 5] = [
+    pub const ALL: [TrackKind; 7] = [
         TrackKind::Gps,
         TrackKind::Vision,
         TrackKind::Estimate,
         TrackKind::Reference,
         TrackKind::Truth,
+        TrackKind::Platform,
+        TrackKind::Broadcast,
     ];
 
     pub fn label(self) -> &'static str {
@@ -69,6 +79,8 @@ impl TrackKind {
             TrackKind::Estimate => "estimate",
             TrackKind::Reference => "reference",
             TrackKind::Truth => "truth",
+            TrackKind::Platform => "platform",
+            TrackKind::Broadcast => "platform broadcast",
         }
     }
 
@@ -80,6 +92,8 @@ impl TrackKind {
             TrackKind::Estimate => [0.25, 0.55, 1.00, 1.0],
             TrackKind::Reference => [0.90, 0.20, 0.25, 1.0],
             TrackKind::Truth => [0.75, 0.75, 0.75, 0.8],
+            TrackKind::Platform => [0.85, 0.35, 0.95, 1.0],
+            TrackKind::Broadcast => [0.95, 0.85, 0.25, 1.0],
         }
     }
 }
@@ -98,6 +112,8 @@ impl Tracks {
             estimate: Track::new(capacity),
             reference: Track::new(capacity),
             truth: Track::new(capacity),
+            platform: Track::new(capacity),
+            broadcast: Track::new(capacity),
         }
     }
 
@@ -108,6 +124,8 @@ impl Tracks {
             TrackKind::Estimate => &self.estimate,
             TrackKind::Reference => &self.reference,
             TrackKind::Truth => &self.truth,
+            TrackKind::Platform => &self.platform,
+            TrackKind::Broadcast => &self.broadcast,
         }
     }
 
@@ -119,6 +137,13 @@ impl Tracks {
         self.reference.push(t.time_s, t.reference.pos_in_world_m);
         if let Some(truth) = &t.truth {
             self.truth.push(t.time_s, truth.pos_in_world_m);
+        }
+        // The filter's placeholder before a prior or a fix is no platform.
+        if t.state.platform_known {
+            self.platform.push(t.time_s, t.state.platform_pos_in_world_m);
+        }
+        for b in &t.platform_broadcast {
+            self.broadcast.push(b.valid_at_s, b.pos_in_world_m);
         }
         for g in &t.gps {
             self.gps.push(g.valid_at_s, g.pos_in_world_m);

@@ -13,8 +13,8 @@
 use nalgebra::Vector3;
 use protocol::msg::{
     CameraFrame, Command, ControlWire, EstimatorDiagnostics, Event, EventKind, GpsSample,
-    LandingStep, ModeRequest, ModeWire, ReferenceWire, RejectCode, SourceCountsWire, StateEstimate,
-    Telemetry, TrueState, VisionSample,
+    LandingStep, ModeRequest, ModeWire, PlatformBroadcastSample, ReferenceWire, RejectCode,
+    SourceCountsWire, StateEstimate, Telemetry, TrueState, VisionSample,
 };
 
 use crate::control::Sticks;
@@ -317,12 +317,23 @@ pub fn wire_event(e: &VehicleEventKind) -> Option<EventKind> {
     })
 }
 
+/// The platform's broadcast (a truck's own GPS position and velocity, issue 18) delivered to
+/// the vehicle on the last step, for telemetry's `platform_broadcast`. `None` for now: the
+/// vehicle does not receive one yet; when the plant's broadcast lands, this returns the
+/// vehicle's delivered broadcast (an `Option` of time, position and velocity in world ENU) and
+/// nothing else here changes.
+fn platform_broadcast_delivered(_v: &Vehicle) -> Option<PlatformBroadcastSample> {
+    None
+}
+
 /// The link's view of the vehicle: builds telemetry and events, applies commands.
 #[derive(Debug)]
 pub struct Adapter<H> {
     hooks: H,
     gps: Vec<GpsSample>,
     vision: Vec<VisionSample>,
+    /// The platform's broadcasts received since the last sample.
+    broadcast: Vec<PlatformBroadcastSample>,
     telemetry_seq: u64,
     event_seq: u64,
     /// The vehicle's events handed over and not sent yet, with their times.
@@ -335,6 +346,7 @@ impl<H: LandingHooks> Adapter<H> {
             hooks,
             gps: Vec::new(),
             vision: Vec::new(),
+            broadcast: Vec::new(),
             telemetry_seq: 0,
             event_seq: 0,
             pending: Vec::new(),
@@ -366,6 +378,11 @@ impl<H: LandingHooks> Adapter<H> {
             && self.vision.len() < MAX_SAMPLES_PER_TELEMETRY
         {
             self.vision.push(m);
+        }
+        if let Some(b) = platform_broadcast_delivered(v)
+            && self.broadcast.len() < MAX_SAMPLES_PER_TELEMETRY
+        {
+            self.broadcast.push(b);
         }
     }
 
@@ -423,6 +440,7 @@ impl<H: LandingHooks> Adapter<H> {
                 platform_pos_in_world_m: v3(&nav.platform.pos_in_world_m),
                 platform_heading_rad: nav.platform.heading_rad,
                 platform_known: v.platform_known(),
+                platform_vel_in_world_mps: Some(v3(&nav.platform.vel_in_world_mps)),
             },
             reference: ReferenceWire {
                 pos_in_world_m: v3(&r.pos_in_world_m),
@@ -456,6 +474,9 @@ impl<H: LandingHooks> Adapter<H> {
             stations,
             control: self.control(v),
             pilot_age_s: v.pilot_age_s(),
+            // The server's, from the MAVLink endpoint when one runs.
+            mavlink: None,
+            platform_broadcast: std::mem::take(&mut self.broadcast),
         }
     }
 

@@ -31,7 +31,10 @@ mod sim_loop;
 use conn::serve_connection;
 pub use port::{LocalStation, StationPort};
 use shared::*;
-pub use shared::{Applied, Closed, ServeError, ServeOptions, ServerHandle, Stats};
+pub use shared::{
+    Applied, Closed, ConfigReply, FlightConfigChange, MavlinkReport, ServeError, ServeOptions,
+    ServerHandle, Stats,
+};
 use sim_loop::SimLoop;
 
 /// The vehicle's camera for `welcome` (`None` without a camera in the loop): the intrinsics the
@@ -72,6 +75,7 @@ pub fn start<H: LandingHooks>(
         stats: stats.clone(),
         timing: opts.timing,
         next_conn: AtomicU64::new(1),
+        mavlink: Mutex::new(None),
     });
     let stop = Arc::new(AtomicBool::new(false));
     let sim = SimLoop {

@@ -8,7 +8,9 @@ use std::sync::atomic::Ordering;
 use protocol::msg::{Command, CommandRequest, CommandResult, Event};
 use tokio::sync::{broadcast, mpsc};
 
-use super::shared::{FromSim, ServerHandle, Shared, ToSim};
+use super::shared::{
+    ConfigReply, FlightConfigChange, FromSim, MavlinkReport, ServerHandle, Shared, ToSim,
+};
 
 impl ServerHandle {
     /// Where stations other than QUIC connections (the MAVLink endpoint) come in.
@@ -62,6 +64,14 @@ impl StationPort {
     pub fn events(&self) -> broadcast::Receiver<Event> {
         self.shared.events.subscribe()
     }
+
+    /// Has every telemetry sample carry `mavlink` from `report` (the server sets each peer's
+    /// `commander` from command authority). Replaces an earlier report.
+    pub fn report_mavlink(&self, report: MavlinkReport) {
+        if let Ok(mut m) = self.shared.mavlink.lock() {
+            *m = Some(report);
+        }
+    }
 }
 
 /// One connected station of a [`StationPort`]. Dropping it disconnects it (a commander's
@@ -94,6 +104,20 @@ impl LocalStation {
             conn: self.conn,
             station: self.station,
             req: CommandRequest { id, command },
+        });
+    }
+}
+
+impl LocalStation {
+    /// Has the vehicle fly `change` from now on, unless another connected station holds
+    /// command (a change of how the vehicle flies is a commander's, as a command is, though it
+    /// moves nothing and takes no authority). The answer comes on `reply` with `token`.
+    pub fn configure(&self, token: u64, change: FlightConfigChange, reply: ConfigReply) {
+        self.shared.send(ToSim::Configure {
+            station: self.station,
+            token,
+            change: Box::new(change),
+            reply,
         });
     }
 }

@@ -7,8 +7,8 @@ use std::sync::{Arc, Mutex};
 
 use protocol::codec::ErrorCode;
 use protocol::msg::{
-    AirframeInfo, CameraInfo, Command, CommandRequest, CommandResult, Event, PilotSticks,
-    PlatformInfo, Welcome,
+    AirframeInfo, CameraInfo, Command, CommandRequest, CommandResult, Event, MavlinkWire,
+    PilotSticks, PlatformInfo, Welcome,
 };
 use protocol::session::Timing;
 use tokio::sync::{broadcast, mpsc};
@@ -152,11 +152,23 @@ impl ServerHandle {
     }
 }
 
+/// A landing and take-off configuration for the vehicle to fly from now on (MAVLink's
+/// `PARAM_SET` of a flight key), validated by the sender as the TOML configuration is.
+#[derive(Debug, Clone)]
+pub struct FlightConfigChange {
+    pub landing: flight::control::landing::LandingConfig,
+    pub takeoff: flight::control::takeoff::TakeoffConfig,
+}
+
+/// The vehicle's answer to a [`FlightConfigChange`]: its token, and why not.
+pub type ConfigReply = mpsc::UnboundedSender<(u64, Result<(), String>)>;
+
 pub(super) enum ToSim {
     Hello { conn: u64, station: u64, reply: mpsc::UnboundedSender<FromSim> },
     Command { conn: u64, station: u64, req: CommandRequest },
     Pilot { station: u64, sample: PilotSticks },
     Gone { conn: u64 },
+    Configure { station: u64, token: u64, change: Box<FlightConfigChange>, reply: ConfigReply },
 }
 
 pub(super) enum FromSim {
@@ -164,6 +176,10 @@ pub(super) enum FromSim {
     Welcome(Box<Welcome>),
     Result(CommandResult),
 }
+
+/// What a station port's owner (the MAVLink endpoint) reports for telemetry's `mavlink`, asked
+/// for at each sample on the simulation thread; it must not block.
+pub type MavlinkReport = Arc<dyn Fn() -> MavlinkWire + Send + Sync>;
 
 pub(super) struct Shared {
     pub(super) to_sim: Mutex<std::sync::mpsc::Sender<ToSim>>,
@@ -173,6 +189,8 @@ pub(super) struct Shared {
     pub(super) stats: Arc<Stats>,
     pub(super) timing: Timing,
     pub(super) next_conn: AtomicU64,
+    /// Set by [`super::StationPort::report_mavlink`]: telemetry carries `mavlink` from then on.
+    pub(super) mavlink: Mutex<Option<MavlinkReport>>,
 }
 
 impl std::fmt::Debug for Shared {
@@ -182,6 +200,12 @@ impl std::fmt::Debug for Shared {
 }
 
 impl Shared {
+    /// The MAVLink endpoint's report now, if one is attached.
+    pub(super) fn mavlink_report(&self) -> Option<MavlinkWire> {
+        let f = self.mavlink.lock().ok()?.clone()?;
+        Some(f())
+    }
+
     pub(super) fn send(&self, m: ToSim) {
         if let Ok(tx) = self.to_sim.lock() {
             let _ = tx.send(m);

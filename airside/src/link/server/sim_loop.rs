@@ -122,12 +122,19 @@ impl<H: LandingHooks> SimLoop<H> {
     pub(super) fn publish_telemetry(&mut self) {
         // Before the telemetry that shows what they did.
         self.send_events();
-        let t = self.adapter.telemetry(
+        let mut t = self.adapter.telemetry(
             &self.vehicle,
             self.authority.commander(),
             self.stations(),
             wall_time_us(),
         );
+        t.mavlink = self.shared.mavlink_report().map(|mut m| {
+            // Authority is the server's: the endpoint knows its peers, not who commands.
+            for p in &mut m.peers {
+                p.commander = t.commander == Some(p.station_id);
+            }
+            m
+        });
         match encode_frame(&Message::Telemetry(Box::new(t))) {
             Ok(b) => {
                 let _ = self.shared.telemetry.send(Arc::new(b));
@@ -175,6 +182,19 @@ impl<H: LandingHooks> SimLoop<H> {
                     PilotVerdict::NotCommander => &self.shared.stats.pilot_not_commander,
                 };
                 counter.fetch_add(1, Ordering::Relaxed);
+            }
+            ToSim::Configure { station, token, change, reply } => {
+                let result = match self.authority.commander() {
+                    Some(h) if h != station && self.station_connected(h) => {
+                        Err(format!("station {h:016x} holds command"))
+                    }
+                    _ => {
+                        let FlightConfigChange { landing, takeoff } = *change;
+                        self.vehicle.set_landing_takeoff_config(landing, takeoff);
+                        Ok(())
+                    }
+                };
+                let _ = reply.send((token, result));
             }
             ToSim::Gone { conn } => {
                 let Some(info) = self.conns.remove(&conn) else { return };
