@@ -555,18 +555,20 @@ fn the_3d_view_draws_the_platforms_velocity_and_tracks() {
     };
     let (moving, still) = (build(true), build(false));
     // The arrow: a shaft and two barbs (6 vertices), from the platform's centre 5 m along x.
+    // Colours are exact constants: compared bit for bit.
+    let same = |a: [f32; 4], b: [f32; 4]| a.map(f32::to_bits) == b.map(f32::to_bits);
     let color = gcs::tracks::TrackKind::Platform.rgba();
     let arrow: Vec<[f32; 3]> =
-        moving.lines.iter().filter(|v| v.color == color).map(|v| v.pos).collect();
+        moving.lines.iter().filter(|v| same(v.color, color)).map(|v| v.pos).collect();
     let truck = moving_platform_telemetry(20).state.platform_pos_in_world_m.map(|x| x as f32);
     let tip = [truck[0] + 5.0, truck[1], truck[2]];
     let has = |p: [f32; 3]| arrow.iter().any(|q| (0..3).all(|i| (q[i] - p[i]).abs() < 1e-4));
     assert!(has(truck) && has(tip), "no arrow from {truck:?} to {tip:?} in {arrow:?}");
     // The still platform: no arrow, and its track is one place (segments of zero length).
-    let still_arrow = still.lines.iter().filter(|v| v.color == color).count();
+    let still_arrow = still.lines.iter().filter(|v| same(v.color, color)).count();
     assert!(still_arrow < arrow.len(), "{still_arrow} {}", arrow.len());
     // The broadcast as crosses (three segments each).
     let b = gcs::tracks::TrackKind::Broadcast.rgba();
-    assert_eq!(moving.lines.iter().filter(|v| v.color == b).count(), 20 * 6);
-    assert_eq!(still.lines.iter().filter(|v| v.color == b).count(), 0);
+    assert_eq!(moving.lines.iter().filter(|v| same(v.color, b)).count(), 20 * 6);
+    assert_eq!(still.lines.iter().filter(|v| same(v.color, b)).count(), 0);
 }

@@ -372,7 +372,7 @@ mod tests {
     /// gives a zero arrow and the helicopter's own speed; no platform known, neither.
     #[test]
     fn a_moving_platform_gives_its_velocity_and_the_relative_motion() {
-        let mut s = protocol::fixtures::state();
+        let mut s = fixtures::state();
         s.pos_in_world_m = [14.0, 9.0, 4.0];
         s.vel_in_world_mps = [8.0, 0.5, -0.3];
         s.platform_pos_in_world_m = [10.0, 6.0, 1.5];
@@ -384,7 +384,7 @@ mod tests {
         assert!((pos[0] - 5.0).abs() < 1e-12 && (pos[1] - 2.5).abs() < 1e-12, "{pos:?}");
         assert!((speed[0] - 0.5).abs() < 1e-12 && (speed[1] + 0.3).abs() < 1e-12, "{speed:?}");
         s.platform_vel_in_world_mps = None;
-        assert_eq!(platform_velocity_parts(&s).unwrap().1, [0.0; 3]);
+        assert_eq!(platform_velocity_parts(&s).unwrap().1.map(f32::to_bits), [0f32.to_bits(); 3]);
         let (_, speed) = relative_to_platform(&s).unwrap();
         assert!((speed[0] - 8.0f64.hypot(0.5)).abs() < 1e-12, "{speed:?}");
         s.platform_known = false;

@@ -154,10 +154,13 @@ struct Endpoint {
     statustext_id: u16,
     board: Arc<Mutex<PeerBoard>>,
     /// The vehicle's answers to flight-key changes, and the changes waiting for one, by token.
-    configs: (ConfigReply, mpsc::UnboundedReceiver<(u64, Result<(), String>)>),
+    configs: (ConfigReply, mpsc::UnboundedReceiver<ConfigAnswer>),
     pending_params: HashMap<u64, PendingParam>,
     next_token: u64,
 }
+
+/// The vehicle's answer to a flight-key change: its token, and why not.
+type ConfigAnswer = (u64, Result<(), String>);
 
 /// A `PARAM_SET` of a flight key the vehicle has not answered yet.
 struct PendingParam {

@@ -299,10 +299,11 @@ mod tests {
         }
         // A good value: the whole configuration with it, the original untouched.
         let staged = p.stage(&cfg, "TKO_MAX_H_M", 20.0).unwrap();
-        assert_eq!(staged.takeoff.max_height_m, 20.0);
-        assert_eq!(cfg.takeoff.max_height_m, 100.0);
+        assert_eq!(staged.takeoff.max_height_m.to_bits(), 20f64.to_bits());
+        assert_eq!(cfg.takeoff.max_height_m.to_bits(), 100f64.to_bits());
         let staged = p.stage(&staged, "LND_MAX_SPD_MPS", 1.0).unwrap();
-        assert_eq!((staged.landing.max_speed_mps, staged.takeoff.max_height_m), (1.0, 20.0));
+        let both = (staged.landing.max_speed_mps.to_bits(), staged.takeoff.max_height_m.to_bits());
+        assert_eq!(both, (1f64.to_bits(), 20f64.to_bits()));
         // The list shows it once the vehicle took it; the endpoint's own value stays.
         p.set(HEARTBEAT_TIMEOUT, 9.0).unwrap();
         p.refresh(&staged);

@@ -333,7 +333,7 @@ mod tests {
         }
         let back = crate::codec::decode(&bytes).unwrap();
         let crate::msg::Message::Telemetry(back) = back else { panic!("{back:?}") };
-        assert_eq!(back.state.platform_velocity(), [0.0; 3]);
+        assert_eq!(back.state.platform_velocity().map(f64::to_bits), [0f64.to_bits(); 3]);
         assert!(back.platform_broadcast.is_empty() && back.mavlink.is_none());
         let full = crate::fixtures::telemetry_full();
         let bytes =
