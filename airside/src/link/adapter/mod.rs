@@ -317,13 +317,15 @@ pub fn wire_event(e: &VehicleEventKind) -> Option<EventKind> {
     })
 }
 
-/// The platform's broadcast (a truck's own GPS position and velocity, issue 18) delivered to
-/// the vehicle on the last step, for telemetry's `platform_broadcast`. `None` for now: the
-/// vehicle does not receive one yet; when the plant's broadcast lands, this returns the
-/// vehicle's delivered broadcast (an `Option` of time, position and velocity in world ENU) and
-/// nothing else here changes.
-fn platform_broadcast_delivered(_v: &Vehicle) -> Option<PlatformBroadcastSample> {
-    None
+/// The platform's broadcast (a truck's own GPS position and velocity) delivered to the vehicle
+/// on the last step, for telemetry's `platform_broadcast`; `None` on a step without one or in a
+/// world without a broadcasting truck.
+fn platform_broadcast_delivered(v: &Vehicle) -> Option<PlatformBroadcastSample> {
+    v.delivered().broadcast.as_ref().map(|m| PlatformBroadcastSample {
+        valid_at_s: m.valid_at_s,
+        pos_in_world_m: v3(&m.value.pos_in_world_m),
+        vel_in_world_mps: v3(&m.value.vel_in_world_mps),
+    })
 }
 
 /// The link's view of the vehicle: builds telemetry and events, applies commands.
