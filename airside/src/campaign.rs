@@ -257,6 +257,8 @@ fn draw_truck(
     prior_offset_m: Vector3<f64>,
 ) -> (TruckDraw, PlatformPrior) {
     let mut g = rng::stream(seed, "campaign-truck");
+    // The operator knows the board rides on a vehicle: the filter models its motion.
+    cfg.ekf.platform_motion = crate::fusion::ekf_config::PlatformMotion::Moving;
     let t = &mut cfg.truck;
     t.enabled = true;
     t.deck_height_m = g.random_range(1.0..=3.0);
