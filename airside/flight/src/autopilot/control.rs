@@ -127,6 +127,12 @@ impl Autopilot {
                 }
                 active.last = Some((platform, rel));
                 active.shaper.set_max_descent(max_descent_mps);
+                let closing = matches!(st.phase, LandingPhase::Rendezvous | LandingPhase::Aborting);
+                active.shaper.set_max_speed(if closing {
+                    self.landing_cfg.rendezvous.approach_speed_mps
+                } else {
+                    self.landing_cfg.max_speed_mps
+                });
                 let (p, v) = active.shaper.step(target_in_world_m - platform, dt);
                 // The shaper flies relative to the platform: its velocity is over the deck, the
                 // platform's own is added (and its acceleration fed forward as tilt). A still

@@ -63,6 +63,12 @@ impl ReferenceShaper {
         self.vel
     }
 
+    /// Changes the horizontal speed limit (the rendezvous closes on a moving platform faster
+    /// than the landing's steps move over it).
+    pub fn set_max_speed(&mut self, max_speed_mps: f64) {
+        self.cfg.max_speed_mps = max_speed_mps;
+    }
+
     /// Changes the descent limit (the landing mode's final push descends at its own rate).
     pub fn set_max_descent(&mut self, max_descent_mps: f64) {
         self.cfg.max_descent_mps = max_descent_mps;

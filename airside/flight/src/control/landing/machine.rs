@@ -38,6 +38,8 @@ pub struct Landing {
     flare_collective: Option<f64>,
     /// The skids' contact sensor reported a touchdown during this landing.
     skids_touched: bool,
+    /// How long the platform has been beyond what the helicopter can follow.
+    beyond_for_s: f64,
     last_s: Option<f64>,
     /// The rendezvous: how long the helicopter has been matched at the point, whether it is
     /// done for this try; after an abort, the height to hold and how long the platform has been
@@ -79,6 +81,7 @@ impl Landing {
             collective: None,
             flare_collective: None,
             skids_touched: false,
+            beyond_for_s: 0.0,
             last_s: None,
             matched_for_s: 0.0,
             rendezvous_done: false,
@@ -141,10 +144,15 @@ impl Landing {
             st.phase,
             LandingPhase::Landed | LandingPhase::GaveUp | LandingPhase::Aborting
         );
-        if flying
-            && !st.ground_contact
-            && let Some(reason) = rv.beyond_following(&nav.platform)
+        let beyond =
+            if flying && !st.ground_contact { rv.beyond_following(&nav.platform) } else { None };
+        // For a while, not on one estimate: a first vision fix over a stopped truck corrects the
+        // platform at once and its estimated heading rate and acceleration spike with it.
+        self.beyond_for_s = if beyond.is_some() { self.beyond_for_s + dt } else { 0.0 };
+        if let Some(reason) = beyond
+            && self.beyond_for_s >= rv.abort_after_s
         {
+            self.beyond_for_s = 0.0;
             st.aborts.push(AbortEvent { time_s: now_s, reason, h_m: h, d_m: d });
             if st.aborts.len() > rv.max_retries as usize {
                 st.phase = LandingPhase::GaveUp;

@@ -25,6 +25,9 @@ pub struct RendezvousConfig {
     /// The rendezvous point: this far behind the platform and this high above its deck.
     pub behind_m: f64,
     pub above_m: f64,
+    /// The shaped reference's horizontal speed over the deck while closing on the point (and
+    /// dropping back on an abort): the steps' `max_speed_mps` took half a minute to close 25 m.
+    pub approach_speed_mps: f64,
     /// Matched: within this of the point, at a speed over the deck below this, for this long.
     pub match_distance_m: f64,
     pub match_speed_mps: f64,
@@ -33,6 +36,8 @@ pub struct RendezvousConfig {
     /// (estimated) beyond these abort the landing.
     pub max_platform_accel_mps2: f64,
     pub max_turn_rate_dps: f64,
+    /// ...for this long without a break (an estimate's single spike is not a braking truck).
+    pub abort_after_s: f64,
     /// The abort climbs this much above where the landing was (at least to `above_m`) and
     /// drops back this far behind the platform...
     pub abort_climb_m: f64,
@@ -48,11 +53,13 @@ impl RendezvousConfig {
         check::in_range(s, "min_speed_mps", self.min_speed_mps, 0.05, 10.0)?;
         check::in_range(s, "behind_m", self.behind_m, 0.0, 50.0)?;
         check::in_range(s, "above_m", self.above_m, 1.0, 50.0)?;
+        check::in_range(s, "approach_speed_mps", self.approach_speed_mps, 0.1, 15.0)?;
         check::in_range(s, "match_distance_m", self.match_distance_m, 0.05, 20.0)?;
         check::in_range(s, "match_speed_mps", self.match_speed_mps, 0.01, 5.0)?;
         check::in_range(s, "match_hold_s", self.match_hold_s, 0.0, 60.0)?;
         check::in_range(s, "max_platform_accel_mps2", self.max_platform_accel_mps2, 0.1, 20.0)?;
         check::in_range(s, "max_turn_rate_dps", self.max_turn_rate_dps, 0.1, 180.0)?;
+        check::in_range(s, "abort_after_s", self.abort_after_s, 0.0, 10.0)?;
         check::in_range(s, "abort_climb_m", self.abort_climb_m, 0.0, 50.0)?;
         check::in_range(s, "abort_behind_m", self.abort_behind_m, 0.0, 100.0)?;
         check::in_range(s, "calm_s", self.calm_s, 0.0, 60.0)?;

@@ -498,11 +498,12 @@ fn a_moving_platform_is_met_behind_and_above_then_searched_for() {
     assert_eq!(l.status().blockers, vec![Blocker::Distance, Blocker::Speed]);
     let LandingOutput::Fly { target_in_world_m, .. } = out else { panic!("{out:?}") };
     assert!((target_in_world_m - (n.platform.pos_in_world_m + point)).norm() < 1e-9);
-    // At the point but still 0.5 m/s slower than the truck: not matched.
+    // At the point but still 0.8 m/s slower than the truck: not matched.
     let mut t = 0.0;
+    assert!(rv.match_speed_mps < 0.8);
     for _ in 0..300 {
         t += 0.01;
-        l.update(&moving_nav(t, 8.0, point, Vector3::new(-0.5, 0.0, 0.0), 0.0, 0.0), None, t);
+        l.update(&moving_nav(t, 8.0, point, Vector3::new(-0.8, 0.0, 0.0), 0.0, 0.0), None, t);
     }
     assert_eq!(l.status().phase, LandingPhase::Rendezvous);
     assert_eq!(l.status().blockers, vec![Blocker::Speed]);
@@ -571,11 +572,30 @@ fn braking_aborts_climbs_away_behind_retries_and_then_holds() {
         t,
     );
     assert_eq!(l.status().phase, LandingPhase::Descending);
-    // Beyond it: abort, climb away behind the platform.
+    // Beyond it for a moment (an estimate's spike): nothing either.
     let hard = -1.2 * rv.max_platform_accel_mps2;
+    let at = |t: f64, acc: f64| {
+        moving_nav(t, 10.0, Vector3::new(0.1, 0.0, rh_before), Vector3::zeros(), acc, 0.0)
+    };
+    let spike_ticks = (rv.abort_after_s / 0.01).floor() as usize - 5;
+    for _ in 0..spike_ticks {
+        t += 0.01;
+        l.update(&at(t, hard), Some(t), t);
+    }
+    assert_eq!(l.status().phase, LandingPhase::Descending);
     t += 0.01;
-    let n = moving_nav(t, 10.0, Vector3::new(0.1, 0.0, rh_before), Vector3::zeros(), hard, 0.0);
-    let out = l.update(&n, Some(t), t);
+    l.update(&at(t, 0.0), Some(t), t);
+    // Beyond it for abort_after_s: abort, climb away behind the platform.
+    let mut out = LandingOutput::Idle;
+    let mut n = at(t, hard);
+    for _ in 0..((rv.abort_after_s / 0.01).ceil() as usize + 1) {
+        t += 0.01;
+        n = at(t, hard);
+        out = l.update(&n, Some(t), t);
+        if l.status().phase == LandingPhase::Aborting {
+            break;
+        }
+    }
     assert_eq!(l.status().phase, LandingPhase::Aborting);
     assert_eq!(l.status().aborts.len(), 1);
     assert_eq!(l.status().aborts[0].reason, AbortReason::Acceleration);
@@ -610,7 +630,7 @@ fn braking_aborts_climbs_away_behind_retries_and_then_holds() {
     // A turn too sharp aborts as well; after max_retries retries the next abort holds.
     for k in 0..rv.max_retries {
         let turn = 1.5 * rv.max_turn_rate_dps.to_radians();
-        wait(&mut l, &mut t, 0.05, 0.0, turn);
+        wait(&mut l, &mut t, rv.abort_after_s + 0.05, 0.0, turn);
         if k + 1 < rv.max_retries {
             assert_eq!(l.status().phase, LandingPhase::Aborting);
             wait(&mut l, &mut t, rv.calm_s + 0.2, 0.0, 0.0);
