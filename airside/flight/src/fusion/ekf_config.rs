@@ -76,6 +76,15 @@ pub struct EkfConfig {
     pub init_platform_vel_sigma_mps: f64,
     pub init_platform_acc_sigma_mps2: f64,
     pub init_platform_yaw_rate_sigma_dps: f64,
+    /// The same for the vertical velocity and acceleration: a road vehicle's deck rises and
+    /// falls by its vibration alone, and a vertical motion left as open as the horizontal one
+    /// takes up whatever the helicopter's own height estimate gets wrong (a deck estimated
+    /// sinking at metres per second, the landing following it into the road).
+    pub init_platform_vertical_vel_sigma_mps: f64,
+    pub init_platform_vertical_acc_sigma_mps2: f64,
+    /// With `"moving"`: 1σ of the deck's roll and pitch sway (the road's vibration, not a
+    /// state), added to every vision fix's rotation noise.
+    pub platform_tilt_sigma_deg: f64,
     /// Chi-square gate of the platform's broadcast (its own position and velocity).
     pub broadcast_gate_probability: f64,
     /// GPS noise the filter assumes (the receiver reports no accuracy).
@@ -202,6 +211,21 @@ impl EkfConfig {
             1e-3,
             50.0,
         )?;
+        check::in_range(
+            s,
+            "init_platform_vertical_vel_sigma_mps",
+            self.init_platform_vertical_vel_sigma_mps,
+            1e-3,
+            100.0,
+        )?;
+        check::in_range(
+            s,
+            "init_platform_vertical_acc_sigma_mps2",
+            self.init_platform_vertical_acc_sigma_mps2,
+            1e-3,
+            50.0,
+        )?;
+        check::in_range(s, "platform_tilt_sigma_deg", self.platform_tilt_sigma_deg, 0.0, 30.0)?;
         check::in_range(
             s,
             "init_platform_yaw_rate_sigma_dps",

@@ -158,7 +158,17 @@ pub fn innovation<const N: usize>(
     let mut y = SVector::<f64, DIM>::zeros();
     y.fixed_rows_mut::<3>(0).copy_from(&(t_meas - hx.fixed_rows::<3>(0)));
     y.fixed_rows_mut::<3>(3).copy_from(&(-hx.fixed_rows::<3>(3)));
-    Innovation { y, h, r: noise(fix, cfg) }
+    let mut r = noise(fix, cfg);
+    if has_motion::<N>() {
+        // A vehicle's deck rolls and pitches with the road, which no state models; a fix good
+        // to a tenth of a degree then fails its gate on the deck's half-degree sway (two fixes in
+        // three did on a truck), so the sway is measurement noise on the fix's rotation.
+        let tilt = cfg.platform_tilt_sigma_deg.to_radians().powi(2);
+        for i in 3..DIM {
+            r[(i, i)] += tilt;
+        }
+    }
+    Innovation { y, h, r }
 }
 
 /// The gated update; a fix that fails the gate is tried once more as an unmodelled manoeuvre
@@ -187,9 +197,11 @@ pub fn fuse<const N: usize>(
     for axis in 0..3 {
         let (q, window_s) = (cfg.vision_maneuver_jerk_psd, cfg.vision_maneuver_window_s);
         add_white_jerk(&mut trial.p, axis, q, window_s);
-        if has_motion::<N>() {
+        if has_motion::<N>() && axis < 2 {
             // Over a moving platform the fix sees the relative motion: the platform may have
             // manoeuvred (braked, swerved) as well as the helicopter; GPS tells them apart.
+            // Not vertically: a road vehicle does not climb or sink, and an opened vertical
+            // motion took the helicopter's own height error as a deck sinking at m/s.
             let ix = [idx::PLAT_ACC + axis, idx::PLAT_VEL + axis, idx::PLAT + axis];
             add_white_jerk_at(&mut trial.p, ix, q, window_s);
         }
@@ -358,6 +370,55 @@ mod tests {
         let (mut s, fix) = settled_with_fix(1.0);
         assert!(matches!(fuse(&mut s, &fix, &b, &cfg, gate), Err(FusionError::Gate { .. })));
         assert!(s.x[idx::POS].abs() < 1e-15);
+    }
+
+    #[test]
+    fn over_a_moving_deck_the_fix_s_rotation_carries_the_deck_s_sway() {
+        let cfg = crate::testkit::default_section::<EkfConfig>("ekf");
+        let b = nominal_body_from_camera();
+        let fix = VisionFix {
+            platform_from_camera: Isometry3::identity(),
+            covariance: nalgebra::Matrix6::identity() * 1e-6,
+            corners: 40,
+            reprojection_rms_px: 0.3,
+        };
+        let still = FilterState::<PAPER_N>::new(0.0, state::<PAPER_N>(), SMatrix::identity());
+        let moving = FilterState::<MOTION_N>::new(0.0, state::<MOTION_N>(), SMatrix::identity());
+        let (rs, rm) =
+            (innovation(&still, &fix, &b, &cfg).r, innovation(&moving, &fix, &b, &cfg).r);
+        let sway = cfg.platform_tilt_sigma_deg.to_radians().powi(2);
+        assert!(sway > 0.0);
+        for i in 0..DIM {
+            let extra = if i < 3 { 0.0 } else { sway };
+            assert!((rm[(i, i)] - rs[(i, i)] - extra).abs() < 1e-15, "row {i}");
+        }
+    }
+
+    #[test]
+    fn a_manoeuvre_over_a_moving_deck_opens_its_horizontal_motion_only() {
+        let cfg = crate::testkit::default_section::<EkfConfig>("ekf");
+        let b = nominal_body_from_camera();
+        let mut x = SVector::<f64, MOTION_N>::zeros();
+        x[idx::POS + 2] = 1.0;
+        let s = FilterState::new(0.0, x, SMatrix::<f64, MOTION_N, MOTION_N>::identity() * 1e-6);
+        let (t, r) = predicted_pose(&x, &b);
+        // 4 cm off sideways and 4 cm off in height: a gust's push at a metre.
+        let fix = VisionFix {
+            platform_from_camera: Isometry3::from_parts(
+                Translation3::from(t + Vector3::new(0.04, 0.0, 0.04)),
+                UnitQuaternion::from_rotation_matrix(&r),
+            ),
+            covariance: nalgebra::Matrix6::identity() * 1e-6,
+            corners: 40,
+            reprojection_rms_px: 0.3,
+        };
+        let mut fused = s.clone();
+        fuse(&mut fused, &fix, &b, &cfg, 24.1).unwrap();
+        // The deck's vertical motion learnt nothing from it: a road vehicle does not sink.
+        for k in [idx::PLAT_VEL + 2, idx::PLAT_ACC + 2] {
+            assert!(fused.x[k].abs() < 1e-9, "state {k}: {}", fused.x[k]);
+        }
+        assert!(fused.x[idx::PLAT_VEL].abs() > 1e-6 || fused.x[idx::PLAT_VEL + 1].abs() > 1e-6);
     }
 
     #[test]

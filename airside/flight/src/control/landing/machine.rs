@@ -201,7 +201,9 @@ impl Landing {
             if rv.moving(&nav.platform) {
                 let target = behind_point(&nav.platform, rv.behind_m, rv.above_m, rv.min_speed_mps);
                 let near = (nav.pos_in_world_m - target).norm() < rv.match_distance_m;
-                let slow = s < rv.match_speed_mps;
+                // Horizontally: the deck's vibration and the hold's height corrections put
+                // tenths of a m/s into the vertical that say nothing about matching the platform.
+                let slow = rel_vel.xy().norm() < rv.match_speed_mps;
                 self.matched_for_s = if near && slow { self.matched_for_s + dt } else { 0.0 };
                 if self.matched_for_s < rv.match_hold_s || !(near && slow) {
                     st.blockers.clear();

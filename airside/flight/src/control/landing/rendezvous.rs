@@ -28,7 +28,8 @@ pub struct RendezvousConfig {
     /// The shaped reference's horizontal speed over the deck while closing on the point (and
     /// dropping back on an abort): the steps' `max_speed_mps` took half a minute to close 25 m.
     pub approach_speed_mps: f64,
-    /// Matched: within this of the point, at a speed over the deck below this, for this long.
+    /// Matched: within this of the point, at a horizontal speed over the deck below this, for
+    /// this long.
     pub match_distance_m: f64,
     pub match_speed_mps: f64,
     pub match_hold_s: f64,

@@ -213,8 +213,10 @@ impl<const N: usize> Ekf<N> {
             sig(idx::BIAS + 2, 1, cfg.gps_bias_sigma_vertical_m, &mut p);
         }
         if has_motion::<N>() {
-            sig(idx::PLAT_VEL, 3, cfg.init_platform_vel_sigma_mps, &mut p);
-            sig(idx::PLAT_ACC, 3, cfg.init_platform_acc_sigma_mps2, &mut p);
+            sig(idx::PLAT_VEL, 2, cfg.init_platform_vel_sigma_mps, &mut p);
+            sig(idx::PLAT_VEL + 2, 1, cfg.init_platform_vertical_vel_sigma_mps, &mut p);
+            sig(idx::PLAT_ACC, 2, cfg.init_platform_acc_sigma_mps2, &mut p);
+            sig(idx::PLAT_ACC + 2, 1, cfg.init_platform_vertical_acc_sigma_mps2, &mut p);
             sig(idx::PLAT_YAW_RATE, 1, cfg.init_platform_yaw_rate_sigma_dps.to_radians(), &mut p);
         }
         Self {
@@ -345,7 +347,7 @@ impl<const N: usize> Ekf<N> {
                 Ok(())
             }
             Event::Vision(m) => vision::fuse(s, m, body_from_camera, cfg, gates.vision).map(|_| ()),
-            Event::Broadcast(m) => broadcast::fuse(s, m, gates.broadcast).map(|_| ()),
+            Event::Broadcast(m) => broadcast::fuse(s, m, cfg, gates.broadcast).map(|_| ()),
             Event::ResetToGps { fix, velocity_too } => {
                 let z = fix.pos_in_world_m;
                 let d = z - gps::predicted_pos(&s.x);
@@ -631,10 +633,13 @@ fn open_platform_motion<const N: usize>(s: &mut FilterState<N>, cfg: &EkfConfig)
         return;
     }
     for k in 0..3 {
-        let v = cfg.init_platform_vel_sigma_mps.powi(2);
-        reset_state(s, idx::PLAT_VEL + k, s.x[idx::PLAT_VEL + k], v);
-        let a = cfg.init_platform_acc_sigma_mps2.powi(2);
-        reset_state(s, idx::PLAT_ACC + k, s.x[idx::PLAT_ACC + k], a);
+        let (v, a) = if k < 2 {
+            (cfg.init_platform_vel_sigma_mps, cfg.init_platform_acc_sigma_mps2)
+        } else {
+            (cfg.init_platform_vertical_vel_sigma_mps, cfg.init_platform_vertical_acc_sigma_mps2)
+        };
+        reset_state(s, idx::PLAT_VEL + k, s.x[idx::PLAT_VEL + k], v * v);
+        reset_state(s, idx::PLAT_ACC + k, s.x[idx::PLAT_ACC + k], a * a);
     }
     let w = cfg.init_platform_yaw_rate_sigma_dps.to_radians().powi(2);
     reset_state(s, idx::PLAT_YAW_RATE, s.x[idx::PLAT_YAW_RATE], w);
