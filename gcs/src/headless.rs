@@ -1,6 +1,8 @@
 //! `gcs headless`: connect, take command, optionally take off, fly a sequence of goals (go-tos and a landing) through
 //! the protocol, print every telemetry sample, event and command result as one JSON line on
-//! stdout, and end when the goal is reached.
+//! stdout, and end when the goal is reached. With `observe` it only watches: it never takes
+//! command nor sends a command, and prints telemetry and events until its timeout (for a script
+//! that checks what another station, say a MAVLink one, makes the vehicle do).
 //!
 //! Positions are world ENU metres. The printed lines are the wire messages in JSON
 //! (`{"type":"telemetry",...}`, `{"type":"event",...}`, `{"type":"command_result",...}`).
@@ -52,6 +54,9 @@ pub struct HeadlessArgs {
     /// Print every n-th telemetry sample (1: all; 0: none).
     pub print_every: u64,
     pub station_name: String,
+    /// Watch only (no goals, take-off, prior or `until`): never take command, and end at
+    /// `timeout`, which is then the run's planned length rather than a failure.
+    pub observe: bool,
 }
 
 /// How a run ended; [`HeadlessError::exit_code`] gives the process exit status (the convention
@@ -191,7 +196,18 @@ pub async fn run<W: Write>(a: &HeadlessArgs, out: W) -> Result<(), HeadlessError
     if let Some(h) = a.takeoff_m {
         check_takeoff(h).map_err(HeadlessError::BadArgs)?;
     }
-    if a.goals.is_empty() && a.until == Until::Done && a.takeoff_m.is_none() {
+    if a.observe
+        && (!a.goals.is_empty()
+            || a.takeoff_m.is_some()
+            || a.platform_prior.is_some()
+            || a.until != Until::Done)
+    {
+        return Err(HeadlessError::BadArgs(
+            "--observe only watches: no --takeoff, --goto, --land, --platform-prior or --until"
+                .into(),
+        ));
+    }
+    if !a.observe && a.goals.is_empty() && a.until == Until::Done && a.takeoff_m.is_none() {
         return Err(HeadlessError::BadArgs(
             "nothing to do: give --takeoff, --goto, --land or --until landed".into(),
         ));
@@ -208,7 +224,12 @@ pub async fn run<W: Write>(a: &HeadlessArgs, out: W) -> Result<(), HeadlessError
     opts.station_name = a.station_name.clone();
     let client = Client::start(opts).map_err(|e| HeadlessError::Unreachable(e.to_string()))?;
     let deadline = tokio::time::Instant::now() + a.timeout;
-    let result = tokio::time::timeout_at(deadline, drive(&client, a, out)).await;
+    let result = if a.observe {
+        // A watch ends at its deadline, by itself: only a link never made is a failure.
+        Ok(watch(&client, a, out, deadline).await)
+    } else {
+        tokio::time::timeout_at(deadline, drive(&client, a, out)).await
+    };
     let connected = matches!(client.status(), protocol::client::LinkStatus::Connected(_));
     client.close().await;
     match result {
@@ -222,20 +243,56 @@ pub async fn run<W: Write>(a: &HeadlessArgs, out: W) -> Result<(), HeadlessError
     }
 }
 
+async fn connected(client: &Client, a: &HeadlessArgs, wait: Duration) -> Result<(), HeadlessError> {
+    match client.wait_connected(wait).await {
+        Ok(_) => Ok(()),
+        Err(ClientError::AuthRefused(why)) => Err(HeadlessError::Auth(format!(
+            "the vehicle refused the operator identity in {} (or its certificate does not match the pinned vehicle.crt): {why}",
+            a.auth_dir.display()
+        ))),
+        Err(e) => Err(HeadlessError::Unreachable(e.to_string())),
+    }
+}
+
+/// `observe`: prints what the vehicle sends until `deadline`; `Ok` then, once connected. A link
+/// lost meanwhile is retried by the client (the samples resume), as a watcher would want.
+async fn watch<W: Write>(
+    client: &Client,
+    a: &HeadlessArgs,
+    out: W,
+    deadline: tokio::time::Instant,
+) -> Result<(), HeadlessError> {
+    let mut p = Printer { out, every: a.print_every, seen: 0 };
+    let mut notices = client.subscribe();
+    let mut tel = client.subscribe_telemetry();
+    let wait = deadline.saturating_duration_since(tokio::time::Instant::now());
+    connected(client, a, wait.min(Duration::from_secs(15))).await?;
+    let printing = async {
+        loop {
+            tokio::select! {
+                t = tel.recv() => match t {
+                    Ok(t) => p.telemetry(&t)?,
+                    Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
+                    Err(tokio::sync::broadcast::error::RecvError::Closed) => {
+                        return Err(HeadlessError::Unreachable("the client stopped".into()));
+                    }
+                },
+                n = notices.recv() => {
+                    if let Ok(Notice::Event(e)) = n {
+                        p.line(&Message::Event(e))?;
+                    }
+                }
+            }
+        }
+    };
+    tokio::time::timeout_at(deadline, printing).await.unwrap_or(Ok(()))
+}
+
 async fn drive<W: Write>(client: &Client, a: &HeadlessArgs, out: W) -> Result<(), HeadlessError> {
     let mut p = Printer { out, every: a.print_every, seen: 0 };
     let mut notices = client.subscribe();
     let mut tel = client.subscribe_telemetry();
-    match client.wait_connected(Duration::from_secs(15)).await {
-        Ok(_) => {}
-        Err(ClientError::AuthRefused(why)) => {
-            return Err(HeadlessError::Auth(format!(
-                "the vehicle refused the operator identity in {} (or its certificate does not match the pinned vehicle.crt): {why}",
-                a.auth_dir.display()
-            )));
-        }
-        Err(e) => return Err(HeadlessError::Unreachable(e.to_string())),
-    }
+    connected(client, a, Duration::from_secs(15)).await?;
     let send = |c: Command| async move {
         let name = format!("{c:?}");
         match client.command(c).await {

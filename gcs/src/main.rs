@@ -32,7 +32,8 @@ enum Cmd {
 }
 
 /// `gcs headless`'s statuses, the convention of `recorder::exit` applied to a scripted flight.
-const HEADLESS_EXIT: &str = "Exit status: 0 the goals reached (with --until landed: landed); \
+const HEADLESS_EXIT: &str = "Exit status: 0 the goals reached (with --until landed: landed; \
+    with --observe: --timeout reached, having connected); \
     1 not reached: a command the vehicle rejected, a landing that gave up or was aborted, or \
     --timeout; 2 bad arguments, unreadable or refused identities (--auth-dir); 3 the vehicle \
     unreachable, the link lost, or stdout unwritable; 130 interrupted (Ctrl-C).";
@@ -73,6 +74,10 @@ struct Headless {
     /// The station's name in the vehicle's logs.
     #[arg(long, default_value = "gcs-headless")]
     name: String,
+    /// Only watch, as an observer: never take command nor send a command; print telemetry and
+    /// events until --timeout, then exit 0 (for scripts checking what another station does).
+    #[arg(long, conflicts_with_all = ["takeoff", "gotos", "land", "platform_prior", "until"])]
+    observe: bool,
 }
 
 /// The goals in command-line order (clap keeps --goto and --land apart; their indices don't).
@@ -141,6 +146,7 @@ fn main() -> ExitCode {
         tolerance_m: h.tolerance,
         print_every: h.print_every,
         station_name: h.name.clone(),
+        observe: h.observe,
     };
     let rt =
         match tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build() {

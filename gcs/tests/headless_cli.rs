@@ -182,6 +182,39 @@ fn a_refused_or_abandoned_landing_exits_1_with_the_reason() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `--observe` watches without taking command: telemetry printed, nobody commanding, exit 0 at
+/// `--timeout`; with a goal it is bad input, and with no vehicle to watch it exits 3.
+#[test]
+fn an_observer_prints_telemetry_without_taking_command() {
+    let (rt, server, dir) = vehicle("observe", 90.0);
+    let addr = server.local_addr().to_string();
+    let observe = |addr: &str, extra: &[&str]| {
+        gcs()
+            .args(["headless", "--observe", "--connect", addr, "--auth-dir"])
+            .arg(&dir)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let out = observe(&addr, &["--timeout", "3", "--print-every", "5"]);
+    assert_eq!(out.status.code(), Some(0), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let tel: Vec<serde_json::Value> = stdout
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .filter(|l| l["type"] == "telemetry")
+        .collect();
+    assert!(tel.len() >= 10, "{} samples in 3 s at 50 Hz, every 5th", tel.len());
+    assert!(tel.iter().all(|t| t["commander"].is_null()), "an observer took command");
+    assert!(!stdout.contains("command_result"), "an observer sent a command: {stdout}");
+    let out = observe(&addr, &["--goto", "1,2,3", "--timeout", "3"]);
+    assert_eq!(out.status.code(), Some(2), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+    let out = observe("127.0.0.1:9", &["--timeout", "2"]);
+    assert_eq!(out.status.code(), Some(3), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+    rt.block_on(server.shutdown());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// Exit 3 when the vehicle cannot be reached, 130 on Ctrl-C.
 #[test]
 fn an_unreachable_vehicle_exits_3_and_ctrl_c_130() {

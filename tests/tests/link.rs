@@ -404,6 +404,7 @@ async fn a_whole_landing_over_the_link() {
         tolerance_m: 0.5,
         print_every: 0,
         station_name: "lander".into(),
+        observe: false,
     };
     gcs::headless::run(&args, std::io::sink()).await.unwrap();
     let watcher = station(server.local_addr(), &dir, "judge").unwrap();

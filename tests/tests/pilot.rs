@@ -87,6 +87,7 @@ async fn take_off_go_to_and_land_over_the_link_with_no_hand_on_the_sticks() {
         tolerance_m: 0.5,
         print_every: 0,
         station_name: "mission".into(),
+        observe: false,
     };
     gcs::headless::run(&args, std::io::sink()).await.unwrap();
 
