@@ -128,11 +128,12 @@ impl Autopilot {
                 active.last = Some((platform, rel));
                 active.shaper.set_max_descent(max_descent_mps);
                 let closing = matches!(st.phase, LandingPhase::Rendezvous | LandingPhase::Aborting);
-                active.shaper.set_max_speed(if closing {
-                    self.landing_cfg.rendezvous.approach_speed_mps
-                } else {
-                    self.landing_cfg.max_speed_mps
-                });
+                // The landing's own copy, taken when it started: a `LND_MAX_SPD_MPS` set since
+                // applies from the next landing (MAVLINK.md), not half-way through this one.
+                let own = active.landing.config();
+                let max_speed_mps =
+                    if closing { own.rendezvous.approach_speed_mps } else { own.max_speed_mps };
+                active.shaper.set_max_speed(max_speed_mps);
                 let (p, v) = active.shaper.step(target_in_world_m - platform, dt);
                 // The shaper flies relative to the platform: its velocity is over the deck, the
                 // platform's own is added (and its acceleration fed forward as tilt). A still
@@ -176,7 +177,9 @@ impl Autopilot {
                 self.sticks = idle_sticks();
             }
             LandingOutput::GiveUp => {
-                let c = &self.landing_cfg;
+                // The values this landing flew with (copied when it started), not any set since
+                // (`LND_GA_MARGIN_M` mid-landing): the reason names the margin that was applied.
+                let c = active.landing.config();
                 let went_around = st.go_arounds.len();
                 let back_rh = st.rh_m;
                 let aborted = st.aborts.len();

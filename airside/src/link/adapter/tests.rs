@@ -65,6 +65,47 @@ fn a_give_up_is_an_event_with_its_reason_and_landing_goes_null() {
     assert_eq!(a.telemetry(&v, None, 1, 0).landing, None);
 }
 
+/// A change of the flight keys during a landing (MAVLink's `PARAM_SET`) applies from the next
+/// landing: the one under way flies its speed limit, gives up, and says why, with the values it
+/// started with (a reason naming the new value would describe a landing that did not happen).
+#[test]
+fn a_landing_under_way_keeps_the_configuration_it_started_with() {
+    let mut later = AirsideConfig::defaults().unwrap();
+    later.landing.search_give_up_s = 60.0;
+    later.landing.max_speed_mps = 0.2;
+    let landing = |give_up_s: f64| {
+        let mut v = blind(give_up_s);
+        let mut a = Adapter::new(Wired::default());
+        let prior =
+            Command::SetPlatformPrior { pos_in_world_m: [40.0, 40.0, 0.0], heading_rad: 0.0 };
+        a.apply(&mut v, &prior).unwrap();
+        a.apply(&mut v, &Command::SetMode { mode: ModeRequest::Landing }).unwrap();
+        a.queue_events(&v.drain_events());
+        let _ = a.events();
+        v.set_landing_takeoff_config(later.landing.clone(), later.takeoff.clone());
+        (v, a)
+    };
+    // The search flies to the prior, 50 m off, at the landing's own 1.5 m/s, not the 0.2 set.
+    let (mut v, mut a) = landing(90.0);
+    let mut fastest: f64 = 0.0;
+    for _ in 0..40 {
+        v.run_for(0.25);
+        let r = a.telemetry(&v, None, 1, 0).reference.vel_in_world_mps;
+        fastest = fastest.max(r[0].hypot(r[1]));
+    }
+    assert!(fastest > 1.0, "the reference's fastest {fastest:.2} m/s");
+    // It gives up after its own 1 s, and says 1 s.
+    let (mut v, mut a) = landing(1.0);
+    v.run_for(3.0);
+    a.queue_events(&v.drain_events());
+    let reason = a.events().into_iter().find_map(|e| match e.kind {
+        EventKind::ModeChanged { from: ModeWire::Landing, reason, .. } => Some(reason),
+        _ => None,
+    });
+    let reason = reason.expect("a mode change out of the landing");
+    assert!(reason.starts_with("gave up: the platform was not found within 1 s"), "{reason}");
+}
+
 #[test]
 fn camera_frames_are_downscaled_once_each() {
     let mut v = Vehicle::new(&AirsideConfig::defaults().unwrap(), 3);
