@@ -608,8 +608,15 @@ impl Endpoint {
         let Some(p) = self.pending_params.remove(&token) else { return };
         match result {
             Ok(()) => {
+                let old = self.params.value(&p.name);
                 self.opts.cfg = *p.staged;
                 self.params.refresh(&self.opts.cfg);
+                let mode = self.telemetry.as_ref().map(|t| t.mode);
+                if let (Some(old), Some(new), Some(mode)) = (old, self.params.value(&p.name), mode)
+                    && let Some(note) = params::under_way_note(&p.name, mode, old, new)
+                {
+                    self.statustext(MavSeverity::MAV_SEVERITY_INFO, &note, Some(p.to));
+                }
                 if let Some((i, _)) = self.params.find(&p.name) {
                     self.send_param(i, p.to);
                 }

@@ -14,6 +14,8 @@
 //!
 //! Units: as the TOML keys (metres, m/s, seconds); values cross MAVLink as `REAL32`.
 
+use protocol::msg::ModeWire;
+
 use crate::config::AirsideConfig;
 
 /// One parameter: its MAVLink name, the TOML key it shows, and its value.
@@ -130,6 +132,20 @@ pub enum SetError {
     Vehicle { name: String, why: String },
 }
 
+/// What a flight key set now does to the manoeuvre under way (`mode`, as telemetry gives it):
+/// nothing, for a key that manoeuvre copied when it started; said in the `PARAM_SET`'s
+/// STATUSTEXT, so that an operator who sets `LND_GA_MARGIN_M` mid-landing does not read what the
+/// landing then does (its go-arounds, its give-up reason) as the new value's doing. `None` when
+/// nothing that started with the old value is under way.
+pub fn under_way_note(name: &str, mode: ModeWire, old: f32, new: f32) -> Option<String> {
+    let what = match (name, mode) {
+        ("TKO_CLIMB_MPS", ModeWire::TakingOff) => "take-off",
+        (n, ModeWire::Landing) if n.starts_with("LND_") => "landing",
+        _ => return None,
+    };
+    Some(format!("{name} {new}: from the next {what}; the {what} under way keeps {old}"))
+}
+
 /// The parameters of a configuration, with the endpoint's heartbeat timeout last.
 #[derive(Debug, Clone)]
 pub struct Params {
@@ -244,6 +260,22 @@ mod tests {
 
     fn params() -> Params {
         Params::new(&AirsideConfig::defaults().unwrap(), 5.0)
+    }
+
+    #[test]
+    fn a_change_during_the_manoeuvre_that_copied_it_says_it_waits_for_the_next() {
+        let note = under_way_note("LND_GA_MARGIN_M", ModeWire::Landing, 0.3, 0.5).unwrap();
+        assert_eq!(
+            note,
+            "LND_GA_MARGIN_M 0.5: from the next landing; the landing under way keeps 0.3"
+        );
+        let note = under_way_note("TKO_CLIMB_MPS", ModeWire::TakingOff, 1.0, 2.0).unwrap();
+        assert!(note.contains("the take-off under way keeps 1"), "{note}");
+        // Nothing under way started with the old value.
+        assert_eq!(under_way_note("LND_GA_MARGIN_M", ModeWire::Assisted, 0.3, 0.5), None);
+        assert_eq!(under_way_note("TKO_CLIMB_MPS", ModeWire::Landing, 1.0, 2.0), None);
+        // Read by every take-off command, not copied by one.
+        assert_eq!(under_way_note("TKO_MAX_H_M", ModeWire::TakingOff, 100.0, 8.0), None);
     }
 
     #[test]
