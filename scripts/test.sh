@@ -32,7 +32,8 @@ cargo test --workspace --all-targets --locked --features gcs/gamepad
 
 # MAVLink end to end with an independent implementation (pymavlink, from setup.sh): the
 # `airside` binary the test build above made (its integration tests need it), over loopback,
-# signed; about a minute at the test's default speed x2.
+# signed, compared with the QUIC telemetry of the `gcs` binary beside it (`gcs headless
+# --observe`, also built above for gcs's tests); about a minute at the test's default speed x2.
 python3 tests/mavlink/test_mavlink.py "${CARGO_TARGET_DIR:-target}/debug/airside"
 
 # The fresh-machine path of `cargo run --release -p gcs`: its default build links no system
