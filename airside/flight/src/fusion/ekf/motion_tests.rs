@@ -132,7 +132,8 @@ fn fly(path: Path, seed: u64, duration_s: f64, broadcast: Option<(f64, f64)>, vi
     let mut f = MotionEkf::new(&cfg, b);
     let mut rng = TestRng::new(seed);
     let mut truth = Truth::start(&path);
-    let q = [cfg.platform_jerk_psd_horizontal, cfg.platform_jerk_psd_horizontal, 0.01];
+    let h = cfg.platform_jerk_psd_horizontal;
+    let q = [h, h, cfg.platform_jerk_psd_vertical];
     let (sg_h, sg_v, sg_vel) =
         (cfg.gps_noise_horizontal_m, cfg.gps_noise_vertical_m, cfg.gps_noise_velocity_mps);
     let (sv_t, sv_r) = (0.01, 0.005);
