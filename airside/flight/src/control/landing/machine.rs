@@ -46,6 +46,12 @@ pub struct Landing {
     /// followable again.
     matched_for_s: f64,
     rendezvous_done: bool,
+    /// The rendezvous point's height above the estimated deck before the pattern was ever seen:
+    /// `above_m`, or the height the rendezvous began at if that was higher. Until then the
+    /// relative height is two receivers' difference, their biases metres apart: a rendezvous
+    /// that descended to `above_m` on it flew a helicopter 1.4 m below a truck's deck height,
+    /// 0.6 m above the road, until it touched it.
+    rendezvous_rh_m: Option<f64>,
     abort_rh_m: f64,
     calm_for_s: f64,
 }
@@ -85,6 +91,7 @@ impl Landing {
             last_s: None,
             matched_for_s: 0.0,
             rendezvous_done: false,
+            rendezvous_rh_m: None,
             abort_rh_m: cfg.start_height_m,
             calm_for_s: 0.0,
         }
@@ -199,7 +206,12 @@ impl Landing {
         }
         if st.phase == LandingPhase::Rendezvous {
             if rv.moving(&nav.platform) {
-                let target = behind_point(&nav.platform, rv.behind_m, rv.above_m, rv.min_speed_mps);
+                let above = if self.seen_once {
+                    rv.above_m
+                } else {
+                    *self.rendezvous_rh_m.get_or_insert(rv.above_m.max(h))
+                };
+                let target = behind_point(&nav.platform, rv.behind_m, above, rv.min_speed_mps);
                 let near = (nav.pos_in_world_m - target).norm() < rv.match_distance_m;
                 // Horizontally: the deck's vibration and the hold's height corrections put
                 // tenths of a m/s into the vertical that say nothing about matching the platform.

@@ -491,8 +491,14 @@ fn a_moving_platform_is_met_behind_and_above_then_searched_for() {
     let mut l = Landing::new(&c, 0.0);
     let point = Vector3::new(-rv.behind_m, 0.0, rv.above_m);
     // Far off and slow over the deck: the rendezvous, to the point behind the platform.
-    let n =
-        moving_nav(0.0, 8.0, Vector3::new(-30.0, 4.0, 8.0), Vector3::new(-8.0, 0.0, 0.0), 0.0, 0.0);
+    let n = moving_nav(
+        0.0,
+        8.0,
+        Vector3::new(-30.0, 4.0, rv.above_m),
+        Vector3::new(-8.0, 0.0, 0.0),
+        0.0,
+        0.0,
+    );
     let out = l.update(&n, None, 0.0);
     assert_eq!(l.status().phase, LandingPhase::Rendezvous);
     assert_eq!(l.status().blockers, vec![Blocker::Distance, Blocker::Speed]);
@@ -533,6 +539,34 @@ fn a_moving_platform_is_met_behind_and_above_then_searched_for() {
     );
     assert_eq!(l.status().phase, LandingPhase::Descending);
     assert!(l.status().aborts.is_empty());
+}
+
+#[test]
+fn the_rendezvous_never_descends_before_the_pattern_was_seen() {
+    // 8 m above the estimated deck, the pattern never seen: the relative height is GPS against
+    // the truck's broadcast, metres off, so the point behind stays at the height begun at...
+    let c = cfg();
+    let rv = &c.rendezvous;
+    assert!(rv.above_m < 8.0);
+    let mut l = Landing::new(&c, 0.0);
+    let high = Vector3::new(-30.0, 4.0, 8.0);
+    let mut t = 0.0;
+    for _ in 0..50 {
+        t += 0.01;
+        let n = moving_nav(t, 8.0, high, Vector3::new(-2.0, 0.0, 0.0), 0.0, 0.0);
+        let out = l.update(&n, None, t);
+        let LandingOutput::Fly { target_in_world_m, .. } = out else { panic!("{out:?}") };
+        let up = target_in_world_m.z - n.platform.pos_in_world_m.z;
+        assert!((up - 8.0).abs() < 1e-9, "point {up} m above the deck at {t}");
+        assert_eq!(l.status().phase, LandingPhase::Rendezvous);
+    }
+    // ...and once the camera has seen the board the rendezvous flies at above_m.
+    t += 0.01;
+    let n = moving_nav(t, 8.0, high, Vector3::new(-2.0, 0.0, 0.0), 0.0, 0.0);
+    let out = l.update(&n, Some(t), t);
+    let LandingOutput::Fly { target_in_world_m, .. } = out else { panic!("{out:?}") };
+    let up = target_in_world_m.z - n.platform.pos_in_world_m.z;
+    assert!((up - rv.above_m).abs() < 1e-9, "{up}");
 }
 
 #[test]
