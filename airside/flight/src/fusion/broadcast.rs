@@ -17,9 +17,9 @@
 use nalgebra::{SMatrix, SVector};
 
 use super::ekf_config::EkfConfig;
-use super::process::add_white_jerk_at;
+use super::process::add_platform_manoeuvre;
 use super::state::{FilterState, FusionError, Innovation, has_motion, idx};
-use super::update::gated_update;
+use super::update::gated_update_or_manoeuvre;
 
 pub const NAME: &str = "broadcast";
 pub const DIM: usize = 6;
@@ -73,23 +73,10 @@ pub fn fuse<const N: usize>(
 ) -> Result<f64, FusionError> {
     check(m)?;
     let inn = innovation(s, m)?;
-    let first = gated_update(s, &inn, gate, NAME);
-    if !matches!(first, Err(FusionError::Gate { .. })) || cfg.vision_maneuver_jerk_psd <= 0.0 {
-        return first;
-    }
-    let mut trial = s.clone();
     let (q, window_s) = (cfg.vision_maneuver_jerk_psd, cfg.vision_maneuver_window_s);
-    for axis in 0..2 {
-        let ix = [idx::PLAT_ACC + axis, idx::PLAT_VEL + axis, idx::PLAT + axis];
-        add_white_jerk_at(&mut trial.p, ix, q, window_s);
-    }
-    match gated_update(&mut trial, &inn, gate, NAME) {
-        Ok(nis) => {
-            *s = trial;
-            Ok(nis)
-        }
-        Err(_) => first,
-    }
+    gated_update_or_manoeuvre(s, &inn, gate, NAME, q > 0.0, |p| {
+        add_platform_manoeuvre(p, q, window_s)
+    })
 }
 
 #[cfg(test)]
@@ -98,6 +85,7 @@ mod tests {
 
     use super::*;
     use crate::fusion::state::{MOTION_N, StateCov, StateVec};
+    use crate::fusion::update::gated_update;
 
     /// A truck at 8 m/s east whose filter is sure of it (0.05 m/s, 0.1 m/s²), as after a minute
     /// of calm driving.

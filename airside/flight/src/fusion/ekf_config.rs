@@ -137,6 +137,16 @@ pub struct EkfConfig {
 }
 
 impl EkfConfig {
+    /// The moving platform's first 1σ of velocity and acceleration on world axis `axis` (0, 1
+    /// horizontal; 2 vertical).
+    pub fn init_platform_motion_sigma(&self, axis: usize) -> (f64, f64) {
+        if axis < 2 {
+            (self.init_platform_vel_sigma_mps, self.init_platform_acc_sigma_mps2)
+        } else {
+            (self.init_platform_vertical_vel_sigma_mps, self.init_platform_vertical_acc_sigma_mps2)
+        }
+    }
+
     pub fn validate(&self, s: &str) -> Result<(), ConfigError> {
         check::positive(s, "jerk_psd_horizontal", self.jerk_psd_horizontal)?;
         check::positive(s, "jerk_psd_vertical", self.jerk_psd_vertical)?;

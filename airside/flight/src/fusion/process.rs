@@ -358,6 +358,16 @@ pub fn add_white_jerk<const N: usize>(p: &mut StateCov<N>, axis: usize, q: f64, 
     add_white_jerk_at(p, [idx::ACC + axis, idx::VEL + axis, idx::POS + axis], q, dt);
 }
 
+/// The moving platform's horizontal manoeuvre: white jerk of PSD `q` over `dt` on each horizontal
+/// axis of its acceleration, velocity and position. Never the vertical: a road vehicle does not
+/// climb or sink, and an opened vertical motion took the helicopter's own height error as a deck
+/// sinking at m/s.
+pub fn add_platform_manoeuvre<const N: usize>(p: &mut StateCov<N>, q: f64, dt: f64) {
+    for axis in 0..2 {
+        add_white_jerk_at(p, [idx::PLAT_ACC + axis, idx::PLAT_VEL + axis, idx::PLAT + axis], q, dt);
+    }
+}
+
 /// The covariance white jerk of PSD `q` adds over `dt` to the `[acceleration, velocity,
 /// position]` states at `ix` (one axis of the helicopter or of the moving platform).
 pub fn add_white_jerk_at<const N: usize>(p: &mut StateCov<N>, ix: [usize; 3], q: f64, dt: f64) {

@@ -128,6 +128,33 @@ pub fn gated_update<const M: usize, const N: usize>(
     Ok(nis)
 }
 
+/// The gated update, and, when the gate refuses it and `manoeuvre` is on, the same update tried
+/// once more on a copy of the state whose covariance `open` widened (an unmodelled manoeuvre);
+/// the copy is kept only if it passes the same gate, otherwise the first verdict stands. `y` and
+/// `H` depend on the mean alone, which `open` leaves as it is: one innovation serves both tries.
+pub fn gated_update_or_manoeuvre<const M: usize, const N: usize>(
+    s: &mut FilterState<N>,
+    inn: &Innovation<M, N>,
+    gate: f64,
+    source: &'static str,
+    manoeuvre: bool,
+    open: impl FnOnce(&mut StateCov<N>),
+) -> Result<f64, FusionError> {
+    let first = gated_update(s, inn, gate, source);
+    if !manoeuvre || !matches!(first, Err(FusionError::Gate { .. })) {
+        return first;
+    }
+    let mut trial = s.clone();
+    open(&mut trial.p);
+    match gated_update(&mut trial, inn, gate, source) {
+        Ok(nis) => {
+            *s = trial;
+            Ok(nis)
+        }
+        Err(_) => first,
+    }
+}
+
 /// The chi-square quantile: the `p` point of the distribution with `k` degrees of freedom.
 pub fn chi2_quantile(k: usize, p: f64) -> f64 {
     let kf = k as f64;

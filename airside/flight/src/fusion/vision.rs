@@ -20,9 +20,9 @@ use nalgebra::{
 };
 
 use super::ekf_config::EkfConfig;
-use super::process::{add_white_jerk, add_white_jerk_at};
+use super::process::{add_platform_manoeuvre, add_white_jerk};
 use super::state::{FilterState, FusionError, Innovation, has_motion, idx, reset_state, set_block};
-use super::update::{gated_update, innovation_stats, joseph_update};
+use super::update::{gated_update_or_manoeuvre, innovation_stats, joseph_update};
 use crate::frames::{rot_z, wrap_pi};
 use crate::measure::VisionFix;
 
@@ -186,34 +186,18 @@ pub fn fuse<const N: usize>(
     cfg: &EkfConfig,
     gate: f64,
 ) -> Result<f64, FusionError> {
-    // y and H depend on the mean alone, which the manoeuvre leaves as it is: one innovation
-    // serves both tries.
     let inn = innovation(s, fix, body_from_camera, cfg);
-    let first = gated_update(s, &inn, gate, NAME);
-    if !matches!(first, Err(FusionError::Gate { .. })) || cfg.vision_maneuver_jerk_psd <= 0.0 {
-        return first;
-    }
-    let mut trial = s.clone();
-    for axis in 0..3 {
-        let (q, window_s) = (cfg.vision_maneuver_jerk_psd, cfg.vision_maneuver_window_s);
-        add_white_jerk(&mut trial.p, axis, q, window_s);
-        if has_motion::<N>() && axis < 2 {
+    let (q, window_s) = (cfg.vision_maneuver_jerk_psd, cfg.vision_maneuver_window_s);
+    gated_update_or_manoeuvre(s, &inn, gate, NAME, q > 0.0, |p| {
+        for axis in 0..3 {
+            add_white_jerk(p, axis, q, window_s);
+        }
+        if has_motion::<N>() {
             // Over a moving platform the fix sees the relative motion: the platform may have
             // manoeuvred (braked, swerved) as well as the helicopter; GPS tells them apart.
-            // Not vertically: a road vehicle does not climb or sink, and an opened vertical
-            // motion took the helicopter's own height error as a deck sinking at m/s.
-            let ix = [idx::PLAT_ACC + axis, idx::PLAT_VEL + axis, idx::PLAT + axis];
-            add_white_jerk_at(&mut trial.p, ix, q, window_s);
+            add_platform_manoeuvre(p, q, window_s);
         }
-    }
-    match gated_update(&mut trial, &inn, gate, NAME) {
-        Ok(nis) => {
-            *s = trial;
-            Ok(nis)
-        }
-        // The fix disagrees by more than a manoeuvre explains: the first verdict stands.
-        Err(_) => first,
-    }
+    })
 }
 
 /// Without a prior, the first fix places the platform: its mean by inverting the model at the

@@ -213,10 +213,11 @@ impl<const N: usize> Ekf<N> {
             sig(idx::BIAS + 2, 1, cfg.gps_bias_sigma_vertical_m, &mut p);
         }
         if has_motion::<N>() {
-            sig(idx::PLAT_VEL, 2, cfg.init_platform_vel_sigma_mps, &mut p);
-            sig(idx::PLAT_VEL + 2, 1, cfg.init_platform_vertical_vel_sigma_mps, &mut p);
-            sig(idx::PLAT_ACC, 2, cfg.init_platform_acc_sigma_mps2, &mut p);
-            sig(idx::PLAT_ACC + 2, 1, cfg.init_platform_vertical_acc_sigma_mps2, &mut p);
+            for k in 0..3 {
+                let (v, a) = cfg.init_platform_motion_sigma(k);
+                sig(idx::PLAT_VEL + k, 1, v, &mut p);
+                sig(idx::PLAT_ACC + k, 1, a, &mut p);
+            }
             sig(idx::PLAT_YAW_RATE, 1, cfg.init_platform_yaw_rate_sigma_dps.to_radians(), &mut p);
         }
         Self {
@@ -633,11 +634,7 @@ fn open_platform_motion<const N: usize>(s: &mut FilterState<N>, cfg: &EkfConfig)
         return;
     }
     for k in 0..3 {
-        let (v, a) = if k < 2 {
-            (cfg.init_platform_vel_sigma_mps, cfg.init_platform_acc_sigma_mps2)
-        } else {
-            (cfg.init_platform_vertical_vel_sigma_mps, cfg.init_platform_vertical_acc_sigma_mps2)
-        };
+        let (v, a) = cfg.init_platform_motion_sigma(k);
         reset_state(s, idx::PLAT_VEL + k, s.x[idx::PLAT_VEL + k], v * v);
         reset_state(s, idx::PLAT_ACC + k, s.x[idx::PLAT_ACC + k], a * a);
     }
