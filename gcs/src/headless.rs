@@ -269,23 +269,36 @@ async fn watch<W: Write>(
     connected(client, a, wait.min(Duration::from_secs(15))).await?;
     let printing = async {
         loop {
-            tokio::select! {
-                t = tel.recv() => match t {
-                    Ok(t) => p.telemetry(&t)?,
-                    Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
-                    Err(tokio::sync::broadcast::error::RecvError::Closed) => {
-                        return Err(HeadlessError::Unreachable("the client stopped".into()));
-                    }
-                },
-                n = notices.recv() => {
-                    if let Ok(Notice::Event(e)) = n {
-                        p.line(&Message::Event(e))?;
-                    }
-                }
-            }
+            let t = next_telemetry(&mut tel, &mut notices, &mut p).await?;
+            p.telemetry(&t)?;
         }
     };
     tokio::time::timeout_at(deadline, printing).await.unwrap_or(Ok(()))
+}
+
+/// The next telemetry sample (skipping over a lag), printing the vehicle's events that arrive
+/// before it.
+async fn next_telemetry<W: Write>(
+    tel: &mut tokio::sync::broadcast::Receiver<Arc<Telemetry>>,
+    notices: &mut tokio::sync::broadcast::Receiver<Notice>,
+    p: &mut Printer<W>,
+) -> Result<Arc<Telemetry>, HeadlessError> {
+    loop {
+        tokio::select! {
+            t = tel.recv() => match t {
+                Ok(t) => return Ok(t),
+                Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
+                Err(tokio::sync::broadcast::error::RecvError::Closed) => {
+                    return Err(HeadlessError::Unreachable("the client stopped".into()));
+                }
+            },
+            n = notices.recv() => {
+                if let Ok(Notice::Event(e)) = n {
+                    p.line(&Message::Event(e))?;
+                }
+            }
+        }
+    }
 }
 
 async fn drive<W: Write>(client: &Client, a: &HeadlessArgs, out: W) -> Result<(), HeadlessError> {
@@ -316,24 +329,10 @@ async fn drive<W: Write>(client: &Client, a: &HeadlessArgs, out: W) -> Result<()
         p.line(&Message::CommandResult(r))?;
         // The take-off ends in an assisted hold at the height: wait for it.
         loop {
-            tokio::select! {
-                t = tel.recv() => match t {
-                    Ok(t) => {
-                        p.telemetry(&t)?;
-                        if t.mode == ModeWire::Assisted {
-                            break;
-                        }
-                    }
-                    Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
-                    Err(tokio::sync::broadcast::error::RecvError::Closed) => {
-                        return Err(HeadlessError::Unreachable("the client stopped".into()));
-                    }
-                },
-                n = notices.recv() => {
-                    if let Ok(Notice::Event(e)) = n {
-                        p.line(&Message::Event(e))?;
-                    }
-                }
+            let t = next_telemetry(&mut tel, &mut notices, &mut p).await?;
+            p.telemetry(&t)?;
+            if t.mode == ModeWire::Assisted {
+                break;
             }
         }
     }
