@@ -5,14 +5,17 @@
 //!
 //! Frames: world ENU, metres. The paper's filter keeps the platform in the helicopter's GPS
 //! frame; the broadcast is in the vehicle's receiver's frame. The two differ by the difference
-//! of the receivers' biases, which the sender's σ must cover (two receivers of one make under one
-//! sky share much of their bias; what they do not share is the broadcast's noise here).
+//! of the receivers' biases, the filter's offset state `O` (`[ekf] broadcast_offset_*`): a
+//! position fused as the platform's own pulled it metres into the broadcast's frame whenever the
+//! pattern was out of view, and the helicopter's relative estimate with it. The sender's σ (its
+//! noise and its bias together) is taken as the white noise: the offset is what the bias does
+//! relative to the helicopter's frame, so this counts the bias twice, on the safe side.
 //!
 //! *When*: a finite broadcast with positive σ, through a 6-DOF chi-square gate
 //! (`broadcast_gate_probability`); one that fails it is tried once more with the platform's
 //! horizontal motion opened as for a manoeuvre (`vision_maneuver_*`): the vehicle's own receiver
-//! is the first to see it brake. *How*: `y = [z_p − P; z_v − P_V]`, `H` the identity on those
-//! states, `R = diag(σ²)`.
+//! is the first to see it brake. *How*: `y = [z_p − P − O; z_v − P_V]`, `H` the identity on
+//! those states, `R = diag(σ²)`.
 
 use nalgebra::{SMatrix, SVector};
 
@@ -50,9 +53,10 @@ pub fn innovation<const N: usize>(
     let mut h = SMatrix::<f64, DIM, N>::zeros();
     let mut r = SMatrix::<f64, DIM, DIM>::zeros();
     for k in 0..3 {
-        y[k] = m.pos_in_world_m[k] - s.x[idx::PLAT + k];
+        y[k] = m.pos_in_world_m[k] - s.x[idx::PLAT + k] - s.x[idx::BCAST_OFFSET + k];
         y[3 + k] = m.vel_in_world_mps[k] - s.x[idx::PLAT_VEL + k];
         h[(k, idx::PLAT + k)] = 1.0;
+        h[(k, idx::BCAST_OFFSET + k)] = 1.0;
         h[(3 + k, idx::PLAT_VEL + k)] = 1.0;
         r[(k, k)] = m.pos_sigma_m[k].powi(2);
         r[(3 + k, 3 + k)] = m.vel_sigma_mps[k].powi(2);

@@ -13,7 +13,8 @@ pub enum PlatformMotion {
     Still,
     /// A vehicle: the platform's velocity, acceleration and heading rate as states, constant
     /// acceleration driven by white jerk (`platform_jerk_psd_*`) and constant heading rate driven
-    /// by white heading acceleration (`platform_yaw_accel_psd`); 26 states.
+    /// by white heading acceleration (`platform_yaw_accel_psd`), and the broadcast's offset from the
+    /// GPS frame (`broadcast_offset_*`); 29 states.
     Moving,
 }
 
@@ -87,6 +88,13 @@ pub struct EkfConfig {
     pub platform_tilt_sigma_deg: f64,
     /// Chi-square gate of the platform's broadcast (its own position and velocity).
     pub broadcast_gate_probability: f64,
+    /// With `"moving"`: the broadcast's position minus the platform's in the helicopter's GPS
+    /// frame, a first-order Gauss-Markov process per axis: its stationary 1σ, horizontal and
+    /// vertical, and its correlation time. Two receivers' bias difference: each receiver's σ
+    /// added in quadrature.
+    pub broadcast_offset_sigma_horizontal_m: f64,
+    pub broadcast_offset_sigma_vertical_m: f64,
+    pub broadcast_offset_tau_s: f64,
     /// GPS noise the filter assumes (the receiver reports no accuracy).
     pub gps_noise_horizontal_m: f64,
     pub gps_noise_vertical_m: f64,
@@ -137,6 +145,15 @@ pub struct EkfConfig {
 }
 
 impl EkfConfig {
+    /// The broadcast offset's stationary 1σ on world axis `axis` (0, 1 horizontal; 2 vertical).
+    pub fn broadcast_offset_sigma(&self, axis: usize) -> f64 {
+        if axis < 2 {
+            self.broadcast_offset_sigma_horizontal_m
+        } else {
+            self.broadcast_offset_sigma_vertical_m
+        }
+    }
+
     /// The moving platform's first 1σ of velocity and acceleration on world axis `axis` (0, 1
     /// horizontal; 2 vertical).
     pub fn init_platform_motion_sigma(&self, axis: usize) -> (f64, f64) {
@@ -243,6 +260,21 @@ impl EkfConfig {
             1e-3,
             180.0,
         )?;
+        check::in_range(
+            s,
+            "broadcast_offset_sigma_horizontal_m",
+            self.broadcast_offset_sigma_horizontal_m,
+            1e-3,
+            1e3,
+        )?;
+        check::in_range(
+            s,
+            "broadcast_offset_sigma_vertical_m",
+            self.broadcast_offset_sigma_vertical_m,
+            1e-3,
+            1e3,
+        )?;
+        check::in_range(s, "broadcast_offset_tau_s", self.broadcast_offset_tau_s, 1.0, 1e6)?;
         check::positive(s, "gps_noise_horizontal_m", self.gps_noise_horizontal_m)?;
         check::positive(s, "gps_noise_vertical_m", self.gps_noise_vertical_m)?;
         check::positive(s, "gps_noise_velocity_mps", self.gps_noise_velocity_mps)?;

@@ -4,7 +4,8 @@
 //! operations). Linear, so the prediction is exact. In the moving-platform filter (`MOTION_N`,
 //! `[ekf] platform_motion = "moving"`) the platform is a constant-acceleration point driven by
 //! white jerk, with a constant heading rate driven by white heading acceleration, the same
-//! models as the helicopter's translation and attitude; its small walk stays on top.
+//! models as the helicopter's translation and attitude; its small walk stays on top; and the
+//! broadcast's offset from the GPS frame is a first-order Gauss-Markov state per axis.
 //!
 //! Frames: world ENU, metres, radians.
 
@@ -36,6 +37,9 @@ pub struct ProcessModel {
     /// (used only by the `MOTION_N` filter).
     plat_jerk_psd: [f64; 3],
     plat_yaw_accel_psd: f64,
+    /// The broadcast offset's stationary variance per axis and correlation time (`MOTION_N`).
+    offset_var: [f64; 3],
+    offset_tau_s: f64,
     stick_tilt_rad: f64,
     attitude_tau_s: f64,
     collective_accel_mps2: f64,
@@ -90,6 +94,8 @@ impl ProcessModel {
                 cfg.platform_jerk_psd_vertical,
             ],
             plat_yaw_accel_psd: cfg.platform_yaw_accel_psd,
+            offset_var: [0, 1, 2].map(|k| cfg.broadcast_offset_sigma(k).powi(2)),
+            offset_tau_s: cfg.broadcast_offset_tau_s,
             stick_tilt_rad: cfg.stick_tilt_deg.to_radians(),
             attitude_tau_s: cfg.attitude_tau_s,
             collective_accel_mps2: cfg.collective_accel_mps2,
@@ -184,6 +190,11 @@ impl ProcessModel {
         (-dt / self.bias_tau_s).exp()
     }
 
+    /// The Gauss-Markov broadcast offset's decay over `dt`.
+    fn offset_decay(&self, dt: f64) -> f64 {
+        (-dt / self.offset_tau_s).exp()
+    }
+
     /// The transition matrix over `dt` (dense; for tests and documentation: [`predict`] applies
     /// it without forming it).
     pub fn transition<const N: usize>(&self, dt: f64) -> StateCov<N> {
@@ -211,6 +222,10 @@ impl ProcessModel {
                 f[(idx::PLAT_VEL + k, idx::PLAT_ACC + k)] = dt;
             }
             f[(idx::PLAT_YAW, idx::PLAT_YAW_RATE)] = dt;
+            let d = self.offset_decay(dt);
+            for k in 0..3 {
+                f[(idx::BCAST_OFFSET + k, idx::BCAST_OFFSET + k)] = d;
+            }
         }
         f
     }
@@ -250,6 +265,10 @@ impl ProcessModel {
                 x[idx::PLAT_VEL + k] += dt * a;
             }
             x[idx::PLAT_YAW] = wrap_pi(x[idx::PLAT_YAW] + dt * x[idx::PLAT_YAW_RATE]);
+            let d = self.offset_decay(dt);
+            for k in 0..3 {
+                x[idx::BCAST_OFFSET + k] *= d;
+            }
         }
     }
 
@@ -291,6 +310,10 @@ impl ProcessModel {
                 let w = m[(r, idx::PLAT_YAW_RATE)];
                 m[(r, idx::PLAT_YAW)] += dt * w;
             }
+            let d = self.offset_decay(dt);
+            for k in 0..3 {
+                m.column_mut(idx::BCAST_OFFSET + k).scale_mut(d);
+            }
         }
     }
 
@@ -323,6 +346,10 @@ impl ProcessModel {
             p[(w, e)] += q * dt2 / 2.0;
             p[(e, w)] += q * dt2 / 2.0;
             p[(e, e)] += q * dt3 / 3.0;
+            let d2 = self.offset_decay(dt).powi(2);
+            for (k, var) in self.offset_var.iter().enumerate() {
+                p[(idx::BCAST_OFFSET + k, idx::BCAST_OFFSET + k)] += var * (1.0 - d2);
+            }
         }
         if has_bias::<N>() {
             // The bias is its own Gauss-Markov state: the positions are in the true world frame

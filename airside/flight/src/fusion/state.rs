@@ -12,8 +12,9 @@ pub const PAPER_N: usize = 19;
 /// Number of states with the explicit GPS bias (`[ekf] gps_bias_states = true`).
 pub const BIAS_N: usize = 22;
 /// Number of states with the moving platform (`[ekf] platform_motion = "moving"`): the paper's
-/// 19 and the platform's velocity, acceleration and heading rate.
-pub const MOTION_N: usize = 26;
+/// 19, the platform's velocity, acceleration and heading rate, and the offset of the vehicle's
+/// broadcast from the helicopter's GPS frame.
+pub const MOTION_N: usize = 29;
 pub type StateVec<const N: usize = PAPER_N> = SVector<f64, N>;
 pub type StateCov<const N: usize = PAPER_N> = SMatrix<f64, N, N>;
 
@@ -49,6 +50,9 @@ pub mod idx {
     pub const PLAT_ACC: usize = 22;
     /// Platform heading rate about world z (moving-platform filter).
     pub const PLAT_YAW_RATE: usize = 25;
+    /// The vehicle's broadcast position minus the platform's in the helicopter's GPS frame,
+    /// world axes (moving-platform filter): the two receivers' bias difference, slowly drifting.
+    pub const BCAST_OFFSET: usize = 26;
 }
 
 /// Why a measurement was not fused.

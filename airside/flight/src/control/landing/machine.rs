@@ -308,8 +308,12 @@ impl Landing {
             LandingPhase::Descending | LandingPhase::Final => {}
         }
 
-        // Descending or final.
-        if st.phase == LandingPhase::Descending && !in_view && st.rh_m > cfg.commit_height_m {
+        // Descending or final. Over a still board the estimate carries a descent below the commit
+        // height on; over a moving deck it does not: there the relative estimate without the
+        // pattern is two receivers' difference and the deck's speed, and it drifted metres
+        // within seconds while a helicopter held "1 m above the deck" at a truck's side.
+        let needs_view = st.rh_m > cfg.commit_height_m || rv.moving(&nav.platform);
+        if st.phase == LandingPhase::Descending && !in_view && needs_view {
             st.phase = LandingPhase::TargetLost;
             self.lost_since_s = Some(now_s);
             self.rh_before_loss_m = st.rh_m;
@@ -337,9 +341,9 @@ impl Landing {
             if st.a_m >= r.max_height_error_m {
                 st.blockers.push(Blocker::HeightError);
             }
-            // Above the commit height a step needs the target in view; below it the estimate
-            // carries the descent on.
-            if !in_view && st.rh_m > cfg.commit_height_m {
+            // Above the commit height (and over a moving deck at any height) a step needs the
+            // target in view; below it the estimate carries the descent on.
+            if !in_view && needs_view {
                 st.blockers.push(Blocker::TargetNotInView);
             }
             if st.blockers.is_empty() {

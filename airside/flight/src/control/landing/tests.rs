@@ -429,6 +429,43 @@ fn target_lost_below_commit_carries_on() {
 }
 
 #[test]
+fn over_a_moving_deck_a_target_lost_below_commit_climbs() {
+    let c = cfg();
+    let rv = &c.rendezvous;
+    let mut l = Landing::new(&c, 0.0);
+    let mut t = 0.0;
+    let at = |t: f64, rel: Vector3<f64>| moving_nav(t, 8.0, rel, Vector3::zeros(), 0.0, 0.0);
+    // Matched behind the truck at 8 m/s, then the steps with the pattern in view, down to
+    // below the commit height, 0.3 m off (the last rule waits for 0.06 m).
+    let point = Vector3::new(-rv.behind_m, 0.0, rv.above_m);
+    while l.status().phase == LandingPhase::Rendezvous || t == 0.0 {
+        t += 0.01;
+        l.update(&at(t, point), None, t);
+    }
+    while l.status().rh_m >= c.commit_height_m && t < 100.0 {
+        t += 0.01;
+        let rh = l.status().rh_m;
+        l.update(&at(t, Vector3::new(0.3, 0.0, rh)), Some(t), t);
+    }
+    let rh = l.status().rh_m;
+    assert!(rh <= c.commit_height_m && rh > 0.0, "below the commit height, above the deck: {rh}");
+    assert_eq!(l.status().phase, LandingPhase::Descending);
+    // The pattern is lost for two seconds.
+    let seen = t;
+    for _ in 0..200 {
+        t += 0.01;
+        let r = l.status().rh_m;
+        l.update(&at(t, Vector3::new(0.3, 0.0, r)), Some(seen), t);
+    }
+    let st = l.status();
+    assert_eq!(st.phase, LandingPhase::TargetLost, "{st:?}");
+    assert!((st.rh_m - (rh + c.lost_climb_m)).abs() < 1e-9, "climbed: {} from {rh}", st.rh_m);
+    assert_eq!(st.blockers, vec![Blocker::TargetNotInView]);
+    // Over a still board the same loss carries the descent on (the paper's commit):
+    // `target_lost_below_commit_carries_on`.
+}
+
+#[test]
 fn expanding_square_grows() {
     let a = expanding_square(0.0, 2.0, 1.0);
     assert!(a.norm() < 1e-12);

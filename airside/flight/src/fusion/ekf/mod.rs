@@ -3,7 +3,7 @@
 //!
 //! [`Ekf<N>`](Ekf) is generic over its state dimension with static nalgebra matrices: `N = 19`
 //! ([`PaperEkf`], the default), `N = 22` ([`BiasEkf`], `[ekf] gps_bias_states = true`) or
-//! `N = 26` ([`MotionEkf`], `[ekf] platform_motion = "moving"`: the platform on a vehicle).
+//! `N = 29` ([`MotionEkf`], `[ekf] platform_motion = "moving"`: the platform on a vehicle).
 //! State (world frame ENU, metres, radians), the first 19 in the paper's order:
 //!
 //! | index  | meaning                                                    |
@@ -16,9 +16,10 @@
 //! | 15..18 | platform position `P_X, P_Y, P_Z` (board centre), world    |
 //! | 18     | platform heading `P_θ` about world z                       |
 //! | 19..22 | GPS bias `[b_x, b_y, b_z]`, world axes (22-state filter)   |
-//! | 19..22 | platform velocity, world (26-state filter)                 |
-//! | 22..25 | platform acceleration, world (26-state filter)             |
-//! | 25     | platform heading rate about world z (26-state filter)      |
+//! | 19..22 | platform velocity, world (29-state filter)                 |
+//! | 22..25 | platform acceleration, world (29-state filter)             |
+//! | 25     | platform heading rate about world z (29-state filter)      |
+//! | 26..29 | broadcast offset from the GPS frame, world (29-state)      |
 //!
 //! Process model: constant acceleration (white jerk) for the translation, constant Euler rate
 //! (white angular acceleration) for the attitude, the platform as a slow random walk. The
@@ -66,13 +67,18 @@
 //! events in the replay log, so late measurements replay across them. Placing the platform (and
 //! a prior) clears the history instead, so older measurements then count as stale.
 //!
-//! Moving platform (26 states, [`has_motion`]): the platform is a constant-acceleration point
+//! Moving platform (29 states, [`has_motion`]): the platform is a constant-acceleration point
 //! (white jerk, `platform_jerk_psd_*`) with a constant heading rate (white heading acceleration,
 //! `platform_yaw_accel_psd`), so `P' = P + dt·P_V + dt²/2·P_A` and the heading turns; the
 //! vision model is unchanged (it sees `p − P` at the fix's own time, which the latency
 //! compensation predicts with the platform's motion), GPS observes the helicopter's absolute
 //! velocity, and the difference is the platform's velocity. The vehicle's broadcast
-//! ([`broadcast`](super::broadcast)) measures `P` and `P_V` directly. The deck's roll and
+//! ([`broadcast`](super::broadcast)) measures `P + O` and `P_V`: its receiver's frame is not the
+//! helicopter's GPS frame, and `O`, their offset (the two receivers' bias difference), is a
+//! first-order Gauss-Markov state per axis (`broadcast_offset_*`). Vision observes `P` in the
+//! GPS frame, so with the pattern in view the filter learns `O`, and with it out of view the
+//! broadcast keeps the platform where vision last put it instead of pulling it metres into its
+//! own frame (which flew a helicopter "1 m above the deck" into the road). The deck's roll and
 //! pitch (road vibration) are not states: the vision noise floor covers them. A prior or a
 //! platform placed anew opens the motion states again (their means kept, their σ the initial
 //! ones).
@@ -103,7 +109,8 @@ pub use super::update::{
 pub type PaperEkf = Ekf<PAPER_N>;
 /// The filter with explicit GPS-bias states.
 pub type BiasEkf = Ekf<BIAS_N>;
-/// The filter of a platform on a vehicle: its velocity, acceleration and heading rate.
+/// The filter of a platform on a vehicle: its velocity, acceleration and heading rate, and the
+/// offset of the vehicle's broadcast.
 pub type MotionEkf = Ekf<MOTION_N>;
 
 /// A measurement the filter has fused, kept for replay.
@@ -187,10 +194,10 @@ impl<const N: usize> Ekf<N> {
             vision: chi2_quantile(vision::DIM, cfg.vision_gate_probability),
             broadcast: chi2_quantile(broadcast::DIM, cfg.broadcast_gate_probability),
         };
-        // Only the three models exist: 19 states (paper), 22 (with the GPS bias) and 26 (with the
+        // Only the three models exist: 19 states (paper), 22 (with the GPS bias) and 29 (with the
         // platform's motion).
         const {
-            assert!(N == PAPER_N || N == BIAS_N || N == MOTION_N, "the EKF has 19, 22 or 26 states")
+            assert!(N == PAPER_N || N == BIAS_N || N == MOTION_N, "the EKF has 19, 22 or 29 states")
         };
         let mut p = StateCov::<N>::zeros();
         let sig = |i: usize, n: usize, s: f64, p: &mut StateCov<N>| {
@@ -219,6 +226,9 @@ impl<const N: usize> Ekf<N> {
                 sig(idx::PLAT_ACC + k, 1, a, &mut p);
             }
             sig(idx::PLAT_YAW_RATE, 1, cfg.init_platform_yaw_rate_sigma_dps.to_radians(), &mut p);
+            for k in 0..3 {
+                sig(idx::BCAST_OFFSET + k, 1, cfg.broadcast_offset_sigma(k), &mut p);
+            }
         }
         Self {
             model: ProcessModel::new(cfg),
@@ -627,8 +637,9 @@ impl<const N: usize> Ekf<N> {
     }
 }
 
-/// Opens the moving platform's motion states (means kept, the initial σ, no correlations):
-/// what a prior or a platform placed anew does to them. Nothing in the still filters.
+/// Opens the moving platform's motion states and the broadcast's offset (means kept, the initial
+/// σ, no correlations): what a prior or a platform placed anew does to them. Nothing in the still
+/// filters.
 fn open_platform_motion<const N: usize>(s: &mut FilterState<N>, cfg: &EkfConfig) {
     if !has_motion::<N>() {
         return;
@@ -640,6 +651,12 @@ fn open_platform_motion<const N: usize>(s: &mut FilterState<N>, cfg: &EkfConfig)
     }
     let w = cfg.init_platform_yaw_rate_sigma_dps.to_radians().powi(2);
     reset_state(s, idx::PLAT_YAW_RATE, s.x[idx::PLAT_YAW_RATE], w);
+    // The offset was learnt against the platform as it was: open it too, to learn it anew
+    // against the platform as now placed.
+    for k in 0..3 {
+        let o = idx::BCAST_OFFSET + k;
+        reset_state(s, o, s.x[o], cfg.broadcast_offset_sigma(k).powi(2));
+    }
 }
 
 /// Covariance of `p − P` (helicopter relative to platform) from the full covariance.

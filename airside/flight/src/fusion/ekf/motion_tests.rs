@@ -1,4 +1,4 @@
-//! The moving-platform filter (26 states) against synthetic flights: a platform driving a
+//! The moving-platform filter (29 states) against synthetic flights: a platform driving a
 //! straight line and a curve, a helicopter following it, GPS, compass and vision fixes
 //! generated here with `testkit` noise. The platform velocity's NEES over Monte Carlo runs must
 //! sit in its chi-square bounds, and its error must be small.
@@ -122,11 +122,34 @@ struct Run {
     vision_fused: u64,
     vision_rejected: u64,
     broadcast_fused: u64,
+    /// The helicopter relative to the platform at the end, truth less estimate.
+    rel_err_m: Vector3<f64>,
 }
 
-/// One flight of `duration_s`: fixes at 33 Hz (every 30 ms), GPS at 5 Hz, compass at 10 Hz,
-/// broadcast at 2 Hz when `broadcast` is given (1σ of position and velocity).
-fn fly(path: Path, seed: u64, duration_s: f64, broadcast: Option<(f64, f64)>, vision: bool) -> Run {
+/// The vehicle's broadcast in a test flight: its stated 1σ of position and velocity, and its
+/// receiver's offset from the helicopter's GPS frame (the truth's here).
+#[derive(Clone, Copy)]
+struct Bcast {
+    pos_sigma_m: f64,
+    vel_sigma_mps: f64,
+    offset_m: Vector3<f64>,
+}
+
+impl Bcast {
+    fn unbiased(pos_sigma_m: f64, vel_sigma_mps: f64) -> Self {
+        Self { pos_sigma_m, vel_sigma_mps, offset_m: Vector3::zeros() }
+    }
+}
+
+/// One flight of `duration_s`: fixes at 33 Hz (every 30 ms) until `vision_until_s`, GPS at
+/// 5 Hz, compass at 10 Hz, broadcast at 2 Hz when `broadcast` is given.
+fn fly(
+    path: Path,
+    seed: u64,
+    duration_s: f64,
+    broadcast: Option<Bcast>,
+    vision_until_s: f64,
+) -> Run {
     let cfg = motion_cfg();
     let b = vision::nominal_body_from_camera();
     let mut f = MotionEkf::new(&cfg, b);
@@ -156,11 +179,13 @@ fn fly(path: Path, seed: u64, duration_s: f64, broadcast: Option<(f64, f64)>, vi
             let err = Vector3::new(rng.normal(1.0), rng.normal(1.0), 0.0);
             f.set_platform_prior(truth.plat + err, truth.course + rng.normal(0.05), 1.0);
         }
-        if let Some((sp, sv)) = broadcast
+        if let Some(Bcast { pos_sigma_m: sp, vel_sigma_mps: sv, offset_m }) = broadcast
             && ms % 500 == 250
         {
             let m = PlatformBroadcast {
-                pos_in_world_m: truth.plat + Vector3::new(rng.normal(sp), rng.normal(sp), 0.0),
+                pos_in_world_m: truth.plat
+                    + offset_m
+                    + Vector3::new(rng.normal(sp), rng.normal(sp), 0.0),
                 vel_in_world_mps: truth.plat_vel
                     + Vector3::new(rng.normal(sv), rng.normal(sv), rng.normal(sv)),
                 pos_sigma_m: Vector3::new(sp, sp, sp),
@@ -168,7 +193,7 @@ fn fly(path: Path, seed: u64, duration_s: f64, broadcast: Option<(f64, f64)>, vi
             };
             f.fuse_platform_broadcast(&at(t, m));
         }
-        if vision && ms > 300 && ms % 30 == 0 {
+        if t < vision_until_s && ms > 300 && ms % 30 == 0 {
             let world_from_platform = Isometry3::from_parts(
                 Translation3::from(truth.plat),
                 UnitQuaternion::from_rotation_matrix(&rot_z(truth.course)),
@@ -208,12 +233,14 @@ fn fly(path: Path, seed: u64, duration_s: f64, broadcast: Option<(f64, f64)>, vi
         }
         truth.step(&path, t, q, &mut rng);
     }
-    let d = f.estimate().diagnostics;
+    let n = f.estimate();
+    let d = n.diagnostics;
     Run {
         samples,
         vision_fused: d.vision.fused,
         vision_rejected: d.vision.rejected_gate,
         broadcast_fused: d.broadcast.fused,
+        rel_err_m: (truth.heli - truth.plat) - (n.pos_in_world_m - n.platform.pos_in_world_m),
     }
 }
 
@@ -223,7 +250,8 @@ const RUNS: u64 = 20;
 /// inside the two-sided 95 % chi-square bounds of that average (3 dof × runs), and the RMS of
 /// the horizontal velocity error.
 fn nees_over_runs(path: Path, settle_s: f64) -> (Vec<f64>, f64, f64, (f64, f64)) {
-    let runs: Vec<Run> = (0..RUNS).map(|k| fly(path, 1000 + k, 60.0, None, true)).collect();
+    let runs: Vec<Run> =
+        (0..RUNS).map(|k| fly(path, 1000 + k, 60.0, None, f64::INFINITY)).collect();
     for r in &runs {
         // The fixes are the truth's with their stated noise: nearly all of them pass the gate.
         assert!(
@@ -296,7 +324,7 @@ fn platform_velocity_is_consistent_through_a_curve() {
 fn the_broadcast_alone_gives_the_platform_velocity() {
     // No vision: the platform's own GPS position and velocity (1 m, 0.2 m/s at 2 Hz) only.
     let path = Path { speed_mps: 8.0, radius_m: 60.0, turn_at_s: 10.0, turn_s: 10.0, ramp_s: 3.0 };
-    let r = fly(path, 77, 40.0, Some((1.0, 0.2)), false);
+    let r = fly(path, 77, 40.0, Some(Bcast::unbiased(1.0, 0.2)), 0.0);
     assert!(r.broadcast_fused >= 75, "fused {}", r.broadcast_fused);
     let late: Vec<_> = r.samples.iter().filter(|s| s.0 >= 10.0).collect();
     let rms = (late.iter().map(|s| s.2 * s.2).sum::<f64>() / late.len() as f64).sqrt();
@@ -368,4 +396,24 @@ fn the_moving_transition_matches_the_prediction() {
     assert!((s.x[idx::PLAT] - (1.0 + 8.0 * dt - 1.5 * dt * dt)).abs() < 1e-12);
     let want_p = f * p * f.transpose() + m.noise::<MOTION_N>(dt);
     assert!((s.p - want_p).norm() < 1e-12, "{}", (s.p - want_p).norm());
+}
+
+#[test]
+fn out_of_view_the_broadcast_keeps_the_platform_where_vision_put_it() {
+    // The truck's receiver 3 m east, 1 m north and 2 m up of the helicopter's GPS frame, each
+    // broadcast saying 1.5 m: vision for 25 s, then 20 s without the pattern. Fused as the
+    // platform's own position, the broadcast pulled the platform (and the helicopter's relative
+    // estimate) towards its frame within seconds: metres here.
+    let path = Path { speed_mps: 8.0, radius_m: 60.0, turn_at_s: 30.0, turn_s: 8.0, ramp_s: 3.0 };
+    let offset_m = Vector3::new(3.0, 1.0, 2.0);
+    let b = Bcast { pos_sigma_m: 1.5, vel_sigma_mps: 0.1, offset_m };
+    for seed in [5, 6, 7] {
+        let r = fly(path, seed, 45.0, Some(b), 25.0);
+        assert!(r.broadcast_fused >= 80, "fused {}", r.broadcast_fused);
+        // 20 s on the helicopter's GPS (0.1 m/s) and the broadcast's velocity (0.1 m/s at 2 Hz)
+        // through a curve: a few decimetres of drift, against the 3.3 m the offset would make.
+        let e = r.rel_err_m;
+        assert!(e.xy().norm() < 0.8, "seed {seed}: relative error {e}");
+        assert!(e.z.abs() < 0.5, "seed {seed}: relative height error {e}");
+    }
 }
