@@ -36,7 +36,7 @@ pub struct Landing {
     /// The collective stick given last, and where it was when the flare began.
     collective: Option<f64>,
     flare_collective: Option<f64>,
-    /// The skids' contact sensor reported a touchdown during this landing.
+    /// The skids' contact sensor reported a touchdown in this final push.
     skids_touched: bool,
     /// How long the platform has been beyond what the helicopter can follow.
     beyond_for_s: f64,
@@ -104,9 +104,14 @@ impl Landing {
         }
     }
 
-    /// The skids' contact sensor reported a touchdown during this landing.
+    /// The skids' contact sensor reported a touchdown. Counted only in the final push: a skid
+    /// that strikes the deck on the way down (a gust at the commit height over a truck) is not
+    /// the landing, and latched it made the next final push a flare with ground contact at once,
+    /// the collective cut a metre above the deck (a 3.4 m/s touchdown).
     pub fn note_touchdown(&mut self) {
-        self.skids_touched = true;
+        if self.status.phase == LandingPhase::Final {
+            self.skids_touched = true;
+        }
     }
 
     pub fn status(&self) -> &LandingStatus {
@@ -405,6 +410,7 @@ impl Landing {
                     st.ground_contact = false;
                     self.flare_collective = None;
                     self.landed_for_s = 0.0;
+                    self.skids_touched = false;
                     // The height the last rule fired from, to step down again from there.
                     let back = st.steps.last().map_or(cfg.start_height_m, |e| e.rh_from_m);
                     st.rh_m = back;

@@ -175,6 +175,32 @@ fn the_skids_felt_in_the_final_push_are_contact_wherever_the_height_estimate_is(
 }
 
 #[test]
+fn a_skid_strike_before_the_final_push_is_not_its_touchdown() {
+    // A gust puts a skid on the deck at the commit height (9294, over a truck): the final push
+    // that follows starts as any other, neither flared nor on the ground.
+    let mut l = Landing::new(&cfg(), 0.0);
+    let mut t = 0.0;
+    while l.status().rh_m > 1.0 + 1e-9 {
+        settle_at(&mut l, &mut t, 0.0, 0.0, 0.0);
+        assert!(t < 10.0);
+    }
+    assert_eq!(l.status().phase, LandingPhase::Descending);
+    l.note_touchdown();
+    while l.status().phase != LandingPhase::Final {
+        settle_at(&mut l, &mut t, 0.0, 0.0, 0.0);
+        assert!(t < 20.0);
+    }
+    t += 0.01;
+    l.update(&nav(0.0, 0.8, 0.0), Some(t), t);
+    assert!(!l.status().flare && !l.status().ground_contact, "{:?}", l.status());
+    // ...and a touchdown in the final push still is.
+    l.note_touchdown();
+    t += 0.01;
+    l.update(&nav(0.0, 0.8, 0.0), Some(t), t);
+    assert!(l.status().flare && l.status().ground_contact);
+}
+
+#[test]
 fn thrust_short_of_the_weight_without_a_descent_is_ground_contact() {
     // The height estimate has wandered to 0.7 m (above the landed height, above the flare
     // height even): the flare stays latched, and a collective 0.3 below where the flare
