@@ -86,6 +86,10 @@ pub struct EkfConfig {
     /// With `"moving"`: 1σ of the deck's roll and pitch sway (the road's vibration, not a
     /// state), added to every vision fix's rotation noise.
     pub platform_tilt_sigma_deg: f64,
+    /// With `"moving"`: 1σ of the deck's heave (the road's vibration, not a state), added with
+    /// the sway's swing of the camera's position (its range times the tilt σ) to every vision
+    /// fix's translation noise.
+    pub platform_heave_sigma_m: f64,
     /// Chi-square gate of the platform's broadcast (its own position and velocity).
     pub broadcast_gate_probability: f64,
     /// With `"moving"`: the broadcast's position minus the platform's in the helicopter's GPS
@@ -253,6 +257,7 @@ impl EkfConfig {
             50.0,
         )?;
         check::in_range(s, "platform_tilt_sigma_deg", self.platform_tilt_sigma_deg, 0.0, 30.0)?;
+        check::in_range(s, "platform_heave_sigma_m", self.platform_heave_sigma_m, 0.0, 1.0)?;
         check::in_range(
             s,
             "init_platform_yaw_rate_sigma_dps",

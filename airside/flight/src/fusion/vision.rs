@@ -167,6 +167,14 @@ pub fn innovation<const N: usize>(
         for i in 3..DIM {
             r[(i, i)] += tilt;
         }
+        // The deck's heave moves the board under the camera, and its sway swings the camera's
+        // position in the board's frame by the range times the angle: 1.6 m/s² of heave given
+        // to the helicopter gated a fix in four out and the GPS with it.
+        let swing = t_meas.norm_squared() * tilt;
+        let heave = cfg.platform_heave_sigma_m.powi(2);
+        for i in 0..3 {
+            r[(i, i)] += heave + swing;
+        }
     }
     Innovation { y, h, r }
 }
@@ -357,11 +365,16 @@ mod tests {
     }
 
     #[test]
-    fn over_a_moving_deck_the_fix_s_rotation_carries_the_deck_s_sway() {
+    fn over_a_moving_deck_the_fix_carries_the_deck_s_sway_and_heave() {
         let cfg = crate::testkit::default_section::<EkfConfig>("ekf");
         let b = nominal_body_from_camera();
+        // The camera 1.2 m above the board and a little off its centre.
+        let t = Vector3::new(0.2, -0.1, 1.2);
         let fix = VisionFix {
-            platform_from_camera: Isometry3::identity(),
+            platform_from_camera: Isometry3::from_parts(
+                Translation3::from(t),
+                UnitQuaternion::identity(),
+            ),
             covariance: nalgebra::Matrix6::identity() * 1e-6,
             corners: 40,
             reprojection_rms_px: 0.3,
@@ -371,11 +384,16 @@ mod tests {
         let (rs, rm) =
             (innovation(&still, &fix, &b, &cfg).r, innovation(&moving, &fix, &b, &cfg).r);
         let sway = cfg.platform_tilt_sigma_deg.to_radians().powi(2);
-        assert!(sway > 0.0);
+        let heave = cfg.platform_heave_sigma_m.powi(2);
+        assert!(sway > 0.0 && heave > 0.0);
+        // The rotation gets the sway; the position the heave and the sway's swing of the camera
+        // (its range times the angle: 1.6 cm here at 0.6 deg).
+        let swing = t.norm_squared() * sway;
         for i in 0..DIM {
-            let extra = if i < 3 { 0.0 } else { sway };
+            let extra = if i < 3 { heave + swing } else { sway };
             assert!((rm[(i, i)] - rs[(i, i)] - extra).abs() < 1e-15, "row {i}");
         }
+        assert!(rm.fixed_view::<3, 3>(0, 0).norm() > rs.fixed_view::<3, 3>(0, 0).norm());
     }
 
     #[test]
@@ -386,10 +404,11 @@ mod tests {
         x[idx::POS + 2] = 1.0;
         let s = FilterState::new(0.0, x, SMatrix::<f64, MOTION_N, MOTION_N>::identity() * 1e-6);
         let (t, r) = predicted_pose(&x, &b);
-        // 4 cm off sideways and 4 cm off in height: a gust's push at a metre.
+        // 8 cm off sideways and 8 cm off in height: a gust's push at a metre (outside the gate
+        // even with the deck's heave and sway on the fix).
         let fix = VisionFix {
             platform_from_camera: Isometry3::from_parts(
-                Translation3::from(t + Vector3::new(0.04, 0.0, 0.04)),
+                Translation3::from(t + Vector3::new(0.08, 0.0, 0.08)),
                 UnitQuaternion::from_rotation_matrix(&r),
             ),
             covariance: nalgebra::Matrix6::identity() * 1e-6,

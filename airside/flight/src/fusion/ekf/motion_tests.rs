@@ -22,6 +22,11 @@ fn motion_cfg() -> EkfConfig {
         input_jerk_noise: false,
         jerk_psd_horizontal: 0.6,
         jerk_psd_vertical: 0.1,
+        // The synthetic deck does not sway or heave: the filter is told so, as it is told the
+        // fixes' noise (a filter that expects 1 cm of heave on mm-level fixes is under-confident
+        // by a third here).
+        platform_tilt_sigma_deg: 0.0,
+        platform_heave_sigma_m: 0.0,
         ..tests::test_cfg()
     }
 }
