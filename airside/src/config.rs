@@ -47,6 +47,8 @@ pub struct AirsideConfig {
     pub truck: TruckConfig,
     /// The truck's broadcast of its own GPS (only with a truck).
     pub truck_broadcast: crate::sensors::broadcast::BroadcastConfig,
+    /// The ship the platform rides on instead (off: no ship; exclusive with the truck).
+    pub ship: crate::sim::ship::ShipConfig,
     pub gps: GpsConfig,
     pub compass: CompassConfig,
     pub ahrs: AhrsConfig,
@@ -73,6 +75,7 @@ impl AirsideConfig {
             platform: &self.platform,
             initial: &self.initial,
             truck: &self.truck,
+            ship: &self.ship,
         }
     }
 
@@ -198,6 +201,14 @@ impl AirsideConfig {
         self.initial.validate("initial")?;
         self.truck.validate("truck")?;
         self.truck_broadcast.validate("truck_broadcast")?;
+        self.ship.validate("ship")?;
+        check::rule(
+            !(self.ship.enabled && self.truck.enabled),
+            "ship",
+            "enabled",
+            self.ship.enabled,
+            "the platform rides on a truck or a ship, not both: [truck] enabled is true too",
+        )?;
         self.gps.validate("gps")?;
         self.compass.validate("compass")?;
         self.ahrs.validate("ahrs")?;

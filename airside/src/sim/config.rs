@@ -1,5 +1,6 @@
 //! The plant's configuration: `[sim]`, `[heli]`, `[ground_effect]`, `[contact]`, `[wind]`,
-//! `[platform]`, `[initial]` (and `[truck]`, in [`super::truck`]), each with its validation. A leaf: the loader
+//! `[platform]`, `[initial]` (and `[truck]`, in [`super::truck`], `[ship]`, in [`super::ship`]),
+//! each with its validation. A leaf: the loader
 //! (`airside::config`) composes these with the flight stack's tables.
 //!
 //! Frames: world ENU, metres; angles in degrees where the key says so (`_deg`).
@@ -209,4 +210,5 @@ pub struct PlantConfig<'a> {
     pub platform: &'a PlatformConfig,
     pub initial: &'a InitialConfig,
     pub truck: &'a super::truck::TruckConfig,
+    pub ship: &'a super::ship::ShipConfig,
 }

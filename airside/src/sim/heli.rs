@@ -12,7 +12,8 @@ use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::config::{ContactConfig, GroundEffectConfig, HeliConfig};
-use super::surface::{ContactState, PlatformTruth};
+use super::ship::LockConfig;
+use super::surface::{ContactState, DeckLock, PlatformTruth};
 use crate::control::Sticks;
 use crate::frames::euler_of;
 
@@ -89,6 +90,10 @@ pub(super) struct Helicopter {
     skids: [Vector3<f64>; 4],
     ge: GroundEffectConfig,
     contact_cfg: ContactConfig,
+    /// The deck lock of a ship's helideck, if the platform has one, and where (deck frame) it
+    /// gripped the helicopter's centre of mass.
+    lock_cfg: Option<LockConfig>,
+    lock_anchor_in_deck_m: Option<Vector3<f64>>,
     delay: VecDeque<Sticks>,
     delay_steps: usize,
     state: HeliState,
@@ -105,6 +110,7 @@ impl Helicopter {
         cfg: &HeliConfig,
         ge: &GroundEffectConfig,
         contact: &ContactConfig,
+        lock: Option<&LockConfig>,
         state: HeliState,
         physics_rate_hz: f64,
     ) -> Self {
@@ -135,6 +141,8 @@ impl Helicopter {
             ],
             ge: ge.clone(),
             contact_cfg: contact.clone(),
+            lock_cfg: lock.cloned(),
+            lock_anchor_in_deck_m: None,
             delay: VecDeque::from(vec![Sticks::CENTRED; delay_steps]),
             delay_steps,
             state,
@@ -149,7 +157,9 @@ impl Helicopter {
 
     pub(super) fn set_state(&mut self, state: HeliState) {
         self.state = state;
-        self.contact = ContactState::default();
+        let lock = if self.lock_cfg.is_some() { DeckLock::Open } else { DeckLock::NotFitted };
+        self.contact = ContactState { lock, ..ContactState::default() };
+        self.lock_anchor_in_deck_m = None;
         self.was_airborne = None;
     }
 
@@ -330,6 +340,22 @@ impl Helicopter {
                 self.contact.touchdown_at_s = Some(now_s);
                 self.contact.touchdown_vz_mps = vz;
                 self.contact.touchdown_horizontal_mps = (v_rel - n * vz).norm();
+                self.contact.touchdown_deck_tilt_rad = n.z.clamp(-1.0, 1.0).acos();
+            }
+            // The lock judges the first touch of the board, once.
+            if let Some(lock) = &self.lock_cfg
+                && self.contact.lock == DeckLock::Open
+                && on_platform
+            {
+                self.contact.lock = judge_lock(
+                    lock,
+                    -vz,
+                    (v_rel - n * vz).norm(),
+                    platform.normal().z.clamp(-1.0, 1.0).acos(),
+                );
+                if self.contact.lock == DeckLock::Locked {
+                    self.lock_anchor_in_deck_m = Some(platform.to_deck(&com));
+                }
             }
             self.was_airborne = Some(false);
         }
@@ -348,6 +374,45 @@ impl Helicopter {
         let still = v_rel.norm() < 0.05 && (w - w_surface).norm() < 0.1;
         self.contact.settled_for_s =
             if touching == 4 && still { self.contact.settled_for_s + dt } else { 0.0 };
+        // An engaged lock holds the helicopter down onto the deck (at the centre of mass, where
+        // a harpoon under the fuselage pulls): with the skids' friction it moves with the deck.
+        // The harpoon sits in the grid: in the deck's plane a stiff spring-damper holds the
+        // centre of mass where it gripped (the skids' regularised friction alone lets a rolling
+        // deck creep out from under it).
+        if let (Some(lock), Some(anchor)) = (&self.lock_cfg, self.lock_anchor_in_deck_m) {
+            let n = platform.normal();
+            force -= n * (lock.hold_down_over_weight * self.mass_kg * GRAVITY_MPS2);
+            let off = com - (platform.pos_in_world_m + platform.world_from_deck() * anchor);
+            let slip = self.state.vel_in_world_mps - platform.velocity_at(&com);
+            let in_plane = |v: Vector3<f64>| v - n * n.dot(&v);
+            let k = LOCK_GRIP_RATE_RADPS * LOCK_GRIP_RATE_RADPS * self.mass_kg;
+            let c = 2.0 * LOCK_GRIP_RATE_RADPS * self.mass_kg;
+            force -= in_plane(off) * k + in_plane(slip) * c;
+        }
         (force, torque_body)
+    }
+}
+
+/// The natural frequency of the lock's grip in the deck's plane (critically damped): stiff
+/// beside the helicopter's own motions, slow beside the physics step (1 kHz: 20 steps a radian).
+const LOCK_GRIP_RATE_RADPS: f64 = 50.0;
+
+/// The lock's verdict on a touchdown: the speed onto the deck (along its normal, positive
+/// down) and over it, both relative to the deck, and the deck's tilt from level. A touchdown
+/// too fast onto the deck is hard whatever else; then the speed over it, then the tilt.
+pub(super) fn judge_lock(
+    lock: &LockConfig,
+    down_mps: f64,
+    sideways_mps: f64,
+    deck_tilt_rad: f64,
+) -> DeckLock {
+    if down_mps > lock.max_vertical_mps {
+        DeckLock::HardVerticalSpeed
+    } else if sideways_mps > lock.max_sideways_mps {
+        DeckLock::FailedSidewaysSpeed
+    } else if deck_tilt_rad > lock.max_tilt_deg.to_radians() {
+        DeckLock::FailedDeckTilt
+    } else {
+        DeckLock::Locked
     }
 }

@@ -1,6 +1,7 @@
 //! The simulated world: a ~5 kg electric model helicopter (Align T-REX 600 class) flown through
 //! a Helicommand-like stabiliser, in wind, with ground effect, landing on a rigid platform that
-//! stands still or rides on a truck (`[truck]`, see [`truck`]).
+//! stands still, rides on a truck (`[truck]`, see [`truck`]) or on a ship's helideck in a seaway
+//! (`[ship]`, see [`ship`]; the world's ground is then the mean sea surface).
 //!
 //! Frames: world ENU (metres, z up; the ground is z = 0); body FLU. The helicopter's position is
 //! its centre of mass; skid contact points and the rotor hub are offsets in the body frame. The
@@ -8,17 +9,20 @@
 //!
 //! Fixed-step physics (about 1 kHz, semi-implicit Euler). Time is an input; all randomness comes
 //! from the world's own seeded streams (`world` for the wind, `truck` for the road's vibration,
-//! `wake` for the truck's wake).
+//! `wake` for the truck's wake, `ship` for the sea, `airwake` for the ship's airwake).
 
+pub mod airwake;
 pub mod config;
 mod heli;
+pub mod ship;
 mod surface;
 pub mod truck;
 pub mod wake;
 mod wind;
 
 pub use heli::{HeliState, ground_effect_ratio};
-pub use surface::{ContactState, PlatformTruth};
+pub use ship::{Ship, ShipConfig};
+pub use surface::{ContactState, DeckLock, PlatformTruth};
 pub use truck::{Truck, TruckConfig};
 pub use wind::Wind;
 
@@ -60,6 +64,9 @@ pub struct World {
     /// The vehicle the platform rides on, if any (`[truck] enabled`), and its wake.
     truck: Option<Truck>,
     wake: Option<wake::Wake>,
+    /// The ship the platform rides on instead (`[ship] enabled`), and its airwake.
+    ship: Option<Ship>,
+    airwake: Option<airwake::Airwake>,
 }
 
 impl World {
@@ -75,9 +82,16 @@ impl World {
             .then(|| Truck::new(cfg.truck, &mut crate::rng::stream(seed, "truck")));
         let wake = (cfg.truck.enabled && cfg.truck.wake.enabled)
             .then(|| wake::Wake::new(&cfg.truck.wake, crate::rng::stream(seed, "wake")));
-        let platform = match &truck {
-            Some(t) => t.platform_at(0.0, size),
-            None => PlatformTruth {
+        // Exclusive with the truck (the configuration's validation refuses both).
+        let ship = (cfg.ship.enabled && !cfg.truck.enabled)
+            .then(|| Ship::new(cfg.ship, &mut crate::rng::stream(seed, "ship")));
+        let airwake = (ship.is_some() && cfg.ship.airwake.enabled)
+            .then(|| airwake::Airwake::new(&cfg.ship.airwake, crate::rng::stream(seed, "airwake")));
+        let lock = (ship.is_some() && cfg.ship.lock.enabled).then_some(&cfg.ship.lock);
+        let platform = match (&truck, &ship) {
+            (Some(t), _) => t.platform_at(0.0, size),
+            (None, Some(s)) => s.platform_at(0.0, size),
+            (None, None) => PlatformTruth {
                 pos_in_world_m: Vector3::new(p.position_m[0], p.position_m[1], p.height_m),
                 heading_rad: p.heading_deg.to_radians(),
                 size_m: size,
@@ -95,6 +109,7 @@ impl World {
             cfg.heli,
             cfg.ground_effect,
             cfg.contact,
+            lock,
             state,
             cfg.sim.physics_rate_hz,
         );
@@ -108,6 +123,8 @@ impl World {
             rng,
             truck,
             wake,
+            ship,
+            airwake,
         };
         world.refresh_truth();
         world
@@ -148,7 +165,13 @@ impl World {
         self.truck.as_ref()
     }
 
-    /// Moves the platform (for tests and scenarios; a truck moves it on at the next step).
+    /// The ship the platform rides on, if any.
+    pub fn ship(&self) -> Option<&Ship> {
+        self.ship.as_ref()
+    }
+
+    /// Moves the platform (for tests and scenarios; a truck or ship moves it on at the next
+    /// step).
     pub fn set_platform(&mut self, platform: PlatformTruth) {
         self.truth.platform = platform;
     }
@@ -171,6 +194,9 @@ impl World {
         if let Some(w) = &mut self.wake {
             w.step(self.dt_s);
         }
+        if let Some(w) = &mut self.airwake {
+            w.step(self.dt_s);
+        }
         let wind = self.air_velocity_mps();
         let now = (self.step_count + 1) as f64 * self.dt_s;
         self.heli.step(sticks.clamped(), wind, &self.truth.platform, now, self.dt_s);
@@ -180,17 +206,21 @@ impl World {
         if let Some(t) = &self.truck {
             self.truth.platform = t.platform_at(self.truth.time_s, self.truth.platform.size_m);
         }
+        if let Some(s) = &self.ship {
+            self.truth.platform = s.platform_at(self.truth.time_s, self.truth.platform.size_m);
+        }
         self.refresh_truth();
     }
 
-    /// The air's velocity at the helicopter: the wind, and the truck's wake where it reaches.
+    /// The air's velocity at the helicopter: the wind, and the truck's wake or the ship's
+    /// airwake where it reaches.
     fn air_velocity_mps(&self) -> Vector3<f64> {
         let wind = self.wind.velocity_mps();
-        match &self.wake {
-            Some(w) => {
-                wind + w.velocity_at(&self.truth.platform, &self.heli.state().pos_in_world_m)
-            }
-            None => wind,
+        let at = &self.heli.state().pos_in_world_m;
+        match (&self.wake, &self.airwake) {
+            (Some(w), _) => wind + w.velocity_at(&self.truth.platform, at),
+            (None, Some(a)) => wind + a.velocity_at(&self.truth.platform, &wind, at),
+            (None, None) => wind,
         }
     }
 

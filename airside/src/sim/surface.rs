@@ -117,6 +117,52 @@ pub struct ContactState {
     pub airborne_for_s: f64,
     /// Touchdowns so far (airborne to touching), bounces included.
     pub touchdowns: u32,
+    /// The deck's tilt from level at that touchdown (0 on the ground and on a still board).
+    #[serde(default)]
+    pub touchdown_deck_tilt_rad: f64,
+    /// The ship's deck lock (`[ship.lock]`): not fitted elsewhere.
+    #[serde(default)]
+    pub lock: DeckLock,
+}
+
+/// The state of a deck lock (a harpoon and grid), judged once, at the first touchdown on the
+/// board.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DeckLock {
+    /// No lock on this platform.
+    #[default]
+    NotFitted,
+    /// Waiting for the skids to touch the board.
+    Open,
+    /// Engaged at a touchdown within its limits: the helicopter is held down onto the deck.
+    Locked,
+    /// Touched faster onto the deck than the lock's limit: a hard landing.
+    HardVerticalSpeed,
+    /// Touched sliding over the deck faster than the limit: a failed landing.
+    FailedSidewaysSpeed,
+    /// Touched while the deck was tilted past the limit: a failed landing.
+    FailedDeckTilt,
+}
+
+impl DeckLock {
+    /// Whether a landing may count as landed: no lock fitted, or the lock engaged.
+    pub fn permits_landing(self) -> bool {
+        matches!(self, Self::NotFitted | Self::Locked)
+    }
+
+    /// The verdict's two words for reports: the outcome (`none`, `open`, `locked`, `hard`,
+    /// `failed`) and the reason of a refusal (`-` for none).
+    pub fn words(self) -> (&'static str, &'static str) {
+        match self {
+            Self::NotFitted => ("none", "-"),
+            Self::Open => ("open", "-"),
+            Self::Locked => ("locked", "-"),
+            Self::HardVerticalSpeed => ("hard", "vertical_speed"),
+            Self::FailedSidewaysSpeed => ("failed", "sideways_speed"),
+            Self::FailedDeckTilt => ("failed", "deck_tilt"),
+        }
+    }
 }
 
 impl ContactState {
