@@ -2,7 +2,8 @@
 //! and the statistics and plot that score them.
 //!
 //! A profile draws, per run seed: mean wind and gusts, the GPS's noise, bias and jumps, compass
-//! noise, the platform's heading, the prior's error, the start offset, and the camera's lighting.
+//! noise, the platform's heading, the prior's error, the start offset, and the camera's lighting;
+//! the truck profiles put the platform on a truck, the ship profiles on a ship's helideck.
 //! Everything is drawn from the run's own stream, so a run can be replayed alone from its seed.
 //! Frames: world ENU.
 
@@ -30,6 +31,11 @@ pub enum Profile {
     Truck,
     /// As `truck`, at 10-15 m/s.
     TruckFast,
+    /// The default's wind, GPS and lighting, the platform on a ship's helideck at sea state 4,
+    /// the ship at 0-8 m/s on any heading to the waves, in its airwake, with its deck lock.
+    Ship,
+    /// As `ship`, at sea state 5.
+    ShipSs5,
 }
 
 /// What a profile drew for one run (also the campaign CSV's condition columns).
@@ -55,6 +61,35 @@ pub struct Conditions {
     /// it does not) and the deck's height (the still platform's height without a truck).
     #[serde(default)]
     pub truck: TruckDraw,
+    /// The ship's sea state, sea, speed and the waves' heading (a ship profile's; sea state 0
+    /// and NaN otherwise).
+    #[serde(default)]
+    pub ship: ShipDraw,
+}
+
+/// What a ship profile drew (no ship otherwise: sea state 0, NaN figures).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ShipDraw {
+    pub sea_state: u8,
+    /// The sea's significant wave height and peak period.
+    pub hs_m: f64,
+    pub tp_s: f64,
+    pub speed_mps: f64,
+    /// The way the waves travel relative to the ship's heading, towards port positive (0
+    /// following seas, 180 head seas), degrees.
+    pub wave_heading_deg: f64,
+}
+
+impl Default for ShipDraw {
+    fn default() -> Self {
+        Self {
+            sea_state: 0,
+            hs_m: f64::NAN,
+            tp_s: f64::NAN,
+            speed_mps: f64::NAN,
+            wave_heading_deg: f64::NAN,
+        }
+    }
 }
 
 /// What a truck profile drew (a still platform's values otherwise).
@@ -226,8 +261,8 @@ impl Profile {
                 ..default
             },
             Profile::Windy => Ranges { wind: (2.0, 4.0), gust: (1.5, 2.0), ..default },
-            // The truck's own draws are `draw_truck`'s.
-            Profile::Truck | Profile::TruckFast => default,
+            // The truck's own draws are `draw_truck`'s, the ship's `draw_ship`'s.
+            Profile::Truck | Profile::TruckFast | Profile::Ship | Profile::ShipSs5 => default,
         }
     }
 
@@ -236,9 +271,83 @@ impl Profile {
         match self {
             Profile::Truck => Some((0.0, 10.0)),
             Profile::TruckFast => Some((10.0, 15.0)),
-            Profile::Calm | Profile::Default | Profile::Windy => None,
+            Profile::Calm
+            | Profile::Default
+            | Profile::Windy
+            | Profile::Ship
+            | Profile::ShipSs5 => None,
         }
     }
+
+    /// The sea state, for the profiles with a ship.
+    fn sea_state(self) -> Option<u8> {
+        match self {
+            Profile::Ship => Some(4),
+            Profile::ShipSs5 => Some(5),
+            Profile::Calm
+            | Profile::Default
+            | Profile::Windy
+            | Profile::Truck
+            | Profile::TruckFast => None,
+        }
+    }
+}
+
+/// Puts the platform on a ship's helideck for a ship profile, from the run's own `campaign-ship`
+/// stream (drawn after everything else, so the other conditions are those the default profile
+/// draws for the seed): the sea state's sea (its significant height and peak period), the
+/// ship's speed (0-8 m/s) on the platform's drawn heading, the waves' heading relative to the
+/// ship (any). The helicopter starts 8-15 m astern of the deck and 5-6 m above it, flying with
+/// the ship's course and speed; the prior is the deck's position when the landing is commanded,
+/// off by the prior error drawn. The filter models a moving platform, as for a truck.
+fn draw_ship(
+    cfg: &mut AirsideConfig,
+    seed: u64,
+    sea_state: u8,
+    heading_deg: f64,
+    hover_before_s: f64,
+    prior_offset_m: Vector3<f64>,
+) -> (ShipDraw, PlatformPrior) {
+    let mut g = rng::stream(seed, "campaign-ship");
+    cfg.ekf.platform_motion = crate::fusion::ekf_config::PlatformMotion::Moving;
+    let s = &mut cfg.ship;
+    s.enabled = true;
+    s.start_m = cfg.platform.position_m;
+    s.heading_deg = heading_deg;
+    s.speed_mps = g.random_range(0.0..=8.0);
+    s.waves.sea_state = sea_state;
+    s.waves.significant_height_m = 0.0;
+    s.waves.peak_period_s = 0.0;
+    s.waves.heading_deg = g.random_range(0.0..360.0);
+    // The world's ship, evaluated where it will be (its sea is drawn from the stream the world
+    // uses, so this is the deck the run flies to).
+    let ship = crate::sim::Ship::new(&cfg.ship, &mut rng::stream(seed, "ship"));
+    let (hs_m, tp_s) = ship.sea();
+    let drawn = ShipDraw {
+        sea_state,
+        hs_m,
+        tp_s,
+        speed_mps: cfg.ship.speed_mps,
+        wave_heading_deg: cfg.ship.waves.heading_deg,
+    };
+    let size = nalgebra::Vector2::from(cfg.platform.board_size_m);
+    let at_start = ship.platform_at(0.0, size);
+    let (sh, ch) = heading_deg.to_radians().sin_cos();
+    let behind = g.random_range(8.0..=15.0);
+    let above = g.random_range(5.0..=6.0);
+    cfg.initial.position_m = [
+        at_start.pos_in_world_m.x - behind * ch,
+        at_start.pos_in_world_m.y - behind * sh,
+        at_start.pos_in_world_m.z + above,
+    ];
+    cfg.initial.velocity_mps = ship.course_velocity_mps().into();
+    cfg.initial.yaw_deg = heading_deg;
+    let at_land = ship.platform_at(hover_before_s, size);
+    let prior = PlatformPrior {
+        pos_in_world_m: at_land.pos_in_world_m + prior_offset_m,
+        heading_rad: at_land.heading_rad,
+    };
+    (drawn, prior)
 }
 
 /// Puts the platform on a truck for a truck profile, from the run's own `campaign-truck` stream
@@ -381,7 +490,7 @@ pub fn draw_run(
     model.apply(&mut cfg);
 
     let mut prior = prior;
-    let truck = match profile.truck_speed() {
+    let mut truck = match profile.truck_speed() {
         Some(speed) => {
             let offset = prior.pos_in_world_m - platform;
             let (drawn, p) = draw_truck(&mut cfg, seed, speed, heading, hover_before_s, offset);
@@ -389,6 +498,17 @@ pub fn draw_run(
             drawn
         }
         None => TruckDraw { deck_height_m: cfg.platform.height_m, ..TruckDraw::default() },
+    };
+    let ship = match profile.sea_state() {
+        Some(sea_state) => {
+            let offset = prior.pos_in_world_m - platform;
+            let (drawn, p) = draw_ship(&mut cfg, seed, sea_state, heading, hover_before_s, offset);
+            prior = p;
+            // The deck's height column: the helideck's above the waterline.
+            truck.deck_height_m = cfg.ship.deck_height_m;
+            drawn
+        }
+        None => ShipDraw::default(),
     };
 
     let conditions = Conditions {
@@ -406,6 +526,7 @@ pub fn draw_run(
         image_noise: r.image_noise,
         model,
         truck,
+        ship,
     };
     (
         LandingRun { cfg, seed, prior, hover_before_s, max_time_s: 240.0, camera_tap_every: 0 },
@@ -607,6 +728,54 @@ mod tests {
             fast.cfg.validate().unwrap();
         }
         assert!((75..125).contains(&brakes), "{brakes} of 300 runs brake");
+    }
+
+    #[test]
+    fn ship_profiles_put_the_board_on_a_ship_the_helicopter_starts_astern_and_above() {
+        let base = AirsideConfig::defaults().unwrap();
+        let (mut slow, mut fast, mut head, mut following) = (0, 0, 0, 0);
+        for seed in 0..200 {
+            let (run, c) = draw_run(&base, Profile::Ship, seed, 0.0);
+            let (_, d) = draw_run(&base, Profile::Default, seed, 0.0);
+            // The default profile's wind, GPS and lighting, drawn the same for the seed.
+            assert_eq!(
+                format!("{:?}", (c.wind_mps, c.gps_noise_m, c.brightness, c.prior_error_m)),
+                format!("{:?}", (d.wind_mps, d.gps_noise_m, d.brightness, d.prior_error_m))
+            );
+            assert_eq!(d.ship.sea_state, 0);
+            let s = &run.cfg.ship;
+            assert!(s.enabled && !run.cfg.truck.enabled && s.airwake.enabled && s.lock.enabled);
+            assert_eq!(c.ship.sea_state, 4);
+            assert!((c.ship.hs_m - 1.88).abs() < 1e-12 && (c.ship.tp_s - 8.8).abs() < 1e-12);
+            assert!((0.0..=8.0).contains(&c.ship.speed_mps));
+            assert!((0.0..360.0).contains(&c.ship.wave_heading_deg));
+            slow += usize::from(c.ship.speed_mps < 2.0);
+            fast += usize::from(c.ship.speed_mps > 6.0);
+            head += usize::from((135.0..225.0).contains(&c.ship.wave_heading_deg));
+            following += usize::from(!(45.0..315.0).contains(&c.ship.wave_heading_deg));
+            assert_eq!(
+                run.cfg.ekf.platform_motion,
+                crate::fusion::ekf_config::PlatformMotion::Moving
+            );
+            run.cfg.validate().unwrap();
+            let ship = crate::sim::Ship::new(s, &mut rng::stream(seed, "ship"));
+            let size = nalgebra::Vector2::from(run.cfg.platform.board_size_m);
+            let deck = ship.platform_at(0.0, size);
+            let rel = Vector3::from(run.cfg.initial.position_m) - deck.pos_in_world_m;
+            let h = s.heading_deg.to_radians();
+            let along = rel.x * h.cos() + rel.y * h.sin();
+            assert!((-15.0..=-8.0).contains(&along) && (5.0..=6.0).contains(&rel.z), "{rel}");
+            let at_land = ship.platform_at(run.hover_before_s, size);
+            let prior_err = (run.prior.pos_in_world_m - at_land.pos_in_world_m).xy().norm();
+            assert!((prior_err - c.prior_error_m).abs() < 1e-9);
+            let (rough, r) = draw_run(&base, Profile::ShipSs5, seed, 0.0);
+            assert_eq!(r.ship.sea_state, 5);
+            rough.cfg.validate().unwrap();
+        }
+        assert!(
+            slow > 20 && fast > 20 && head > 25 && following > 25,
+            "{slow} {fast} {head} {following}"
+        );
     }
 
     #[test]

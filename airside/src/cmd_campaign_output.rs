@@ -10,7 +10,7 @@ use airside::mission::LandingReport;
 use airside::shard::{CampaignId, Header, REPORTS_FILE, RunRecord, Shard};
 use anyhow::Context;
 
-const CSV_HEADER: &str = "seed,outcome,error_m,offset_east_m,offset_north_m,time_s,touchdown_speed_mps,max_tilt_deg,steps,wind_mps,wind_from_deg,gust_sigma_mps,gps_noise_m,gps_bias_sigma_m,gps_jump_m,gps_jump_at_s,compass_noise_deg,prior_error_m,platform_estimate_error_m,start_distance_m,brightness,image_noise,go_arounds,final_start_error_m,contact_error_m,estimate_error_m,reference_offset_m,tracking_error_m,slide_m,mass_scale,inertia_scale,drag_scale,attitude_tau_scale,rotor_lag_scale,servo_delay_scale,camera_rate_scale,camera_latency_scale,deck_error_m,deck_touchdown_vertical_mps,deck_touchdown_horizontal_mps,deck_slide_m,slid,tipped,truck_speed_mps,truck_brake_at_s,deck_height_m";
+const CSV_HEADER: &str = "seed,outcome,error_m,offset_east_m,offset_north_m,time_s,touchdown_speed_mps,max_tilt_deg,steps,wind_mps,wind_from_deg,gust_sigma_mps,gps_noise_m,gps_bias_sigma_m,gps_jump_m,gps_jump_at_s,compass_noise_deg,prior_error_m,platform_estimate_error_m,start_distance_m,brightness,image_noise,go_arounds,final_start_error_m,contact_error_m,estimate_error_m,reference_offset_m,tracking_error_m,slide_m,mass_scale,inertia_scale,drag_scale,attitude_tau_scale,rotor_lag_scale,servo_delay_scale,camera_rate_scale,camera_latency_scale,deck_error_m,deck_touchdown_vertical_mps,deck_touchdown_horizontal_mps,deck_slide_m,slid,tipped,truck_speed_mps,truck_brake_at_s,deck_height_m,sea_state,significant_height_m,peak_period_s,ship_speed_mps,wave_heading_deg,lock,lock_reason,touchdown_deck_tilt_deg";
 
 pub fn csv_row(r: &LandingReport, c: &Conditions) -> String {
     let outcome = serde_json::to_value(r.outcome)
@@ -20,7 +20,7 @@ pub fn csv_row(r: &LandingReport, c: &Conditions) -> String {
     let b = &r.budget;
     let m = &c.model;
     format!(
-        "{},{},{:.4},{:.4},{:.4},{:.2},{:.3},{:.2},{},{:.2},{:.1},{:.2},{:.2},{:.2},{:.2},{:.1},{:.2},{:.2},{:.3},{:.2},{:.2},{:.1},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{:.4},{:.3},{:.3},{:.4},{},{},{:.2},{:.1},{:.2}",
+        "{},{},{:.4},{:.4},{:.4},{:.2},{:.3},{:.2},{},{:.2},{:.1},{:.2},{:.2},{:.2},{:.2},{:.1},{:.2},{:.2},{:.3},{:.2},{:.2},{:.1},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{:.4},{:.3},{:.3},{:.4},{},{},{:.2},{:.1},{:.2},{},{:.2},{:.1},{:.2},{:.1},{},{},{:.2}",
         r.seed,
         outcome,
         r.error_m,
@@ -61,6 +61,15 @@ pub fn csv_row(r: &LandingReport, c: &Conditions) -> String {
         c.truck.speed_mps,
         c.truck.brake_at_s,
         c.truck.deck_height_m,
+        // The ship's columns after the truck's, for the same reason.
+        c.ship.sea_state,
+        c.ship.hs_m,
+        c.ship.tp_s,
+        c.ship.speed_mps,
+        c.ship.wave_heading_deg,
+        r.deck.lock.words().0,
+        r.deck.lock.words().1,
+        r.deck.touchdown_tilt_deg,
     )
 }
 
@@ -214,6 +223,8 @@ mod tests {
             (Profile::Calm, 3),
             (Profile::Truck, 4),
             (Profile::TruckFast, 5),
+            (Profile::Ship, 6),
+            (Profile::ShipSs5, 7),
         ] {
             let (_, cond) = draw_run(&base, profile, seed, 0.2);
             for (outcome, e) in [

@@ -3,8 +3,12 @@
 //! centre once settled. What `airside land` runs and each run of a campaign.
 //!
 //! Frames: world ENU; the landing offset is reported in world axes (east, north) from the
-//! platform centre. On a moving platform (`[truck]`) the landing is also scored in the deck's
-//! frame (board centre, x along the truck's heading, tilted with the deck): [`DeckScore`].
+//! platform centre. On a moving platform (`[truck]`, `[ship]`) the landing is also scored in the
+//! deck's frame (board centre, x along the vehicle's heading, tilted with the deck):
+//! [`DeckScore`]. On a ship's helideck with its deck lock (`[ship.lock]`) a landing counts only
+//! once the lock engaged; a touchdown it refuses ends the landing there, crashed, with the
+//! lock's verdict (hard: too fast onto the deck; failed: too fast over it, or the deck too
+//! tilted) in the deck's score.
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -13,7 +17,7 @@ use crate::config::AirsideConfig;
 use crate::control::landing::{LandingPhase, StepEvent};
 use crate::frames::tilt_of;
 use crate::runtime::{LandingEndKind, Vehicle, VehicleEvent};
-use crate::sim::WorldTruth;
+use crate::sim::{DeckLock, WorldTruth};
 
 /// The platform position the landing is given before the flight (metres off, as GPS is).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -106,6 +110,16 @@ pub struct DeckScore {
     pub slid: bool,
     /// It tipped over (tilt past the crash limit).
     pub tipped: bool,
+    /// The deck's tilt from level at the first skid contact, degrees.
+    #[serde(default = "nan")]
+    pub touchdown_tilt_deg: f64,
+    /// The deck lock's verdict (not fitted but on a ship's helideck).
+    #[serde(default)]
+    pub lock: DeckLock,
+}
+
+fn nan() -> f64 {
+    f64::NAN
 }
 
 impl Default for DeckScore {
@@ -117,6 +131,8 @@ impl Default for DeckScore {
             slide_m: f64::NAN,
             slid: false,
             tipped: false,
+            touchdown_tilt_deg: f64::NAN,
+            lock: DeckLock::NotFitted,
         }
     }
 }
@@ -153,6 +169,12 @@ impl DeckTracker {
             slide_m,
             slid: slide_m > SLID_M,
             tipped,
+            touchdown_tilt_deg: if touched {
+                c.touchdown_deck_tilt_rad.to_degrees()
+            } else {
+                f64::NAN
+            },
+            lock: c.lock,
         }
     }
 }
@@ -261,10 +283,18 @@ pub fn run_landing(
             outcome = Outcome::Crashed;
             break;
         }
+        // A ship's deck lock refused the touchdown: the helicopter is loose on a moving deck, the
+        // landing has failed (the report's deck score says why).
+        if t.contact.lock.refused() {
+            outcome = Outcome::Crashed;
+            break;
+        }
         if t.contact.settled() {
             let on_board = t.contact.on_platform && all_skids_on_board(&v);
             let hard = -t.contact.touchdown_vz_mps > CRASH_TOUCHDOWN_MPS;
-            outcome = if on_board && !hard { Outcome::Landed } else { Outcome::Crashed };
+            // Landed on a ship's helideck only once its lock holds the helicopter.
+            let held = t.contact.lock.permits_landing();
+            outcome = if on_board && !hard && held { Outcome::Landed } else { Outcome::Crashed };
             // Let the landing mode idle the motor so the time includes its own detection.
             if v.is_landed() || !on_board {
                 break;

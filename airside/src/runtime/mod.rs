@@ -143,7 +143,8 @@ impl Vehicle {
             let line = DelayLine::new(cfg.ahrs.rate_hz, cfg.ahrs.latency_s, 0.0007);
             (Ahrs::new(&cfg.ahrs, &mut g), line, g)
         });
-        let broadcast = (cfg.truck.enabled && cfg.truck_broadcast.enabled).then(|| {
+        let carried = cfg.truck.enabled || cfg.ship.enabled;
+        let broadcast = (carried && cfg.truck_broadcast.enabled).then(|| {
             let b = &cfg.truck_broadcast;
             let mut g = rng::stream(seed, "truck-broadcast");
             (Broadcast::new(b, &mut g), DelayLine::new(b.rate_hz, b.latency_s, 0.0031), g)

@@ -1,6 +1,7 @@
 //! The truck's broadcast (`[truck_broadcast]`, optional per run): the vehicle carrying the
 //! platform sends its own GPS position and velocity to the helicopter, as Borowczyk et al.'s
-//! phone on the car did. Its receiver is not the helicopter's: its own white noise, its own
+//! phone on the car did (a ship's helideck, `[ship]`, broadcasts the same way: its navigation
+//! data sent to the helicopter, as shipboard UAV systems do). Its receiver is not the helicopter's: its own white noise, its own
 //! slowly drifting bias (first-order Gauss-Markov), its own rate and latency, and its own random
 //! stream (`truck-broadcast`), so having it changes no other sensor's draws.
 //!
@@ -24,7 +25,8 @@ const MIN_SIGMA: f64 = 0.01;
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BroadcastConfig {
-    /// Whether the truck broadcasts (only a truck does: `[truck] enabled` too).
+    /// Whether the truck broadcasts (only a truck or a ship does: `[truck]` or `[ship] enabled`
+    /// too).
     pub enabled: bool,
     pub rate_hz: f64,
     /// From the fix's time to its arrival at the helicopter (receiver and radio link).

@@ -146,6 +146,11 @@ pub enum DeckLock {
 }
 
 impl DeckLock {
+    /// Whether the lock refused a touchdown (hard or failed).
+    pub fn refused(self) -> bool {
+        matches!(self, Self::HardVerticalSpeed | Self::FailedSidewaysSpeed | Self::FailedDeckTilt)
+    }
+
     /// Whether a landing may count as landed: no lock fitted, or the lock engaged.
     pub fn permits_landing(self) -> bool {
         matches!(self, Self::NotFitted | Self::Locked)
