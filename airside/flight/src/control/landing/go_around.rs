@@ -1,7 +1,7 @@
 //! The go-around of the final push (`[landing.go_around]`, beyond Algorithm 2): its
 //! configuration, the look back that decides it (the distance to the centre now and predicted
-//! at touchdown, or no vision fix for too long, above the decision height), and the events it
-//! leaves. What a go-around does to the landing (climb back to the last step's height, or hold
+//! at touchdown, or no vision fix for too long, above the decision height; over a moving deck
+//! the distance alone, on down to the wave-off height), and the events it leaves. What a go-around does to the landing (climb back to the last step's height, or hold
 //! once they have run out) is the state machine's (`machine`).
 //!
 //! Frames: heights above the estimated platform; horizontal offsets and velocities in the world
@@ -36,6 +36,11 @@ pub struct GoAroundConfig {
     pub max_attempts: u32,
     /// Descent speed below the decision height: the committed part, kept short.
     pub commit_descent_mps: f64,
+    /// Over a moving deck the committed part still goes around on the distance (now or
+    /// predicted), down to this estimated height of the centre of mass and until ground
+    /// contact: the wake's gusts there blew a helicopter that had stalled in ground effect 0.4 m
+    /// off the centre, a skid over the edge. Not the vision timeout: the camera is blind there.
+    pub moving_wave_off_height_m: f64,
 }
 
 impl GoAroundConfig {
@@ -58,7 +63,15 @@ impl GoAroundConfig {
             self.max_attempts,
             "must be at most 20",
         )?;
-        check::in_range(s, "commit_descent_mps", self.commit_descent_mps, 0.05, 3.0)
+        check::in_range(s, "commit_descent_mps", self.commit_descent_mps, 0.05, 3.0)?;
+        check::in_range(s, "moving_wave_off_height_m", self.moving_wave_off_height_m, 0.0, 5.0)?;
+        check::rule(
+            self.moving_wave_off_height_m <= self.decision_height_m,
+            s,
+            "moving_wave_off_height_m",
+            self.moving_wave_off_height_m,
+            "must not be above decision_height_m",
+        )
     }
 }
 
@@ -75,6 +88,9 @@ pub(super) struct FinalPush {
     pub(super) to_go_s: f64,
     /// Whether the flare has latched.
     pub(super) flare: bool,
+    /// Over a moving deck (the rendezvous's test), and whether ground contact has latched.
+    pub(super) moving: bool,
+    pub(super) contact: bool,
 }
 
 /// The go-around's look at the final push.
@@ -90,20 +106,24 @@ impl GoAroundConfig {
     /// The look back at the final push, given the time of the last fused vision fix; `None`
     /// when the go-around does not look: off, at or below the decision height (committed), or
     /// once the flare has latched (the height then runs on GPS and may wander back above the
-    /// decision height with the skids already near the board).
+    /// decision height with the skids already near the board). Over a moving deck the committed
+    /// part looks at the distance alone, down to `moving_wave_off_height_m` and until ground
+    /// contact.
     pub(super) fn look(
         &self,
         push: &FinalPush,
         last_vision_s: Option<f64>,
         now_s: f64,
     ) -> Option<Look> {
-        let looks = self.enabled && push.h_m > self.decision_height_m && !push.flare;
-        if !looks {
+        let committed = push.h_m <= self.decision_height_m || push.flare;
+        let wave_off = push.moving && !push.contact && push.h_m > self.moving_wave_off_height_m;
+        if !self.enabled || (committed && !wave_off) {
             return None;
         }
         let to_go_s = push.to_go_s.min(self.predict_max_s);
         let predicted = (push.rel_xy_m + push.vel_xy_mps * to_go_s).norm();
-        let blind = !last_vision_s.is_some_and(|t| now_s - t <= self.vision_timeout_s);
+        let blind =
+            !committed && !last_vision_s.is_some_and(|t| now_s - t <= self.vision_timeout_s);
         let reason = if push.d_m.max(predicted) > self.margin_m {
             Some(GoAroundReason::Distance)
         } else if blind {

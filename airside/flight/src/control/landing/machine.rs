@@ -395,6 +395,8 @@ impl Landing {
                 vel_xy_mps: v.xy(),
                 to_go_s: (h - cfg.landed_height_m).max(0.0) / cfg.final_descent_mps,
                 flare: st.flare,
+                moving: rv.moving(&nav.platform),
+                contact: st.ground_contact,
             };
             if let Some(look) = ga.look(&push, last_vision_s, now_s) {
                 st.predicted_d_m = look.predicted_d_m;

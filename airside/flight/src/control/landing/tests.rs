@@ -329,6 +329,69 @@ fn below_the_decision_height_the_landing_commits() {
     }
 }
 
+/// A landing in its final push over a truck at 8 m/s: matched behind it, then the steps
+/// straight above the deck with the pattern in view.
+fn into_final_over_a_truck() -> (Landing, f64) {
+    let c = cfg();
+    let rv = &c.rendezvous;
+    let mut l = Landing::new(&c, 0.0);
+    let mut t = 0.0;
+    let at = |t: f64, rel: Vector3<f64>| moving_nav(t, 8.0, rel, Vector3::zeros(), 0.0, 0.0);
+    let point = Vector3::new(-rv.behind_m, 0.0, rv.above_m);
+    while l.status().phase == LandingPhase::Rendezvous || t == 0.0 {
+        t += 0.01;
+        l.update(&at(t, point), None, t);
+    }
+    while l.status().phase != LandingPhase::Final {
+        t += 0.01;
+        let rh = l.status().rh_m;
+        l.update(&at(t, Vector3::new(0.0, 0.0, rh)), Some(t), t);
+        assert!(t < 100.0, "{:?}", l.status());
+    }
+    (l, t)
+}
+
+#[test]
+fn over_a_moving_deck_the_committed_push_still_waves_off_on_the_distance() {
+    let c = cfg();
+    let ga = &c.go_around;
+    assert!(ga.moving_wave_off_height_m < c.flare_height_m);
+    let h = 0.5 * (ga.moving_wave_off_height_m + c.flare_height_m);
+    // In the flare, below the decision height, the camera blind: a drift of 0.4 m/s from
+    // 0.25 m off the centre goes around over the truck...
+    let drift = |t: f64, h: f64| {
+        moving_nav(t, 8.0, Vector3::new(0.25, 0.0, h), Vector3::new(0.4, 0.0, -0.5), 0.0, 0.0)
+    };
+    let (mut l, mut t) = into_final_over_a_truck();
+    let seen = t;
+    t += 0.01;
+    l.update(&drift(t, h), Some(seen), t);
+    assert!(l.status().flare || h < c.flare_height_m);
+    t += 0.01;
+    l.update(&drift(t, h), Some(seen), t);
+    assert_eq!(l.status().phase, LandingPhase::GoAround, "{:?}", l.status());
+    assert_eq!(l.status().go_arounds[0].reason, GoAroundReason::Distance);
+    // ...as it would not over a still board (`below_the_decision_height_the_landing_commits`);
+    // below the wave-off height it commits over the truck too...
+    let (mut l, mut t) = into_final_over_a_truck();
+    let low = 0.9 * ga.moving_wave_off_height_m;
+    for _ in 0..5 {
+        t += 0.01;
+        l.update(&drift(t, low), Some(seen), t);
+    }
+    assert!(l.status().go_arounds.is_empty(), "{:?}", l.status());
+    assert_eq!(l.status().phase, LandingPhase::Final);
+    // ...and near the centre and still, blind as the camera is there, it lands.
+    let (mut l, mut t) = into_final_over_a_truck();
+    let centred =
+        |t: f64| moving_nav(t, 8.0, Vector3::new(0.05, 0.0, h), Vector3::zeros(), 0.0, 0.0);
+    for _ in 0..50 {
+        t += 0.01;
+        l.update(&centred(t), Some(seen), t);
+    }
+    assert!(l.status().go_arounds.is_empty(), "{:?}", l.status());
+}
+
 #[test]
 fn blind_above_the_decision_height_goes_around_and_a_still_push_does_not() {
     let c = cfg();
