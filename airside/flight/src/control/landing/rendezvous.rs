@@ -37,6 +37,12 @@ pub struct RendezvousConfig {
     /// (estimated) beyond these abort the landing.
     pub max_platform_accel_mps2: f64,
     pub max_turn_rate_dps: f64,
+    /// From this estimated speed up the turn rate is the course's, from the platform's velocity
+    /// and acceleration (a road vehicle does not slide), which its broadcast observes; below it
+    /// the heading rate's state, which only vision observes: out of view it kept the last
+    /// value it had, 12.9 deg/s, and held a landing in the abort for three minutes behind a
+    /// truck driving straight.
+    pub course_rate_above_mps: f64,
     /// ...for this long without a break (an estimate's single spike is not a braking truck).
     pub abort_after_s: f64,
     /// The abort climbs this much above where the landing was (at least to `above_m`) and
@@ -60,6 +66,7 @@ impl RendezvousConfig {
         check::in_range(s, "match_hold_s", self.match_hold_s, 0.0, 60.0)?;
         check::in_range(s, "max_platform_accel_mps2", self.max_platform_accel_mps2, 0.1, 20.0)?;
         check::in_range(s, "max_turn_rate_dps", self.max_turn_rate_dps, 0.1, 180.0)?;
+        check::in_range(s, "course_rate_above_mps", self.course_rate_above_mps, 0.5, 100.0)?;
         check::in_range(s, "abort_after_s", self.abort_after_s, 0.0, 10.0)?;
         check::in_range(s, "abort_climb_m", self.abort_climb_m, 0.0, 50.0)?;
         check::in_range(s, "abort_behind_m", self.abort_behind_m, 0.0, 100.0)?;
@@ -86,10 +93,21 @@ impl RendezvousConfig {
         if p.acc_in_world_mps2.xy().norm() > self.max_platform_accel_mps2 {
             return Some(AbortReason::Acceleration);
         }
-        if p.yaw_rate_radps.abs() > self.max_turn_rate_dps.to_radians() {
+        if self.turn_rate_radps(p).abs() > self.max_turn_rate_dps.to_radians() {
             return Some(AbortReason::TurnRate);
         }
         None
+    }
+
+    /// The platform's turn rate as the abort judges it (see `course_rate_above_mps`).
+    pub fn turn_rate_radps(&self, p: &PlatformEstimate) -> f64 {
+        let (v, a) = (p.vel_in_world_mps.xy(), p.acc_in_world_mps2.xy());
+        let speed2 = v.norm_squared();
+        if speed2 >= self.course_rate_above_mps.powi(2) {
+            (v.x * a.y - v.y * a.x) / speed2
+        } else {
+            p.yaw_rate_radps
+        }
     }
 }
 

@@ -577,7 +577,8 @@ fn moving_nav(
     let mut n = NavState { time_s: t, ..NavState::default() };
     n.platform.pos_in_world_m = Vector3::new(10.0 + v * t, 5.0, 1.5);
     n.platform.vel_in_world_mps = Vector3::new(v, 0.0, 0.0);
-    n.platform.acc_in_world_mps2 = Vector3::new(acc, 0.0, 0.0);
+    // Turning, a road vehicle's velocity turns with it: the centripetal acceleration.
+    n.platform.acc_in_world_mps2 = Vector3::new(acc, v * yaw_rate, 0.0);
     n.platform.yaw_rate_radps = yaw_rate;
     n.pos_in_world_m = n.platform.pos_in_world_m + rel;
     n.vel_in_world_mps = n.platform.vel_in_world_mps + rel_v;
@@ -789,7 +790,8 @@ fn braking_aborts_climbs_away_behind_retries_and_then_holds() {
     assert!((l.status().rh_m - c.start_height_m).abs() < 1e-12);
     // A turn too sharp aborts as well; after max_retries retries the next abort holds.
     for k in 0..rv.max_retries {
-        let turn = 1.5 * rv.max_turn_rate_dps.to_radians();
+        // (Not much more: 10 m/s at 1.5 times the rate is beyond the acceleration too.)
+        let turn = 1.1 * rv.max_turn_rate_dps.to_radians();
         wait(&mut l, &mut t, rv.abort_after_s + 0.05, 0.0, turn);
         if k + 1 < rv.max_retries {
             assert_eq!(l.status().phase, LandingPhase::Aborting);
@@ -802,6 +804,31 @@ fn braking_aborts_climbs_away_behind_retries_and_then_holds() {
     t += 0.01;
     let out = l.update(&moving_nav(t, 10.0, Vector3::zeros(), Vector3::zeros(), 0.0, 0.0), None, t);
     assert_eq!(out, LandingOutput::GiveUp);
+}
+
+#[test]
+fn the_abort_judges_a_fast_platform_s_turn_by_its_course() {
+    let rv = cfg().rendezvous;
+    let limit = rv.max_turn_rate_dps.to_radians();
+    let at = |v: f64, yaw_rate: f64, lateral: f64| {
+        let mut n = moving_nav(0.0, v, Vector3::zeros(), Vector3::zeros(), 0.0, 0.0);
+        n.platform.yaw_rate_radps = yaw_rate;
+        n.platform.acc_in_world_mps2.y = lateral;
+        n.platform
+    };
+    // 9 m/s straight on (no lateral acceleration), the heading rate's state stale at 1.1 times
+    // the limit (vision last saw the deck in a curve): followable.
+    assert!(rv.course_rate_above_mps < 9.0);
+    assert_eq!(rv.beyond_following(&at(9.0, 1.1 * limit, 0.0)), None);
+    // Its course turning at 1.1 times the limit (1.9 m/s² sideways, under the acceleration's
+    // limit): beyond, whatever the heading rate's state says.
+    let lateral = 9.0 * 1.1 * limit;
+    assert!(lateral < rv.max_platform_accel_mps2);
+    assert_eq!(rv.beyond_following(&at(9.0, 0.0, lateral)), Some(AbortReason::TurnRate));
+    // Slow, the course is noise over the acceleration's error: the heading rate's state decides.
+    let slow = 0.5 * rv.course_rate_above_mps;
+    assert_eq!(rv.beyond_following(&at(slow, 1.1 * limit, 0.0)), Some(AbortReason::TurnRate));
+    assert_eq!(rv.beyond_following(&at(slow, 0.0, 0.3)), None);
 }
 
 #[test]
