@@ -149,10 +149,11 @@ pub fn refine_quad(
     approx: &[Point2<f64>; 4],
 ) -> Option<[Point2<f64>; 4]> {
     let mut corners = *approx;
+    let mut profiles = Profiles::new(*img);
     // The first pass looks further across the edges: a walked corner may have stopped a few
     // pixels short along an edge, which leaves the quad's side off the true edge near it.
     for wide in [true, false] {
-        corners = refine_once(img, cam, &corners, wide)?;
+        corners = refine_once(&mut profiles, cam, &corners, wide)?;
     }
     let moved = (0..4).map(|k| (corners[k] - approx[k]).norm()).fold(0.0, f64::max);
     let min_side =
@@ -163,8 +164,156 @@ pub fn refine_quad(
     Some(corners)
 }
 
+/// The most profiles across one edge (the narrow pass's) and the most samples in one profile
+/// (the wide pass's reach of 8 px at 1 px steps: 17).
+const MAX_PROFILES: usize = 32;
+const MAX_SAMPLES: usize = 17;
+
+/// The profiles across one edge, their samples read on demand: each profile's ends give the
+/// edge's levels, and only the samples around its crossing nearest the middle are needed
+/// after that (a sample is the same value whenever it is read).
+struct Profiles<'a> {
+    img: Img<'a>,
+    n: Vector2<f64>,
+    reach: f64,
+    step: f64,
+    count: usize,
+    len: usize,
+    bases: [Vector2<f64>; MAX_PROFILES],
+    samples: [[f64; MAX_SAMPLES]; MAX_PROFILES],
+    /// Per profile, bit i: sample i is read.
+    read: [u32; MAX_PROFILES],
+}
+
+impl<'a> Profiles<'a> {
+    fn new(img: Img<'a>) -> Self {
+        Self {
+            img,
+            n: Vector2::zeros(),
+            reach: 0.0,
+            step: 0.0,
+            count: 0,
+            len: 0,
+            bases: [Vector2::zeros(); MAX_PROFILES],
+            samples: [[0.0; MAX_SAMPLES]; MAX_PROFILES],
+            read: [0; MAX_PROFILES],
+        }
+    }
+
+    /// Starts the profiles of another edge: `count` samples `step` pixels apart along `n`
+    /// from `-reach`.
+    fn start(&mut self, n: Vector2<f64>, reach: f64, step: f64, count: usize) {
+        (self.n, self.reach, self.step, self.count, self.len) = (n, reach, step, count, 0);
+    }
+
+    /// Adds the profile through `base` if it stays inside the image (the profile is a segment
+    /// and the readable area a rectangle: both ends inside means every sample is).
+    fn push(&mut self, base: Vector2<f64>) {
+        let (n, reach, step) = (self.n, self.reach, self.step);
+        let first = base - n * reach;
+        let last = base + n * (-reach + step * (self.count - 1) as f64);
+        if self.img.can_interpolate(first.x, first.y) && self.img.can_interpolate(last.x, last.y) {
+            self.bases[self.len] = base;
+            self.read[self.len] = 0;
+            self.len += 1;
+        }
+    }
+
+    /// Sample `i` of profile `p`: the image at `-reach + step i` pixels along `n` from its base.
+    #[inline]
+    fn sample(&mut self, p: usize, i: usize) -> f64 {
+        if self.read[p] & (1 << i) == 0 {
+            let base = &self.bases[p];
+            let d = -self.reach + self.step * i as f64;
+            self.samples[p][i] =
+                self.img.bilinear_inside(base.x + self.n.x * d, base.y + self.n.y * d);
+            self.read[p] |= 1 << i;
+        }
+        self.samples[p][i]
+    }
+
+    /// Offset of profile `p`'s downward crossing of `level` nearest its middle (samples `step`
+    /// pixels apart from `-reach`); ties go to the first along the profile. The pairs of
+    /// samples are visited from the middle outwards and the walk stops where no pair left can
+    /// come as near: pair i's crossing lies in [i, i + 1] (also after rounding), so its distance
+    /// from the middle is at least `max(0, i - mid, mid - i - 1)`.
+    fn crossing(&mut self, p: usize, level: f64) -> Option<f64> {
+        let count = self.count;
+        let mid = (count - 1) as f64 / 2.0;
+        let bound = |i: usize| (i as f64 - mid).max(mid - (i + 1) as f64).max(0.0);
+        // The pairs right of the middle from `right` up, left of it from `left` down.
+        let mut right = mid as usize;
+        let mut left = right.checked_sub(1);
+        let mut best: Option<(f64, f64, usize)> = None;
+        loop {
+            let next_right = (right + 1 < count).then_some(right);
+            let i = match (left, next_right) {
+                (Some(l), Some(r)) => {
+                    if bound(l) <= bound(r) {
+                        l
+                    } else {
+                        r
+                    }
+                }
+                (Some(l), None) => l,
+                (None, Some(r)) => r,
+                (None, None) => break,
+            };
+            if best.is_some_and(|(_, bd, _)| bound(i) > bd) {
+                break;
+            }
+            if Some(i) == left {
+                left = i.checked_sub(1);
+            } else {
+                right += 1;
+            }
+            let (f0, f1) = (self.sample(p, i), self.sample(p, i + 1));
+            if f0 >= level && f1 < level {
+                let idx = i as f64 + (f0 - level) / (f0 - f1);
+                let dist = (idx - mid).abs();
+                // The first along the profile of those equally near, as a forward scan keeps.
+                let nearer = |(_, bd, bi): (f64, f64, usize)| match dist.total_cmp(&bd) {
+                    std::cmp::Ordering::Less => true,
+                    std::cmp::Ordering::Equal => i < bi,
+                    std::cmp::Ordering::Greater => false,
+                };
+                if best.is_none_or(nearer) {
+                    best = Some((-self.reach + self.step * idx, dist, i));
+                }
+            }
+        }
+        best.map(|(d, _, _)| d)
+    }
+}
+
+/// Up to [`MAX_PROFILES`] values kept on the stack (the refinement's working memory, per edge,
+/// without an allocation per call).
+struct Few<T> {
+    len: usize,
+    items: [T; MAX_PROFILES],
+}
+
+impl<T: Copy> Few<T> {
+    fn new(zero: T) -> Self {
+        Self { len: 0, items: [zero; MAX_PROFILES] }
+    }
+
+    fn push(&mut self, v: T) {
+        self.items[self.len] = v;
+        self.len += 1;
+    }
+
+    fn as_mut_slice(&mut self) -> &mut [T] {
+        &mut self.items[..self.len]
+    }
+
+    fn as_slice(&self) -> &[T] {
+        &self.items[..self.len]
+    }
+}
+
 fn refine_once(
-    img: &Img<'_>,
+    profiles: &mut Profiles<'_>,
     cam: &CameraModel,
     c: &[Point2<f64>; 4],
     wide: bool,
@@ -177,12 +326,8 @@ fn refine_once(
     let reach =
         if wide { (0.15 * min_side).clamp(2.0, 8.0) } else { (0.25 * min_side).clamp(2.0, 3.5) };
     let mut lines = [Line { p: Vector2::zeros(), d: Vector2::zeros() }; 4];
-    let mut pts: Vec<Vector2<f64>> = Vec::with_capacity(48);
-    let mut profile_buf: Vec<f64> = Vec::with_capacity(48 * 16);
-    let profile = &mut profile_buf;
-    let mut bases: Vec<Vector2<f64>> = Vec::with_capacity(48);
-    let (mut his, mut los): (Vec<f64>, Vec<f64>) = (Vec::with_capacity(48), Vec::with_capacity(48));
-    let (his, los) = (&mut his, &mut los);
+    let mut pts = Few::new(Vector2::zeros());
+    let (mut his, mut los) = (Few::new(0.0), Few::new(0.0));
     for k in 0..4 {
         let a = c[k].coords;
         let b = c[(k + 1) % 4].coords;
@@ -195,64 +340,68 @@ fn refine_once(
         // The wide pass only has to bring the edges within the narrow pass's reach: a third of
         // the profiles do. 32 profiles put an edge's line within a few hundredths of a pixel
         // at noise sigma 8; more only cost time.
-        let samples = (len.round() as usize).clamp(3, if wide { 12 } else { 32 });
-        pts.clear();
+        let samples = (len.round() as usize).clamp(3, if wide { 12 } else { MAX_PROFILES });
+        pts.len = 0;
         // Every profile across the edge first, then one white and one dark level for the edge
-        // (medians over its profiles), then each profile's crossing of their midpoint.
-        profile.clear();
-        bases.clear();
+        // (medians over its profiles' ends), then each profile's crossing of their midpoint.
         // The wide pass samples every pixel: it only has to land within the narrow pass's
         // reach, and its profiles are the longer ones.
         let step = if wide { 1.0 } else { PROFILE_STEP_PX };
         let count = (2.0 * reach / step).round() as usize + 1;
+        profiles.start(n, reach, step, count);
         for i in 0..samples {
             let s = 0.12 + 0.76 * (i as f64 + 0.5) / samples as f64;
-            let base = a + (b - a) * s;
-            if sample_profile(img, &base, &n, reach, step, count, profile) {
-                bases.push(base);
-            }
+            profiles.push(a + (b - a) * s);
         }
-        if bases.len() < 3 {
+        if profiles.len < 3 {
             return None;
         }
-        his.clear();
-        los.clear();
-        for prof in profile.chunks_exact(count) {
-            let h = prof[..3].iter().copied().fold(f64::MIN, f64::max);
-            let l = prof[count - 3..].iter().copied().fold(f64::MAX, f64::min);
+        his.len = 0;
+        los.len = 0;
+        for p in 0..profiles.len {
+            let h = (0..3).map(|i| profiles.sample(p, i)).fold(f64::MIN, f64::max);
+            let l = (count - 3..count).map(|i| profiles.sample(p, i)).fold(f64::MAX, f64::min);
             // Only profiles that cross an edge say what its levels are.
             if h - l >= MIN_CONTRAST {
                 his.push(h);
                 los.push(l);
             }
         }
-        if his.len() < 3 {
+        if his.len < 3 {
             return None;
         }
-        let hi = median(his);
-        let lo = median(los);
+        let hi = median(his.as_mut_slice());
+        let lo = median(los.as_mut_slice());
         let level = 0.5 * (hi + lo);
-        for (prof, base) in profile.chunks_exact(count).zip(bases.iter()) {
-            if let Some(d) = crossing(prof, level, reach, step) {
-                let e = base + n * d;
+        for p in 0..profiles.len {
+            if let Some(d) = profiles.crossing(p, level) {
+                let e = profiles.bases[p] + n * d;
                 let q = cam.pixel_to_normalised(&Point2::new(e.x, e.y));
                 pts.push(q.coords);
             }
         }
-        if pts.len() < 3 {
+        if pts.len < 3 {
             return None;
         }
-        let (mut line, rms) = fit_line(&pts)?;
+        let (mut line, rms) = fit_line(pts.as_slice())?;
         // One round of rejecting stray edge points (noise, a neighbour's edge), then refit.
         let nrm = Vector2::new(-line.d.y, line.d.x);
         let limit = (3.0 * rms).max(0.4 / cam.fx_px);
-        let before = pts.len();
-        pts.retain(|q| (q - line.p).dot(&nrm).abs() <= limit);
-        if pts.len() < 3 {
+        let before = pts.len;
+        let mut kept = 0;
+        for j in 0..pts.len {
+            let q = pts.items[j];
+            if (q - line.p).dot(&nrm).abs() <= limit {
+                pts.items[kept] = q;
+                kept += 1;
+            }
+        }
+        pts.len = kept;
+        if pts.len < 3 {
             return None;
         }
-        if pts.len() < before {
-            line = fit_line(&pts)?.0;
+        if pts.len < before {
+            line = fit_line(pts.as_slice())?.0;
         }
         lines[k] = line;
     }
@@ -275,53 +424,6 @@ const MIN_CONTRAST: f64 = 12.0;
 fn median(v: &mut [f64]) -> f64 {
     let mid = v.len() / 2;
     *v.select_nth_unstable_by(mid, f64::total_cmp).1
-}
-
-/// Appends the `count` samples `step` pixels apart of the profile through `base` along `n` (from
-/// white inside to dark outside), from `-reach`; false (and nothing appended) if it leaves the
-/// image.
-fn sample_profile(
-    img: &Img<'_>,
-    base: &Vector2<f64>,
-    n: &Vector2<f64>,
-    reach: f64,
-    step: f64,
-    count: usize,
-    out: &mut Vec<f64>,
-) -> bool {
-    // The profile is a segment and the readable area a rectangle: both ends inside means every
-    // sample is.
-    let first = base - n * reach;
-    let last = base + n * (-reach + step * (count - 1) as f64);
-    if !(img.can_interpolate(first.x, first.y) && img.can_interpolate(last.x, last.y)) {
-        return false;
-    }
-    let start = out.len();
-    out.resize(start + count, 0.0);
-    for (i, o) in out[start..].iter_mut().enumerate() {
-        let d = -reach + step * i as f64;
-        *o = img.bilinear_inside(base.x + n.x * d, base.y + n.y * d);
-    }
-    true
-}
-
-/// Offset of the profile's downward crossing of `level` nearest its middle (samples `step`
-/// pixels apart from `-reach`).
-fn crossing(profile: &[f64], level: f64, reach: f64, step: f64) -> Option<f64> {
-    let count = profile.len();
-    let mid = (count - 1) as f64 / 2.0;
-    let mut best: Option<(f64, f64)> = None;
-    for i in 0..count - 1 {
-        let (f0, f1) = (profile[i], profile[i + 1]);
-        if f0 >= level && f1 < level {
-            let idx = i as f64 + (f0 - level) / (f0 - f1);
-            let dist = (idx - mid).abs();
-            if best.is_none_or(|(_, bd)| dist < bd) {
-                best = Some((-reach + step * idx, dist));
-            }
-        }
-    }
-    best.map(|(d, _)| d)
 }
 
 #[cfg(test)]
