@@ -76,6 +76,7 @@ pub struct Renderer {
     pub(super) cells: Vec<Vec<u16>>,
     /// Rectangles as (cx, cy, half w, half h), f32.
     pub(super) rects: Vec<[f32; 4]>,
+    /// Per block row: the grey levels of its image rows before exposure and noise.
     row_val: Vec<f32>,
     /// Per frame: each row's offset into the noise table.
     row_noise: Vec<usize>,
@@ -231,7 +232,7 @@ impl Renderer {
             texture,
             cells,
             rects,
-            row_val: vec![0.0; w],
+            row_val: vec![0.0; BLOCK * w],
             row_noise: vec![0; h],
             patches: Vec::new(),
             scratch: vec![0; w * h],
@@ -365,14 +366,17 @@ impl Renderer {
         if blur {
             self.classify_blocks(&f, 0..nbx, 0..nby);
             let mut scratch = std::mem::take(&mut self.scratch);
-            for v in 0..h {
-                self.shade_span(&f, v, 0, nbx, &mut vals);
-                let dyv = v as f32 - cy;
-                let vrow = gain * (1.0 - vig * dyv * dyv);
-                let row = &mut scratch[v * w..(v + 1) * w];
-                let (vals, cvig) = (&vals[..w], &self.col_vig[..w]);
-                for u in 0..w {
-                    row[u] = quantise(vals[u] * (vrow - cvig[u]));
+            for by in 0..nby {
+                self.shade_blocks(&f, by, 0, nbx, &mut vals, w);
+                let v0 = self.corner_v[by];
+                for v in v0..self.corner_v[by + 1] {
+                    let dyv = v as f32 - cy;
+                    let vrow = gain * (1.0 - vig * dyv * dyv);
+                    let row = &mut scratch[v * w..(v + 1) * w];
+                    let (vals, cvig) = (&vals[(v - v0) * w..][..w], &self.col_vig[..w]);
+                    for u in 0..w {
+                        row[u] = quantise(vals[u] * (vrow - cvig[u]));
+                    }
                 }
             }
             self.scratch = scratch;
@@ -413,15 +417,17 @@ impl Renderer {
                     frame.pending -= bx - start;
                     self.classify_blocks(&f, start..bx, by..by + 1);
                     let (u0, u1) = (self.corner_u[start], self.corner_u[bx]);
-                    for v in self.corner_v[by]..self.corner_v[by + 1] {
-                        self.shade_span(&f, v, start, bx, &mut vals);
+                    self.shade_blocks(&f, by, start, bx, &mut vals, w);
+                    let v0 = self.corner_v[by];
+                    for v in v0..self.corner_v[by + 1] {
                         let dyv = v as f32 - cy;
                         let vrow = gain * (1.0 - vig * dyv * dyv);
                         let off = self.row_noise[v];
                         // Exposure, vignetting, noise, quantisation (indexed over equal lengths so
                         // that it vectorises).
                         let row = &mut dst[v * w + u0..v * w + u1];
-                        let (vals, cvig) = (&vals[u0..u1], &self.col_vig[u0..u1]);
+                        let vals = &vals[(v - v0) * w..][u0..u1];
+                        let cvig = &self.col_vig[u0..u1];
                         let nz = &self.noise_table[off + u0..off + u1];
                         for k in 0..row.len() {
                             row[k] = quantise(vals[k] * (vrow - cvig[k]) + sigma * nz[k]);

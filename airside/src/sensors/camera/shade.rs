@@ -13,60 +13,78 @@ use super::render::{
 use super::texture::{TEX_SIZE, texel_index, texture_at};
 
 impl Renderer {
-    /// The grey level (before exposure and noise) of the pixels of image row `v` in blocks
-    /// `bx0..bx1`, into `vals` (indexed by column).
-    pub(super) fn shade_span(&self, f: &Frame, v: usize, bx0: usize, bx1: usize, vals: &mut [f32]) {
+    /// The grey levels (before exposure and noise) of the pixels of block row `by` in blocks
+    /// `bx0..bx1`, into `vals`: the block row's image rows one after the other, `stride`
+    /// values each (indexed by column). Block by block, all its rows at once: what a block
+    /// needs (its kind, corners, footprint) is fetched once, and the frame's constants are
+    /// set up once per call rather than once per image row.
+    pub(super) fn shade_blocks(
+        &self,
+        f: &Frame,
+        by: usize,
+        bx0: usize,
+        bx1: usize,
+        vals: &mut [f32],
+        stride: usize,
+    ) {
         let nu = self.corner_u.len();
         let nbx = nu - 1;
-        let by = v / BLOCK;
         let (v0, v1) = (self.corner_v[by], self.corner_v[by + 1]);
-        let t = (v - v0) as f32 / (v1 - v0) as f32;
         let board_grey = self.look.board_grey as f32;
         let white = (self.look.white_grey - self.look.board_grey) as f32;
         for bx in bx0..bx1 {
             let (u0, u1) = (self.corner_u[bx], self.corner_u[bx + 1]);
-            let span = &mut vals[u0..u1];
             let block = &self.blocks[by * nbx + bx];
+            let rows = vals[..(v1 - v0) * stride].chunks_exact_mut(stride);
             match block.kind {
-                FLAT_DARK => span.fill(board_grey),
-                FLAT_WHITE => span.fill(board_grey + white),
+                FLAT_DARK => rows.for_each(|row| row[u0..u1].fill(board_grey)),
+                FLAT_WHITE => rows.for_each(|row| row[u0..u1].fill(board_grey + white)),
                 GROUND => {
-                    // The ground points of the row, interpolated between the block's corners
+                    // The ground points of each row, interpolated between the block's corners
                     // (the mapping is nearly affine over a block).
                     let g = &self.corner_ground;
                     let (a, b) = (g[by * nu + bx], g[by * nu + bx + 1]);
                     let (c, d) = (g[(by + 1) * nu + bx], g[(by + 1) * nu + bx + 1]);
-                    let lx = a[0] + (c[0] - a[0]) * t;
-                    let ly = a[1] + (c[1] - a[1]) * t;
                     let n = (u1 - u0) as f32;
-                    let sx = (b[0] + (d[0] - b[0]) * t - lx) / n;
-                    let sy = (b[1] + (d[1] - b[1]) * t - ly) / n;
-                    // Texel indices for a whole block first (a fixed-length loop that
-                    // vectorises), then the lookups.
-                    let mut idx = [0u32; BLOCK];
-                    for (k, i) in idx.iter_mut().enumerate() {
-                        let s = k as f32;
-                        *i = texel_index(lx + s * sx, ly + s * sy);
-                    }
                     let tex = &self.texture[..TEX_SIZE * TEX_SIZE];
-                    for (out, &i) in span.iter_mut().zip(&idx) {
-                        *out = f32::from(tex[i as usize & (TEX_SIZE * TEX_SIZE - 1)]);
+                    for (v, row) in (v0..v1).zip(rows) {
+                        let t = (v - v0) as f32 / (v1 - v0) as f32;
+                        let lx = a[0] + (c[0] - a[0]) * t;
+                        let ly = a[1] + (c[1] - a[1]) * t;
+                        let sx = (b[0] + (d[0] - b[0]) * t - lx) / n;
+                        let sy = (b[1] + (d[1] - b[1]) * t - ly) / n;
+                        // Texel indices for a whole block first (a fixed-length loop that
+                        // vectorises), then the lookups.
+                        let mut idx = [0u32; BLOCK];
+                        for (k, i) in idx.iter_mut().enumerate() {
+                            let s = k as f32;
+                            *i = texel_index(lx + s * sx, ly + s * sy);
+                        }
+                        for (out, &i) in row[u0..u1].iter_mut().zip(&idx) {
+                            *out = f32::from(tex[i as usize & (TEX_SIZE * TEX_SIZE - 1)]);
+                        }
                     }
                 }
                 MIXED => {
-                    if block.nrects != u8::MAX
-                        && let Ok(run) = <&mut [f32; BLOCK]>::try_from(&mut *span)
-                    {
-                        self.shade_edge_run(f, block, u0, v, board_grey, white, run);
-                    } else {
-                        for (k, out) in span.iter_mut().enumerate() {
-                            *out = self.shade_edge_pixel(f, block, u0 + k, v, board_grey, white);
+                    for (v, row) in (v0..v1).zip(rows) {
+                        let span = &mut row[u0..u1];
+                        if block.nrects != u8::MAX
+                            && let Ok(run) = <&mut [f32; BLOCK]>::try_from(&mut *span)
+                        {
+                            self.shade_edge_run(f, block, u0, v, board_grey, white, run);
+                        } else {
+                            for (k, out) in span.iter_mut().enumerate() {
+                                *out =
+                                    self.shade_edge_pixel(f, block, u0 + k, v, board_grey, white);
+                            }
                         }
                     }
                 }
                 _ => {
-                    for (k, out) in span.iter_mut().enumerate() {
-                        *out = self.shade_pixel(f, u0 + k, v, board_grey, white);
+                    for (v, row) in (v0..v1).zip(rows) {
+                        for (k, out) in row[u0..u1].iter_mut().enumerate() {
+                            *out = self.shade_pixel(f, u0 + k, v, board_grey, white);
+                        }
                     }
                 }
             }
