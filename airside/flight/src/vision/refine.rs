@@ -63,14 +63,28 @@ impl<'a> Img<'a> {
         let (xi, yi) = (cell(x), cell(y));
         let fx = x - xi as f64;
         let fy = y - yi as f64;
-        let i = yi * self.width + xi;
-        let a = f64::from(self.data[i]);
-        let b = f64::from(self.data[i + 1]);
-        let c = f64::from(self.data[i + self.width]);
-        let d = f64::from(self.data[i + self.width + 1]);
+        // The four pixels through one slice (one bounds check), their grey levels looked up as
+        // f64 (exactly the conversion's values, for fewer instructions).
+        let w = self.width;
+        let q = &self.data[yi * w + xi..][..w + 2];
+        let a = GREY_F64[usize::from(q[0])];
+        let b = GREY_F64[usize::from(q[1])];
+        let c = GREY_F64[usize::from(q[w])];
+        let d = GREY_F64[usize::from(q[w + 1])];
         (a * (1.0 - fx) + b * fx) * (1.0 - fy) + (c * (1.0 - fx) + d * fx) * fy
     }
 }
+
+/// Every grey level as an f64.
+static GREY_F64: [f64; 256] = {
+    let mut t = [0.0; 256];
+    let mut i = 0;
+    while i < 256 {
+        t[i] = i as f64;
+        i += 1;
+    }
+    t
+};
 
 /// Shoelace area of a quadrilateral in pixel coordinates (negative for the pattern's corner order
 /// seen from above).
@@ -149,12 +163,14 @@ pub fn refine_quad(
     approx: &[Point2<f64>; 4],
 ) -> Option<[Point2<f64>; 4]> {
     let mut corners = *approx;
-    let mut profiles = Profiles::new(*img);
     // The first pass looks further across the edges: a walked corner may have stopped a few
     // pixels short along an edge, which leaves the quad's side off the true edge near it.
-    for wide in [true, false] {
-        corners = refine_once(&mut profiles, cam, &corners, wide)?;
-    }
+    PROFILES.with_borrow_mut(|profiles| {
+        for wide in [true, false] {
+            corners = refine_once(img, profiles, cam, &corners, wide)?;
+        }
+        Some(())
+    })?;
     let moved = (0..4).map(|k| (corners[k] - approx[k]).norm()).fold(0.0, f64::max);
     let min_side =
         (0..4).map(|k| (approx[(k + 1) % 4] - approx[k]).norm()).fold(f64::MAX, f64::min);
@@ -172,47 +188,80 @@ const MAX_SAMPLES: usize = 17;
 /// The profiles across one edge, their samples read on demand: each profile's ends give the
 /// edge's levels, and only the samples around its crossing nearest the middle are needed
 /// after that (a sample is the same value whenever it is read).
-struct Profiles<'a> {
-    img: Img<'a>,
-    n: Vector2<f64>,
+#[derive(Debug)]
+struct Profiles {
     reach: f64,
     step: f64,
     count: usize,
     len: usize,
+    /// Per sample i, `n` times its offset `-reach + step i` (the same for every profile).
+    offsets: [Vector2<f64>; MAX_SAMPLES],
+    /// The pairs of neighbouring samples from the middle outwards, and each one's least
+    /// distance from the middle (see [`Profiles::crossing`]).
+    pairs: [usize; MAX_SAMPLES],
+    bounds: [f64; MAX_SAMPLES],
     bases: [Vector2<f64>; MAX_PROFILES],
     samples: [[f64; MAX_SAMPLES]; MAX_PROFILES],
     /// Per profile, bit i: sample i is read.
     read: [u32; MAX_PROFILES],
 }
 
-impl<'a> Profiles<'a> {
-    fn new(img: Img<'a>) -> Self {
-        Self {
-            img,
-            n: Vector2::zeros(),
-            reach: 0.0,
-            step: 0.0,
-            count: 0,
-            len: 0,
-            bases: [Vector2::zeros(); MAX_PROFILES],
-            samples: [[0.0; MAX_SAMPLES]; MAX_PROFILES],
-            read: [0; MAX_PROFILES],
-        }
-    }
+thread_local! {
+    /// The refinement's profiles, kept from call to call: they are 5 kB, which zeroing for
+    /// every call would cost more than reading the few samples it needs.
+    static PROFILES: std::cell::RefCell<Profiles> = std::cell::RefCell::new(Profiles {
+        reach: 0.0,
+        step: 0.0,
+        count: 0,
+        len: 0,
+        offsets: [Vector2::zeros(); MAX_SAMPLES],
+        pairs: [0; MAX_SAMPLES],
+        bounds: [0.0; MAX_SAMPLES],
+        bases: [Vector2::zeros(); MAX_PROFILES],
+        samples: [[0.0; MAX_SAMPLES]; MAX_PROFILES],
+        read: [0; MAX_PROFILES],
+    });
+}
 
+impl Profiles {
     /// Starts the profiles of another edge: `count` samples `step` pixels apart along `n`
     /// from `-reach`.
     fn start(&mut self, n: Vector2<f64>, reach: f64, step: f64, count: usize) {
-        (self.n, self.reach, self.step, self.count, self.len) = (n, reach, step, count, 0);
+        (self.reach, self.step, self.count, self.len) = (reach, step, count, 0);
+        for (i, o) in self.offsets[..count].iter_mut().enumerate() {
+            let d = -reach + step * i as f64;
+            *o = Vector2::new(n.x * d, n.y * d);
+        }
+        // Pair i's crossing lies in [i, i + 1] (also after rounding), so its distance from the
+        // middle is at least max(0, i - mid, mid - i - 1): the pairs right of the middle from
+        // `right` up and left of it from `left` down, merged by that bound.
+        let mid = (count - 1) as f64 / 2.0;
+        let bound = |i: usize| (i as f64 - mid).max(mid - (i + 1) as f64).max(0.0);
+        let mut right = mid as usize;
+        let mut left = right.checked_sub(1);
+        for j in 0..count - 1 {
+            let i = match left {
+                Some(l) if right + 1 >= count || bound(l) <= bound(right) => {
+                    left = l.checked_sub(1);
+                    l
+                }
+                _ => {
+                    right += 1;
+                    right - 1
+                }
+            };
+            self.pairs[j] = i;
+            self.bounds[j] = bound(i);
+        }
     }
 
     /// Adds the profile through `base` if it stays inside the image (the profile is a segment
     /// and the readable area a rectangle: both ends inside means every sample is).
-    fn push(&mut self, base: Vector2<f64>) {
-        let (n, reach, step) = (self.n, self.reach, self.step);
+    fn push(&mut self, img: &Img<'_>, n: &Vector2<f64>, base: Vector2<f64>) {
+        let (reach, step) = (self.reach, self.step);
         let first = base - n * reach;
         let last = base + n * (-reach + step * (self.count - 1) as f64);
-        if self.img.can_interpolate(first.x, first.y) && self.img.can_interpolate(last.x, last.y) {
+        if img.can_interpolate(first.x, first.y) && img.can_interpolate(last.x, last.y) {
             self.bases[self.len] = base;
             self.read[self.len] = 0;
             self.len += 1;
@@ -221,12 +270,10 @@ impl<'a> Profiles<'a> {
 
     /// Sample `i` of profile `p`: the image at `-reach + step i` pixels along `n` from its base.
     #[inline]
-    fn sample(&mut self, p: usize, i: usize) -> f64 {
+    fn sample(&mut self, img: &Img<'_>, p: usize, i: usize) -> f64 {
         if self.read[p] & (1 << i) == 0 {
-            let base = &self.bases[p];
-            let d = -self.reach + self.step * i as f64;
-            self.samples[p][i] =
-                self.img.bilinear_inside(base.x + self.n.x * d, base.y + self.n.y * d);
+            let (base, o) = (&self.bases[p], &self.offsets[i]);
+            self.samples[p][i] = img.bilinear_inside(base.x + o.x, base.y + o.y);
             self.read[p] |= 1 << i;
         }
         self.samples[p][i]
@@ -234,40 +281,17 @@ impl<'a> Profiles<'a> {
 
     /// Offset of profile `p`'s downward crossing of `level` nearest its middle (samples `step`
     /// pixels apart from `-reach`); ties go to the first along the profile. The pairs of
-    /// samples are visited from the middle outwards and the walk stops where no pair left can
-    /// come as near: pair i's crossing lies in [i, i + 1] (also after rounding), so its distance
-    /// from the middle is at least `max(0, i - mid, mid - i - 1)`.
-    fn crossing(&mut self, p: usize, level: f64) -> Option<f64> {
-        let count = self.count;
-        let mid = (count - 1) as f64 / 2.0;
-        let bound = |i: usize| (i as f64 - mid).max(mid - (i + 1) as f64).max(0.0);
-        // The pairs right of the middle from `right` up, left of it from `left` down.
-        let mut right = mid as usize;
-        let mut left = right.checked_sub(1);
+    /// samples are visited from the middle outwards, and the walk stops where no pair left can
+    /// come as near.
+    fn crossing(&mut self, img: &Img<'_>, p: usize, level: f64) -> Option<f64> {
+        let mid = (self.count - 1) as f64 / 2.0;
         let mut best: Option<(f64, f64, usize)> = None;
-        loop {
-            let next_right = (right + 1 < count).then_some(right);
-            let i = match (left, next_right) {
-                (Some(l), Some(r)) => {
-                    if bound(l) <= bound(r) {
-                        l
-                    } else {
-                        r
-                    }
-                }
-                (Some(l), None) => l,
-                (None, Some(r)) => r,
-                (None, None) => break,
-            };
-            if best.is_some_and(|(_, bd, _)| bound(i) > bd) {
+        for j in 0..self.count - 1 {
+            let i = self.pairs[j];
+            if best.is_some_and(|(_, bd, _)| self.bounds[j] > bd) {
                 break;
             }
-            if Some(i) == left {
-                left = i.checked_sub(1);
-            } else {
-                right += 1;
-            }
-            let (f0, f1) = (self.sample(p, i), self.sample(p, i + 1));
+            let (f0, f1) = (self.sample(img, p, i), self.sample(img, p, i + 1));
             if f0 >= level && f1 < level {
                 let idx = i as f64 + (f0 - level) / (f0 - f1);
                 let dist = (idx - mid).abs();
@@ -313,7 +337,8 @@ impl<T: Copy> Few<T> {
 }
 
 fn refine_once(
-    profiles: &mut Profiles<'_>,
+    img: &Img<'_>,
+    profiles: &mut Profiles,
     cam: &CameraModel,
     c: &[Point2<f64>; 4],
     wide: bool,
@@ -351,7 +376,7 @@ fn refine_once(
         profiles.start(n, reach, step, count);
         for i in 0..samples {
             let s = 0.12 + 0.76 * (i as f64 + 0.5) / samples as f64;
-            profiles.push(a + (b - a) * s);
+            profiles.push(img, &n, a + (b - a) * s);
         }
         if profiles.len < 3 {
             return None;
@@ -359,8 +384,8 @@ fn refine_once(
         his.len = 0;
         los.len = 0;
         for p in 0..profiles.len {
-            let h = (0..3).map(|i| profiles.sample(p, i)).fold(f64::MIN, f64::max);
-            let l = (count - 3..count).map(|i| profiles.sample(p, i)).fold(f64::MAX, f64::min);
+            let h = (0..3).map(|i| profiles.sample(img, p, i)).fold(f64::MIN, f64::max);
+            let l = (count - 3..count).map(|i| profiles.sample(img, p, i)).fold(f64::MAX, f64::min);
             // Only profiles that cross an edge say what its levels are.
             if h - l >= MIN_CONTRAST {
                 his.push(h);
@@ -374,7 +399,7 @@ fn refine_once(
         let lo = median(los.as_mut_slice());
         let level = 0.5 * (hi + lo);
         for p in 0..profiles.len {
-            if let Some(d) = profiles.crossing(p, level) {
+            if let Some(d) = profiles.crossing(img, p, level) {
                 let e = profiles.bases[p] + n * d;
                 let q = cam.pixel_to_normalised(&Point2::new(e.x, e.y));
                 pts.push(q.coords);
