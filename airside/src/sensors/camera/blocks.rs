@@ -49,9 +49,17 @@ fn bounding_box(pts: &[[f32; 2]], ids: &[usize; 4], fx: f32, fy: f32) -> [f32; 4
 /// The cell of the rectangle grid under board point `l`.
 #[inline]
 pub(super) fn grid_cell(f: &Frame, l: &[f32; 2]) -> usize {
-    let gx = ((l[0] + f.hbw) * (GRID as f32 / (2.0 * f.hbw))).clamp(0.0, (GRID - 1) as f32);
-    let gy = ((l[1] + f.hbh) * (GRID as f32 / (2.0 * f.hbh))).clamp(0.0, (GRID - 1) as f32);
-    gy as usize * GRID + gx as usize
+    let (gx, gy) = grid_xy(f, l[0], l[1]);
+    gy * GRID + gx
+}
+
+/// The column and row of the rectangle grid's cell under board point (x, y), clamped to the
+/// grid.
+#[inline]
+fn grid_xy(f: &Frame, x: f32, y: f32) -> (usize, usize) {
+    let gx = ((x + f.hbw) * (GRID as f32 / (2.0 * f.hbw))).clamp(0.0, (GRID - 1) as f32);
+    let gy = ((y + f.hbh) * (GRID as f32 / (2.0 * f.hbh))).clamp(0.0, (GRID - 1) as f32);
+    (gx as usize, gy as usize)
 }
 
 /// A block corner whose ray's downward component (camera-to-world z) is weaker than this is
@@ -227,8 +235,30 @@ impl Renderer {
             if !off {
                 let mut white = false;
                 let mut edge = false;
-                for (k, &[rcx, rcy, rhw, rhh]) in self.rects.iter().enumerate() {
-                    let (ax0, ax1, ay0, ay1) = (rcx - rhw, rcx + rhw, rcy - rhh, rcy + rhh);
+                // The rectangles that can overlap the box, in index order: those of the grid
+                // cells it covers (every rectangle overlapping it overlaps one of them; the
+                // cells' margin absorbs the rounding here), else all.
+                let mut candidates = match &self.cell_masks {
+                    // (A box with a NaN in it overlaps everything: all.)
+                    Some(masks) if x0 <= x1 && y0 <= y1 => {
+                        let (cx0, cy0) = grid_xy(f, x0, y0);
+                        let (cx1, cy1) = grid_xy(f, x1, y1);
+                        let mut m = 0u64;
+                        for cy in cy0..=cy1 {
+                            for cx in cx0..=cx1 {
+                                m |= masks[cy * GRID + cx];
+                            }
+                        }
+                        m
+                    }
+                    _ => u64::MAX,
+                };
+                while candidates != 0 {
+                    let k = candidates.trailing_zeros() as usize;
+                    candidates &= candidates - 1;
+                    let Some(&[ax0, ax1, ay0, ay1]) = self.rect_bounds.get(k) else {
+                        break;
+                    };
                     if x1 <= ax0 || x0 >= ax1 || y1 <= ay0 || y0 >= ay1 {
                         continue;
                     }

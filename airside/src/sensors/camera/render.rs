@@ -76,6 +76,12 @@ pub struct Renderer {
     pub(super) cells: Vec<Vec<u16>>,
     /// Rectangles as (cx, cy, half w, half h), f32.
     pub(super) rects: Vec<[f32; 4]>,
+    /// Rectangles as (x0, x1, y0, y1) = (cx - half w, cx + half w, ...) of `rects`, in f32.
+    pub(super) rect_bounds: Vec<[f32; 4]>,
+    /// Per grid cell, the rectangles of `cells` as bits (rectangle k is bit k), when every
+    /// rectangle lies on the board and there are at most 64 of them: `blocks` then looks only at
+    /// the rectangles of the cells a block's box covers (`None`: at all of them).
+    pub(super) cell_masks: Option<Vec<u64>>,
     /// Per block row: the grey levels of its image rows before exposure and noise.
     row_val: Vec<f32>,
     /// Per frame: each row's offset into the noise table.
@@ -201,7 +207,7 @@ impl Renderer {
                 }
             }
         }
-        let rects = pattern
+        let rects: Vec<[f32; 4]> = pattern
             .rectangles
             .iter()
             .map(|r| {
@@ -213,6 +219,18 @@ impl Renderer {
                 ]
             })
             .collect();
+        let rect_bounds: Vec<[f32; 4]> = rects
+            .iter()
+            .map(|&[rcx, rcy, rhw, rhh]| [rcx - rhw, rcx + rhw, rcy - rhh, rcy + rhh])
+            .collect();
+        // A rectangle reaching past the board could touch a block whose box lies off the board,
+        // beyond every cell that lists it.
+        let on_board = pattern.rectangles.iter().all(|r| {
+            (r.center_m.x.abs() + 0.5 * r.size_m[0] <= 0.5 * bw)
+                && (r.center_m.y.abs() + 0.5 * r.size_m[1] <= 0.5 * bh)
+        });
+        let cell_masks = (on_board && rects.len() <= 64)
+            .then(|| cells.iter().map(|c| c.iter().fold(0u64, |m, &k| m | (1 << k))).collect());
         Self {
             camera,
             pattern,
@@ -232,6 +250,8 @@ impl Renderer {
             texture,
             cells,
             rects,
+            rect_bounds,
+            cell_masks,
             row_val: vec![0.0; BLOCK * w],
             row_noise: vec![0; h],
             patches: Vec::new(),
