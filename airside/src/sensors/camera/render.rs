@@ -8,6 +8,8 @@
 //! the world (ENU); the board in the platform frame (board centre, z up, rotated by the heading
 //! about world z); image pixels (u right, v down, integer values at pixel centres).
 
+use std::sync::{Arc, Mutex, PoisonError};
+
 use image::GrayImage;
 use nalgebra::{Isometry3, Vector3};
 use rand::RngCore;
@@ -50,8 +52,8 @@ pub struct Renderer {
     pub(super) look: ImageLook,
     /// Undistorted normalised x and y of every pixel, for rows -1..h and columns 0..=w (the extra
     /// row and column give the footprint's derivatives).
-    pub(super) ray_x: Vec<f32>,
-    pub(super) ray_y: Vec<f32>,
+    pub(super) ray_x: Arc<[f32]>,
+    pub(super) ray_y: Arc<[f32]>,
     /// Pixel columns and rows of the block corners (multiples of `BLOCK`, then the image size).
     pub(super) corner_u: Vec<usize>,
     pub(super) corner_v: Vec<usize>,
@@ -66,7 +68,7 @@ pub struct Renderer {
     pub(super) blocks: Vec<Block>,
     /// Standard normal draws in a fixed shuffled order, plus a copy of the first row's worth at
     /// the end: each image row adds `sigma` times a slice of it starting at a random offset.
-    noise_table: Vec<f32>,
+    noise_table: Arc<[f32]>,
     /// Squared column distance from the principal point, for the vignetting.
     col_du2: Vec<f32>,
     /// Per frame: `gain * vignetting * du²` per column.
@@ -134,43 +136,7 @@ impl Renderer {
             let n = camera.pixel_to_normalised(&nalgebra::Point2::new(x, y));
             [n.x as f32, n.y as f32]
         };
-        // The undistortion only scales the distorted normalised point, by a factor that depends
-        // on its radius alone: solved once per radius² on a fine table and interpolated (to
-        // well below f32 precision), instead of Newton iterations for each of the 300 000 rays.
-        let xd = |x: f64| (x - camera.cx_px) / camera.fx_px;
-        let yd = |y: f64| (y - camera.cy_px) / camera.fy_px;
-        let rd2_max = [(0.0, -1.0), (w as f64, -1.0), (0.0, h as f64), (w as f64, h as f64)]
-            .iter()
-            .map(|&(x, y)| xd(x).powi(2) + yd(y).powi(2))
-            .fold(0.0, f64::max);
-        const SCALE_STEPS: usize = 1 << 14;
-        let scale: Vec<f64> = (0..=SCALE_STEPS + 1)
-            .map(|i| {
-                let rd = (rd2_max * i as f64 / SCALE_STEPS as f64).sqrt();
-                if rd < 1e-9 {
-                    return 1.0;
-                }
-                let n = camera.pixel_to_normalised(&nalgebra::Point2::new(
-                    camera.cx_px + rd * camera.fx_px,
-                    camera.cy_px,
-                ));
-                n.x / rd
-            })
-            .collect();
-        let mut ray_x = Vec::with_capacity((w + 1) * (h + 1));
-        let mut ray_y = Vec::with_capacity((w + 1) * (h + 1));
-        for y in -1..h as i64 {
-            let dy = yd(y as f64);
-            for x in 0..=w {
-                let dx = xd(x as f64);
-                let t = (dx * dx + dy * dy) / rd2_max * SCALE_STEPS as f64;
-                let i = (t as usize).min(SCALE_STEPS);
-                let f = t - i as f64;
-                let k = scale[i] + (scale[i + 1] - scale[i]) * f;
-                ray_x.push((dx * k) as f32);
-                ray_y.push((dy * k) as f32);
-            }
-        }
+        let (ray_x, ray_y, noise_table) = camera_tables(&camera);
         let corners = |n: usize| -> Vec<usize> {
             let mut c: Vec<usize> = (0..n).step_by(BLOCK).collect();
             c.push(n);
@@ -244,7 +210,7 @@ impl Renderer {
             corner_ground: vec![[0.0; 2]; nc],
             corner_steep: vec![false; nc],
             blocks: vec![Block::default(); nblocks],
-            noise_table: noise_table(w),
+            noise_table,
             col_du2,
             col_vig: vec![0.0; w],
             texture,
@@ -509,6 +475,67 @@ impl Renderer {
         }
     }
 }
+
+/// A camera's undistorted rays (normalised x and y of every pixel, rows -1..h and columns 0..=w)
+/// and its noise table (padded by a row's width), shared by every renderer of that camera in
+/// the process: they depend on the camera alone, and a campaign builds a renderer per landing,
+/// for which they were half the cost. The last few cameras are kept.
+fn camera_tables(camera: &CameraModel) -> Tables {
+    static CACHE: Mutex<Vec<(CameraModel, Tables)>> = Mutex::new(Vec::new());
+    // A panic elsewhere while the lock was held leaves the list whole (entries are pushed
+    // complete): use it.
+    let mut cache = CACHE.lock().unwrap_or_else(PoisonError::into_inner);
+    if let Some((_, t)) = cache.iter().find(|(c, _)| c == camera) {
+        return t.clone();
+    }
+    let (w, h) = (camera.width_px as usize, camera.height_px as usize);
+    // The undistortion only scales the distorted normalised point, by a factor that depends
+    // on its radius alone: solved once per radius² on a fine table and interpolated (to
+    // well below f32 precision), instead of Newton iterations for each of the 300 000 rays.
+    let xd = |x: f64| (x - camera.cx_px) / camera.fx_px;
+    let yd = |y: f64| (y - camera.cy_px) / camera.fy_px;
+    let rd2_max = [(0.0, -1.0), (w as f64, -1.0), (0.0, h as f64), (w as f64, h as f64)]
+        .iter()
+        .map(|&(x, y)| xd(x).powi(2) + yd(y).powi(2))
+        .fold(0.0, f64::max);
+    const SCALE_STEPS: usize = 1 << 14;
+    let scale: Vec<f64> = (0..=SCALE_STEPS + 1)
+        .map(|i| {
+            let rd = (rd2_max * i as f64 / SCALE_STEPS as f64).sqrt();
+            if rd < 1e-9 {
+                return 1.0;
+            }
+            let n = camera.pixel_to_normalised(&nalgebra::Point2::new(
+                camera.cx_px + rd * camera.fx_px,
+                camera.cy_px,
+            ));
+            n.x / rd
+        })
+        .collect();
+    let mut ray_x = Vec::with_capacity((w + 1) * (h + 1));
+    let mut ray_y = Vec::with_capacity((w + 1) * (h + 1));
+    for y in -1..h as i64 {
+        let dy = yd(y as f64);
+        for x in 0..=w {
+            let dx = xd(x as f64);
+            let t = (dx * dx + dy * dy) / rd2_max * SCALE_STEPS as f64;
+            let i = (t as usize).min(SCALE_STEPS);
+            let f = t - i as f64;
+            let k = scale[i] + (scale[i + 1] - scale[i]) * f;
+            ray_x.push((dx * k) as f32);
+            ray_y.push((dy * k) as f32);
+        }
+    }
+    let tables: Tables = (ray_x.into(), ray_y.into(), noise_table(w).into());
+    if cache.len() >= 4 {
+        cache.remove(0);
+    }
+    cache.push((*camera, tables.clone()));
+    tables
+}
+
+/// The rays' x and y and the noise table of [`camera_tables`].
+type Tables = (Arc<[f32]>, Arc<[f32]>, Arc<[f32]>);
 
 /// A grey level quantised to 8 bits (rounded, clamped to 0..=255).
 #[inline]
