@@ -67,12 +67,16 @@ pub(super) fn ground_texture(seed: u64) -> Vec<u8> {
             // n is a power of two: the lattice wraps with a mask.
             let r0 = &lattice[(y0 & (n - 1)) * n..][..n];
             let r1 = &lattice[((y0 + 1) & (n - 1)) * n..][..n];
-            for (x, out) in row.iter_mut().enumerate() {
-                let (x0, sx) = (x / period, smooth[x % period]);
+            // Cell by cell along the row (a cell is `period` texels: x / period and x % period
+            // are the cell and the position in it), its lattice values read once.
+            for (x0, cell) in row.chunks_exact_mut(period).enumerate() {
                 let x1 = (x0 + 1) & (n - 1);
-                let a = r0[x0] + (r0[x1] - r0[x0]) * sx;
-                let b = r1[x0] + (r1[x1] - r1[x0]) * sx;
-                *out += amp * (a + (b - a) * sy);
+                let (a0, a1, b0, b1) = (r0[x0], r0[x1], r1[x0], r1[x1]);
+                for (out, &sx) in cell.iter_mut().zip(&smooth) {
+                    let a = a0 + (a1 - a0) * sx;
+                    let b = b0 + (b1 - b0) * sx;
+                    *out += amp * (a + (b - a) * sy);
+                }
             }
         }
     }
