@@ -177,7 +177,7 @@ impl Renderer {
         }
     }
 
-    /// Projects the block corners and decides per block what it shows. A block is flat (dark
+    /// Projects the block corners (those not projected for frame `frame_id` yet) and decides per block what it shows. A block is flat (dark
     /// board or white rectangle) or plain ground only when the bounding box of its corners'
     /// points, grown by more than the largest half footprint a pixel in it can have, stays clear
     /// of every edge: then the per-pixel coverage would be exactly 0 or 1 everywhere in it. Near
@@ -185,6 +185,7 @@ impl Renderer {
     pub(super) fn classify_blocks(
         &mut self,
         f: &Frame,
+        frame_id: u64,
         bxs: std::ops::Range<usize>,
         bys: std::ops::Range<usize>,
     ) {
@@ -193,6 +194,10 @@ impl Renderer {
         for cy in bys.start..=bys.end {
             for cx in bxs.start..=bxs.end {
                 let i = cy * nu + cx;
+                if self.corner_frame[i] == frame_id {
+                    continue;
+                }
+                self.corner_frame[i] = frame_id;
                 let r = self.corner_ray[i];
                 let (b, g, rz) = f.hit(r[0], r[1]);
                 self.corner_board[i] = b;

@@ -36,6 +36,9 @@ pub struct CameraFrame {
     /// Per 8 x 8 block, row-major: whether its pixels are computed.
     pub(super) developed: Vec<bool>,
     pub(super) pending: usize,
+    /// Unique in the process for each exposure (copies of a frame share it): what the
+    /// renderer's per-frame corner points are kept for.
+    pub(super) id: u64,
 }
 
 impl CameraFrame {

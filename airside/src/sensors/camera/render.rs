@@ -8,6 +8,7 @@
 //! the world (ENU); the board in the platform frame (board centre, z up, rotated by the heading
 //! about world z); image pixels (u right, v down, integer values at pixel centres).
 
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 
 use image::GrayImage;
@@ -64,6 +65,9 @@ pub struct Renderer {
     pub(super) corner_board: Vec<[f32; 2]>,
     pub(super) corner_ground: Vec<[f32; 2]>,
     pub(super) corner_steep: Vec<bool>,
+    /// Per corner, the id of the frame its points above are of (0: none): a corner shared by
+    /// blocks developed in different runs or reads is projected once per frame.
+    pub(super) corner_frame: Vec<u64>,
     /// Per frame: what each block shows.
     pub(super) blocks: Vec<Block>,
     /// Standard normal draws in a fixed shuffled order, plus a copy of the first row's worth at
@@ -209,6 +213,7 @@ impl Renderer {
             corner_board: vec![[0.0; 2]; nc],
             corner_ground: vec![[0.0; 2]; nc],
             corner_steep: vec![false; nc],
+            corner_frame: vec![0; nc],
             blocks: vec![Block::default(); nblocks],
             noise_table,
             col_du2,
@@ -298,7 +303,17 @@ impl Renderer {
             buffer = self.blank_image();
         }
         let nblocks = self.blocks.len();
-        CameraFrame { exposure, image: buffer, developed: vec![false; nblocks], pending: nblocks }
+        // Ids from one counter for the whole process, so that no two exposures share one,
+        // whichever renderer (or clone of one) starts or develops them.
+        static NEXT_ID: AtomicU64 = AtomicU64::new(1);
+        let id = NEXT_ID.fetch_add(1, Ordering::Relaxed);
+        CameraFrame {
+            exposure,
+            image: buffer,
+            developed: vec![false; nblocks],
+            pending: nblocks,
+            id,
+        }
     }
 
     /// Computes the pixels of `frame` inside `rois` (`None`: all) that are not computed yet. A
@@ -350,7 +365,7 @@ impl Renderer {
         let sigma = look.noise_sigma as f32;
         let mut vals = std::mem::take(&mut self.row_val);
         if blur {
-            self.classify_blocks(&f, 0..nbx, 0..nby);
+            self.classify_blocks(&f, frame.id, 0..nbx, 0..nby);
             let mut scratch = std::mem::take(&mut self.scratch);
             for by in 0..nby {
                 self.shade_blocks(&f, by, 0, nbx, &mut vals, w);
@@ -401,7 +416,7 @@ impl Renderer {
                         bx += 1;
                     }
                     frame.pending -= bx - start;
-                    self.classify_blocks(&f, start..bx, by..by + 1);
+                    self.classify_blocks(&f, frame.id, start..bx, by..by + 1);
                     let (u0, u1) = (self.corner_u[start], self.corner_u[bx]);
                     self.shade_blocks(&f, by, start, bx, &mut vals, w);
                     let v0 = self.corner_v[by];
