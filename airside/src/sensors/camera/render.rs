@@ -8,6 +8,9 @@
 //! the world (ENU); the board in the platform frame (board centre, z up, rotated by the heading
 //! about world z); image pixels (u right, v down, integer values at pixel centres).
 
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, PoisonError};
+
 use image::GrayImage;
 use nalgebra::{Isometry3, Vector3};
 use rand::RngCore;
@@ -50,8 +53,8 @@ pub struct Renderer {
     pub(super) look: ImageLook,
     /// Undistorted normalised x and y of every pixel, for rows -1..h and columns 0..=w (the extra
     /// row and column give the footprint's derivatives).
-    pub(super) ray_x: Vec<f32>,
-    pub(super) ray_y: Vec<f32>,
+    pub(super) ray_x: Arc<[f32]>,
+    pub(super) ray_y: Arc<[f32]>,
     /// Pixel columns and rows of the block corners (multiples of `BLOCK`, then the image size).
     pub(super) corner_u: Vec<usize>,
     pub(super) corner_v: Vec<usize>,
@@ -62,11 +65,14 @@ pub struct Renderer {
     pub(super) corner_board: Vec<[f32; 2]>,
     pub(super) corner_ground: Vec<[f32; 2]>,
     pub(super) corner_steep: Vec<bool>,
+    /// Per corner, the id of the frame its points above are of (0: none): a corner shared by
+    /// blocks developed in different runs or reads is projected once per frame.
+    pub(super) corner_frame: Vec<u64>,
     /// Per frame: what each block shows.
     pub(super) blocks: Vec<Block>,
     /// Standard normal draws in a fixed shuffled order, plus a copy of the first row's worth at
     /// the end: each image row adds `sigma` times a slice of it starting at a random offset.
-    noise_table: Vec<f32>,
+    noise_table: Arc<[f32]>,
     /// Squared column distance from the principal point, for the vignetting.
     col_du2: Vec<f32>,
     /// Per frame: `gain * vignetting * du²` per column.
@@ -76,6 +82,13 @@ pub struct Renderer {
     pub(super) cells: Vec<Vec<u16>>,
     /// Rectangles as (cx, cy, half w, half h), f32.
     pub(super) rects: Vec<[f32; 4]>,
+    /// Rectangles as (x0, x1, y0, y1) = (cx - half w, cx + half w, ...) of `rects`, in f32.
+    pub(super) rect_bounds: Vec<[f32; 4]>,
+    /// Per grid cell, the rectangles of `cells` as bits (rectangle k is bit k), when every
+    /// rectangle lies on the board and there are at most 64 of them: `blocks` then looks only at
+    /// the rectangles of the cells a block's box covers (`None`: at all of them).
+    pub(super) cell_masks: Option<Vec<u64>>,
+    /// Per block row: the grey levels of its image rows before exposure and noise.
     row_val: Vec<f32>,
     /// Per frame: each row's offset into the noise table.
     row_noise: Vec<usize>,
@@ -127,43 +140,7 @@ impl Renderer {
             let n = camera.pixel_to_normalised(&nalgebra::Point2::new(x, y));
             [n.x as f32, n.y as f32]
         };
-        // The undistortion only scales the distorted normalised point, by a factor that depends
-        // on its radius alone: solved once per radius² on a fine table and interpolated (to
-        // well below f32 precision), instead of Newton iterations for each of the 300 000 rays.
-        let xd = |x: f64| (x - camera.cx_px) / camera.fx_px;
-        let yd = |y: f64| (y - camera.cy_px) / camera.fy_px;
-        let rd2_max = [(0.0, -1.0), (w as f64, -1.0), (0.0, h as f64), (w as f64, h as f64)]
-            .iter()
-            .map(|&(x, y)| xd(x).powi(2) + yd(y).powi(2))
-            .fold(0.0, f64::max);
-        const SCALE_STEPS: usize = 1 << 14;
-        let scale: Vec<f64> = (0..=SCALE_STEPS + 1)
-            .map(|i| {
-                let rd = (rd2_max * i as f64 / SCALE_STEPS as f64).sqrt();
-                if rd < 1e-9 {
-                    return 1.0;
-                }
-                let n = camera.pixel_to_normalised(&nalgebra::Point2::new(
-                    camera.cx_px + rd * camera.fx_px,
-                    camera.cy_px,
-                ));
-                n.x / rd
-            })
-            .collect();
-        let mut ray_x = Vec::with_capacity((w + 1) * (h + 1));
-        let mut ray_y = Vec::with_capacity((w + 1) * (h + 1));
-        for y in -1..h as i64 {
-            let dy = yd(y as f64);
-            for x in 0..=w {
-                let dx = xd(x as f64);
-                let t = (dx * dx + dy * dy) / rd2_max * SCALE_STEPS as f64;
-                let i = (t as usize).min(SCALE_STEPS);
-                let f = t - i as f64;
-                let k = scale[i] + (scale[i + 1] - scale[i]) * f;
-                ray_x.push((dx * k) as f32);
-                ray_y.push((dy * k) as f32);
-            }
-        }
+        let (ray_x, ray_y, noise_table) = camera_tables(&camera);
         let corners = |n: usize| -> Vec<usize> {
             let mut c: Vec<usize> = (0..n).step_by(BLOCK).collect();
             c.push(n);
@@ -200,7 +177,7 @@ impl Renderer {
                 }
             }
         }
-        let rects = pattern
+        let rects: Vec<[f32; 4]> = pattern
             .rectangles
             .iter()
             .map(|r| {
@@ -212,6 +189,18 @@ impl Renderer {
                 ]
             })
             .collect();
+        let rect_bounds: Vec<[f32; 4]> = rects
+            .iter()
+            .map(|&[rcx, rcy, rhw, rhh]| [rcx - rhw, rcx + rhw, rcy - rhh, rcy + rhh])
+            .collect();
+        // A rectangle reaching past the board could touch a block whose box lies off the board,
+        // beyond every cell that lists it.
+        let on_board = pattern.rectangles.iter().all(|r| {
+            (r.center_m.x.abs() + 0.5 * r.size_m[0] <= 0.5 * bw)
+                && (r.center_m.y.abs() + 0.5 * r.size_m[1] <= 0.5 * bh)
+        });
+        let cell_masks = (on_board && rects.len() <= 64)
+            .then(|| cells.iter().map(|c| c.iter().fold(0u64, |m, &k| m | (1 << k))).collect());
         Self {
             camera,
             pattern,
@@ -224,14 +213,17 @@ impl Renderer {
             corner_board: vec![[0.0; 2]; nc],
             corner_ground: vec![[0.0; 2]; nc],
             corner_steep: vec![false; nc],
+            corner_frame: vec![0; nc],
             blocks: vec![Block::default(); nblocks],
-            noise_table: noise_table(w),
+            noise_table,
             col_du2,
             col_vig: vec![0.0; w],
             texture,
             cells,
             rects,
-            row_val: vec![0.0; w],
+            rect_bounds,
+            cell_masks,
+            row_val: vec![0.0; BLOCK * w],
             row_noise: vec![0; h],
             patches: Vec::new(),
             scratch: vec![0; w * h],
@@ -311,7 +303,17 @@ impl Renderer {
             buffer = self.blank_image();
         }
         let nblocks = self.blocks.len();
-        CameraFrame { exposure, image: buffer, developed: vec![false; nblocks], pending: nblocks }
+        // Ids from one counter for the whole process, so that no two exposures share one,
+        // whichever renderer (or clone of one) starts or develops them.
+        static NEXT_ID: AtomicU64 = AtomicU64::new(1);
+        let id = NEXT_ID.fetch_add(1, Ordering::Relaxed);
+        CameraFrame {
+            exposure,
+            image: buffer,
+            developed: vec![false; nblocks],
+            pending: nblocks,
+            id,
+        }
     }
 
     /// Computes the pixels of `frame` inside `rois` (`None`: all) that are not computed yet. A
@@ -363,16 +365,19 @@ impl Renderer {
         let sigma = look.noise_sigma as f32;
         let mut vals = std::mem::take(&mut self.row_val);
         if blur {
-            self.classify_blocks(&f, 0..nbx, 0..nby);
+            self.classify_blocks(&f, frame.id, 0..nbx, 0..nby);
             let mut scratch = std::mem::take(&mut self.scratch);
-            for v in 0..h {
-                self.shade_span(&f, v, 0, nbx, &mut vals);
-                let dyv = v as f32 - cy;
-                let vrow = gain * (1.0 - vig * dyv * dyv);
-                let row = &mut scratch[v * w..(v + 1) * w];
-                let (vals, cvig) = (&vals[..w], &self.col_vig[..w]);
-                for u in 0..w {
-                    row[u] = quantise(vals[u] * (vrow - cvig[u]));
+            for by in 0..nby {
+                self.shade_blocks(&f, by, 0, nbx, &mut vals, w);
+                let v0 = self.corner_v[by];
+                for v in v0..self.corner_v[by + 1] {
+                    let dyv = v as f32 - cy;
+                    let vrow = gain * (1.0 - vig * dyv * dyv);
+                    let row = &mut scratch[v * w..(v + 1) * w];
+                    let (vals, cvig) = (&vals[(v - v0) * w..][..w], &self.col_vig[..w]);
+                    for u in 0..w {
+                        row[u] = quantise(vals[u] * (vrow - cvig[u]));
+                    }
                 }
             }
             self.scratch = scratch;
@@ -411,17 +416,19 @@ impl Renderer {
                         bx += 1;
                     }
                     frame.pending -= bx - start;
-                    self.classify_blocks(&f, start..bx, by..by + 1);
+                    self.classify_blocks(&f, frame.id, start..bx, by..by + 1);
                     let (u0, u1) = (self.corner_u[start], self.corner_u[bx]);
-                    for v in self.corner_v[by]..self.corner_v[by + 1] {
-                        self.shade_span(&f, v, start, bx, &mut vals);
+                    self.shade_blocks(&f, by, start, bx, &mut vals, w);
+                    let v0 = self.corner_v[by];
+                    for v in v0..self.corner_v[by + 1] {
                         let dyv = v as f32 - cy;
                         let vrow = gain * (1.0 - vig * dyv * dyv);
                         let off = self.row_noise[v];
                         // Exposure, vignetting, noise, quantisation (indexed over equal lengths so
                         // that it vectorises).
                         let row = &mut dst[v * w + u0..v * w + u1];
-                        let (vals, cvig) = (&vals[u0..u1], &self.col_vig[u0..u1]);
+                        let vals = &vals[(v - v0) * w..][u0..u1];
+                        let cvig = &self.col_vig[u0..u1];
                         let nz = &self.noise_table[off + u0..off + u1];
                         for k in 0..row.len() {
                             row[k] = quantise(vals[k] * (vrow - cvig[k]) + sigma * nz[k]);
@@ -483,6 +490,67 @@ impl Renderer {
         }
     }
 }
+
+/// A camera's undistorted rays (normalised x and y of every pixel, rows -1..h and columns 0..=w)
+/// and its noise table (padded by a row's width), shared by every renderer of that camera in
+/// the process: they depend on the camera alone, and a campaign builds a renderer per landing,
+/// for which they were half the cost. The last few cameras are kept.
+fn camera_tables(camera: &CameraModel) -> Tables {
+    static CACHE: Mutex<Vec<(CameraModel, Tables)>> = Mutex::new(Vec::new());
+    // A panic elsewhere while the lock was held leaves the list whole (entries are pushed
+    // complete): use it.
+    let mut cache = CACHE.lock().unwrap_or_else(PoisonError::into_inner);
+    if let Some((_, t)) = cache.iter().find(|(c, _)| c == camera) {
+        return t.clone();
+    }
+    let (w, h) = (camera.width_px as usize, camera.height_px as usize);
+    // The undistortion only scales the distorted normalised point, by a factor that depends
+    // on its radius alone: solved once per radius² on a fine table and interpolated (to
+    // well below f32 precision), instead of Newton iterations for each of the 300 000 rays.
+    let xd = |x: f64| (x - camera.cx_px) / camera.fx_px;
+    let yd = |y: f64| (y - camera.cy_px) / camera.fy_px;
+    let rd2_max = [(0.0, -1.0), (w as f64, -1.0), (0.0, h as f64), (w as f64, h as f64)]
+        .iter()
+        .map(|&(x, y)| xd(x).powi(2) + yd(y).powi(2))
+        .fold(0.0, f64::max);
+    const SCALE_STEPS: usize = 1 << 14;
+    let scale: Vec<f64> = (0..=SCALE_STEPS + 1)
+        .map(|i| {
+            let rd = (rd2_max * i as f64 / SCALE_STEPS as f64).sqrt();
+            if rd < 1e-9 {
+                return 1.0;
+            }
+            let n = camera.pixel_to_normalised(&nalgebra::Point2::new(
+                camera.cx_px + rd * camera.fx_px,
+                camera.cy_px,
+            ));
+            n.x / rd
+        })
+        .collect();
+    let mut ray_x = Vec::with_capacity((w + 1) * (h + 1));
+    let mut ray_y = Vec::with_capacity((w + 1) * (h + 1));
+    for y in -1..h as i64 {
+        let dy = yd(y as f64);
+        for x in 0..=w {
+            let dx = xd(x as f64);
+            let t = (dx * dx + dy * dy) / rd2_max * SCALE_STEPS as f64;
+            let i = (t as usize).min(SCALE_STEPS);
+            let f = t - i as f64;
+            let k = scale[i] + (scale[i + 1] - scale[i]) * f;
+            ray_x.push((dx * k) as f32);
+            ray_y.push((dy * k) as f32);
+        }
+    }
+    let tables: Tables = (ray_x.into(), ray_y.into(), noise_table(w).into());
+    if cache.len() >= 4 {
+        cache.remove(0);
+    }
+    cache.push((*camera, tables.clone()));
+    tables
+}
+
+/// The rays' x and y and the noise table of [`camera_tables`].
+type Tables = (Arc<[f32]>, Arc<[f32]>, Arc<[f32]>);
 
 /// A grey level quantised to 8 bits (rounded, clamped to 0..=255).
 #[inline]
