@@ -109,6 +109,10 @@ pub struct EkfConfig {
     /// After vision fixes have been gated out this long, the platform is placed anew from the
     /// latest fix.
     pub vision_reset_after_s: f64,
+    /// After the platform's broadcast has been gated out this long, the platform is placed anew
+    /// from the latest broadcast (position less the learnt offset, velocity), its acceleration
+    /// zeroed: the filter's own platform has run away.
+    pub broadcast_reset_after_s: f64,
     /// A vision fix that fails its gate is tried once more as a manoeuvre the filter did not
     /// model (a gust, a push): the helicopter's position, velocity and acceleration are given the
     /// uncertainty of this white-jerk PSD (m²/s⁵, per axis) acting over `vision_maneuver_window_s`
@@ -285,6 +289,7 @@ impl EkfConfig {
         check::positive(s, "gps_noise_velocity_mps", self.gps_noise_velocity_mps)?;
         check::in_range(s, "gps_reset_after_s", self.gps_reset_after_s, 0.1, 600.0)?;
         check::in_range(s, "vision_reset_after_s", self.vision_reset_after_s, 0.1, 600.0)?;
+        check::in_range(s, "broadcast_reset_after_s", self.broadcast_reset_after_s, 0.1, 600.0)?;
         check::in_range(s, "vision_maneuver_jerk_psd", self.vision_maneuver_jerk_psd, 0.0, 1e4)?;
         check::in_range(s, "vision_maneuver_window_s", self.vision_maneuver_window_s, 0.01, 5.0)?;
         check::positive(s, "compass_noise_deg", self.compass_noise_deg)?;

@@ -168,6 +168,7 @@ pub struct Ekf<const N: usize = PAPER_N> {
     compass_gated_since_s: Option<f64>,
     attitude_gated_since_s: Option<f64>,
     vision_gated_since_s: Option<f64>,
+    broadcast_gated_since_s: Option<f64>,
     /// Whether the velocity was among the gated-out parts of the current run.
     gps_vel_gated: bool,
     diagnostics: Diagnostics,
@@ -245,6 +246,7 @@ impl<const N: usize> Ekf<N> {
             compass_gated_since_s: None,
             attitude_gated_since_s: None,
             vision_gated_since_s: None,
+            broadcast_gated_since_s: None,
             gps_vel_gated: false,
             diagnostics: Diagnostics::default(),
         }
@@ -622,18 +624,42 @@ impl<const N: usize> Ekf<N> {
         }
         if !self.platform_known {
             // The first broadcast places the platform as a prior would, its velocity too.
-            let (sigma, heading) = (m.pos_sigma_m.max(), self.state.x[idx::PLAT_YAW]);
-            self.set_platform_prior(m.pos_in_world_m, heading, sigma);
-            // Heading unknown until vision sees the board: wide.
-            let heading = self.state.x[idx::PLAT_YAW];
-            reset_state(&mut self.state, idx::PLAT_YAW, heading, 1.0);
-            for k in 0..3 {
-                let v = m.vel_in_world_mps[k];
-                reset_state(&mut self.state, idx::PLAT_VEL + k, v, m.vel_sigma_mps[k].powi(2));
-            }
+            self.place_platform_from_broadcast(m);
             return Ok(());
         }
-        self.insert(t, Event::Broadcast(Box::new(*m)), broadcast::NAME)
+        let r = self.insert(t, Event::Broadcast(Box::new(*m)), broadcast::NAME);
+        if !matches!(r, Err(FusionError::Gate { .. })) {
+            self.broadcast_gated_since_s = None;
+            return r;
+        }
+        let since = *self.broadcast_gated_since_s.get_or_insert(t);
+        if t - since < self.cfg.broadcast_reset_after_s {
+            return r;
+        }
+        // The vehicle's own receiver has disagreed for too long: the filter's platform has run
+        // off (no vision, a manoeuvre the jerk could not follow). Believe the broadcast.
+        self.broadcast_gated_since_s = None;
+        self.place_platform_from_broadcast(m);
+        self.diagnostics.last_rejection =
+            Some(format!("broadcast: platform placed anew after {:.1} s gated out", t - since));
+        Ok(())
+    }
+
+    /// Places the platform from a broadcast as a prior would: its position less the offset
+    /// learnt so far (none at first), its velocity, no acceleration, the heading wide until
+    /// vision sees the board.
+    fn place_platform_from_broadcast(&mut self, m: &PlatformBroadcast) {
+        let offset = Vector3::from_fn(|k, _| self.state.x[idx::BCAST_OFFSET + k]);
+        let (sigma, heading) = (m.pos_sigma_m.max(), self.state.x[idx::PLAT_YAW]);
+        self.set_platform_prior(m.pos_in_world_m - offset, heading, sigma);
+        let heading = self.state.x[idx::PLAT_YAW];
+        reset_state(&mut self.state, idx::PLAT_YAW, heading, 1.0);
+        for k in 0..3 {
+            let v = m.vel_in_world_mps[k];
+            reset_state(&mut self.state, idx::PLAT_VEL + k, v, m.vel_sigma_mps[k].powi(2));
+            let a = self.cfg.init_platform_motion_sigma(k).1;
+            reset_state(&mut self.state, idx::PLAT_ACC + k, 0.0, a * a);
+        }
     }
 }
 

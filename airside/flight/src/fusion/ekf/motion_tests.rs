@@ -365,6 +365,54 @@ fn a_still_filter_ignores_the_broadcast_and_counts_it() {
 }
 
 #[test]
+fn a_broadcast_gated_out_for_long_places_the_platform_anew() {
+    // The filter's platform has run off (9797: an acceleration of 6 m/s² it could not lose):
+    // here it is placed 80 m away at 20 m/s with a firm covariance, and the truck's own receiver
+    // says it is at the origin doing 14 m/s. Every broadcast fails the gate; after
+    // `broadcast_reset_after_s` the filter believes it.
+    let cfg = motion_cfg();
+    let mut f = MotionEkf::new(&cfg, vision::nominal_body_from_camera());
+    let still = GpsFix { pos_in_world_m: Vector3::zeros(), vel_in_world_mps: Vector3::zeros() };
+    f.fuse_gps(&at(0.0, still));
+    f.fuse_compass(&at(0.0, CompassReading { yaw_rad: 0.0 }));
+    f.set_platform_prior(Vector3::new(80.0, 0.0, 0.0), 0.0, 0.1);
+    let mut s = f.state().clone();
+    s.x[idx::PLAT_VEL] = 20.0;
+    for k in 0..3 {
+        let (v, a) = (s.x[idx::PLAT_VEL + k], s.x[idx::PLAT_ACC + k]);
+        reset_state(&mut s, idx::PLAT_VEL + k, v, 0.01);
+        reset_state(&mut s, idx::PLAT_ACC + k, a, 0.01);
+    }
+    f.state = s;
+    let m = |t: f64| PlatformBroadcast {
+        pos_in_world_m: Vector3::new(14.0 * t, 0.0, 0.0),
+        vel_in_world_mps: Vector3::new(14.0, 0.0, 0.0),
+        pos_sigma_m: Vector3::repeat(1.5),
+        vel_sigma_mps: Vector3::repeat(0.1),
+    };
+    let mut t = 0.0;
+    while t < cfg.broadcast_reset_after_s - 0.3 {
+        t += 0.2;
+        f.fuse_gps(&at(t, still));
+        f.fuse_platform_broadcast(&at(t, m(t)));
+        f.predict_to(t);
+    }
+    let d = f.estimate().diagnostics;
+    assert!(d.broadcast.rejected_gate >= 5, "{d:?}");
+    assert!(f.estimate().platform.pos_in_world_m.x > 60.0, "not yet placed anew");
+    for _ in 0..5 {
+        t += 0.2;
+        f.fuse_gps(&at(t, still));
+        f.fuse_platform_broadcast(&at(t, m(t)));
+        f.predict_to(t);
+    }
+    let p = f.estimate().platform;
+    assert!((p.pos_in_world_m.x - 14.0 * t).abs() < 3.0, "placed anew: {:?}", p.pos_in_world_m);
+    assert!((p.vel_in_world_mps.x - 14.0).abs() < 0.5, "{:?}", p.vel_in_world_mps);
+    assert!(p.acc_in_world_mps2.norm() < 1.0, "{:?}", p.acc_in_world_mps2);
+}
+
+#[test]
 fn moving_with_the_bias_states_is_refused_by_name() {
     let cfg = EkfConfig { gps_bias_states: true, ..motion_cfg() };
     let e = cfg.validate("ekf").unwrap_err().to_string();
