@@ -63,8 +63,9 @@
 //! velocity disagreed too, velocity and acceleration; with the bias states a position-only reset
 //! moves the bias instead (helicopter and platform stay where they are in the world). The compass
 //! turns the heading with the platform heading; the attitude reference sets roll and pitch.
-//! Vision places the platform anew from the fix. GPS, compass and attitude resets are
-//! events in the replay log, so late measurements replay across them. Placing the platform (and
+//! Vision places the platform anew from the fix; the moving platform's broadcast places it anew
+//! from the broadcast (position less the learnt offset, velocity). GPS, compass and attitude
+//! resets are events in the replay log, so late measurements replay across them. Placing the platform (and
 //! a prior) clears the history instead, so older measurements then count as stale.
 //!
 //! Moving platform (29 states, [`has_motion`]): the platform is a constant-acceleration point
