@@ -19,11 +19,11 @@
 //! horizontal axes and the world's z, from the hangar face's centre at deck level.
 
 use nalgebra::Vector3;
-use rand_distr::{Distribution, StandardNormal};
 use serde::Deserialize;
 
 use flight::config::{ConfigError, check};
 
+use super::gusts::UnitGusts;
 use super::surface::PlatformTruth;
 use crate::rng::SimRng;
 
@@ -69,25 +69,18 @@ impl AirwakeConfig {
 #[derive(Debug, Clone)]
 pub struct Airwake {
     cfg: AirwakeConfig,
-    unit_gust: Vector3<f64>,
-    rng: SimRng,
+    gusts: UnitGusts,
 }
 
 impl Airwake {
     /// The airwake from its configuration and its own stream (gusts start stationary).
-    pub fn new(cfg: &AirwakeConfig, mut rng: SimRng) -> Self {
-        let unit_gust = Vector3::from_fn(|_, _| StandardNormal.sample(&mut rng));
-        Self { cfg: cfg.clone(), unit_gust, rng }
+    pub fn new(cfg: &AirwakeConfig, rng: SimRng) -> Self {
+        Self { cfg: cfg.clone(), gusts: UnitGusts::new(cfg.tau_s, rng) }
     }
 
     /// Advances the gusts by `dt_s` (exact discretisation of the OU process).
     pub fn step(&mut self, dt_s: f64) {
-        let a = (-dt_s / self.cfg.tau_s).exp();
-        let b = (1.0 - a * a).sqrt();
-        for i in 0..3 {
-            let n: f64 = StandardNormal.sample(&mut self.rng);
-            self.unit_gust[i] = a * self.unit_gust[i] + b * n;
-        }
+        self.gusts.step(dt_s);
     }
 
     /// How strong the airwake is at a world point in the relative wind `rel_wind_mps` (the
@@ -141,7 +134,7 @@ impl Airwake {
         let speed = rel_h.norm();
         let c = &self.cfg;
         (-rel_h * c.deficit - Vector3::z() * (c.downdraft * speed)
-            + self.unit_gust * (c.intensity * speed))
+            + self.gusts.value() * (c.intensity * speed))
             * k
     }
 }

@@ -13,6 +13,7 @@
 
 pub mod airwake;
 pub mod config;
+mod gusts;
 mod heli;
 pub mod ship;
 mod surface;

@@ -10,11 +10,11 @@
 //! forward along its heading, z up).
 
 use nalgebra::Vector3;
-use rand_distr::{Distribution, StandardNormal};
 use serde::Deserialize;
 
 use flight::config::{ConfigError, check};
 
+use super::gusts::UnitGusts;
 use super::surface::PlatformTruth;
 use crate::rng::SimRng;
 
@@ -50,25 +50,18 @@ impl WakeConfig {
 #[derive(Debug, Clone)]
 pub struct Wake {
     cfg: WakeConfig,
-    unit_gust: Vector3<f64>,
-    rng: SimRng,
+    gusts: UnitGusts,
 }
 
 impl Wake {
     /// The wake from its configuration and its own stream (gusts start stationary).
-    pub fn new(cfg: &WakeConfig, mut rng: SimRng) -> Self {
-        let unit_gust = Vector3::from_fn(|_, _| StandardNormal.sample(&mut rng));
-        Self { cfg: cfg.clone(), unit_gust, rng }
+    pub fn new(cfg: &WakeConfig, rng: SimRng) -> Self {
+        Self { cfg: cfg.clone(), gusts: UnitGusts::new(cfg.tau_s, rng) }
     }
 
     /// Advances the gusts by `dt_s` (exact discretisation of the OU process).
     pub fn step(&mut self, dt_s: f64) {
-        let a = (-dt_s / self.cfg.tau_s).exp();
-        let b = (1.0 - a * a).sqrt();
-        for i in 0..3 {
-            let n: f64 = StandardNormal.sample(&mut self.rng);
-            self.unit_gust[i] = a * self.unit_gust[i] + b * n;
-        }
+        self.gusts.step(dt_s);
     }
 
     /// How strong the wake is at a world point: 1 on the deck's top (the cab ahead of it
@@ -98,7 +91,7 @@ impl Wake {
         }
         let (sh, ch) = deck.heading_rad.sin_cos();
         let along = Vector3::new(ch, sh, 0.0) * (self.cfg.entrainment * speed);
-        (along + self.unit_gust * (self.cfg.intensity * speed)) * k
+        (along + self.gusts.value() * (self.cfg.intensity * speed)) * k
     }
 }
 
