@@ -331,23 +331,14 @@ fn draw_ship(
         wave_heading_deg: cfg.ship.waves.heading_deg,
     };
     let size = nalgebra::Vector2::from(cfg.platform.board_size_m);
-    let at_start = ship.platform_at(0.0, size);
-    let (sh, ch) = heading_deg.to_radians().sin_cos();
-    let behind = g.random_range(8.0..=15.0);
-    let above = g.random_range(5.0..=6.0);
-    cfg.initial.position_m = [
-        at_start.pos_in_world_m.x - behind * ch,
-        at_start.pos_in_world_m.y - behind * sh,
-        at_start.pos_in_world_m.z + above,
-    ];
-    cfg.initial.velocity_mps = ship.course_velocity_mps().into();
-    cfg.initial.yaw_deg = heading_deg;
-    let at_land = ship.platform_at(hover_before_s, size);
-    let prior = PlatformPrior {
-        pos_in_world_m: at_land.pos_in_world_m + prior_offset_m,
-        heading_rad: at_land.heading_rad,
+    let start = Start {
+        deck: ship.platform_at(0.0, size),
+        course_rad: heading_deg.to_radians(),
+        velocity_mps: ship.course_velocity_mps(),
+        heading_deg,
     };
-    (drawn, prior)
+    let at_land = ship.platform_at(hover_before_s, size);
+    (drawn, start_behind_and_above(cfg, &mut g, &start, &at_land, prior_offset_m))
 }
 
 /// Puts the platform on a truck for a truck profile, from the run's own `campaign-truck` stream
@@ -405,23 +396,48 @@ fn draw_truck(
     // stream the world uses, so this is the deck the run flies to).
     let truck = crate::sim::Truck::new(&cfg.truck, &mut rng::stream(seed, "truck"));
     let size = nalgebra::Vector2::from(cfg.platform.board_size_m);
-    let at_start = truck.platform_at(0.0, size);
-    let (sh, ch) = at_start.heading_rad.sin_cos();
+    let deck = truck.platform_at(0.0, size);
+    let start = Start {
+        course_rad: deck.heading_rad,
+        velocity_mps: deck.vel_in_world_mps,
+        deck,
+        heading_deg,
+    };
+    let at_land = truck.platform_at(hover_before_s, size);
+    (drawn, start_behind_and_above(cfg, &mut g, &start, &at_land, prior_offset_m))
+}
+
+/// Where a moving deck is when the run starts, and how the helicopter starts with it.
+struct Start {
+    deck: crate::sim::PlatformTruth,
+    /// The direction "behind" is against, and the velocity the helicopter flies with.
+    course_rad: f64,
+    velocity_mps: Vector3<f64>,
+    /// The helicopter's yaw.
+    heading_deg: f64,
+}
+
+/// Starts the helicopter 8-15 m behind the deck along its course and 5-6 m above it (two draws
+/// from the profile's stream `g`, in this order), flying with it; the prior is the deck's
+/// position at the landing command (`at_land`), off by `prior_offset_m`.
+fn start_behind_and_above(
+    cfg: &mut AirsideConfig,
+    g: &mut rng::SimRng,
+    start: &Start,
+    at_land: &crate::sim::PlatformTruth,
+    prior_offset_m: Vector3<f64>,
+) -> PlatformPrior {
+    let (sh, ch) = start.course_rad.sin_cos();
     let behind = g.random_range(8.0..=15.0);
     let above = g.random_range(5.0..=6.0);
-    cfg.initial.position_m = [
-        at_start.pos_in_world_m.x - behind * ch,
-        at_start.pos_in_world_m.y - behind * sh,
-        at_start.pos_in_world_m.z + above,
-    ];
-    cfg.initial.velocity_mps = at_start.vel_in_world_mps.into();
-    cfg.initial.yaw_deg = heading_deg;
-    let at_land = truck.platform_at(hover_before_s, size);
-    let prior = PlatformPrior {
+    let p = start.deck.pos_in_world_m;
+    cfg.initial.position_m = [p.x - behind * ch, p.y - behind * sh, p.z + above];
+    cfg.initial.velocity_mps = start.velocity_mps.into();
+    cfg.initial.yaw_deg = start.heading_deg;
+    PlatformPrior {
         pos_in_world_m: at_land.pos_in_world_m + prior_offset_m,
         heading_rad: at_land.heading_rad,
-    };
-    (drawn, prior)
+    }
 }
 
 fn draw(rng: &mut rng::SimRng, r: (f64, f64)) -> f64 {
