@@ -165,11 +165,11 @@ pub struct Ekf<const N: usize = PAPER_N> {
     yaw_ready: bool,
     platform_known: bool,
     /// Start of the current run of gated-out GPS fixes.
-    gps_gated_since_s: Option<f64>,
-    compass_gated_since_s: Option<f64>,
-    attitude_gated_since_s: Option<f64>,
-    vision_gated_since_s: Option<f64>,
-    broadcast_gated_since_s: Option<f64>,
+    gps_gated: GateWatch,
+    compass_gated: GateWatch,
+    attitude_gated: GateWatch,
+    vision_gated: GateWatch,
+    broadcast_gated: GateWatch,
     /// Whether the velocity was among the gated-out parts of the current run.
     gps_vel_gated: bool,
     diagnostics: Diagnostics,
@@ -243,11 +243,11 @@ impl<const N: usize> Ekf<N> {
             pos_ready: false,
             yaw_ready: false,
             platform_known: false,
-            gps_gated_since_s: None,
-            compass_gated_since_s: None,
-            attitude_gated_since_s: None,
-            vision_gated_since_s: None,
-            broadcast_gated_since_s: None,
+            gps_gated: GateWatch::default(),
+            compass_gated: GateWatch::default(),
+            attitude_gated: GateWatch::default(),
+            vision_gated: GateWatch::default(),
+            broadcast_gated: GateWatch::default(),
             gps_vel_gated: false,
             diagnostics: Diagnostics::default(),
         }
@@ -498,17 +498,13 @@ impl<const N: usize> Ekf<N> {
         let gated = vel_gated || matches!(rp, Err(FusionError::Gate { .. }));
         if !gated {
             self.gps_vel_gated = false;
-            self.gps_gated_since_s = None;
-            return rp.and(rv);
         }
-        let since = *self.gps_gated_since_s.get_or_insert(t);
-        if t - since < self.cfg.gps_reset_after_s {
+        let Some(since) = self.gps_gated.due(gated, t, self.cfg.gps_reset_after_s) else {
             return rp.and(rv);
-        }
+        };
         // The GPS has disagreed for too long: either its frame moved (a satellite-set jump) or
         // the filter lost the helicopter's motion. Reset to the GPS: the position moves with the
         // platform (keeping what vision measured), the velocity and acceleration start afresh.
-        self.gps_gated_since_s = None;
         let velocity_too = std::mem::take(&mut self.gps_vel_gated);
         self.insert(t, Event::ResetToGps { fix: *fix, velocity_too }, gps::NAME)?;
         let what = match (has_bias::<N>(), velocity_too) {
@@ -537,18 +533,13 @@ impl<const N: usize> Ekf<N> {
             return Ok(());
         }
         let r = self.insert(t, Event::Vision(Box::new(*fix)), vision::NAME);
-        if !matches!(r, Err(FusionError::Gate { .. })) {
-            self.vision_gated_since_s = None;
+        let gated = matches!(r, Err(FusionError::Gate { .. }));
+        let Some(since) = self.vision_gated.due(gated, t, self.cfg.vision_reset_after_s) else {
             return r;
-        }
-        let since = *self.vision_gated_since_s.get_or_insert(t);
-        if t - since < self.cfg.vision_reset_after_s {
-            return r;
-        }
+        };
         // The pattern has been in view and disagreeing for too long: the platform estimate (a
         // prior given metres off with too small a sigma, or a drift) is wrong. Place it anew from
         // this fix, as if it were unknown.
-        self.vision_gated_since_s = None;
         open_platform_motion(&mut self.state, &self.cfg);
         vision::initialise_platform(&mut self.state, fix, &self.body_from_camera, &self.cfg)?;
         self.history.clear();
@@ -568,15 +559,10 @@ impl<const N: usize> Ekf<N> {
             return Ok(());
         }
         let r = self.insert(t, Event::Compass(*m), compass::NAME);
-        if !matches!(r, Err(FusionError::Gate { .. })) {
-            self.compass_gated_since_s = None;
+        let gated = matches!(r, Err(FusionError::Gate { .. }));
+        let Some(since) = self.compass_gated.due(gated, t, self.cfg.gps_reset_after_s) else {
             return r;
-        }
-        let since = *self.compass_gated_since_s.get_or_insert(t);
-        if t - since < self.cfg.gps_reset_after_s {
-            return r;
-        }
-        self.compass_gated_since_s = None;
+        };
         self.insert(t, Event::ResetToCompass(*m), compass::NAME)?;
         self.diagnostics.last_rejection = Some(format!(
             "compass: heading reset to the compass after {:.1} s gated out",
@@ -593,15 +579,10 @@ impl<const N: usize> Ekf<N> {
             return Err(FusionError::NotInitialised(attitude::NAME));
         }
         let r = self.insert(t, Event::Attitude(*m), attitude::NAME);
-        if !matches!(r, Err(FusionError::Gate { .. })) {
-            self.attitude_gated_since_s = None;
+        let gated = matches!(r, Err(FusionError::Gate { .. }));
+        let Some(since) = self.attitude_gated.due(gated, t, self.cfg.gps_reset_after_s) else {
             return r;
-        }
-        let since = *self.attitude_gated_since_s.get_or_insert(t);
-        if t - since < self.cfg.gps_reset_after_s {
-            return r;
-        }
-        self.attitude_gated_since_s = None;
+        };
         self.insert(t, Event::ResetToAttitude(*m), attitude::NAME)?;
         self.diagnostics.last_rejection = Some(format!(
             "attitude: roll and pitch reset to the reference after {:.1} s gated out",
@@ -629,17 +610,13 @@ impl<const N: usize> Ekf<N> {
             return Ok(());
         }
         let r = self.insert(t, Event::Broadcast(Box::new(*m)), broadcast::NAME);
-        if !matches!(r, Err(FusionError::Gate { .. })) {
-            self.broadcast_gated_since_s = None;
+        let gated = matches!(r, Err(FusionError::Gate { .. }));
+        let Some(since) = self.broadcast_gated.due(gated, t, self.cfg.broadcast_reset_after_s)
+        else {
             return r;
-        }
-        let since = *self.broadcast_gated_since_s.get_or_insert(t);
-        if t - since < self.cfg.broadcast_reset_after_s {
-            return r;
-        }
+        };
         // The vehicle's own receiver has disagreed for too long: the filter's platform has run
         // off (no vision, a manoeuvre the jerk could not follow). Believe the broadcast.
-        self.broadcast_gated_since_s = None;
         self.place_platform_from_broadcast(m);
         self.diagnostics.last_rejection =
             Some(format!("broadcast: platform placed anew after {:.1} s gated out", t - since));
@@ -661,6 +638,30 @@ impl<const N: usize> Ekf<N> {
             let a = self.cfg.init_platform_motion_sigma(k).1;
             reset_state(&mut self.state, idx::PLAT_ACC + k, 0.0, a * a);
         }
+    }
+}
+
+/// How long a source has been gated out, to reset the filter to it after its reset time.
+#[derive(Debug, Clone, Copy, Default)]
+struct GateWatch {
+    since_s: Option<f64>,
+}
+
+impl GateWatch {
+    /// Given whether the source's measurement at `t` was gated out: the time it has been gated
+    /// out since, once that is `after_s` or longer (the watch then starts over); `None` while it
+    /// is not, and whenever a measurement passes (which clears the watch).
+    fn due(&mut self, gated: bool, t: f64, after_s: f64) -> Option<f64> {
+        if !gated {
+            self.since_s = None;
+            return None;
+        }
+        let since = *self.since_s.get_or_insert(t);
+        if t - since < after_s {
+            return None;
+        }
+        self.since_s = None;
+        Some(since)
     }
 }
 
